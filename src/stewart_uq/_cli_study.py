@@ -1,0 +1,13 @@
+"""Sub-commands of the CLI that run studies (simulate, montecarlo, ...)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def register(sub: Any) -> None:
+    """Add the study sub-commands to the CLI's sub-parser collection."""
+    from . import cli_simulate
+
+    cli_simulate.register(sub)

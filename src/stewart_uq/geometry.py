@@ -1,0 +1,235 @@
+"""Attachment points, home leg length and cylinder inertia (paper eq. 1, MODEL.md).
+
+All functions are vectorised over a batch of robots: a field of
+:class:`~stewart_uq.params.RobotParameters` that is an array of shape ``(n,)``
+gives outputs with a leading axis of length ``n``; a single robot gives
+outputs without it.
+
+References
+----------
+.. [1] Seed paper, eq. (1) and section 2.2.
+.. [2] ``shared/MODEL.md``: member lengths fixed by the home leg length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .params import RobotParameters
+
+__all__ = [
+    "PACK_SIZE",
+    "InertialProperties",
+    "attachment_angles",
+    "base_points",
+    "home_leg_length",
+    "inertial_properties",
+    "pack",
+    "platform_points",
+]
+
+_I = np.arange(1, 7)
+_ODD = (_I % 2) == 1
+
+
+def attachment_angles(phi: NDArray[np.float64] | float) -> NDArray[np.float64]:
+    """Angular positions of the six attachment points (paper eq. 1).
+
+    Parameters
+    ----------
+    phi : float or array of shape (n,)
+        Spacing angle [rad].
+
+    Returns
+    -------
+    ndarray of shape (..., 6)
+        ``psi_i = i pi / 3 - phi / 2`` for i = 1, 3, 5 and
+        ``psi_i = psi_{i-1} + phi`` for i = 2, 4, 6 [rad].
+    """
+    phi = np.asarray(phi, dtype=float)[..., None]
+    odd_i = np.where(_ODD, _I, _I - 1)  # the odd index each angle derives from
+    return odd_i * (math.pi / 3.0) - phi / 2.0 + np.where(_ODD, 0.0, 1.0) * phi
+
+
+def _circle_points(radius: NDArray[np.float64] | float, phi: NDArray[np.float64] | float) -> NDArray[np.float64]:
+    ang = attachment_angles(phi)
+    r = np.asarray(radius, dtype=float)[..., None]
+    return np.stack([r * np.cos(ang), r * np.sin(ang), np.zeros_like(ang * r)], axis=-1)
+
+
+def base_points(params: RobotParameters) -> NDArray[np.float64]:
+    """Base attachment points ``b_i`` in {B} [m], shape ``(..., 6, 3)``."""
+    return _circle_points(params.rb, params.phi_b)
+
+
+def platform_points(params: RobotParameters) -> NDArray[np.float64]:
+    """Platform attachment points ``p_i`` in {P} [m], shape ``(..., 6, 3)``."""
+    return _circle_points(params.rp, params.phi_p)
+
+
+def home_leg_length(params: RobotParameters) -> NDArray[np.float64] | float:
+    """Leg length at the home pose ``p = [0, 0, z0]``, ``R = I`` [m].
+
+    By the symmetry of eq. (1) all six legs have the same home length,
+    ``l0^2 = z0^2 + rp^2 + rb^2 - 2 rp rb cos((phi_p - phi_b) / 2)``.
+    """
+    l0 = np.sqrt(
+        np.square(params.z0)
+        + np.square(params.rp)
+        + np.square(params.rb)
+        - 2.0 * params.rp * params.rb * np.cos(0.5 * (params.phi_p - params.phi_b))
+    )
+    return float(l0) if np.ndim(l0) == 0 else l0
+
+
+@dataclass(frozen=True)
+class InertialProperties:
+    """Masses, centres of mass and inertias of the moving bodies.
+
+    Attributes
+    ----------
+    mp : float or ndarray
+        Platform mass [kg].
+    platform_inertia : ndarray (..., 3)
+        Principal moments ``(Ixx, Iyy, Izz)`` of the platform about its centre
+        of mass, in {P} [kg m^2].
+    m_lower, m_upper : float or ndarray
+        Masses of the lower (base side) and upper (platform side) members [kg].
+    len_lower, len_upper : float or ndarray
+        Member lengths ``s l0`` and ``(1 - s) l0`` [m].
+    c_lower : float or ndarray
+        Distance of the lower member's centre of mass from ``B_i`` [m].
+    c_upper : float or ndarray
+        Distance of the upper member's centre of mass from ``P_i`` [m].
+    i_lower, i_upper : float or ndarray
+        Transverse moments of inertia of the members about their own centres
+        of mass [kg m^2] (the axial ones never enter: the legs do not spin).
+    l0 : float or ndarray
+        Home leg length [m].
+    """
+
+    mp: NDArray[np.float64] | float
+    platform_inertia: NDArray[np.float64]
+    m_lower: NDArray[np.float64] | float
+    m_upper: NDArray[np.float64] | float
+    len_lower: NDArray[np.float64] | float
+    len_upper: NDArray[np.float64] | float
+    c_lower: NDArray[np.float64] | float
+    c_upper: NDArray[np.float64] | float
+    i_lower: NDArray[np.float64] | float
+    i_upper: NDArray[np.float64] | float
+    l0: NDArray[np.float64] | float
+
+
+def _cylinder(radius: object, length: object, density: object) -> tuple[object, object]:
+    """Mass [kg] and transverse inertia about the centre of mass [kg m^2] of a solid cylinder."""
+    r2 = np.square(radius)
+    m = density * math.pi * r2 * length  # type: ignore[operator]
+    i_t = m * (3.0 * r2 + np.square(length)) / 12.0
+    return m, i_t
+
+
+def inertial_properties(params: RobotParameters) -> InertialProperties:
+    """Inertial properties of platform and legs from geometry and density (MODEL.md).
+
+    The platform is a solid cylinder of radius ``rp`` and thickness ``hp``
+    (``Ixx = Iyy = mp (3 rp^2 + hp^2) / 12``, ``Izz = mp rp^2 / 2``), scaled by
+    ``mp / (rho_p pi rp^2 hp)`` when ``mp`` is given.  Each leg has a lower
+    member of length ``s l0`` and radius ``r_leg_d`` and an upper member of
+    length ``(1 - s) l0`` and radius ``r_leg_u``, solid cylinders of density
+    ``rho_l`` with the centre of mass at mid-length; ``l0`` is the robot's own
+    home leg length.
+    """
+    m_cyl = params.platform_cylinder_mass()
+    mp = m_cyl if params.mp is None else np.asarray(params.mp, dtype=float) * np.ones_like(m_cyl)
+    rp2 = np.square(params.rp)
+    ixx = mp * (3.0 * rp2 + np.square(params.hp)) / 12.0
+    izz = mp * rp2 / 2.0
+    platform_inertia = np.stack(np.broadcast_arrays(ixx, ixx, izz), axis=-1)
+    l0 = home_leg_length(params)
+    len_lower = params.s * l0
+    len_upper = (1.0 - params.s) * l0
+    m_lower, i_lower = _cylinder(params.r_leg_d, len_lower, params.rho_l)
+    m_upper, i_upper = _cylinder(params.r_leg_u, len_upper, params.rho_l)
+    return InertialProperties(
+        mp=mp,
+        platform_inertia=platform_inertia,
+        m_lower=m_lower,  # type: ignore[arg-type]
+        m_upper=m_upper,  # type: ignore[arg-type]
+        len_lower=len_lower,
+        len_upper=len_upper,
+        c_lower=0.5 * len_lower,
+        c_upper=0.5 * len_upper,
+        i_lower=i_lower,  # type: ignore[arg-type]
+        i_upper=i_upper,  # type: ignore[arg-type]
+        l0=l0,
+    )
+
+
+# Layout of the packed per-robot vector read by the compiled kernels (_kernels.py).
+PK_B = 0  # 18 values: b_i, row-major (6, 3)
+PK_P = 18  # 18 values: p_i in {P}
+PK_MP = 36
+PK_IP = 37  # 3 values: principal platform inertia in {P}
+PK_M1, PK_C1, PK_I1, PK_M2, PK_C2, PK_I2 = 40, 41, 42, 43, 44, 45
+PK_CU, PK_CP, PK_CS, PK_G = 46, 47, 48, 49
+PK_L0 = 50
+PACK_SIZE = 52
+
+
+def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
+    """Pack a (batch of) robot(s) into the ``(n, PACK_SIZE)`` array the kernels read.
+
+    Parameters
+    ----------
+    params : RobotParameters
+        One robot or a batch.
+    n : int, optional
+        Broadcast a single robot to ``n`` rows.
+
+    Returns
+    -------
+    ndarray of shape (n, PACK_SIZE), read-only
+        One row per robot (``n = 1`` for a single robot and no ``n``); cached
+        on the (immutable) parameter object.
+    """
+    cached = params._pack_cache
+    if cached is None:
+        cached = _pack(params)
+        cached.setflags(write=False)
+        object.__setattr__(params, "_pack_cache", cached)
+    out = cached
+    rows = out.shape[0]
+    if n is not None and rows != n:
+        if rows != 1:
+            raise ValueError(f"cannot broadcast a batch of {rows} robots to {n}")
+        out = np.broadcast_to(out, (n, PACK_SIZE))
+    return out
+
+
+def _pack(params: RobotParameters) -> NDArray[np.float64]:
+    nb = params.batch_size
+    rows = nb if nb is not None else 1
+    ip = inertial_properties(params)
+    out = np.empty((rows, PACK_SIZE))
+    out[:, PK_B : PK_B + 18] = np.broadcast_to(base_points(params), (rows, 6, 3)).reshape(rows, 18)
+    out[:, PK_P : PK_P + 18] = np.broadcast_to(platform_points(params), (rows, 6, 3)).reshape(rows, 18)
+    out[:, PK_MP] = ip.mp
+    out[:, PK_IP : PK_IP + 3] = np.broadcast_to(ip.platform_inertia, (rows, 3))
+    out[:, PK_M1] = ip.m_lower
+    out[:, PK_C1] = ip.c_lower
+    out[:, PK_I1] = ip.i_lower
+    out[:, PK_M2] = ip.m_upper
+    out[:, PK_C2] = ip.c_upper
+    out[:, PK_I2] = ip.i_upper
+    out[:, PK_CU] = params.cu
+    out[:, PK_CP] = params.cp
+    out[:, PK_CS] = params.cs
+    out[:, PK_G] = params.g
+    out[:, PK_L0] = ip.l0
+    out[:, PK_L0 + 1] = params.z0
+    return out

@@ -1,0 +1,343 @@
+"""Robot and controller parameters: frozen, validated, batchable.
+
+Every field of :class:`RobotParameters` is a float or a 1-D array of shape
+``(n,)``; an array field makes the object a *batch* of ``n`` robots (for
+instance ``n`` Monte Carlo samples).  All functions of the package broadcast
+over that batch.  Units are SI and angles are radians; the constructors
+with a ``_deg`` suffix accept degrees at the edge.
+
+References
+----------
+.. [1] Table 1 of the seed paper (``shared/seed``): parameters of the robot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["RobotParameters", "Gains", "FIELD_RANGES", "ParameterError"]
+
+
+class ParameterError(ValueError):
+    """A parameter value outside its allowed range (a :class:`ValueError`)."""
+
+
+_TWO_THIRDS_PI = 2.0 * math.pi / 3.0
+
+#: Allowed open/closed range of every field: (low, high, low_open, high_open, unit).
+FIELD_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
+    "rp": (0.0, math.inf, True, True, "m"),
+    "phi_p": (0.0, _TWO_THIRDS_PI, True, True, "rad"),
+    "rb": (0.0, math.inf, True, True, "m"),
+    "phi_b": (0.0, _TWO_THIRDS_PI, True, True, "rad"),
+    "s": (0.0, 1.0, True, True, "-"),
+    "r_leg_u": (0.0, math.inf, True, True, "m"),
+    "r_leg_d": (0.0, math.inf, True, True, "m"),
+    "rho_p": (0.0, math.inf, True, True, "kg/m^3"),
+    "rho_l": (0.0, math.inf, True, True, "kg/m^3"),
+    "hp": (0.0, math.inf, True, True, "m"),
+    "cu": (0.0, math.inf, False, True, "N m s/rad"),
+    "cp": (0.0, math.inf, False, True, "N s/m"),
+    "cs": (0.0, math.inf, False, True, "N m s/rad"),
+    "z0": (0.0, math.inf, True, True, "m"),
+    "g": (0.0, math.inf, False, True, "m/s^2"),
+    "mp": (0.0, math.inf, True, True, "kg"),
+}
+
+
+def _range_text(name: str) -> str:
+    lo, hi, lo_open, hi_open, unit = FIELD_RANGES[name]
+    left = "(" if lo_open else "["
+    right = ")" if hi_open else "]"
+    return f"{left}{lo:g}, {hi:g}{right} {unit}"
+
+
+def _check_field(name: str, value: Any) -> float | NDArray[np.float64]:
+    """Convert ``value`` to float or 1-D float array and check its range."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim > 1:
+        raise ParameterError(
+            f"RobotParameters.{name}: expected a scalar or a 1-D array of samples, "
+            f"got an array of shape {arr.shape}"
+        )
+    lo, hi, lo_open, hi_open, _ = FIELD_RANGES[name]
+    bad = ~np.isfinite(arr)
+    bad |= (arr <= lo) if lo_open else (arr < lo)
+    bad |= (arr >= hi) if hi_open else (arr > hi)
+    if np.any(bad):
+        idx = np.flatnonzero(np.atleast_1d(bad))
+        bad_val = np.atleast_1d(arr)[idx[0]]
+        where = "" if arr.ndim == 0 else f" (sample {idx[0]} of {arr.size}; {idx.size} invalid)"
+        raise ParameterError(
+            f"RobotParameters.{name} = {bad_val!r}{where} is outside the allowed range "
+            f"{_range_text(name)}"
+        )
+    if arr.ndim == 0:
+        return float(arr)
+    arr = arr.copy()
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class RobotParameters:
+    """Parameters of a 6-UPS Stewart-Gough robot (one robot or a batch).
+
+    Parameters
+    ----------
+    rp : float or array of shape (n,)
+        Radius of the platform attachment circle [m].
+    phi_p : float or array
+        Spacing angle of the platform attachment points [rad], in (0, 2 pi / 3).
+    rb : float or array
+        Radius of the base attachment circle [m].
+    phi_b : float or array
+        Spacing angle of the base attachment points [rad], in (0, 2 pi / 3).
+    s : float or array
+        Fraction of the home leg length taken by the lower member (at the base) [-].
+    r_leg_u, r_leg_d : float or array
+        Radii of the upper (platform side) and lower (base side) leg members [m].
+    rho_p, rho_l : float or array
+        Densities of the platform and of the leg members [kg/m^3].
+    hp : float or array
+        Thickness of the platform cylinder [m].
+    cu, cp, cs : float or array
+        Viscous friction of the universal [N m s/rad], prismatic [N s/m] and
+        spherical [N m s/rad] joints.
+    z0 : float or array
+        Home height of the platform frame above the base [m].
+    g : float or array
+        Gravitational acceleration [m/s^2], acting along -z of the base frame.
+    mp : float, array or None
+        Platform mass [kg].  ``None`` takes the mass of the platform cylinder,
+        ``rho_p * pi * rp**2 * hp``; a given value scales the platform inertia
+        by ``mp / (rho_p * pi * rp**2 * hp)``.
+
+    Notes
+    -----
+    The object is immutable; use :meth:`replace` to derive a modified copy.
+    Fields that are arrays must all have the same length ``n``; scalars are
+    shared by the whole batch.
+    """
+
+    rp: Any = 0.24
+    phi_p: Any = math.radians(110.0)
+    rb: Any = 0.29
+    phi_b: Any = math.radians(32.0)
+    s: Any = 0.5
+    r_leg_u: Any = 0.03
+    r_leg_d: Any = 0.03
+    rho_p: Any = 2697.0
+    rho_l: Any = 7874.0
+    hp: Any = 0.01
+    cu: Any = 0.1
+    cp: Any = 0.1
+    cs: Any = 0.2
+    z0: Any = 0.5
+    g: Any = 9.81
+    mp: Any = None
+    _n: int | None = field(default=None, init=False, repr=False)
+    _pack_cache: Any = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        sizes: dict[str, int] = {}
+        for f in dataclasses.fields(self):
+            if f.name.startswith("_"):
+                continue
+            value = getattr(self, f.name)
+            if f.name == "mp" and value is None:
+                continue
+            checked = _check_field(f.name, value)
+            object.__setattr__(self, f.name, checked)
+            if isinstance(checked, np.ndarray):
+                sizes[f.name] = checked.shape[0]
+        if len(set(sizes.values())) > 1:
+            raise ParameterError(
+                "RobotParameters: batched fields must all have the same length, got "
+                + ", ".join(f"{k}: {v}" for k, v in sizes.items())
+            )
+        object.__setattr__(self, "_n", next(iter(sizes.values())) if sizes else None)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def paper(cls) -> RobotParameters:
+        """Table 1 of the seed paper, with the project defaults of MODEL.md.
+
+        Returns
+        -------
+        RobotParameters
+            rp = 0.24 m, phi_p = 110 deg, rb = 0.29 m, phi_b = 32 deg, s = 0.5,
+            leg radii 0.03 m, rho_p = 2697 kg/m^3, rho_l = 7874 kg/m^3,
+            hp = 0.01 m, cu = 0.1, cp = 0.1, cs = 0.2, z0 = 0.5 m, g = 9.81 m/s^2.
+        """
+        return cls()
+
+    @classmethod
+    def from_degrees(cls, *, phi_p_deg: ArrayLike, phi_b_deg: ArrayLike, **kwargs: Any) -> RobotParameters:
+        """Build from spacing angles in degrees [deg]; other fields as in the constructor."""
+        return cls(phi_p=np.radians(phi_p_deg), phi_b=np.radians(phi_b_deg), **kwargs)
+
+    def replace(self, **changes: Any) -> RobotParameters:
+        """Return a copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ batching
+    @property
+    def batch_size(self) -> int | None:
+        """Number of robots in the batch, or ``None`` for a single robot."""
+        return self._n
+
+    @property
+    def is_batch(self) -> bool:
+        """Whether any field is an array of samples."""
+        return self._n is not None
+
+    def __len__(self) -> int:
+        if self._n is None:
+            raise TypeError("a single RobotParameters has no len(); check .is_batch")
+        return self._n
+
+    def __getitem__(self, index: int | slice | NDArray[np.integer] | NDArray[np.bool_]) -> RobotParameters:
+        """Select samples of a batch: an int gives a single robot, a slice or array a batch."""
+        if self._n is None:
+            raise TypeError("a single RobotParameters cannot be indexed")
+        out = {}
+        for name in self.field_names():
+            value = getattr(self, name)
+            out[name] = value[index] if isinstance(value, np.ndarray) else value
+        return RobotParameters(**out)
+
+    def sample(self, i: int) -> RobotParameters:
+        """The i-th robot of a batch as a single robot."""
+        return self[int(i)]
+
+    @staticmethod
+    def field_names() -> tuple[str, ...]:
+        """Names of the public fields, in order."""
+        return tuple(f.name for f in dataclasses.fields(RobotParameters) if not f.name.startswith("_"))
+
+    def as_dict(self) -> dict[str, Any]:
+        """The public fields as a plain dict (arrays are kept)."""
+        return {name: getattr(self, name) for name in self.field_names()}
+
+    def broadcast(self, n: int) -> RobotParameters:
+        """A batch of ``n`` robots: scalar fields repeated, batched fields checked."""
+        if self._n is not None and self._n != n:
+            raise ValueError(f"cannot broadcast a batch of {self._n} robots to {n}")
+        out = {}
+        for name, value in self.as_dict().items():
+            if value is None:
+                out[name] = None
+            else:
+                out[name] = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+        return RobotParameters(**out)
+
+    @staticmethod
+    def stack(items: list[RobotParameters]) -> RobotParameters:
+        """Concatenate single robots or batches into one batch."""
+        if not items:
+            raise ValueError("stack needs at least one RobotParameters")
+        names = RobotParameters.field_names()
+        has_mp = [it.mp is not None for it in items]
+        if any(has_mp) and not all(has_mp):
+            items = [it if it.mp is not None else it.replace(mp=it.platform_cylinder_mass()) for it in items]
+        out: dict[str, Any] = {}
+        for name in names:
+            vals = [getattr(it, name) for it in items]
+            if vals[0] is None:
+                out[name] = None
+                continue
+            out[name] = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) *
+                                        np.ones(it.batch_size or 1) for v, it in zip(vals, items)])
+        return RobotParameters(**out)
+
+    def platform_cylinder_mass(self) -> float | NDArray[np.float64]:
+        """Mass of the platform cylinder ``rho_p pi rp^2 hp`` [kg]."""
+        return self.rho_p * math.pi * np.square(self.rp) * self.hp  # type: ignore[no-any-return]
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, RobotParameters):
+            return NotImplemented
+        for name in self.field_names():
+            a, b = getattr(self, name), getattr(other, name)
+            if (a is None) != (b is None):
+                return False
+            if a is not None and not np.array_equal(np.asarray(a), np.asarray(b)):
+                return False
+        return True
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Diagonal PID gains of the joint-space computed-torque controller.
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain [1/s^2].
+    kd : float
+        Derivative gain [1/s].
+    ki : float
+        Integral gain [1/s^3].
+
+    Notes
+    -----
+    With the loop linearised to ``qddot = w_c`` the error obeys
+    ``e''' + kd e'' + kp e' + ki e = 0``; it is stable (Routh-Hurwitz) iff all
+    gains are positive and ``kd * kp > ki``.
+    """
+
+    kp: float
+    kd: float
+    ki: float
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd", "ki"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"Gains.{name} = {value!r} is not a number") from None
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"Gains.{name} = {value!r} is outside the allowed range [0, inf)")
+            object.__setattr__(self, name, value)
+        if self.ki > 0.0 and not self.kd * self.kp > self.ki:
+            raise ValueError(
+                f"Gains: kd * kp = {self.kd * self.kp:g} must exceed ki = {self.ki:g} "
+                "for a stable closed loop (Routh-Hurwitz)"
+            )
+
+    @classmethod
+    def from_poles(cls, wr: float, xi: float) -> Gains:
+        """Gains placing the error poles at ``(s + wr)(s^2 + 2 xi wr s + wr^2) = 0``.
+
+        Parameters
+        ----------
+        wr : float
+            Natural frequency [rad/s], > 0.
+        xi : float
+            Damping ratio [-], > 0.
+
+        Returns
+        -------
+        Gains
+            ``kp = (1 + 2 xi) wr^2``, ``kd = (1 + 2 xi) wr``, ``ki = wr^3`` (paper, sec. 2.3).
+        """
+        if not (math.isfinite(wr) and wr > 0):
+            raise ValueError(f"Gains.from_poles: wr = {wr!r} is outside the allowed range (0, inf) rad/s")
+        if not (math.isfinite(xi) and xi > 0):
+            raise ValueError(f"Gains.from_poles: xi = {xi!r} is outside the allowed range (0, inf)")
+        return cls(kp=(1 + 2 * xi) * wr**2, kd=(1 + 2 * xi) * wr, ki=wr**3)
+
+    @classmethod
+    def paper(cls) -> Gains:
+        """Table 1: ``wr = 80 rad/s``, ``xi = 1``, i.e. kp = 19200, kd = 240, ki = 512000."""
+        return cls.from_poles(80.0, 1.0)

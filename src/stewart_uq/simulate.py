@@ -1,0 +1,493 @@
+"""Closed-loop simulation of a batch of (uncertain) robots under the nominal controller.
+
+:func:`simulate` is the main entry point: the plant is a
+:class:`~stewart_uq.params.RobotParameters`, possibly a batch of ``n``
+samples, all integrated in one compiled call (in parallel over samples); the
+controller is the PID computed torque of the paper's eqs. (4)-(7) built on
+``controller_model`` (the nominal robot).
+
+References
+----------
+.. [1] Seed paper, section 2.3, eqs. (4)-(7) and (14).
+.. [2] ``shared/MODEL.md``: controller, trajectories, initial state, metric.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _closedloop as CL
+from . import _kernels as K
+from .geometry import pack
+from .kinematics import forward_kinematics
+from .params import Gains, RobotParameters
+from .trajectory import Trajectory, check_workspace, joint_reference
+
+__all__ = ["DEFAULT_DT", "SimulationResult", "Status", "simulate"]
+
+#: Default RK4 step [s], from the convergence study in docs/validation.md.
+DEFAULT_DT = 1e-3
+
+
+class Status:
+    """Per-sample status codes of a :class:`SimulationResult`."""
+
+    OK = K.OK
+    KINEMATICS_FAILURE = K.NOT_CONVERGED
+    SINGULAR = K.SINGULAR
+    DIVERGED = K.DIVERGED
+    INVALID_PARAMETERS = K.INVALID
+    names = {
+        K.OK: "ok",
+        K.NOT_CONVERGED: "kinematics failure",
+        K.SINGULAR: "singular",
+        K.DIVERGED: "diverged",
+        K.INVALID: "invalid parameters",
+    }
+
+
+def _drop(a: NDArray[Any] | None, single: bool) -> Any:
+    if a is None or not single:
+        return a
+    return a[0]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time series of a closed-loop simulation.
+
+    Arrays carry a leading sample axis of length ``n`` for a batch of plants
+    and none for a single plant.  Outputs of a failed sample are NaN from its
+    failure on; its ``status`` says why.
+
+    Attributes
+    ----------
+    time : ndarray (n_t,)
+        Output times [s], every ``output_dt`` from 0 (included).
+    q_desired : ndarray (n_t, 6)
+        Desired leg lengths from the nominal inverse kinematics [m].
+    error : ndarray ([n,] n_t, 6)
+        Joint errors ``q_d - q`` [m].
+    forces : ndarray ([n,] n_t, 6)
+        Commanded actuator forces [N].
+    position : ndarray ([n,] n_t, 3) or None
+        Actual platform position [m].
+    quaternion : ndarray ([n,] n_t, 4) or None
+        Actual platform orientation, unit quaternion (w, x, y, z).
+    status : ndarray ([n],) of int
+        Per-sample status (:class:`Status`).
+    fail_time : ndarray ([n],)
+        Time of the failure [s] (NaN for samples that finished).
+    stats : dict
+        Integrator statistics: method, dt, steps, wall time, samples.
+    """
+
+    time: NDArray[np.float64]
+    q_desired: NDArray[np.float64]
+    error: NDArray[np.float64]
+    forces: NDArray[np.float64]
+    position: NDArray[np.float64] | None
+    quaternion: NDArray[np.float64] | None
+    status: NDArray[np.int64]
+    fail_time: NDArray[np.float64]
+    trajectory: Trajectory
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ shape helpers
+    @property
+    def is_batch(self) -> bool:
+        """Whether the result has a sample axis."""
+        return self.status.ndim == 1
+
+    @property
+    def ok(self) -> NDArray[np.bool_] | bool:
+        """Mask of the samples that finished without failure."""
+        out = self.status == K.OK
+        return out if self.is_batch else bool(out)
+
+    @property
+    def status_names(self) -> list[str] | str:
+        """Status as text."""
+        if self.is_batch:
+            return [Status.names[int(s)] for s in self.status]
+        return Status.names[int(self.status)]
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """Actual leg lengths ``q_d - error`` [m]."""
+        return self.q_desired - self.error  # type: ignore[no-any-return]
+
+    # ------------------------------------------------------------------ metrics
+    def rmse(self, form: Literal["rms", "literal"] = "rms") -> NDArray[np.float64] | float:
+        """Tracking RMSE of eq. (14), one value per sample [m].
+
+        Parameters
+        ----------
+        form : {"rms", "literal"}
+            ``"rms"`` (default, MODEL.md): ``(1/6) sum_i sqrt(mean_t e_i(t)^2)``
+            over the whole output grid.  ``"literal"``: the paper's printed
+            ``(1/6) sum_i sqrt(e_i^T e_i)`` with no time normalisation, which
+            depends on the sampling rate.
+
+        Returns
+        -------
+        float or ndarray (n,)
+            NaN for failed samples.
+        """
+        e = self.error
+        if form == "rms":
+            per_leg = np.sqrt(np.mean(e * e, axis=-2))
+        elif form == "literal":
+            per_leg = np.sqrt(np.sum(e * e, axis=-2))
+        else:
+            raise ValueError(f"rmse: form = {form!r} is not one of 'rms', 'literal'")
+        out = per_leg.mean(axis=-1)
+        out = np.where(self.status == K.OK, out, np.nan)
+        return out if self.is_batch else float(out)
+
+    def peak_error(self) -> NDArray[np.float64] | float:
+        """Largest absolute joint error over legs and time [m] (NaN for failed samples)."""
+        out = np.max(np.abs(self.error), axis=(-2, -1))
+        out = np.where(self.status == K.OK, out, np.nan)
+        return out if self.is_batch else float(out)
+
+    def peak_force(self) -> NDArray[np.float64] | float:
+        """Largest absolute commanded force over legs and time [N] (NaN for failed samples)."""
+        out = np.max(np.abs(self.forces), axis=(-2, -1))
+        out = np.where(self.status == K.OK, out, np.nan)
+        return out if self.is_batch else float(out)
+
+    def workspace_error(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Position error norm [m] and orientation error angle [rad] against the desired pose.
+
+        Returns
+        -------
+        position_error, orientation_error : ndarray ([n,] n_t)
+        """
+        if self.position is None or self.quaternion is None:
+            raise ValueError("workspace_error needs the pose: simulate with record_pose=True")
+        d = self.trajectory.evaluate(self.time)
+        pos_err = np.linalg.norm(self.position - d.p, axis=-1)
+        Ract = quat_to_matrix(self.quaternion)
+        Rrel = np.einsum("...ji,...jk->...ik", d.R, Ract)
+        cosang = np.clip((np.trace(Rrel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+        return pos_err, np.arccos(cosang)
+
+    def peak_workspace_error(self) -> tuple[NDArray[np.float64] | float, NDArray[np.float64] | float]:
+        """Peak position [m] and orientation [rad] errors over time."""
+        pe, oe = self.workspace_error()
+        return np.max(pe, axis=-1), np.max(oe, axis=-1)
+
+    def sample(self, i: int) -> SimulationResult:
+        """The i-th sample of a batch as a single result."""
+        if not self.is_batch:
+            raise TypeError("a single SimulationResult has no samples to select")
+        def sel(a: NDArray[Any] | None) -> Any:
+            return None if a is None else a[i]
+        return SimulationResult(self.time, self.q_desired, self.error[i], self.forces[i], sel(self.position),
+                                sel(self.quaternion), self.status[i], self.fail_time[i], self.trajectory,
+                                dict(self.stats))
+
+    def to_xarray(self) -> Any:
+        """The result as an :class:`xarray.Dataset` (dims sample, time, leg)."""
+        import xarray as xr
+
+        b = self.is_batch
+        lead = ("sample",) if b else ()
+        data: dict[str, Any] = {
+            "q_desired": (("time", "leg"), self.q_desired, {"units": "m"}),
+            "error": ((*lead, "time", "leg"), self.error, {"units": "m", "long_name": "q_d - q"}),
+            "forces": ((*lead, "time", "leg"), self.forces, {"units": "N"}),
+            "status": (lead, self.status),
+            "fail_time": (lead, self.fail_time, {"units": "s"}),
+            "rmse": (lead, self.rmse(), {"units": "m", "long_name": "eq. (14), true RMS"}),
+        }
+        if self.position is not None and self.quaternion is not None:
+            data["position"] = ((*lead, "time", "xyz"), self.position, {"units": "m"})
+            data["quaternion"] = ((*lead, "time", "wxyz"), self.quaternion)
+        coords = {"time": self.time, "leg": np.arange(1, 7)}
+        attrs = {k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.stats.items()}
+        attrs["trajectory"] = repr(self.trajectory)
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def plot(self, sample: int | None = None, ax: Any = None) -> Any:
+        """Desired vs actual leg lengths and commanded forces; returns the figure."""
+        from .plots import plot_simulation
+
+        return plot_simulation(self, sample=sample, ax=ax)
+
+
+def quat_to_matrix(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4), scalar first."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty((*q.shape[:-1], 3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - w * z)
+    R[..., 0, 2] = 2 * (x * z + w * y)
+    R[..., 1, 0] = 2 * (x * y + w * z)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - w * x)
+    R[..., 2, 0] = 2 * (x * z - w * y)
+    R[..., 2, 1] = 2 * (y * z + w * x)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def matrix_to_quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Unit quaternions (..., 4), scalar first and w >= 0, of rotation matrices (..., 3, 3)."""
+    R = np.ascontiguousarray(R, dtype=float)
+    flat = R.reshape(-1, 3, 3)
+    out = np.empty((flat.shape[0], 4))
+    for i in range(flat.shape[0]):
+        K.rot_to_quat(flat[i], out[i])
+    return out.reshape((*R.shape[:-2], 4))
+
+
+def _check_positive(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"simulate: {name} = {value!r} is outside the allowed range (0, inf)")
+    return value
+
+
+def simulate(
+    trajectory: Trajectory,
+    plant: RobotParameters | None = None,
+    *,
+    controller_model: RobotParameters | None = None,
+    gains: Gains | None = None,
+    dt: float = DEFAULT_DT,
+    t_end: float | None = None,
+    output_dt: float = 1e-3,
+    feedforward: bool = True,
+    controller_pose: Literal["estimated", "true"] = "estimated",
+    control_period: float | None = None,
+    method: Literal["rk4", "scipy"] = "rk4",
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    divergence_threshold: float = 0.05,
+    record_pose: bool = True,
+    workspace_check: bool = True,
+    fk_tol: float = 1e-12,
+    parallel: bool | None = None,
+) -> SimulationResult:
+    """Simulate the PID computed-torque loop for one plant or a batch of plants.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Desired platform motion (:class:`~stewart_uq.trajectory.Circle`,
+        :class:`~stewart_uq.trajectory.Rotation`, a CSV trajectory, ...).
+    plant : RobotParameters, optional
+        The simulated ("true") robot; a batch of ``n`` samples is simulated
+        in one call.  Default: the controller model (a perfect model).
+    controller_model : RobotParameters, optional
+        The nominal robot the controller uses; default ``RobotParameters.paper()``.
+    gains : Gains, optional
+        PID gains; default ``Gains.paper()`` (wr = 80 rad/s, xi = 1).
+    dt : float
+        RK4 step [s]; ``output_dt`` must be a whole multiple of it.
+    t_end : float, optional
+        End of the simulation [s]; default ``trajectory.t_end`` (T + settle),
+        rounded up to a whole number of ``output_dt``.
+    output_dt : float
+        Output sampling interval [s] (MODEL.md: 1 ms).
+    feedforward : bool
+        Include ``qddot_d`` in ``w_c`` (default); ``False`` is the paper's literal eq. (7).
+    controller_pose : {"estimated", "true"}
+        The pose the controller evaluates its model at: its own forward
+        kinematics of the measured leg lengths with the nominal geometry
+        (default), or the plant's true pose and twist.
+    control_period : float, optional
+        Zero-order hold: the controller runs every ``control_period`` [s] (a
+        whole multiple of ``dt``), its integral updated discretely.  Default
+        ``None``: continuous time (evaluated at every integrator stage).
+    method : {"rk4", "scipy"}
+        Fixed-step compiled RK4 (default) or SciPy's adaptive DOP853 per
+        sample (slow; for validation).
+    rtol, atol : float
+        Tolerances of the ``"scipy"`` method.
+    divergence_threshold : float
+        A sample whose joint error exceeds this [m] is flagged ``diverged``.
+    record_pose : bool
+        Keep the platform pose time series.
+    workspace_check : bool
+        Refuse a trajectory that leaves the nominal workspace before simulating.
+    fk_tol : float
+        Tolerance of the controller's forward kinematics [m].
+    parallel : bool, optional
+        Force the parallel (or serial) driver; default by batch size.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    t_wall = _time.perf_counter()
+    ctrl = RobotParameters.paper() if controller_model is None else controller_model
+    if ctrl.is_batch:
+        raise ValueError("simulate: controller_model must be a single robot (the nominal model)")
+    plant = ctrl if plant is None else plant
+    gains = Gains.paper() if gains is None else gains
+    dt = _check_positive("dt", dt)
+    output_dt = _check_positive("output_dt", output_dt)
+    _check_positive("divergence_threshold", divergence_threshold)
+    rec_every = round(output_dt / dt)
+    if rec_every < 1 or abs(rec_every * dt - output_dt) > 1e-9 * output_dt:
+        raise ValueError(f"simulate: output_dt = {output_dt!r} s must be a whole multiple of dt = {dt!r} s")
+    if controller_pose not in ("estimated", "true"):
+        raise ValueError(f"simulate: controller_pose = {controller_pose!r} is not one of 'estimated', 'true'")
+    if method not in ("rk4", "scipy"):
+        raise ValueError(f"simulate: method = {method!r} is not one of 'rk4', 'scipy'")
+    t_end = trajectory.t_end if t_end is None else _check_positive("t_end", t_end)
+    n_out = math.ceil(t_end / output_dt - 1e-9) + 1
+    n_steps = (n_out - 1) * rec_every
+    zoh_every = 0
+    if control_period is not None:
+        cp = _check_positive("control_period", control_period)
+        zoh_every = round(cp / dt)
+        if zoh_every < 1 or abs(zoh_every * dt - cp) > 1e-9 * cp:
+            raise ValueError(f"simulate: control_period = {cp!r} s must be a whole multiple of dt = {dt!r} s")
+        if method == "scipy":
+            raise ValueError("simulate: control_period (zero-order hold) needs method='rk4'")
+    if workspace_check:
+        check_workspace(trajectory, ctrl, np.linspace(0.0, n_steps * dt, 2 * n_out - 1))
+
+    single = not plant.is_batch
+    n = 1 if single else len(plant)
+    # reference on the half-step grid (RK4 stages)
+    t_half = 0.5 * dt * np.arange(2 * n_steps + 1)
+    ref = joint_reference(trajectory, ctrl, t_half)
+    ref_q = np.ascontiguousarray(ref.q)
+    ref_qd = np.ascontiguousarray(ref.qdot)
+    ref_qdd = np.ascontiguousarray(ref.qddot)
+    d0 = trajectory.evaluate(np.array([0.0]))
+    ctrl_p0 = np.ascontiguousarray(d0.p[0])
+    ctrl_R0 = np.ascontiguousarray(d0.R[0])
+
+    # initial plant state: at rest with its own leg lengths equal to q_d(0)
+    fk = forward_kinematics(plant, np.broadcast_to(ref_q[0], (n, 6)) if not single else ref_q[0],
+                            (ctrl_p0, ctrl_R0), tol=1e-13)
+    pos0 = np.asarray(fk.p, dtype=float).reshape(n, 3)
+    R0 = np.asarray(fk.R, dtype=float).reshape(n, 3, 3)
+    status = np.where(np.asarray(fk.status).reshape(n) == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64)
+    y0 = np.zeros((n, 19))
+    y0[:, 0:3] = np.nan_to_num(pos0)
+    good = status == K.OK
+    y0[good, 3:7] = matrix_to_quat(R0[good]) if good.any() else y0[good, 3:7]
+    y0[~good, 3] = 1.0
+
+    opt = np.zeros(CL.N_OPT)
+    opt[CL.O_KP] = gains.kp
+    opt[CL.O_KD] = gains.kd
+    opt[CL.O_KI] = gains.ki
+    opt[CL.O_FF] = 1.0 if feedforward else 0.0
+    opt[CL.O_TRUE_POSE] = 1.0 if controller_pose == "true" else 0.0
+    opt[CL.O_FK_TOL] = _check_positive("fk_tol", fk_tol)
+    opt[CL.O_FK_ITERS] = 20
+    opt[CL.O_ERR_MAX] = divergence_threshold
+
+    pk_plant = np.ascontiguousarray(pack(plant))
+    pk_ctrl = np.ascontiguousarray(pack(ctrl)[0])
+    out_err = np.full((n, n_out, 6), np.nan)
+    out_f = np.full((n, n_out, 6), np.nan)
+    out_pose = np.full((n, n_out if record_pose else 1, 7), np.nan)
+    fail_step = np.full(n, -1, dtype=np.int64)
+
+    if method == "rk4":
+        use_par = (n >= K.PARALLEL_MIN) if parallel is None else parallel
+        fn = CL.simulate_batch[1] if use_par else CL.simulate_batch[0]
+        fn(pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
+           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step)
+    else:
+        _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,
+                        rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step)
+        rec_every = 1
+    # mark everything from the failing output sample on as invalid
+    fail_time = np.full(n, np.nan)
+    time = output_dt * np.arange(n_out)
+    for i in np.flatnonzero(status != K.OK):
+        fs = max(int(fail_step[i]), 0)
+        o = fs // rec_every
+        out_err[i, o:] = np.nan
+        out_f[i, o:] = np.nan
+        out_pose[i, o:] = np.nan
+        fail_time[i] = fs * (dt if method == "rk4" else output_dt)
+    stats = {
+        "method": method,
+        "dt": dt if method == "rk4" else float("nan"),
+        "n_steps": n_steps if method == "rk4" else -1,
+        "output_dt": output_dt,
+        "n_samples": n,
+        "n_failed": int(np.count_nonzero(status != K.OK)),
+        "wall_time": _time.perf_counter() - t_wall,
+        "simulated_seconds": float(n * n_steps * dt),
+        "feedforward": bool(feedforward),
+        "controller_pose": controller_pose,
+        "control_period": float("nan") if control_period is None else float(control_period),
+    }
+    pos = out_pose[..., 0:3] if record_pose else None
+    quat = out_pose[..., 3:7] if record_pose else None
+    q_desired = ref_q[:: 2 * rec_every][:n_out] if method == "rk4" else joint_reference(trajectory, ctrl, time).q
+    return SimulationResult(
+        time=time,
+        q_desired=np.array(q_desired),
+        error=_drop(out_err, single),
+        forces=_drop(out_f, single),
+        position=_drop(pos, single),
+        quaternion=_drop(quat, single),
+        status=_drop(status, single),
+        fail_time=_drop(fail_time, single),
+        trajectory=trajectory,
+        stats=stats,
+    )
+
+
+def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,  # type: ignore[no-untyped-def]
+                    rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step):
+    """Per-sample adaptive integration with SciPy's DOP853 (validation and baseline)."""
+    from scipy.integrate import solve_ivp
+
+    t_eval = output_dt * np.arange(n_out)
+    pks = 1 if pk_plant.shape[0] > 1 else 0
+    dy = np.empty(19)
+    f = np.empty(6)
+    err = np.empty(6)
+    for i in range(y0.shape[0]):
+        if status[i] != K.OK:
+            continue
+        cache = np.empty(CL.N_CACHE)
+        CL.init_cache(cache, ctrl_p0, ctrl_R0)
+        pki = pk_plant[i * pks]
+        failed = [K.OK]
+
+        def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
+            r = joint_reference(trajectory, ctrl, np.array([t]))  # noqa: B023
+            y = np.ascontiguousarray(y)
+            st = CL.rhs_one(pki, pk_ctrl, opt, t, y, r.q[0], r.qdot[0], r.qddot[0], cache, dy, f, err)  # noqa: B023
+            if st != K.OK:
+                failed[0] = st  # noqa: B023
+                return np.full(19, np.nan)
+            return dy.copy()
+
+        sol = solve_ivp(rhs, (0.0, t_eval[-1]), y0[i], method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
+        if not sol.success or failed[0] != K.OK:
+            status[i] = failed[0] if failed[0] != K.OK else K.DIVERGED
+            fail_step[i] = 0 if sol.y.shape[1] == 0 else sol.y.shape[1]
+        m = sol.y.shape[1]
+        for o in range(m):
+            y = np.ascontiguousarray(sol.y[:, o])
+            r = joint_reference(trajectory, ctrl, np.array([t_eval[o]]))
+            CL.rhs_one(pki, pk_ctrl, opt, t_eval[o], y, r.q[0], r.qdot[0], r.qddot[0], cache, dy, f, err)
+            out_err[i, o] = err
+            out_f[i, o] = f
+            if record_pose:
+                out_pose[i, o, :3] = y[:3]
+                out_pose[i, o, 3:] = y[3:7] / np.linalg.norm(y[3:7])

@@ -1,0 +1,1194 @@
+"""Desired platform trajectories: circle, rotation and user CSV files.
+
+A trajectory gives, at any time, the desired pose ``(p, R)``, twist
+``(v, w)`` and acceleration ``(a, dw)`` of the platform, all analytic (no
+finite differences).  The conventions are those of ``MODEL.md``: base frame
+z up, ``R`` maps platform vectors to base vectors, ``w`` and ``dw`` are in the
+base frame with ``dR/dt = [w]x R``, and angles written as fixed-axis XYZ
+angles mean ``R = Rz(g) Ry(b) Rx(a)``.  Units are SI, angles radians; the
+constructors with a ``_deg`` suffix accept degrees at the edge.
+
+The two trajectories of the paper follow the quintic time law
+``theta(t) = 2 pi (10 tau^3 - 15 tau^4 + 6 tau^5)``, ``tau = t / T``, held at
+its end value after ``T`` (the platform rests at home), and are simulated
+over ``[0, T + settle]``:
+
+* :class:`Circle`: ``p = p0 + Rc [cos theta - 1, sin theta cos beta,
+  sin theta sin beta]``, ``R = I``; peak speed ``Vmax = Rc 15 pi / (4 T)``.
+* :class:`Rotation`: ``p = p0``, all three XYZ angles equal to
+  ``A sin theta``; peak angular speed ``wmax = 2.41577 / T`` for the default
+  ``A = 0.11831 rad``.
+
+:class:`CsvTrajectory` interpolates user data with a quintic spline.
+:func:`joint_reference` and :func:`check_workspace` map a trajectory to leg
+space with :mod:`stewart_uq.kinematics`.
+
+References
+----------
+.. [1] ``MODEL.md``, sections "Conventions" and "Trajectories" (project
+   defaults; the seed paper does not print its trajectories).
+"""
+
+from __future__ import annotations
+
+import abc
+import csv
+import dataclasses
+import difflib
+import functools
+import math
+import os
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import make_interp_spline
+from scipy.optimize import minimize_scalar
+
+from .params import ParameterError, RobotParameters
+
+__all__ = [
+    "CSV_COLUMNS",
+    "CSV_COLUMNS_DEG",
+    "Circle",
+    "CsvFormatError",
+    "CsvTrajectory",
+    "JointReference",
+    "Rotation",
+    "Trajectory",
+    "TrajectorySample",
+    "TrajectoryWarning",
+    "WorkspaceError",
+    "WorkspaceSummary",
+    "check_workspace",
+    "euler_xyz_from_matrix",
+    "euler_xyz_kinematics",
+    "joint_reference",
+    "quintic_time_law",
+    "to_csv",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Default settling time after the motion [s] (MODEL.md: simulate [0, T + 0.2 s]).
+DEFAULT_SETTLE = 0.2
+#: Default home height of the platform frame [m].
+DEFAULT_Z0 = 0.5
+#: Default circle radius Rc [m].
+DEFAULT_RADIUS = 0.05
+#: Default circle tilt beta [rad] (45 deg).
+DEFAULT_TILT = math.pi / 4.0
+#: Default rotation amplitude A [rad] (MODEL.md: equal peak leg speeds with the circle).
+DEFAULT_AMPLITUDE = 0.11831
+
+#: Columns of a trajectory CSV file with angles in radians (or in degrees with ``angles="deg"``).
+CSV_COLUMNS: tuple[str, ...] = ("t", "x", "y", "z", "roll", "pitch", "yaw")
+#: Columns of a trajectory CSV file with angles in degrees.
+CSV_COLUMNS_DEG: tuple[str, ...] = ("t", "x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg")
+
+
+class CsvFormatError(ValueError):
+    """A trajectory CSV file that cannot be read (a :class:`ValueError`)."""
+
+
+class TrajectoryWarning(UserWarning):
+    """A usable but suspicious trajectory (e.g. not at rest at its ends)."""
+
+
+class WorkspaceError(ValueError):
+    """A trajectory leaving the workspace or passing near a singular pose.
+
+    Attributes
+    ----------
+    time : float
+        First time [s] of the violation.
+    leg : int or None
+        Leg (1-based) whose length leaves the allowed range, or ``None`` for a
+        singular pose.
+    kind : {"leg_length", "singular"}
+        What was violated.
+    value : float
+        The leg length [m] or the condition number [-] at that time.
+    """
+
+    def __init__(self, message: str, *, time: float, leg: int | None, kind: str, value: float) -> None:
+        super().__init__(message)
+        self.time = time
+        self.leg = leg
+        self.kind = kind
+        self.value = value
+
+
+# ---------------------------------------------------------------------------- validation helpers
+def _check_scalar(
+    owner: str,
+    name: str,
+    value: Any,
+    lo: float,
+    hi: float,
+    *,
+    lo_open: bool = True,
+    hi_open: bool = True,
+    unit: str = "",
+) -> float:
+    """Return ``value`` as a float, or raise ParameterError naming field, value and range."""
+    left = "(" if lo_open else "["
+    right = ")" if hi_open else "]"
+    allowed = f"{left}{lo:g}, {hi:g}{right}" + (f" {unit}" if unit else "")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{owner}.{name} = {value!r} is not a number; allowed range {allowed}") from None
+    ok = math.isfinite(x)
+    ok = ok and ((x > lo) if lo_open else (x >= lo))
+    ok = ok and ((x < hi) if hi_open else (x <= hi))
+    if not ok:
+        raise ParameterError(f"{owner}.{name} = {value!r} is outside the allowed range {allowed}")
+    return x
+
+
+def _check_center(owner: str, center: Any, z0: float) -> tuple[float, float, float]:
+    if center is None:
+        return (0.0, 0.0, z0)
+    arr = np.asarray(center, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{owner}.center = {center!r} must be 3 finite coordinates [m] (or None for home)")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _as_times(t: ArrayLike) -> FloatArray:
+    arr = np.asarray(t, dtype=float)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ValueError(f"times must be a 1-D array of shape (n_t,), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("times must be finite (found NaN or inf)")
+    return arr
+
+
+def _readonly(a: Any) -> FloatArray:
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+# ---------------------------------------------------------------------------- time law and angles
+def quintic_time_law(t: ArrayLike, T: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Quintic rest-to-rest time law over one turn and its derivatives.
+
+    Parameters
+    ----------
+    t : array_like
+        Times [s], any shape.
+    T : float
+        Motion time [s], > 0.
+
+    Returns
+    -------
+    theta, theta_dot, theta_ddot : ndarray
+        ``theta = 2 pi (10 tau^3 - 15 tau^4 + 6 tau^5)`` [rad] with
+        ``tau = t / T`` clipped to ``[0, 1]``, and its first [rad/s] and second
+        [rad/s^2] time derivatives; same shape as ``t``.  Outside ``[0, T]`` the
+        angle is held (0 before, ``2 pi`` after) and the derivatives are 0.
+
+    Notes
+    -----
+    ``theta_dot`` peaks at ``tau = 1/2`` with ``15 pi / (4 T)``; the jerk jumps
+    at 0 and ``T``.
+    """
+    T = _check_scalar("quintic_time_law", "T", T, 0.0, math.inf, unit="s")
+    tau = np.clip(np.asarray(t, dtype=float) / T, 0.0, 1.0)
+    two_pi = 2.0 * math.pi
+    theta = two_pi * tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+    theta_dot = two_pi * 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+    theta_ddot = two_pi * 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+    return theta, theta_dot, theta_ddot
+
+
+def euler_xyz_kinematics(
+    angles: ArrayLike, rates: ArrayLike | None = None, accs: ArrayLike | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rotation, angular velocity and acceleration from fixed-axis XYZ angles.
+
+    Parameters
+    ----------
+    angles : array_like, shape (..., 3)
+        Angles ``(a, b, g)`` [rad] with ``R = Rz(g) Ry(b) Rx(a)`` (rotation
+        about the base x axis by ``a``, then base y by ``b``, then base z by
+        ``g``; scipy's ``Rotation.from_euler("xyz", ...)``).
+    rates : array_like, shape (..., 3), optional
+        Angle rates ``(a', b', g')`` [rad/s]; zero if omitted.
+    accs : array_like, shape (..., 3), optional
+        Angle accelerations ``(a'', b'', g'')`` [rad/s^2]; zero if omitted.
+
+    Returns
+    -------
+    R : ndarray, shape (..., 3, 3)
+        Rotation matrix mapping platform vectors to base vectors.
+    w : ndarray, shape (..., 3)
+        Angular velocity in the base frame [rad/s],
+        ``w = g' e_z + b' u_y + a' u_x`` with ``u_y = Rz(g) e_y`` and
+        ``u_x = Rz(g) Ry(b) e_x``, so that ``dR/dt = [w]x R``.
+    dw : ndarray, shape (..., 3)
+        Its exact time derivative in the base frame [rad/s^2],
+        ``dw = g'' e_z + b'' u_y + a'' u_x + b' g' (e_z x u_y)
+        + a' (g' e_z + b' u_y) x u_x``
+        (from ``du_y/dt = g' e_z x u_y`` and
+        ``du_x/dt = (g' e_z + b' u_y) x u_x``).
+    """
+    ang = np.asarray(angles, dtype=float)
+    if ang.shape[-1:] != (3,):
+        raise ValueError(f"angles must have shape (..., 3), got {ang.shape}")
+    rat = np.zeros_like(ang) if rates is None else np.broadcast_to(np.asarray(rates, dtype=float), ang.shape)
+    acc = np.zeros_like(ang) if accs is None else np.broadcast_to(np.asarray(accs, dtype=float), ang.shape)
+    ca, cb, cg = np.cos(ang[..., 0]), np.cos(ang[..., 1]), np.cos(ang[..., 2])
+    sa, sb, sg = np.sin(ang[..., 0]), np.sin(ang[..., 1]), np.sin(ang[..., 2])
+
+    R = np.empty((*ang.shape[:-1], 3, 3))
+    R[..., 0, 0] = cg * cb
+    R[..., 0, 1] = cg * sb * sa - sg * ca
+    R[..., 0, 2] = cg * sb * ca + sg * sa
+    R[..., 1, 0] = sg * cb
+    R[..., 1, 1] = sg * sb * sa + cg * ca
+    R[..., 1, 2] = sg * sb * ca - cg * sa
+    R[..., 2, 0] = -sb
+    R[..., 2, 1] = cb * sa
+    R[..., 2, 2] = cb * ca
+
+    zeros = np.zeros_like(ca)
+    u_z = np.stack([zeros, zeros, np.ones_like(ca)], axis=-1)
+    u_y = np.stack([-sg, cg, zeros], axis=-1)
+    u_x = np.stack([cg * cb, sg * cb, -sb], axis=-1)
+    da, db, dg = rat[..., 0:1], rat[..., 1:2], rat[..., 2:3]
+    dda, ddb, ddg = acc[..., 0:1], acc[..., 1:2], acc[..., 2:3]
+
+    w = dg * u_z + db * u_y + da * u_x
+    dw = (
+        ddg * u_z
+        + ddb * u_y
+        + dda * u_x
+        + db * dg * np.cross(u_z, u_y)
+        + da * np.cross(dg * u_z + db * u_y, u_x)
+    )
+    return R, w, dw
+
+
+def euler_xyz_from_matrix(R: ArrayLike) -> FloatArray:
+    """Fixed-axis XYZ angles of rotation matrices (inverse of :func:`euler_xyz_kinematics`).
+
+    Parameters
+    ----------
+    R : array_like, shape (..., 3, 3)
+        Rotation matrices.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        ``(a, b, g)`` [rad] with ``R = Rz(g) Ry(b) Rx(a)``, ``a, g`` in
+        ``(-pi, pi]`` and ``b`` in ``[-pi/2, pi/2]``.  Not unwrapped; near
+        ``|b| = pi/2`` (gimbal lock) ``a`` and ``g`` are ill-conditioned.
+    """
+    M = np.asarray(R, dtype=float)
+    if M.shape[-2:] != (3, 3):
+        raise ValueError(f"R must have shape (..., 3, 3), got {M.shape}")
+    a = np.arctan2(M[..., 2, 1], M[..., 2, 2])
+    b = np.arctan2(-M[..., 2, 0], np.hypot(M[..., 2, 1], M[..., 2, 2]))
+    g = np.arctan2(M[..., 1, 0], M[..., 0, 0])
+    return np.stack([a, b, g], axis=-1)
+
+
+# ---------------------------------------------------------------------------- samples and base class
+@dataclass(frozen=True, eq=False)
+class TrajectorySample:
+    """Desired pose, twist and acceleration at ``n_t`` times (read-only arrays).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_t,)
+        Times [s].
+    p : ndarray, shape (n_t, 3)
+        Platform position in the base frame [m].
+    R : ndarray, shape (n_t, 3, 3)
+        Platform orientation (platform to base).
+    v : ndarray, shape (n_t, 3)
+        Linear velocity ``dp/dt`` [m/s].
+    w : ndarray, shape (n_t, 3)
+        Angular velocity in the base frame [rad/s].
+    a : ndarray, shape (n_t, 3)
+        Linear acceleration [m/s^2].
+    dw : ndarray, shape (n_t, 3)
+        Angular acceleration in the base frame [rad/s^2].
+    """
+
+    t: FloatArray
+    p: FloatArray
+    R: FloatArray
+    v: FloatArray
+    w: FloatArray
+    a: FloatArray
+    dw: FloatArray
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _readonly(getattr(self, f.name)))
+        n = self.t.shape[0]
+        for f in dataclasses.fields(self):
+            shape = getattr(self, f.name).shape
+            want = (n,) if f.name == "t" else ((n, 3, 3) if f.name == "R" else (n, 3))
+            if shape != want:
+                raise ValueError(f"TrajectorySample.{f.name}: expected shape {want}, got {shape}")
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+class Trajectory(abc.ABC):
+    """Base class of desired platform trajectories.
+
+    Subclasses provide the attributes ``duration`` (motion time ``T`` [s]) and
+    ``settle`` (rest time after the motion [s]), the properties ``name`` and
+    ``peak_speed``, and :meth:`evaluate`.  After ``duration`` the platform
+    rests at its final pose.
+    """
+
+    duration: float
+    settle: float
+
+    @property
+    @abc.abstractmethod
+    def name(self) -> str:
+        """Short name of the trajectory (``"circle"``, ``"rotation"``, ...)."""
+
+    @property
+    @abc.abstractmethod
+    def peak_speed(self) -> float:
+        """Characteristic peak speed: [m/s] for translations, [rad/s] for rotations."""
+
+    @abc.abstractmethod
+    def evaluate(self, t: ArrayLike) -> TrajectorySample:
+        """Desired pose, twist and acceleration at times ``t`` [s], shape (n_t,)."""
+
+    @property
+    def t_end(self) -> float:
+        """End of the simulated window ``duration + settle`` [s]."""
+        return self.duration + self.settle
+
+    def time_grid(self, dt: float = 1e-3) -> FloatArray:
+        """Uniform times ``k dt`` [s] from 0 (included) up to ``t_end``.
+
+        ``t_end`` itself is included when it is a multiple of ``dt`` (to a
+        relative 1e-9); otherwise the grid stops at the last multiple below it.
+        """
+        dt = _check_scalar(type(self).__name__ + ".time_grid", "dt", dt, 0.0, math.inf, unit="s")
+        n = math.floor(self.t_end / dt * (1.0 + 1e-9) + 1e-9) + 1
+        return dt * np.arange(n, dtype=float)
+
+
+# ---------------------------------------------------------------------------- circle
+_CIRCLE_PEAK = 15.0 * math.pi / 4.0  # max of theta_dot * T
+
+
+@dataclass(frozen=True)
+class Circle(Trajectory):
+    """Circle of radius ``Rc`` in a plane tilted by ``beta`` about the x axis, ``R = I``.
+
+    ``p(t) = p0 + Rc [cos theta - 1, sin theta cos beta, sin theta sin beta]``
+    with the quintic time law, so the platform starts and ends at rest at
+    ``p0`` (MODEL.md, "Trajectories").
+
+    Parameters
+    ----------
+    vmax : float, optional
+        Peak linear speed [m/s], ``Rc 15 pi / (4 T)``.  Give exactly one of
+        ``vmax`` and ``duration`` (both are accepted only if they agree).
+    duration : float, optional
+        Motion time ``T`` [s].
+    radius : float
+        Circle radius ``Rc`` [m], > 0 (default 0.05).
+    tilt : float
+        Tilt ``beta`` of the circle plane about the base x axis [rad], in
+        ``[-pi, pi]`` (default ``pi/4``); see :meth:`from_degrees`.
+    center : array_like of 3 floats, optional
+        Start and end point ``p0`` [m]; ``None`` is home ``[0, 0, z0]``.  After
+        construction it is always a tuple.
+    z0 : float
+        Home height [m], > 0, used only when ``center`` is ``None``.
+    settle : float
+        Rest time after the motion [s], >= 0 (default 0.2).
+
+    Notes
+    -----
+    After construction both ``vmax`` and ``duration`` hold their values.  Use
+    :meth:`replace` (not :func:`dataclasses.replace`) to derive a modified
+    copy: it keeps ``duration`` unless ``vmax`` is given.
+    """
+
+    vmax: float | None = None
+    duration: float | None = None  # type: ignore[assignment]
+    radius: float = DEFAULT_RADIUS
+    tilt: float = DEFAULT_TILT
+    center: Any = None
+    z0: float = DEFAULT_Z0
+    settle: float = DEFAULT_SETTLE  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        own = "Circle"
+        radius = _check_scalar(own, "radius", self.radius, 0.0, math.inf, unit="m")
+        tilt = _check_scalar(own, "tilt", self.tilt, -math.pi, math.pi, lo_open=False, hi_open=False,
+                             unit="rad")
+        z0 = _check_scalar(own, "z0", self.z0, 0.0, math.inf, unit="m")
+        settle = _check_scalar(own, "settle", self.settle, 0.0, math.inf, lo_open=False, unit="s")
+        center = _check_center(own, self.center, z0)
+        if self.vmax is None and self.duration is None:
+            raise ParameterError("Circle: give exactly one of vmax [m/s] or duration [s], got neither")
+        if self.duration is not None:
+            duration = _check_scalar(own, "duration", self.duration, 0.0, math.inf, unit="s")
+            vmax_from_t = radius * _CIRCLE_PEAK / duration
+            if self.vmax is not None:
+                vmax = _check_scalar(own, "vmax", self.vmax, 0.0, math.inf, unit="m/s")
+                if not math.isclose(vmax, vmax_from_t, rel_tol=1e-12):
+                    raise ParameterError(
+                        f"Circle: give exactly one of vmax [m/s] or duration [s]; got vmax = {vmax!r} "
+                        f"and duration = {duration!r}, which implies vmax = {vmax_from_t!r}"
+                    )
+            vmax = vmax_from_t
+        else:
+            vmax = _check_scalar(own, "vmax", self.vmax, 0.0, math.inf, unit="m/s")
+            duration = radius * _CIRCLE_PEAK / vmax
+        for name, value in (("vmax", vmax), ("duration", duration), ("radius", radius), ("tilt", tilt),
+                            ("center", center), ("z0", z0), ("settle", settle)):
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_degrees(cls, *, tilt_deg: float = 45.0, **kwargs: Any) -> Circle:
+        """Build with the tilt in degrees [deg]; other fields as in the constructor."""
+        return cls(tilt=math.radians(float(tilt_deg)), **kwargs)
+
+    def replace(self, **changes: Any) -> Circle:
+        """A copy with some fields changed; keeps ``duration`` unless ``vmax`` is given."""
+        if "vmax" in changes and "duration" not in changes:
+            changes["duration"] = None
+        elif "vmax" not in changes:
+            changes["vmax"] = None
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def name(self) -> str:
+        return "circle"
+
+    @property
+    def peak_speed(self) -> float:
+        """Peak linear speed ``vmax`` [m/s]."""
+        return float(self.vmax)  # type: ignore[arg-type]
+
+    @property
+    def tilt_deg(self) -> float:
+        """Tilt ``beta`` [deg]."""
+        return math.degrees(self.tilt)
+
+    def evaluate(self, t: ArrayLike) -> TrajectorySample:
+        """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
+        t = _as_times(t)
+        th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
+        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+        cb, sb = math.cos(self.tilt), math.sin(self.tilt)
+        Rc = self.radius
+        e_r = np.hstack([c, s * cb, s * sb])  # radial direction (from the centre of the circle)
+        e_t = np.hstack([-s, c * cb, c * sb])  # tangent, d e_r / d theta
+        p = np.asarray(self.center) + Rc * (e_r - np.array([1.0, 0.0, 0.0]))
+        v = Rc * thd[:, None] * e_t
+        a = Rc * (thdd[:, None] * e_t - (thd**2)[:, None] * e_r)
+        n = t.shape[0]
+        zeros = np.zeros((n, 3))
+        return TrajectorySample(t=t, p=p, R=np.broadcast_to(np.eye(3), (n, 3, 3)), v=v, w=zeros, a=a,
+                                dw=zeros)
+
+
+# ---------------------------------------------------------------------------- rotation
+def _rotation_speed_profile(tau: FloatArray, amplitude: float) -> FloatArray:
+    """``T |w|`` as a function of ``tau = t/T`` for the rotation of amplitude ``A``.
+
+    With all three angles equal to ``phi = A sin theta`` the unit vectors of
+    :func:`euler_xyz_kinematics` satisfy ``u_x . u_y = u_y . e_z = 0`` and
+    ``u_x . e_z = -sin(phi)``, so ``|w| = |phi'| sqrt(3 - 2 sin phi)``.
+    """
+    theta = 2.0 * math.pi * tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+    theta_dot_T = 60.0 * math.pi * tau**2 * (1.0 - tau) ** 2
+    phi = amplitude * np.sin(theta)
+    return amplitude * np.abs(np.cos(theta)) * theta_dot_T * np.sqrt(3.0 - 2.0 * np.sin(phi))
+
+
+@functools.lru_cache(maxsize=64)
+def _rotation_peak_constant(amplitude: float) -> float:
+    """``wmax * T`` [rad] of the rotation: max over tau of ``T |w|`` (grid + bounded Brent)."""
+    tau = np.linspace(0.0, 1.0, 4001)
+    f = _rotation_speed_profile(tau, amplitude)
+    i = int(np.argmax(f))
+    h = tau[1] - tau[0]
+    res = minimize_scalar(lambda x: -float(_rotation_speed_profile(np.array(x), amplitude)),
+                          bounds=(max(tau[i] - h, 0.0), min(tau[i] + h, 1.0)), method="bounded",
+                          options={"xatol": 1e-13})
+    return max(float(-res.fun), float(f[i]))
+
+
+@dataclass(frozen=True)
+class Rotation(Trajectory):
+    """Pure rotation at fixed position: all XYZ angles equal ``A sin theta(t)``.
+
+    ``p = p0``, ``R = Rz(phi) Ry(phi) Rx(phi)`` with ``phi = A sin theta`` and
+    the quintic time law (MODEL.md, "Trajectories").
+
+    Parameters
+    ----------
+    wmax : float, optional
+        Peak norm of the angular velocity [rad/s].  Give exactly one of
+        ``wmax`` and ``duration`` (both are accepted only if they agree).
+    duration : float, optional
+        Motion time ``T`` [s].
+    amplitude : float
+        Angle amplitude ``A`` [rad], in ``(0, pi/2)`` (default 0.11831, chosen
+        in MODEL.md so the peak leg speed equals the circle's at the same T).
+    center : array_like of 3 floats, optional
+        Fixed position ``p0`` [m]; ``None`` is home ``[0, 0, z0]``.
+    z0 : float
+        Home height [m], > 0, used only when ``center`` is ``None``.
+    settle : float
+        Rest time after the motion [s], >= 0 (default 0.2).
+
+    Notes
+    -----
+    ``wmax = c(A) / T`` where ``c(A)`` is the maximum over ``tau`` of
+    ``A |cos theta| 60 pi tau^2 (1 - tau)^2 sqrt(3 - 2 sin(A sin theta))``,
+    computed numerically (grid and Brent refinement, relative accuracy about
+    1e-12); ``c(0.11831) = 2.41577`` to the digits of MODEL.md.
+    """
+
+    wmax: float | None = None
+    duration: float | None = None  # type: ignore[assignment]
+    amplitude: float = DEFAULT_AMPLITUDE
+    center: Any = None
+    z0: float = DEFAULT_Z0
+    settle: float = DEFAULT_SETTLE  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        own = "Rotation"
+        amplitude = _check_scalar(own, "amplitude", self.amplitude, 0.0, math.pi / 2.0, unit="rad")
+        z0 = _check_scalar(own, "z0", self.z0, 0.0, math.inf, unit="m")
+        settle = _check_scalar(own, "settle", self.settle, 0.0, math.inf, lo_open=False, unit="s")
+        center = _check_center(own, self.center, z0)
+        c = _rotation_peak_constant(amplitude)
+        if self.wmax is None and self.duration is None:
+            raise ParameterError("Rotation: give exactly one of wmax [rad/s] or duration [s], got neither")
+        if self.duration is not None:
+            duration = _check_scalar(own, "duration", self.duration, 0.0, math.inf, unit="s")
+            wmax_from_t = c / duration
+            if self.wmax is not None:
+                wmax = _check_scalar(own, "wmax", self.wmax, 0.0, math.inf, unit="rad/s")
+                if not math.isclose(wmax, wmax_from_t, rel_tol=1e-12):
+                    raise ParameterError(
+                        f"Rotation: give exactly one of wmax [rad/s] or duration [s]; got wmax = {wmax!r} "
+                        f"and duration = {duration!r}, which implies wmax = {wmax_from_t!r}"
+                    )
+            wmax = wmax_from_t
+        else:
+            wmax = _check_scalar(own, "wmax", self.wmax, 0.0, math.inf, unit="rad/s")
+            duration = c / wmax
+        for name, value in (("wmax", wmax), ("duration", duration), ("amplitude", amplitude),
+                            ("center", center), ("z0", z0), ("settle", settle)):
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def from_degrees(cls, *, amplitude_deg: float, **kwargs: Any) -> Rotation:
+        """Build with the amplitude in degrees [deg]; other fields as in the constructor."""
+        return cls(amplitude=math.radians(float(amplitude_deg)), **kwargs)
+
+    def replace(self, **changes: Any) -> Rotation:
+        """A copy with some fields changed; keeps ``duration`` unless ``wmax`` is given."""
+        if "wmax" in changes and "duration" not in changes:
+            changes["duration"] = None
+        elif "wmax" not in changes:
+            changes["wmax"] = None
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def name(self) -> str:
+        return "rotation"
+
+    @property
+    def peak_speed(self) -> float:
+        """Peak angular speed ``wmax`` [rad/s]."""
+        return float(self.wmax)  # type: ignore[arg-type]
+
+    @property
+    def peak_rate_constant(self) -> float:
+        """``wmax * T`` [rad], independent of ``T``."""
+        return _rotation_peak_constant(self.amplitude)
+
+    def evaluate(self, t: ArrayLike) -> TrajectorySample:
+        """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
+        t = _as_times(t)
+        th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
+        A = self.amplitude
+        phi = A * np.sin(th)
+        dphi = A * np.cos(th) * thd
+        ddphi = A * (np.cos(th) * thdd - np.sin(th) * thd**2)
+        ones = np.ones((1, 3))
+        R, w, dw = euler_xyz_kinematics(phi[:, None] * ones, dphi[:, None] * ones, ddphi[:, None] * ones)
+        n = t.shape[0]
+        zeros = np.zeros((n, 3))
+        p = np.broadcast_to(np.asarray(self.center), (n, 3))
+        return TrajectorySample(t=t, p=p, R=R, v=zeros, w=w, a=zeros, dw=dw)
+
+
+# ---------------------------------------------------------------------------- CSV trajectories
+def _fd_derivatives(t: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Three-point first and second derivatives of ``y (n, m)`` at the interior points of ``t``."""
+    h1 = (t[1:-1] - t[:-2])[:, None]
+    h2 = (t[2:] - t[1:-1])[:, None]
+    y0, y1, y2 = y[:-2], y[1:-1], y[2:]
+    d1 = -h2 / (h1 * (h1 + h2)) * y0 + (h2 - h1) / (h1 * h2) * y1 + h1 / (h2 * (h1 + h2)) * y2
+    d2 = 2.0 * (y0 / (h1 * (h1 + h2)) - y1 / (h1 * h2) + y2 / (h2 * (h1 + h2)))
+    return d1, d2
+
+
+class CsvTrajectory(Trajectory):
+    """A user trajectory interpolated by quintic splines of position and XYZ angles.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times [s]: at least 6, finite, strictly increasing, starting at 0.
+    p : array_like, shape (n, 3)
+        Positions [m].
+    angles : array_like, shape (n, 3)
+        Fixed-axis XYZ angles (roll, pitch, yaw) = ``(a, b, g)`` [rad],
+        ``R = Rz(g) Ry(b) Rx(a)``.  They are unwrapped (2 pi jumps removed)
+        before interpolation, which does not change ``R``.
+    settle : float
+        Rest time after the last sample [s], >= 0 (default 0.2).
+    name : str
+        Name of the trajectory (default ``"csv"``).
+    bc : {"not-a-knot", "rest"}
+        End conditions of the splines: ``"not-a-knot"`` (default) or
+        ``"rest"`` (zero first and second derivatives at both ends).
+    derivative_rtol : float
+        Tolerance of the spline check (default 0.25), see Notes.
+    on_check_failure : {"raise", "warn", "ignore"}
+        What to do when the spline check fails (default ``"raise"``).
+
+    Notes
+    -----
+    The interpolant is :func:`scipy.interpolate.make_interp_spline` with
+    ``k = 5`` (C4 splines); velocity and acceleration are its analytic
+    derivatives, and ``w``, ``dw`` follow from the angle derivatives with
+    :func:`euler_xyz_kinematics`.  Outside ``[0, t[-1]]`` the pose is held at
+    the end value and the twist and acceleration are zero, so ``duration`` is
+    ``t[-1]``; a :class:`TrajectoryWarning` is issued when the spline is not
+    at rest at an end (speed above ``1e-3`` of its peak, plus 1e-9).
+
+    *Spline check.*  An interpolating spline through noisy or kinked data
+    rings: its derivatives oscillate between the samples.  The velocity and
+    acceleration of the spline are compared with finite differences of the
+    data: at interior samples with the three-point formulas (velocity and
+    acceleration), at the midpoints of the intervals with the secant slope
+    (velocity).  Per group (positions, angles) the check fails when
+    ``max |spline - fd| > derivative_rtol * max |fd| + atol`` with
+    ``atol = 1e-6`` [m/s or rad/s] for velocity and 1e-3 [m/s^2 or rad/s^2]
+    for acceleration.  Smooth data sampled finely passes with a wide margin
+    (the finite-difference error is O(h^2)); data too coarse for its
+    curvature may fail too: resample it more finely, or relax the check.
+    """
+
+    def __init__(
+        self,
+        t: ArrayLike,
+        p: ArrayLike,
+        angles: ArrayLike,
+        *,
+        settle: float = DEFAULT_SETTLE,
+        name: str = "csv",
+        bc: Literal["not-a-knot", "rest"] = "not-a-knot",
+        derivative_rtol: float = 0.25,
+        on_check_failure: Literal["raise", "warn", "ignore"] = "raise",
+    ) -> None:
+        own = "CsvTrajectory"
+        t_arr = np.asarray(t, dtype=float)
+        p_arr = np.asarray(p, dtype=float)
+        ang = np.asarray(angles, dtype=float)
+        if t_arr.ndim != 1:
+            raise CsvFormatError(f"{own}: t must be 1-D, got shape {t_arr.shape}")
+        n = t_arr.shape[0]
+        for label, arr in (("p", p_arr), ("angles", ang)):
+            if arr.shape != (n, 3):
+                raise CsvFormatError(f"{own}: {label} must have shape ({n}, 3), got {arr.shape}")
+        if n < 6:
+            raise CsvFormatError(f"{own}: a quintic spline needs at least 6 samples, got {n}")
+        for label, arr in (("t", t_arr), ("p", p_arr), ("angles", ang)):
+            bad = ~np.isfinite(arr)
+            if np.any(bad):
+                row = int(np.flatnonzero(bad.reshape(n, -1).any(axis=1))[0])
+                raise CsvFormatError(f"{own}: {label} has a NaN or infinite value in sample {row}")
+        if t_arr[0] != 0.0:
+            raise CsvFormatError(
+                f"{own}: the first time must be 0 s, got {float(t_arr[0])!r} s; subtract it from the time column "
+                "(simulations start at t = 0 with the robot at the first pose)"
+            )
+        steps = np.diff(t_arr)
+        if np.any(steps <= 0.0):
+            k = int(np.flatnonzero(steps <= 0.0)[0])
+            raise CsvFormatError(
+                f"{own}: times must be strictly increasing; sample {k + 1} (t = {float(t_arr[k + 1])!r} s) "
+                f"follows t = {float(t_arr[k])!r} s"
+            )
+        if bc not in ("not-a-knot", "rest"):
+            raise ValueError(f"{own}.bc = {bc!r} must be 'not-a-knot' or 'rest'")
+        if on_check_failure not in ("raise", "warn", "ignore"):
+            raise ValueError(f"{own}.on_check_failure = {on_check_failure!r} must be 'raise', 'warn' or 'ignore'")
+        self.settle = _check_scalar(own, "settle", settle, 0.0, math.inf, lo_open=False, unit="s")
+        self.derivative_rtol = _check_scalar(own, "derivative_rtol", derivative_rtol, 0.0, math.inf,
+                                             unit="-")
+        self.duration = float(t_arr[-1])
+        self.bc = bc
+        self._name = str(name)
+        ang = np.unwrap(ang, axis=0)
+        self._t = _readonly(t_arr)
+        self._p = _readonly(p_arr)
+        self._angles = _readonly(ang)
+        bc_type: Any = None
+        if bc == "rest":
+            zero = [(1, np.zeros(3)), (2, np.zeros(3))]
+            bc_type = (zero, zero)
+        self._spline_p = make_interp_spline(t_arr, p_arr, k=5, bc_type=bc_type)
+        self._spline_a = make_interp_spline(t_arr, ang, k=5, bc_type=bc_type)
+        problems = self._check_spline()
+        if problems and on_check_failure != "ignore":
+            msg = (f"{own} '{self._name}': the quintic spline disagrees with finite differences of the "
+                   f"data ({'; '.join(problems)}); the data are probably noisy, kinked or too coarse. "
+                   "Smooth or resample them, or pass derivative_rtol / on_check_failure")
+            if on_check_failure == "raise":
+                raise CsvFormatError(msg)
+            warnings.warn(msg, TrajectoryWarning, stacklevel=2)
+        self._peak, self._peak_w = self._dense_peak_speeds()
+        self._check_rest_ends()
+
+    # ---------------------------------------------------------------- construction from / checks
+    @classmethod
+    def from_csv(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        angles: Literal["deg", "rad"] | None = None,
+        settle: float = DEFAULT_SETTLE,
+        **kwargs: Any,
+    ) -> CsvTrajectory:
+        """Read a trajectory from a CSV file with a header row.
+
+        Parameters
+        ----------
+        path : str or path-like
+            CSV file with the header ``t,x,y,z,roll,pitch,yaw`` (any column
+            order; ``t`` [s], ``x, y, z`` [m], roll/pitch/yaw the fixed-axis
+            XYZ angles ``a, b, g``), or ``t,x,y,z,roll_deg,pitch_deg,yaw_deg``.
+            Columns are named exactly; unknown or missing names are errors.
+        angles : {"deg", "rad"}, optional
+            Unit of ``roll, pitch, yaw``.  Default: radians for the plain
+            names, degrees for the ``_deg`` names (``"rad"`` with ``_deg``
+            names is an error).
+        settle : float
+            Rest time after the last sample [s], >= 0 (default 0.2).
+        **kwargs
+            ``bc``, ``derivative_rtol``, ``on_check_failure``, ``name``: as in
+            :class:`CsvTrajectory` (``name`` defaults to the file stem).
+
+        Returns
+        -------
+        CsvTrajectory
+
+        Raises
+        ------
+        CsvFormatError
+            Missing, misspelt, duplicated or unknown columns (with the closest
+            valid name), fewer than 6 rows, non-numeric / NaN / infinite values
+            (with the line number), a first time other than 0, non-increasing
+            times, or a spline that fails the derivative check.
+        """
+        path = Path(path)
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            rows = [(i + 1, row) for i, row in enumerate(csv.reader(fh))]
+        rows = [(line, row) for line, row in rows if any(cell.strip() for cell in row)]
+        if not rows:
+            raise CsvFormatError(f"{path}: empty file; expected a header row {','.join(CSV_COLUMNS)}")
+        _, header_raw = rows[0]
+        header = [h.strip() for h in header_raw]
+        columns, in_degrees = _resolve_columns(header, angles, path)
+        data = np.empty((len(rows) - 1, 7))
+        for r, (line, row) in enumerate(rows[1:]):
+            if len(row) != len(header):
+                raise CsvFormatError(f"{path}, line {line}: expected {len(header)} values, got {len(row)}")
+            for j, col in enumerate(columns):
+                cell = row[header.index(col)].strip()
+                try:
+                    value = float(cell)
+                except ValueError:
+                    raise CsvFormatError(f"{path}, line {line}, column {col!r}: {cell!r} is not a number") \
+                        from None
+                if not math.isfinite(value):
+                    raise CsvFormatError(f"{path}, line {line}, column {col!r}: value {cell!r} is not finite")
+                data[r, j] = value
+        if data.shape[0] < 6:
+            raise CsvFormatError(
+                f"{path}: a quintic spline needs at least 6 data rows, got {data.shape[0]}"
+            )
+        ang = data[:, 4:7]
+        if in_degrees:
+            ang = np.radians(ang)
+        kwargs.setdefault("name", path.stem)
+        try:
+            return cls(data[:, 0], data[:, 1:4], ang, settle=settle, **kwargs)
+        except CsvFormatError as exc:
+            raise CsvFormatError(f"{path}: {exc}") from None
+
+    def _check_spline(self) -> list[str]:
+        t = self._t
+        problems = []
+        mid = 0.5 * (t[1:] + t[:-1])
+        for label, y, spl, unit in (("position", self._p, self._spline_p, "m"),
+                                    ("angles", self._angles, self._spline_a, "rad")):
+            d1, d2 = _fd_derivatives(t, y)
+            secant = np.diff(y, axis=0) / np.diff(t)[:, None]
+            v_ref = np.concatenate([d1, secant])
+            v_spl = np.concatenate([spl(t[1:-1], 1), spl(mid, 1)])
+            a_spl = spl(t[1:-1], 2)
+            err_v = float(np.max(np.abs(v_spl - v_ref)))
+            err_a = float(np.max(np.abs(a_spl - d2)))
+            tol_v = self.derivative_rtol * float(np.max(np.abs(v_ref))) + 1e-6
+            tol_a = self.derivative_rtol * float(np.max(np.abs(d2))) + 1e-3
+            if err_v > tol_v:
+                problems.append(f"{label} velocity off by {err_v:.3g} {unit}/s > {tol_v:.3g}")
+            if err_a > tol_a:
+                problems.append(f"{label} acceleration off by {err_a:.3g} {unit}/s^2 > {tol_a:.3g}")
+        return problems
+
+    def _dense_peak_speeds(self) -> tuple[float, float]:
+        t = self._t
+        fine = np.linspace(t[:-1], t[1:], 5, endpoint=False, axis=1).ravel()
+        fine = np.append(fine, t[-1])
+        v = np.linalg.norm(self._spline_p(fine, 1), axis=1)
+        w = np.linalg.norm(euler_xyz_kinematics(self._spline_a(fine), self._spline_a(fine, 1))[1], axis=1)
+        return float(np.max(v)), float(np.max(w))
+
+    def _check_rest_ends(self) -> None:
+        ends = np.array([0.0, self.duration])
+        v = np.linalg.norm(self._spline_p(ends, 1), axis=1)
+        w = np.linalg.norm(euler_xyz_kinematics(self._spline_a(ends), self._spline_a(ends, 1))[1], axis=1)
+        w_peak = self._peak_w
+        for k, where in enumerate(("start", "end")):
+            if v[k] > 1e-3 * self._peak + 1e-9 or w[k] > 1e-3 * w_peak + 1e-9:
+                warnings.warn(
+                    f"CsvTrajectory '{self._name}': not at rest at the {where} (|v| = {v[k]:.3g} m/s, "
+                    f"|w| = {w[k]:.3g} rad/s); the desired twist jumps there, since the robot starts at "
+                    "rest and the pose is held after the last sample",
+                    TrajectoryWarning,
+                    stacklevel=3,
+                )
+
+    # ---------------------------------------------------------------- Trajectory interface
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def peak_speed(self) -> float:
+        """Peak linear speed [m/s] of the spline (5 points per data interval)."""
+        return self._peak
+
+    @property
+    def peak_angular_speed(self) -> float:
+        """Peak angular speed [rad/s] of the spline (5 points per data interval)."""
+        return self._peak_w
+
+    @property
+    def times(self) -> FloatArray:
+        """Sample times of the data [s]."""
+        return self._t
+
+    @property
+    def positions(self) -> FloatArray:
+        """Sampled positions [m], shape (n, 3)."""
+        return self._p
+
+    @property
+    def angles(self) -> FloatArray:
+        """Sampled XYZ angles (unwrapped) [rad], shape (n, 3)."""
+        return self._angles
+
+    def evaluate(self, t: ArrayLike) -> TrajectorySample:
+        """Pose, twist and acceleration from the splines at times ``t`` [s], shape (n_t,)."""
+        t = _as_times(t)
+        tc = np.clip(t, 0.0, self.duration)
+        inside = ((t >= 0.0) & (t <= self.duration))[:, None]
+        p = self._spline_p(tc)
+        v = np.where(inside, self._spline_p(tc, 1), 0.0)
+        a = np.where(inside, self._spline_p(tc, 2), 0.0)
+        ang = self._spline_a(tc)
+        rates = np.where(inside, self._spline_a(tc, 1), 0.0)
+        accs = np.where(inside, self._spline_a(tc, 2), 0.0)
+        R, w, dw = euler_xyz_kinematics(ang, rates, accs)
+        return TrajectorySample(t=t, p=p, R=R, v=v, w=w, a=a, dw=dw)
+
+
+def _resolve_columns(
+    header: Sequence[str], angles: str | None, path: Path
+) -> tuple[tuple[str, ...], bool]:
+    """Pick the column set of a CSV header; return it and whether angles are in degrees."""
+    if angles not in (None, "deg", "rad"):
+        raise ValueError(f"angles = {angles!r} must be 'deg', 'rad' or None")
+    dupes = sorted({h for h in header if header.count(h) > 1})
+    if dupes:
+        raise CsvFormatError(f"{path}: duplicated column(s) {', '.join(map(repr, dupes))}")
+    has_deg = any(h in CSV_COLUMNS_DEG[4:] for h in header)
+    has_rad = any(h in CSV_COLUMNS[4:] for h in header)
+    if has_deg and has_rad:
+        raise CsvFormatError(
+            f"{path}: mixed angle columns; use either roll,pitch,yaw or roll_deg,pitch_deg,yaw_deg"
+        )
+    columns = CSV_COLUMNS_DEG if has_deg else CSV_COLUMNS
+    if has_deg and angles == "rad":
+        raise CsvFormatError(f"{path}: angles='rad' contradicts the column names {', '.join(CSV_COLUMNS_DEG[4:])}")
+    missing = [c for c in columns if c not in header]
+    unknown = [h for h in header if h not in columns]
+    if missing or unknown:
+        parts = []
+        for m in missing:
+            close = difflib.get_close_matches(m, [u for u in unknown], n=1, cutoff=0.5)
+            close += [u for u in unknown if u.lower() == m.lower() and u not in close]
+            hint = f" (found {close[0]!r}: misspelt?)" if close else ""
+            parts.append(f"missing column {m!r}{hint}")
+        for u in unknown:
+            close = difflib.get_close_matches(u.lower(), list(columns), n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            parts.append(f"unknown column {u!r}{hint}")
+        raise CsvFormatError(
+            f"{path}: {'; '.join(parts)}. Expected the header {','.join(CSV_COLUMNS)} "
+            f"(or {','.join(CSV_COLUMNS_DEG)})"
+        )
+    return columns, has_deg or angles == "deg"
+
+
+def to_csv(
+    path: str | os.PathLike[str],
+    trajectory: Trajectory,
+    times: ArrayLike | None = None,
+    *,
+    angles: Literal["deg", "rad"] = "rad",
+) -> Path:
+    """Write samples of any trajectory in the format read by :meth:`CsvTrajectory.from_csv`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output file (overwritten).
+    trajectory : Trajectory
+        Trajectory to sample.
+    times : array_like, shape (n_t,), optional
+        Sample times [s]; default ``trajectory.time_grid(1e-3)`` (1 ms over
+        ``[0, t_end]``).  To be readable back they must start at 0.
+    angles : {"rad", "deg"}
+        Write ``roll,pitch,yaw`` [rad] (default) or ``roll_deg,...`` [deg].
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+
+    Notes
+    -----
+    Angles are extracted from ``R`` with :func:`euler_xyz_from_matrix` and
+    unwrapped over time; values are written with 17 significant digits.
+    """
+    if angles not in ("deg", "rad"):
+        raise ValueError(f"angles = {angles!r} must be 'deg' or 'rad'")
+    t = trajectory.time_grid(1e-3) if times is None else _as_times(times)
+    sample = trajectory.evaluate(t)
+    ang = np.unwrap(euler_xyz_from_matrix(sample.R), axis=0)
+    columns = CSV_COLUMNS
+    if angles == "deg":
+        ang = np.degrees(ang)
+        columns = CSV_COLUMNS_DEG
+    data = np.column_stack([t, sample.p, ang])
+    path = Path(path)
+    np.savetxt(path, data, fmt="%.17g", delimiter=",", header=",".join(columns), comments="")
+    return path
+
+
+# ---------------------------------------------------------------------------- leg space
+@dataclass(frozen=True, eq=False)
+class JointReference:
+    """Desired leg lengths and their derivatives.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_t,)
+        Times [s].
+    q, qdot, qddot : ndarray, shape (n_t, 6) for a single robot
+        Leg lengths [m], rates [m/s] and accelerations [m/s^2] (a batch of
+        robots adds the axes of :mod:`stewart_uq.kinematics`).
+    """
+
+    t: FloatArray
+    q: FloatArray
+    qdot: FloatArray
+    qddot: FloatArray
+
+
+def joint_reference(
+    trajectory: Trajectory, params: RobotParameters, t: ArrayLike | None = None
+) -> JointReference:
+    """Desired leg lengths, rates and accelerations of a trajectory (inverse kinematics).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Desired platform motion.
+    params : RobotParameters
+        Geometry used for the inverse kinematics (normally the nominal one).
+    t : array_like, shape (n_t,), optional
+        Times [s]; default ``trajectory.time_grid(1e-3)``.
+
+    Returns
+    -------
+    JointReference
+        ``q = leg_lengths(p, R)``, ``qdot = J^T [v; w]`` and ``qddot`` from
+        :func:`stewart_uq.kinematics.leg_accelerations`.
+    """
+    from .kinematics import jacobian, leg_accelerations, leg_lengths
+
+    t_arr = trajectory.time_grid(1e-3) if t is None else _as_times(t)
+    s = trajectory.evaluate(t_arr)
+    q = np.asarray(leg_lengths(params, s.p, s.R))
+    J = np.asarray(jacobian(params, s.p, s.R))
+    twist = np.concatenate([s.v, s.w], axis=-1)
+    qdot = np.einsum("...ji,...j->...i", J, twist)
+    qddot = np.asarray(leg_accelerations(params, s.p, s.R, s.v, s.w, s.a, s.dw))
+    return JointReference(t=_readonly(t_arr), q=_readonly(q), qdot=_readonly(qdot), qddot=_readonly(qddot))
+
+
+@dataclass(frozen=True, eq=False)
+class WorkspaceSummary:
+    """Result of a passed :func:`check_workspace`.
+
+    Attributes
+    ----------
+    leg_range : ndarray, shape (6, 2)
+        Allowed ``[min, max]`` length of each leg [m].
+    q_min, q_max : ndarray, shape (6,)
+        Extreme leg lengths over the grid [m].
+    max_condition : float
+        Largest condition number of the Jacobian over the grid [-].
+    t_max_condition : float
+        Time of ``max_condition`` [s].
+    """
+
+    leg_range: FloatArray
+    q_min: FloatArray
+    q_max: FloatArray
+    max_condition: float
+    t_max_condition: float
+
+
+def check_workspace(
+    trajectory: Trajectory,
+    params: RobotParameters,
+    t: ArrayLike | None = None,
+    *,
+    leg_range: tuple[ArrayLike, ArrayLike] | None = None,
+    max_condition: float = 1e4,
+) -> WorkspaceSummary:
+    """Check that a trajectory keeps the legs in range and away from singular poses.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Desired platform motion.
+    params : RobotParameters
+        A single robot (not a batch).
+    t : array_like, shape (n_t,), optional
+        Times [s]; default ``trajectory.time_grid(1e-3)`` (1 ms over ``[0, t_end]``).
+    leg_range : (low, high), optional
+        Allowed leg lengths [m], scalars or arrays of 6 (one per leg).  Default
+        ``(0.6 l_home, 1.4 l_home)`` with ``l_home`` the leg lengths of
+        ``params`` at its home pose ``p = [0, 0, params.z0]``, ``R = I``
+        (0.53247 m for :meth:`RobotParameters.paper`).
+    max_condition : float
+        Largest allowed 2-norm condition number of the Jacobian
+        ``J = [[s_i], [P_i x s_i]]`` (default 1e4).  ``J`` mixes unitless and
+        [m] rows, so this number depends on the unit of length.
+
+    Returns
+    -------
+    WorkspaceSummary
+        Extreme leg lengths and the worst condition number.
+
+    Raises
+    ------
+    WorkspaceError
+        At the first time of the grid where a leg length leaves ``leg_range``
+        (naming that time [s] and the leg, 1-based) or the condition number
+        exceeds ``max_condition``; a leg-length violation is reported first
+        when both happen at the same time.
+    """
+    from .kinematics import jacobian, leg_lengths
+
+    if params.is_batch:
+        raise ValueError("check_workspace takes a single robot; loop over params.sample(i) for a batch")
+    max_condition = _check_scalar("check_workspace", "max_condition", max_condition, 1.0, math.inf,
+                                  lo_open=False)
+    if leg_range is None:
+        l_home = np.asarray(leg_lengths(params, np.array([0.0, 0.0, float(params.z0)]), np.eye(3)),
+                            dtype=float).reshape(6)
+        lo, hi = 0.6 * l_home, 1.4 * l_home
+    else:
+        lo = np.broadcast_to(np.asarray(leg_range[0], dtype=float), (6,))
+        hi = np.broadcast_to(np.asarray(leg_range[1], dtype=float), (6,))
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo >= 0.0)
+                and np.all(lo < hi)):
+            raise ValueError(f"check_workspace: leg_range = {leg_range!r} must satisfy 0 <= low < high [m]")
+    t_arr = trajectory.time_grid(1e-3) if t is None else _as_times(t)
+    s = trajectory.evaluate(t_arr)
+    q = np.asarray(leg_lengths(params, s.p, s.R), dtype=float).reshape(-1, 6)
+    J = np.asarray(jacobian(params, s.p, s.R), dtype=float).reshape(-1, 6, 6)
+    sv = np.linalg.svd(J, compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(sv[:, -1] > 0.0, sv[:, 0] / sv[:, -1], np.inf)
+    out_of_range = (q < lo) | (q > hi) | ~np.isfinite(q)
+    singular = ~(cond <= max_condition)
+    bad_len = np.flatnonzero(out_of_range.any(axis=1))
+    bad_sing = np.flatnonzero(singular)
+    k_len = int(bad_len[0]) if bad_len.size else None
+    k_sing = int(bad_sing[0]) if bad_sing.size else None
+    if k_len is not None and (k_sing is None or k_len <= k_sing):
+        leg = int(np.flatnonzero(out_of_range[k_len])[0])
+        raise WorkspaceError(
+            f"{trajectory.name}: leg {leg + 1} is {q[k_len, leg]:.6g} m long at t = {t_arr[k_len]:.6g} s, "
+            f"outside the allowed range [{lo[leg]:.6g}, {hi[leg]:.6g}] m",
+            time=float(t_arr[k_len]), leg=leg + 1, kind="leg_length", value=float(q[k_len, leg]),
+        )
+    if k_sing is not None:
+        raise WorkspaceError(
+            f"{trajectory.name}: near-singular pose at t = {t_arr[k_sing]:.6g} s, condition number of the "
+            f"Jacobian {cond[k_sing]:.6g} > max_condition = {max_condition:g}",
+            time=float(t_arr[k_sing]), leg=None, kind="singular", value=float(cond[k_sing]),
+        )
+    k = int(np.argmax(cond))
+    return WorkspaceSummary(
+        leg_range=_readonly(np.stack([lo, hi], axis=1)),
+        q_min=_readonly(q.min(axis=0)),
+        q_max=_readonly(q.max(axis=0)),
+        max_condition=float(cond[k]),
+        t_max_condition=float(t_arr[k]),
+    )

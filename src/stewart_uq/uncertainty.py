@@ -1,0 +1,822 @@
+"""Uncertain parameters (paper eq. 8) and sampling of the unit hypercube.
+
+An uncertain parameter follows the multiplicative model of eq. (8) of the seed paper,
+
+.. math:: a(\\theta) = a_0 \\, (1 + \\delta_a \\, \\xi(\\theta)),
+
+with :math:`a_0` the mean (nominal) value, :math:`\\delta_a` the *dispersion level* (a coefficient of
+variation, given as a fraction: 0.1 % is ``0.001``) and :math:`\\xi` a unit random variable.  Samples are
+drawn in the unit hypercube ``(0, 1)^k`` (Latin hypercube by default, as in the paper, section 3) and
+mapped to physical values through the inverse CDF of :math:`\\xi` (:meth:`UncertaintyModel.ppf`).
+
+The objects of this module are the protocol the Monte Carlo and Sobol layers use: anything with a
+``names`` attribute and a ``ppf(u)`` method mapping an ``(N, k)`` array of unit-cube values to physical
+values (see :class:`SupportsPPF`).
+
+Reproducibility
+---------------
+Every random function takes an explicit ``seed`` (an ``int`` or a :class:`numpy.random.Generator`);
+there is no global random state and ``seed=None`` is refused.  The samples of a design are drawn *once for
+the whole design* (:func:`sample`) and later split into chunks by slicing (``samples.params[i:j]``), so the
+chunk size, the executor or a resumed run never change the numbers.  Drawing each chunk with its own call
+would break the Latin hypercube stratification and make results depend on the chunking.
+
+References
+----------
+.. [1] Seed paper (``shared/seed``), section 3, eq. (8), and Table 2 (dispersion levels).
+.. [2] ``shared/MODEL.md``, section "Uncertainty and sensitivity".
+.. [3] M. D. McKay, R. J. Beckman, W. J. Conover, "A comparison of three methods for selecting values of
+   input variables in the analysis of output from a computer code", Technometrics 21 (1979) 239-245.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import inspect
+import math
+import numbers
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal, Protocol, overload, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import stats
+from scipy.stats import qmc
+
+from .params import FIELD_RANGES, ParameterError, RobotParameters
+
+if TYPE_CHECKING:  # pragma: no cover
+    import xarray as xr
+
+__all__ = [
+    "DISTRIBUTIONS",
+    "SAMPLING_METHODS",
+    "Samples",
+    "SupportsPPF",
+    "UncertainParameter",
+    "UncertaintyModel",
+    "sample",
+    "sample_unit",
+]
+
+#: Distributions of the unit variable xi of eq. (8).
+DISTRIBUTIONS: tuple[str, ...] = ("normal", "uniform", "truncnormal")
+#: Designs of the unit hypercube accepted by :func:`sample_unit`.
+SAMPLING_METHODS: tuple[str, ...] = ("lhs", "random", "sobol")
+
+_SQRT3 = math.sqrt(3.0)
+#: Smallest and largest unit-cube values handed to an inverse CDF (an exact 0 has probability 2**-53).
+_U_LOW = float(np.nextafter(0.0, 1.0))
+_U_HIGH = float(np.nextafter(1.0, 0.0))
+
+Distribution = Literal["normal", "uniform", "truncnormal"]
+Method = Literal["lhs", "random", "sobol"]
+OnInvalid = Literal["raise", "flag"]
+Seed = int | np.integer | np.random.Generator
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+def _suggest(word: str, choices: Iterable[str]) -> str:
+    """A ``" Did you mean 'x'?"`` hint, or an empty string."""
+    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
+    return f" Did you mean {close[0]!r}?" if close else ""
+
+
+def _range_text(name: str) -> str:
+    lo, hi, lo_open, hi_open, unit = FIELD_RANGES[name]
+    return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'} {unit}"
+
+
+def _in_range(name: str, arr: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Element-wise: is ``arr`` finite and inside ``FIELD_RANGES[name]``?"""
+    lo, hi, lo_open, hi_open, _ = FIELD_RANGES[name]
+    ok = np.isfinite(arr)
+    ok &= (arr > lo) if lo_open else (arr >= lo)
+    ok &= (arr < hi) if hi_open else (arr <= hi)
+    return ok
+
+
+def _as_float(owner: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{owner}.{name} = {value!r} is not a real number")
+    return float(value)
+
+
+def _check_unit(u: ArrayLike, what: str) -> NDArray[np.float64]:
+    arr = np.asarray(u, dtype=float)
+    bad = ~((arr > 0.0) & (arr < 1.0))
+    if np.any(bad):
+        flat = np.flatnonzero(bad)
+        raise ValueError(
+            f"{what}: unit-cube value {float(arr.ravel()[flat[0]])!r} (flat index {flat[0]}; {flat.size} invalid) "
+            "is outside the open interval (0, 1)"
+        )
+    return arr
+
+
+def _make_rng(seed: Any, where: str) -> np.random.Generator:
+    """A Generator from an explicit seed; ``None`` (fresh OS entropy) is refused."""
+    if seed is None:
+        raise TypeError(
+            f"{where}: seed must be given explicitly (an int or a numpy.random.Generator); "
+            "None would draw unrepeatable numbers"
+        )
+    if isinstance(seed, np.random.Generator):
+        return seed
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"{where}: seed = {seed!r} must be an int or a numpy.random.Generator")
+    if int(seed) < 0:
+        raise ValueError(f"{where}: seed = {seed!r} is outside the allowed range [0, inf)")
+    return np.random.default_rng(int(seed))
+
+
+def _qmc_engine(cls: type[qmc.QMCEngine], d: int, rng: np.random.Generator, **kwargs: Any) -> qmc.QMCEngine:
+    """Build a scipy QMC engine with ``rng=`` (scipy >= 1.15) or ``seed=`` (older scipy)."""
+    if "rng" in inspect.signature(cls.__init__).parameters:
+        return cls(d=d, rng=rng, **kwargs)
+    return cls(d=d, seed=rng, **kwargs)  # pragma: no cover - scipy < 1.15
+
+
+@runtime_checkable
+class SupportsPPF(Protocol):
+    """What the Monte Carlo and Sobol layers need of an input model.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Names of the ``k`` inputs, in column order.
+    """
+
+    @property
+    def names(self) -> tuple[str, ...]: ...
+
+    def ppf(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Map unit-cube values of shape ``(N, k)`` to physical values of shape ``(N, k)``."""
+        ...
+
+
+# ---------------------------------------------------------------------------------------------- parameter
+@dataclass(frozen=True)
+class UncertainParameter:
+    """One uncertain parameter, ``a = a0 (1 + delta xi)`` (paper eq. 8).
+
+    Parameters
+    ----------
+    name : str
+        Field of :class:`~stewart_uq.params.RobotParameters` (``rp``, ``phi_p``, ``rb``, ``phi_b``, ``s``,
+        ``r_leg_u``, ``r_leg_d``, ``rho_p``, ``rho_l``, ``hp``, ``cu``, ``cp``, ``cs``, ``z0``, ``g``, ``mp``).
+    mean : float or None, optional
+        Mean (nominal) value ``a0`` in the SI unit of the field [field unit; angles in rad].  ``None``
+        (default) takes it from the base robot when the parameter is used in an :class:`UncertaintyModel`
+        (for ``mp`` with ``base.mp is None``: the platform-cylinder mass ``base.platform_cylinder_mass()``).
+    dispersion : float
+        Required.  Dispersion level ``delta`` [-] as a fraction (0.1 % is ``0.001``), >= 0.  For every distribution
+        it is the coefficient of variation of ``a`` (standard deviation ``a0 * delta``), except for
+        ``"truncnormal"`` where it is that of the parent normal (see Notes).
+    distribution : {"normal", "uniform", "truncnormal"}, optional
+        Law of the unit variable ``xi``.  ``"normal"`` (default, the paper): ``xi ~ N(0, 1)``.
+        ``"uniform"``: ``xi ~ U[-sqrt(3), sqrt(3)]``, zero mean and unit variance, so ``delta`` is still
+        the coefficient of variation and ``a`` lies in ``a0 (1 +- sqrt(3) delta)``.  ``"truncnormal"``: a
+        standard normal truncated to ``[-truncation, truncation]``.
+    truncation : float, optional
+        Truncation half-width of ``"truncnormal"`` in standard deviations of the parent normal [-], > 0;
+        default 3.  Ignored by the other distributions.
+
+    Raises
+    ------
+    ValueError
+        Unknown ``name`` or ``distribution`` (with the closest valid spelling), negative or non-finite
+        ``dispersion``, invalid ``truncation``; :class:`~stewart_uq.params.ParameterError` (a
+        ``ValueError``) for a ``mean`` outside the range of the field.
+
+    Notes
+    -----
+    For ``"truncnormal"`` the standard deviation of ``xi`` is not 1 but
+    ``sqrt(1 - 2 c phi(c) / (2 Phi(c) - 1))`` with ``c = truncation`` (0.9866 for ``c = 3``), so the
+    coefficient of variation of ``a`` is ``delta`` times that factor; ``delta`` keeps the meaning of the
+    paper's normal model, and the tails beyond ``c`` sigma (0.27 % of the mass for ``c = 3``) are cut, which
+    keeps wide dispersions away from non-physical values.
+    """
+
+    name: str
+    mean: float | None = None
+    dispersion: float = None  # type: ignore[assignment]  # required; None only to keep the field order
+    distribution: Distribution = "normal"
+    truncation: float = 3.0
+
+    def __post_init__(self) -> None:
+        owner = "UncertainParameter"
+        if not isinstance(self.name, str):
+            raise TypeError(f"{owner}.name = {self.name!r} must be a str")
+        if self.name not in FIELD_RANGES:
+            raise ValueError(
+                f"{owner}.name = {self.name!r} is not a field of RobotParameters."
+                f"{_suggest(self.name, FIELD_RANGES)} Valid names: {', '.join(FIELD_RANGES)}"
+            )
+        if self.distribution not in DISTRIBUTIONS:
+            raise ValueError(
+                f"{owner}({self.name}).distribution = {self.distribution!r} is not one of "
+                f"{', '.join(DISTRIBUTIONS)}.{_suggest(self.distribution, DISTRIBUTIONS)}"
+            )
+        if self.dispersion is None:
+            raise TypeError(f"{owner}({self.name}): the dispersion level is required (0.1 % is 0.001)")
+        disp = _as_float(f"{owner}({self.name})", "dispersion", self.dispersion)
+        if not (math.isfinite(disp) and disp >= 0.0):
+            raise ValueError(
+                f"{owner}({self.name}).dispersion = {self.dispersion!r} is outside the allowed range "
+                "[0, inf) (a fraction: 0.1 % is 0.001)"
+            )
+        object.__setattr__(self, "dispersion", disp)
+        trunc = _as_float(f"{owner}({self.name})", "truncation", self.truncation)
+        if not (math.isfinite(trunc) and trunc > 0.0):
+            raise ValueError(
+                f"{owner}({self.name}).truncation = {self.truncation!r} is outside the allowed range "
+                "(0, inf) standard deviations"
+            )
+        object.__setattr__(self, "truncation", trunc)
+        if self.mean is not None:
+            mean = _as_float(f"{owner}({self.name})", "mean", self.mean)
+            if not _in_range(self.name, np.asarray(mean)):
+                raise ParameterError(
+                    f"{owner}({self.name}).mean = {self.mean!r} is outside the allowed range "
+                    f"{_range_text(self.name)}"
+                )
+            object.__setattr__(self, "mean", mean)
+
+    @property
+    def unit(self) -> str:
+        """SI unit of the parameter (from ``FIELD_RANGES``)."""
+        return FIELD_RANGES[self.name][4]
+
+    def resolve_mean(self, base: RobotParameters) -> float:
+        """The mean ``a0`` [field unit]: ``self.mean``, else the value of ``base`` (a single robot).
+
+        Parameters
+        ----------
+        base : RobotParameters
+            A single robot providing the nominal values.
+
+        Returns
+        -------
+        float
+            ``self.mean`` if given; otherwise ``getattr(base, name)``, or for ``mp`` with
+            ``base.mp is None`` the platform-cylinder mass ``rho_p pi rp^2 hp`` [kg].
+        """
+        if self.mean is not None:
+            return self.mean
+        if base.is_batch:
+            raise ValueError(
+                f"UncertainParameter({self.name}): the base robot must be a single robot, "
+                f"got a batch of {base.batch_size}"
+            )
+        value = getattr(base, self.name)
+        if value is None:  # mp = None: the platform cylinder
+            value = base.platform_cylinder_mass()
+        return float(value)
+
+    def xi(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Inverse CDF of the unit variable ``xi`` [-] at unit-cube values ``u`` in (0, 1)."""
+        arr = _check_unit(u, f"UncertainParameter({self.name}).xi")
+        if self.distribution == "normal":
+            return np.asarray(stats.norm.ppf(arr), dtype=float)
+        if self.distribution == "uniform":
+            return _SQRT3 * (2.0 * arr - 1.0)
+        c = self.truncation
+        return np.asarray(stats.truncnorm.ppf(arr, -c, c), dtype=float)
+
+    def ppf(self, u: ArrayLike, mean: float | None = None) -> NDArray[np.float64]:
+        """Physical values ``a0 (1 + delta xi(u))`` at unit-cube values ``u`` [field unit].
+
+        Parameters
+        ----------
+        u : array_like
+            Values in the open interval (0, 1), any shape.
+        mean : float, optional
+            Mean ``a0`` [field unit]; defaults to ``self.mean`` and is required when that is ``None``.
+
+        Returns
+        -------
+        ndarray
+            Same shape as ``u``.  No clipping: an extreme ``u`` with a wide dispersion can give a
+            non-physical value, which :meth:`UncertaintyModel.to_parameters` reports.
+        """
+        a0 = self.mean if mean is None else float(mean)
+        if a0 is None:
+            raise ValueError(
+                f"UncertainParameter({self.name}).ppf: the mean is taken from the base robot; "
+                "pass mean=... or use UncertaintyModel.ppf"
+            )
+        return a0 * (1.0 + self.dispersion * self.xi(u))
+
+    def with_dispersion(self, dispersion: float) -> UncertainParameter:
+        """A copy with another dispersion level [-]."""
+        return dataclasses.replace(self, dispersion=dispersion)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, TOML-ready dict (no ``None``; ``truncation`` only for ``"truncnormal"``), without the name."""
+        out: dict[str, Any] = {}
+        if self.mean is not None:
+            out["mean"] = float(self.mean)
+        out["dispersion"] = float(self.dispersion)
+        out["distribution"] = self.distribution
+        if self.distribution == "truncnormal":
+            out["truncation"] = float(self.truncation)
+        return out
+
+
+_PARAM_KEYS = ("mean", "dispersion", "distribution", "truncation")
+_MODEL_KEYS = ("parameters", "base")
+
+
+def _check_keys(where: str, data: Mapping[str, Any], allowed: Sequence[str]) -> None:
+    if not isinstance(data, Mapping):
+        raise TypeError(f"{where}: expected a table (mapping), got {type(data).__name__}")
+    for key in data:
+        if key not in allowed:
+            raise ValueError(
+                f"{where}: unknown key {key!r}.{_suggest(key, allowed)} Valid keys: {', '.join(allowed)}"
+            )
+
+
+# ---------------------------------------------------------------------------------------------- model
+@dataclass(frozen=True)
+class UncertaintyModel:
+    """A set of uncertain parameters around a base robot.
+
+    Parameters
+    ----------
+    parameters : tuple of UncertainParameter
+        The ``k`` uncertain parameters; their order is the column order of every ``(N, k)`` array.
+        Names must be distinct.
+    base : RobotParameters, optional
+        A single robot giving the nominal values of the parameters with ``mean=None`` and the values of
+        every field that is not uncertain.  Default: :meth:`RobotParameters.paper` (Table 1).
+
+    Notes
+    -----
+    The model satisfies :class:`SupportsPPF` (``names`` and ``ppf``), the protocol of the Sobol estimator.
+    Instances are immutable and compare by value; they are not hashable (a
+    :class:`~stewart_uq.params.RobotParameters` is not).
+
+    Examples
+    --------
+    >>> model = UncertaintyModel.paper()
+    >>> model.names
+    ('rp', 'phi_p', 'rb', 'phi_b', 's', 'mp', 'cu', 'cp', 'cs')
+    """
+
+    parameters: tuple[UncertainParameter, ...]
+    base: RobotParameters = field(default_factory=RobotParameters.paper)
+
+    def __post_init__(self) -> None:
+        params = tuple(self.parameters)
+        for p in params:
+            if not isinstance(p, UncertainParameter):
+                raise TypeError(f"UncertaintyModel.parameters: expected UncertainParameter, got {p!r}")
+        if not params:
+            raise ValueError("UncertaintyModel.parameters: at least one uncertain parameter is needed")
+        names = [p.name for p in params]
+        dups = sorted({n for n in names if names.count(n) > 1})
+        if dups:
+            raise ValueError(f"UncertaintyModel.parameters: duplicate names {', '.join(dups)}")
+        if not isinstance(self.base, RobotParameters):
+            raise TypeError(f"UncertaintyModel.base: expected RobotParameters, got {type(self.base).__name__}")
+        if self.base.is_batch:
+            raise ValueError(
+                f"UncertaintyModel.base must be a single robot, got a batch of {self.base.batch_size}"
+            )
+        object.__setattr__(self, "parameters", params)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def paper(cls, base: RobotParameters | None = None) -> UncertaintyModel:
+        """Table 2 of the seed paper: normal laws, k = 9.
+
+        Parameters
+        ----------
+        base : RobotParameters, optional
+            Nominal robot; default :meth:`RobotParameters.paper` (Table 1).
+
+        Returns
+        -------
+        UncertaintyModel
+            ``rp, phi_p, rb, phi_b, s`` at 0.1 % (0.001), ``mp`` at 2 % (0.02; mean 4.880 kg, the platform
+            cylinder), ``cu, cp, cs`` at 10 % (0.1), in that order.
+        """
+        table2 = (
+            ("rp", 0.001), ("phi_p", 0.001), ("rb", 0.001), ("phi_b", 0.001), ("s", 0.001),
+            ("mp", 0.02), ("cu", 0.1), ("cp", 0.1), ("cs", 0.1),
+        )  # fmt: skip
+        params = tuple(UncertainParameter(name, dispersion=d) for name, d in table2)
+        return cls(params, RobotParameters.paper() if base is None else base)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> UncertaintyModel:
+        """Build from the plain dict of :meth:`to_dict` (e.g. a parsed TOML table).
+
+        Parameters
+        ----------
+        data : mapping
+            ``{"parameters": {name: {"dispersion": ..., "distribution": ..., "mean": ..., "truncation":
+            ...}}, "base": {field: value}}``; ``base`` is optional (default Table 1) and may list only some
+            fields (the others keep their Table 1 values).  Values are SI, angles in rad.
+
+        Raises
+        ------
+        ValueError
+            A misspelt key (with the closest valid key), an unknown parameter name or an invalid value.
+        """
+        _check_keys("UncertaintyModel.from_dict", data, _MODEL_KEYS)
+        if "parameters" not in data:
+            raise ValueError("UncertaintyModel.from_dict: missing key 'parameters'")
+        table = data["parameters"]
+        if not isinstance(table, Mapping):
+            raise TypeError("UncertaintyModel.from_dict: 'parameters' must be a table {name: {...}}")
+        params = []
+        for name, spec in table.items():
+            _check_keys(f"UncertaintyModel.from_dict: parameters.{name}", spec, _PARAM_KEYS)
+            if "dispersion" not in spec:
+                raise ValueError(f"UncertaintyModel.from_dict: parameters.{name} is missing 'dispersion'")
+            params.append(UncertainParameter(name, **dict(spec)))
+        base_spec = data.get("base", {})
+        _check_keys("UncertaintyModel.from_dict: base", base_spec, RobotParameters.field_names())
+        return cls(tuple(params), RobotParameters(**dict(base_spec)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, TOML-ready dict (floats and strings only, no ``None``) that :meth:`from_dict` reads back.
+
+        Returns
+        -------
+        dict
+            ``{"parameters": {name: {...}}, "base": {field: value}}``; ``base.mp`` is left out when it is
+            ``None`` (the platform cylinder).  Values are SI, angles in rad.
+        """
+        base = {k: float(v) for k, v in self.base.as_dict().items() if v is not None}
+        return {"parameters": {p.name: p.to_dict() for p in self.parameters}, "base": base}
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the uncertain parameters, in column order."""
+        return tuple(p.name for p in self.parameters)
+
+    @property
+    def k(self) -> int:
+        """Number of uncertain parameters."""
+        return len(self.parameters)
+
+    @property
+    def means(self) -> NDArray[np.float64]:
+        """Means ``a0`` resolved against ``base``, shape ``(k,)`` [field units]."""
+        out = np.array([p.resolve_mean(self.base) for p in self.parameters], dtype=float)
+        out.setflags(write=False)
+        return out
+
+    @property
+    def dispersions(self) -> NDArray[np.float64]:
+        """Dispersion levels ``delta``, shape ``(k,)`` [-]."""
+        out = np.array([p.dispersion for p in self.parameters], dtype=float)
+        out.setflags(write=False)
+        return out
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        """SI units of the parameters, in column order."""
+        return tuple(p.unit for p in self.parameters)
+
+    def __getitem__(self, name: str) -> UncertainParameter:
+        """The parameter called ``name``."""
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(f"{name!r} is not an uncertain parameter of this model.{_suggest(name, self.names)}")
+
+    def __len__(self) -> int:
+        return self.k
+
+    # ------------------------------------------------------------------ derived models
+    def with_base(self, base: RobotParameters) -> UncertaintyModel:
+        """The same parameters around another (single) base robot; ``mean=None`` follows the new base."""
+        return dataclasses.replace(self, base=base)
+
+    def subset(self, names: Iterable[str]) -> UncertaintyModel:
+        """A model with only the parameters ``names``, in the order given."""
+        names = [names] if isinstance(names, str) else list(names)
+        return dataclasses.replace(self, parameters=tuple(self[n] for n in names))
+
+    def scaled(self, factor: float) -> UncertaintyModel:
+        """A model with every dispersion multiplied by ``factor`` [-] (>= 0)."""
+        f = _as_float("UncertaintyModel.scaled", "factor", factor)
+        if not (math.isfinite(f) and f >= 0.0):
+            raise ValueError(f"UncertaintyModel.scaled: factor = {factor!r} is outside the allowed range [0, inf)")
+        return dataclasses.replace(
+            self, parameters=tuple(p.with_dispersion(p.dispersion * f) for p in self.parameters)
+        )
+
+    # ------------------------------------------------------------------ mapping
+    def _check_2d(self, arr: NDArray[np.float64], what: str) -> None:
+        if arr.ndim != 2 or arr.shape[1] != self.k or arr.shape[0] < 1:
+            raise ValueError(
+                f"UncertaintyModel.{what}: expected an array of shape (N, {self.k}) with N >= 1 "
+                f"(columns {', '.join(self.names)}), got shape {arr.shape}"
+            )
+
+    def ppf(self, u: ArrayLike) -> NDArray[np.float64]:
+        """Map unit-cube values to physical values, column by column (eq. 8).
+
+        Parameters
+        ----------
+        u : array_like, shape (N, k)
+            Values in the open interval (0, 1); column ``j`` belongs to ``names[j]``.
+
+        Returns
+        -------
+        ndarray, shape (N, k)
+            ``means[j] * (1 + dispersions[j] * xi_j(u[:, j]))`` [field units, angles in rad].
+        """
+        arr = np.asarray(u, dtype=float)
+        self._check_2d(arr, "ppf")
+        means = self.means
+        out = np.empty_like(arr)
+        for j, p in enumerate(self.parameters):
+            out[:, j] = p.ppf(arr[:, j], mean=means[j])
+        return out
+
+    def check_values(self, values: ArrayLike) -> NDArray[np.bool_]:
+        """Which rows of ``values`` (shape ``(N, k)``) are valid robots (every column in its field range)."""
+        arr = np.asarray(values, dtype=float)
+        self._check_2d(arr, "check_values")
+        ok = np.ones(arr.shape[0], dtype=bool)
+        for j, name in enumerate(self.names):
+            ok &= _in_range(name, arr[:, j])
+        return ok
+
+    @overload
+    def to_parameters(self, values: ArrayLike, on_invalid: Literal["raise"] = ...) -> RobotParameters: ...
+
+    @overload
+    def to_parameters(
+        self, values: ArrayLike, on_invalid: Literal["flag"]
+    ) -> tuple[RobotParameters, NDArray[np.bool_]]: ...
+
+    def to_parameters(
+        self, values: ArrayLike, on_invalid: OnInvalid = "raise"
+    ) -> RobotParameters | tuple[RobotParameters, NDArray[np.bool_]]:
+        """A batch of ``N`` robots: ``base`` with the uncertain fields replaced by the columns.
+
+        Parameters
+        ----------
+        values : array_like, shape (N, k)
+            Physical values [field units, angles in rad], e.g. from :meth:`ppf`.
+        on_invalid : {"raise", "flag"}, optional
+            What to do with rows outside the field ranges (a negative radius from a wide normal, say).
+            ``"raise"`` (default): raise :class:`~stewart_uq.params.ParameterError` naming the first
+            invalid sample index, field and value.  ``"flag"``: replace the whole invalid rows by the
+            nominal values :attr:`means` and also return a mask, ``False`` for them, so the caller can
+            mark those samples failed.  Values are never clipped.
+
+        Returns
+        -------
+        RobotParameters or (RobotParameters, ndarray of bool, shape (N,))
+            A batch of ``N`` robots (fields not uncertain stay scalars from ``base``); with ``"flag"``
+            also the valid mask.
+        """
+        if on_invalid not in ("raise", "flag"):
+            raise ValueError(
+                f"UncertaintyModel.to_parameters: on_invalid = {on_invalid!r} is not 'raise' or 'flag'."
+                f"{_suggest(on_invalid, ('raise', 'flag'))}"
+            )
+        arr = np.array(values, dtype=float)  # a copy: invalid rows may be overwritten
+        self._check_2d(arr, "to_parameters")
+        n = arr.shape[0]
+        ok = np.column_stack([_in_range(name, arr[:, j]) for j, name in enumerate(self.names)])
+        valid: NDArray[np.bool_] = np.asarray(ok.all(axis=1))
+        if on_invalid == "raise" and not valid.all():
+            bad = np.flatnonzero(~valid)
+            i = int(bad[0])
+            j = int(np.flatnonzero(~ok[i])[0])
+            name = self.names[j]
+            raise ParameterError(
+                f"UncertaintyModel.to_parameters: sample {i} (of {n}; {bad.size} invalid): "
+                f"{name} = {float(arr[i, j])!r} is outside the allowed range {_range_text(name)}; "
+                "use on_invalid='flag' to mark such samples failed"
+            )
+        if not valid.all():
+            arr[~valid] = self.means
+        params = self.base.replace(**{name: arr[:, j] for j, name in enumerate(self.names)})
+        if on_invalid == "flag":
+            valid.setflags(write=False)
+            return params, valid
+        return params
+
+
+# ---------------------------------------------------------------------------------------------- sampling
+def sample_unit(k: int, n: int, *, method: Method = "lhs", seed: Seed) -> NDArray[np.float64]:
+    """Points in the open unit hypercube ``(0, 1)^k``.
+
+    Parameters
+    ----------
+    k : int
+        Dimension (number of uncertain parameters), >= 1.
+    n : int
+        Number of points, >= 1.
+    method : {"lhs", "random", "sobol"}, optional
+        ``"lhs"`` (default, the paper): Latin hypercube, :class:`scipy.stats.qmc.LatinHypercube` with
+        random positions inside the cells, so that every one of the ``n`` equal strata of every column
+        holds exactly one point.  ``"random"``: independent uniform points.  ``"sobol"``: scrambled Sobol'
+        sequence (:class:`scipy.stats.qmc.Sobol`, ``scramble=True``), drawn with ``random_base2`` when
+        ``n`` is a power of 2; otherwise a :class:`UserWarning` is issued, because the balance properties
+        of the sequence hold only for powers of 2.
+    seed : int or numpy.random.Generator
+        Required.  An int seeds a fresh :func:`numpy.random.default_rng`; a Generator is used (and
+        advanced) as is, so ``seed=np.random.default_rng(s)`` gives the same points as ``seed=s``.
+
+    Returns
+    -------
+    ndarray, shape (n, k)
+        Values strictly inside (0, 1): an exact 0 (probability 2**-53 per value for ``"lhs"`` and
+        ``"random"``) is replaced by the smallest positive float, which stays in its stratum.
+
+    Raises
+    ------
+    TypeError
+        ``seed`` is ``None`` or not an int / Generator.
+    ValueError
+        Unknown ``method`` (with the closest spelling), ``k < 1`` or ``n < 1``.
+    """
+    for name, value in (("k", k), ("n", n)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+            raise ValueError(f"sample_unit: {name} = {value!r} must be an integer >= 1")
+    k, n = int(k), int(n)
+    if method not in SAMPLING_METHODS:
+        raise ValueError(
+            f"sample_unit: method = {method!r} is not one of {', '.join(SAMPLING_METHODS)}."
+            f"{_suggest(method, SAMPLING_METHODS)}"
+        )
+    rng = _make_rng(seed, "sample_unit")
+    if method == "lhs":
+        u = _qmc_engine(qmc.LatinHypercube, k, rng).random(n)
+    elif method == "random":
+        u = rng.random((n, k))
+    else:
+        engine = _qmc_engine(qmc.Sobol, k, rng, scramble=True)
+        m = n.bit_length() - 1
+        if n == 1 << m:
+            u = engine.random_base2(m)
+        else:
+            warnings.warn(
+                f"sample_unit: n = {n} is not a power of 2; the balance properties of the Sobol' "
+                "sequence are lost (use n = 2**m)",
+                UserWarning,
+                stacklevel=2,
+            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                u = engine.random(n)
+    u = np.clip(np.asarray(u, dtype=float), _U_LOW, _U_HIGH)
+    return u
+
+
+@dataclass(frozen=True, eq=False)
+class Samples:
+    """A Monte Carlo design: unit-cube points, physical values and the batch of robots.
+
+    Attributes
+    ----------
+    unit : ndarray, shape (n, k)
+        Points in the open unit hypercube [-].
+    values : ndarray, shape (n, k)
+        Physical values ``model.ppf(unit)`` [field units, angles in rad]; invalid rows are kept as drawn.
+    names : tuple of str
+        Parameter names, the column order.
+    params : RobotParameters
+        Batch of ``n`` robots; invalid rows (``valid`` False) hold the nominal values.
+    valid : ndarray of bool, shape (n,)
+        Whether each sample is a valid robot.
+    method : str
+        Sampling method (``"lhs"``, ``"random"`` or ``"sobol"``).
+    seed : int or numpy.random.Generator
+        The seed given to :func:`sample`.
+    model : UncertaintyModel or None
+        The model the samples were drawn from.
+
+    Notes
+    -----
+    Draw a design once and split it for evaluation (``samples.params[i:j]``); see the module notes.
+    """
+
+    unit: NDArray[np.float64]
+    values: NDArray[np.float64]
+    names: tuple[str, ...]
+    params: RobotParameters
+    valid: NDArray[np.bool_]
+    method: str
+    seed: Any
+    model: UncertaintyModel | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.unit.shape[0])
+
+    @property
+    def k(self) -> int:
+        """Number of uncertain parameters."""
+        return int(self.unit.shape[1])
+
+    def __len__(self) -> int:
+        return self.n
+
+    def to_xarray(self) -> xr.Dataset:
+        """The design as an :class:`xarray.Dataset` with dims ``sample`` and ``parameter``.
+
+        Returns
+        -------
+        xarray.Dataset
+            Variables ``unit`` and ``values`` (sample, parameter) and ``valid`` (sample); coordinates
+            ``parameter`` (names), ``unit_of`` (SI units) and, when the model is known, ``mean`` and
+            ``dispersion``; attributes ``method`` and ``seed``.
+        """
+        import xarray as xr
+
+        coords: dict[str, Any] = {
+            "sample": np.arange(self.n),
+            "parameter": list(self.names),
+            "unit_of": ("parameter", [FIELD_RANGES[nm][4] for nm in self.names]),
+        }
+        if self.model is not None:
+            coords["mean"] = ("parameter", np.asarray(self.model.means))
+            coords["dispersion"] = ("parameter", np.asarray(self.model.dispersions))
+            coords["distribution"] = ("parameter", [p.distribution for p in self.model.parameters])
+        seed_attr: Any = (
+            "numpy.random.Generator (state not recorded)"
+            if isinstance(self.seed, np.random.Generator)
+            else int(self.seed)
+        )
+        return xr.Dataset(
+            {
+                "unit": (("sample", "parameter"), np.array(self.unit)),
+                "values": (("sample", "parameter"), np.array(self.values)),
+                "valid": ("sample", np.array(self.valid)),
+            },
+            coords=coords,
+            attrs={"method": self.method, "seed": seed_attr, "n_invalid": int((~self.valid).sum())},
+        )
+
+
+def sample(
+    uncertainty: UncertaintyModel,
+    n: int,
+    *,
+    method: Method = "lhs",
+    seed: Seed,
+    on_invalid: OnInvalid = "raise",
+) -> Samples:
+    """Draw ``n`` robots from an uncertainty model, once for the whole design.
+
+    Parameters
+    ----------
+    uncertainty : UncertaintyModel
+        The uncertain parameters and base robot.
+    n : int
+        Number of samples, >= 1 (the paper uses ns = 195).
+    method : {"lhs", "random", "sobol"}, optional
+        Design of the unit hypercube, see :func:`sample_unit`; default ``"lhs"`` (the paper).
+    seed : int or numpy.random.Generator
+        Required; the same seed gives the same numbers.
+    on_invalid : {"raise", "flag"}, optional
+        Handling of samples that are not valid robots, see :meth:`UncertaintyModel.to_parameters`.
+
+    Returns
+    -------
+    Samples
+        Read-only arrays; ``valid`` is all True with ``on_invalid="raise"``.
+    """
+    if not isinstance(uncertainty, UncertaintyModel):
+        raise TypeError(f"sample: expected an UncertaintyModel, got {type(uncertainty).__name__}")
+    if on_invalid not in ("raise", "flag"):
+        raise ValueError(
+            f"sample: on_invalid = {on_invalid!r} is not 'raise' or 'flag'.{_suggest(on_invalid, ('raise', 'flag'))}"
+        )
+    unit = sample_unit(uncertainty.k, n, method=method, seed=seed)
+    values = uncertainty.ppf(unit)
+    if on_invalid == "flag":
+        params, valid = uncertainty.to_parameters(values, on_invalid="flag")
+    else:
+        params = uncertainty.to_parameters(values, on_invalid="raise")
+        valid = np.ones(unit.shape[0], dtype=bool)
+    for arr in (unit, values, valid):
+        arr.setflags(write=False)
+    return Samples(
+        unit=unit,
+        values=values,
+        names=uncertainty.names,
+        params=params,
+        valid=valid,
+        method=method,
+        seed=seed,
+        model=uncertainty,
+    )
