@@ -16,6 +16,47 @@ from . import _kernels as K
 from .geometry import pack
 from .params import RobotParameters
 
+_F64 = np.dtype(np.float64)
+
+
+def _fast_flat(
+    params: RobotParameters, arrays: list[tuple[str, ArrayLike, tuple[int, ...]]]
+) -> tuple[tuple[int, ...], NDArray[np.float64], list[NDArray[np.float64]]] | None:
+    """:func:`flat_inputs` for the common exact-shape case, or None.
+
+    Applies when every value is already a C-contiguous float64 ndarray and
+    all have the same leading shape: none (one evaluation; the flat arrays
+    are ``a[None]`` views) or ``(m,)`` (used as they are), with ``m`` the
+    robot batch size if ``params`` is a batch.  This gives exactly the arrays
+    of the general path, without its conversions and copies.
+    """
+    nb = params.batch_size
+    _, a0, core0 = arrays[0]
+    if type(a0) is not np.ndarray:
+        return None
+    single = a0.shape == core0
+    if single:
+        if nb is not None:
+            return None
+        lead: tuple[int, ...] = ()
+    else:
+        lead = a0.shape[:1]
+        if nb is not None and lead != (nb,):
+            return None
+    flat = []
+    for _, a, core in arrays:
+        if type(a) is not np.ndarray or a.dtype is not _F64 or not a.flags.c_contiguous:
+            return None
+        if single:
+            if a.shape != core:
+                return None
+            flat.append(a[None])
+        else:
+            if a.shape[1:] != core or a.shape[:1] != lead:
+                return None
+            flat.append(a)
+    return lead, pack(params), flat
+
 
 def flat_inputs(
     params: RobotParameters, arrays: list[tuple[str, ArrayLike, tuple[int, ...]]]
@@ -36,6 +77,9 @@ def flat_inputs(
     flat : list of ndarray
         Each array as ``(N,) + core_shape``, float64, C-contiguous.
     """
+    fast = _fast_flat(params, arrays)
+    if fast is not None:
+        return fast
     conv = []
     leads = []
     for name, value, core in arrays:
@@ -66,6 +110,15 @@ def flat_inputs(
     if nb is not None and (len(lead) > 1 or lead != (nb,)):
         pk = np.ascontiguousarray(np.broadcast_to(pk, (*lead, pk.shape[1])).reshape(n, pk.shape[1]))
     return lead, pk, flat
+
+
+def mark_failed(out: NDArray[np.float64], status: NDArray[np.int64]) -> None:
+    """Set the rows of ``out`` whose ``status`` is not OK to NaN (cheap when all are OK)."""
+    if status.shape[0] == 1:
+        if status[0] != K.OK:
+            out[0] = np.nan
+    elif status.any():
+        out[status != K.OK] = np.nan
 
 
 def driver(pair, n: int):  # type: ignore[no-untyped-def]

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
-from ._batch import driver, flat_inputs
+from ._batch import driver, flat_inputs, mark_failed
 from .kinematics import forward_kinematics
 from .params import RobotParameters
 
@@ -110,11 +110,13 @@ def inverse_dynamics(
         params, [("p", p, _V3), ("R", R, _M33), ("v", v, _V3), ("w", w, _V3), ("a", a, _V3), ("dw", dw, _V3)]
     )
     n = pf.shape[0]
-    acc = np.ascontiguousarray(np.concatenate([af, dwf], axis=1))
+    acc = np.empty((n, 6))
+    acc[:, :3] = af
+    acc[:, 3:] = dwf
     f = np.empty((n, 6))
     status = np.empty(n, dtype=np.int64)
     driver(K.inverse_dynamics_batch, n)(pk, pf, Rf, vf, wf, acc, f, status)
-    f[status != K.OK] = np.nan
+    mark_failed(f, status)
     return f.reshape((*lead, 6))
 
 
@@ -147,7 +149,7 @@ def forward_dynamics(
     acc = np.empty((n, 6))
     status = np.empty(n, dtype=np.int64)
     driver(K.forward_dynamics_batch, n)(pk, pf, Rf, vf, wf, ff, acc, status)
-    acc[status != K.OK] = np.nan
+    mark_failed(acc, status)
     acc = acc.reshape((*lead, 6))
     return acc[..., :3], acc[..., 3:]
 

@@ -15,7 +15,9 @@ References
 from __future__ import annotations
 
 import math
+import threading
 import time as _time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -246,9 +248,90 @@ def matrix_to_quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
     R = np.ascontiguousarray(R, dtype=float)
     flat = R.reshape(-1, 3, 3)
     out = np.empty((flat.shape[0], 4))
-    for i in range(flat.shape[0]):
-        K.rot_to_quat(flat[i], out[i])
+    K.rot_to_quat_batch(flat, out)
     return out.reshape((*R.shape[:-2], 4))
+
+
+# ----------------------------------------------------------------------------- prepared references
+# The desired joint motion on the RK4 half-step grid and the workspace check
+# depend only on the trajectory, the controller model and the time grid, not
+# on the plants; a study calls simulate() many times with the same ones, so
+# they are kept in a small LRU cache.  Only frozen (immutable, hashable)
+# dataclass trajectories are cached, keyed by value; the controller model by
+# its packed parameter row (all the kernels ever see of it).
+
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    ref_q: NDArray[np.float64]  # (2 n_steps + 1, 6) read-only, C-contiguous
+    ref_qd: NDArray[np.float64]
+    ref_qdd: NDArray[np.float64]
+    ctrl_p0: NDArray[np.float64]  # desired pose at t = 0: the controller's first estimate
+    ctrl_R0: NDArray[np.float64]
+    checked: list[bool]  # [workspace check passed]
+
+
+_PREP_CACHE: OrderedDict[Any, _Prepared] = OrderedDict()
+_PREP_CACHE_SIZE = 8
+_PREP_LOCK = threading.Lock()
+
+
+def _prep_key(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: int) -> Any:
+    """Cache key, or None when the trajectory is not a frozen (immutable) dataclass."""
+    params = getattr(type(trajectory), "__dataclass_params__", None)
+    if params is None or not params.frozen:
+        return None
+    try:
+        hash(trajectory)
+    except TypeError:
+        return None
+    return (type(trajectory), trajectory, pack(ctrl).tobytes(), float(dt), int(n_steps))
+
+
+def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    a = np.ascontiguousarray(a)
+    if a.flags.writeable:
+        a = a.copy()
+        a.setflags(write=False)
+    return a
+
+
+def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: int, n_out: int,
+             workspace_check: bool) -> _Prepared:
+    """Reference on the half-step grid and the workspace check, cached (see above)."""
+    key = _prep_key(trajectory, ctrl, dt, n_steps)
+    prep = None
+    if key is not None:
+        with _PREP_LOCK:
+            prep = _PREP_CACHE.get(key)
+            if prep is not None:
+                _PREP_CACHE.move_to_end(key)
+    if prep is None:
+        # reference on the half-step grid (RK4 stages)
+        t_half = 0.5 * dt * np.arange(2 * n_steps + 1)
+        ref = joint_reference(trajectory, ctrl, t_half)
+        d0 = trajectory.evaluate(np.array([0.0]))
+        prep = _Prepared(_readonly(ref.q), _readonly(ref.qdot), _readonly(ref.qddot),
+                         _readonly(d0.p[0]), _readonly(d0.R[0]), [False])
+    if workspace_check and not prep.checked[0]:
+        check_workspace(trajectory, ctrl, np.linspace(0.0, n_steps * dt, 2 * n_out - 1))
+        prep.checked[0] = True
+    if key is not None:
+        with _PREP_LOCK:
+            _PREP_CACHE[key] = prep
+            _PREP_CACHE.move_to_end(key)
+            while len(_PREP_CACHE) > _PREP_CACHE_SIZE:
+                _PREP_CACHE.popitem(last=False)
+    return prep
+
+
+_NOMINAL: list[RobotParameters] = []
+
+
+def _nominal() -> RobotParameters:
+    """``RobotParameters.paper()``, built once (it is immutable; its packed row is cached on it)."""
+    if not _NOMINAL:
+        _NOMINAL.append(RobotParameters.paper())
+    return _NOMINAL[0]
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -331,7 +414,7 @@ def simulate(
     SimulationResult
     """
     t_wall = _time.perf_counter()
-    ctrl = RobotParameters.paper() if controller_model is None else controller_model
+    ctrl = _nominal() if controller_model is None else controller_model
     if ctrl.is_batch:
         raise ValueError("simulate: controller_model must be a single robot (the nominal model)")
     plant = ctrl if plant is None else plant
@@ -357,20 +440,12 @@ def simulate(
             raise ValueError(f"simulate: control_period = {cp!r} s must be a whole multiple of dt = {dt!r} s")
         if method == "scipy":
             raise ValueError("simulate: control_period (zero-order hold) needs method='rk4'")
-    if workspace_check:
-        check_workspace(trajectory, ctrl, np.linspace(0.0, n_steps * dt, 2 * n_out - 1))
+    prep = _prepare(trajectory, ctrl, dt, n_steps, n_out, workspace_check)
 
     single = not plant.is_batch
     n = 1 if single else len(plant)
-    # reference on the half-step grid (RK4 stages)
-    t_half = 0.5 * dt * np.arange(2 * n_steps + 1)
-    ref = joint_reference(trajectory, ctrl, t_half)
-    ref_q = np.ascontiguousarray(ref.q)
-    ref_qd = np.ascontiguousarray(ref.qdot)
-    ref_qdd = np.ascontiguousarray(ref.qddot)
-    d0 = trajectory.evaluate(np.array([0.0]))
-    ctrl_p0 = np.ascontiguousarray(d0.p[0])
-    ctrl_R0 = np.ascontiguousarray(d0.R[0])
+    ref_q, ref_qd, ref_qdd = prep.ref_q, prep.ref_qd, prep.ref_qdd
+    ctrl_p0, ctrl_R0 = prep.ctrl_p0, prep.ctrl_R0
 
     # initial plant state: at rest with its own leg lengths equal to q_d(0)
     fk = forward_kinematics(plant, np.broadcast_to(ref_q[0], (n, 6)) if not single else ref_q[0],
@@ -396,14 +471,15 @@ def simulate(
 
     pk_plant = np.ascontiguousarray(pack(plant))
     pk_ctrl = np.ascontiguousarray(pack(ctrl)[0])
-    out_err = np.full((n, n_out, 6), np.nan)
-    out_f = np.full((n, n_out, 6), np.nan)
-    out_pose = np.full((n, n_out if record_pose else 1, 7), np.nan)
+    # the kernels write every output row up to a sample's failure; the rest is set to NaN below
+    out_err = np.empty((n, n_out, 6))
+    out_f = np.empty((n, n_out, 6))
+    out_pose = np.empty((n, n_out if record_pose else 1, 7))
     fail_step = np.full(n, -1, dtype=np.int64)
 
     if method == "rk4":
-        use_par = (n >= K.PARALLEL_MIN) if parallel is None else parallel
-        fn = CL.simulate_batch[1] if use_par else CL.simulate_batch[0]
+        use_par = (n >= CL.simulate_batch.parallel_min) if parallel is None else parallel
+        fn = CL.simulate_batch.parallel if use_par else CL.simulate_batch.serial
         fn(pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
            ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step)
     else:
@@ -463,15 +539,15 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
     for i in range(y0.shape[0]):
         if status[i] != K.OK:
             continue
-        cache = np.empty(CL.N_CACHE)
-        CL.init_cache(cache, ctrl_p0, ctrl_R0)
+        wk, piv = CL.new_work()
+        CL.init_cache(wk, ctrl_p0, ctrl_R0)
         pki = pk_plant[i * pks]
         failed = [K.OK]
 
         def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
             r = joint_reference(trajectory, ctrl, np.array([t]))  # noqa: B023
             y = np.ascontiguousarray(y)
-            st = CL.rhs_one(pki, pk_ctrl, opt, t, y, r.q[0], r.qdot[0], r.qddot[0], cache, dy, f, err)  # noqa: B023
+            st = CL.rhs_one(pki, pk_ctrl, opt, t, y, r.q, r.qdot, r.qddot, wk, piv, dy, f, err)  # noqa: B023
             if st != K.OK:
                 failed[0] = st  # noqa: B023
                 return np.full(19, np.nan)
@@ -485,7 +561,7 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
         for o in range(m):
             y = np.ascontiguousarray(sol.y[:, o])
             r = joint_reference(trajectory, ctrl, np.array([t_eval[o]]))
-            CL.rhs_one(pki, pk_ctrl, opt, t_eval[o], y, r.q[0], r.qdot[0], r.qddot[0], cache, dy, f, err)
+            CL.rhs_one(pki, pk_ctrl, opt, t_eval[o], y, r.q, r.qdot, r.qddot, wk, piv, dy, f, err)
             out_err[i, o] = err
             out_f[i, o] = f
             if record_pose:
