@@ -2,7 +2,12 @@
 
 ``save`` records reference outputs of the current code; ``check`` compares the
 current code against them.  Tolerance: max abs difference <= 1e-12 times the
-signal scale (max abs of the reference) of each output.
+signal scale (max abs of the reference) of each output.  The performance work
+keeps every output bit-identical (difference 0) to the code before it
+(commit fe2bca8); to rebuild the reference from that commit:
+
+    git worktree add --detach /tmp/orig fe2bca8
+    PYTHONPATH=/tmp/orig/src python benchmarks/regression.py save ref.npz
 
     PYTHONPATH=src python benchmarks/regression.py save  ref.npz
     PYTHONPATH=src python benchmarks/regression.py check ref.npz
@@ -44,13 +49,24 @@ def compute() -> dict[str, np.ndarray]:
         r1 = su.simulate(traj, plants.sample(3), record_pose=False)
         out[f"{name}_single_error"] = r1.error
         out[f"{name}_single_forces"] = r1.forces
-    # true-pose controller and zero-order hold variants (other branches of _stage)
-    r = su.simulate(Circle(vmax=0.6), plants[:4], controller_pose="true", record_pose=False)
-    out["truepose_error"] = r.error
-    out["truepose_forces"] = r.forces
-    r = su.simulate(Circle(vmax=0.6), plants[:4], control_period=2e-3, record_pose=False)
-    out["zoh_error"] = r.error
-    out["zoh_forces"] = r.forces
+    # true-pose controller and zero-order hold variants (other branches of _stage),
+    # small batches (one sample at a time) and larger ones (SIMD blocks, with padding)
+    for tag, sub in (("", plants[:4]), ("_blk", plants[:11])):
+        r = su.simulate(Circle(vmax=0.6), sub, controller_pose="true", record_pose=False)
+        out[f"truepose{tag}_error"] = r.error
+        out[f"truepose{tag}_forces"] = r.forces
+        r = su.simulate(Circle(vmax=0.6), sub, control_period=2e-3, record_pose=False)
+        out[f"zoh{tag}_error"] = r.error
+        out[f"zoh{tag}_forces"] = r.forces
+    # failures in some samples of a block: divergence, forward kinematics not converging
+    r = su.simulate(Circle(vmax=0.6), plants[:13], divergence_threshold=1.2e-6, record_pose=False)
+    out["diverge_error"] = r.error
+    out["diverge_status"] = r.status.astype(float)
+    out["diverge_fail_time"] = r.fail_time
+    r = su.simulate(Rotation(wmax=2.46), plants[:9], fk_tol=1.2e-16, record_pose=False)
+    out["fkfail_error"] = r.error
+    out["fkfail_status"] = r.status.astype(float)
+    out["fkfail_fail_time"] = r.fail_time
 
     rng = np.random.default_rng(7)
     n = 300
@@ -111,7 +127,11 @@ def main() -> int:
     bad = 0
     worst = 0.0
     for k in ref.files:
-        r, c = ref[k], out[k]
+        r, c = ref[k], out.get(k)
+        if c is None:
+            print(f"FAIL {k}: missing")
+            bad += 1
+            continue
         if r.shape != c.shape:
             print(f"FAIL {k}: shape {c.shape} != {r.shape}")
             bad += 1

@@ -17,10 +17,15 @@ Newton-Raphson warm-started from its last estimate advanced by its twist),
 and the twist ``J_hat^-T qdot``.
 
 Performance layout: everything one sample needs lives in one flat float64
-work buffer ``wk`` (``W_SIZE`` values, offsets ``W_*`` below) plus a pivot
-array, allocated once per sample.  A stage passes the kernels of
-:mod:`stewart_uq._kernels` that buffer and offsets into it, so it creates no
-array views and each call moves only a couple of arrays.
+work buffer ``wk`` (``W_SIZE`` slots, offsets ``W_*`` below), allocated once
+per sample; a stage passes the kernels of :mod:`stewart_uq._kernels` that
+buffer and offsets into it, so it creates no array views and each call moves
+only a couple of arrays.  Batches are integrated ``LANES`` samples at a time
+in SIMD registers (:mod:`stewart_uq._lanes`): the same code with a
+``(W_SIZE, LANES)`` buffer, one column per sample, each sample's arithmetic
+bit-identical to integrating it alone.  The lanes of a block run in step;
+a sample that fails stops being recorded and updated in the bookkeeping
+(its lane keeps computing, harmlessly, until the block ends).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import _kernels as K
+from ._lanes import LANES, any_, lane, ld, like, mand, mnot, select, st
 
 # indices into the option vector ``opt``
 O_KP, O_KD, O_KI, O_FF, O_TRUE_POSE, O_FK_TOL, O_FK_ITERS, O_ERR_MAX = range(8)
@@ -71,63 +77,68 @@ W_CACHE = W_XH + 6  # controller memory (N_CACHE, layout C_*)
 # outputs of a stage
 W_F = W_CACHE + N_CACHE  # actuator forces f (6), held between control instants
 W_ERR = W_F + 6  # joint error q_d - q (6)
-W_SIZE = W_ERR + 6
+# bookkeeping of a block: 1.0 while the sample runs, 0.0 once it has failed (or is padding)
+W_ALIVE = W_ERR + 6
+W_SIZE = W_ALIVE + 1
 
 
 @njit(**K.JIT)
-def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, piv):  # type: ignore[no-untyped-def]
-    """One evaluation of the closed loop at time ``t`` and the state ``wk[oy:oy + 19]``.
+def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, alive):  # type: ignore[no-untyped-def]
+    """One evaluation of the closed loop at time ``t`` and the state at ``oy``.
 
-    ``pkp``, ``pkc``: packed plant and nominal robot (one row each);
+    ``pkp``, ``pkc``: packed plant (per sample) and nominal robot;
     ``ref_*[j]``: desired leg lengths, rates and accelerations at ``t``.
     If ``use_ctrl`` the controller computes the force ``wk[W_F:]`` (else it
-    is held, zero-order hold); then ``wk[ody:ody + 19]`` receives the state
-    derivative and ``wk[W_ERR:]`` the joint error ``q_d - q``.
+    is held, zero-order hold); then the state derivative goes to ``ody`` and
+    the joint error ``q_d - q`` to ``W_ERR``.  ``alive``: the samples to
+    solve the controller's forward kinematics for.
 
     Returns
     -------
-    int
-        ``K.OK`` or the failure code (kinematics failure, singular plant).
+    status (per sample, float)
+        ``K.F_OK`` or the first failure: kinematics failure, singular plant.
+        After a failure the rest of the stage is meaningless for that sample.
     """
-    K.quat_to_rot(wk, oy + 3, wk, W_R)
+    K.quat_to_rot(wk, oy + 3, W_R)
     K.legs(pkp, 0, wk, oy, W_R, W_LEG)
     K.model_terms(pkp, 0, wk, W_R, oy + 7, oy + 10, W_LEG, W_M, W_ETA, W_U, W_LD)
     for i in range(6):
-        wk[W_ERR + i] = ref_q[j, i] - wk[W_LEG + K.LEG_L + i]
+        st(wk, W_ERR + i, ref_q[j, i] - ld(wk, W_LEG + K.LEG_L + i))
+    status = like(wk, K.F_OK)
 
     if use_ctrl:
         if opt[O_TRUE_POSE] != 0.0:
             for k in range(3):
-                wk[W_PH + k] = wk[oy + k]
-                wk[W_TWH + k] = wk[oy + 7 + k]
-                wk[W_TWH + 3 + k] = wk[oy + 10 + k]
+                st(wk, W_PH + k, ld(wk, oy + k))
+                st(wk, W_TWH + k, ld(wk, oy + 7 + k))
+                st(wk, W_TWH + 3 + k, ld(wk, oy + 10 + k))
             for k in range(9):
-                wk[W_PH + 3 + k] = wk[W_R + k]
+                st(wk, W_PH + 3 + k, ld(wk, W_R + k))
             K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
-            K.jac(wk, W_FK + K.FK_LEG, wk, W_FK + K.FK_LU)
-            if not K.lu_factor6(wk, W_FK + K.FK_LU, piv):
-                return K.SINGULAR
+            K.jac(wk, W_FK + K.FK_LEG, W_FK + K.FK_LU)
+            ok = K.lu_factor6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV)
+            status = select(mnot(ok), K.F_SINGULAR, status)
         else:
             # warm start: last estimate advanced by its twist
-            tau = t - wk[W_CACHE + C_T]
+            tau = t - ld(wk, W_CACHE + C_T)
             for k in range(3):
-                wk[W_PH + k] = wk[W_CACHE + C_P + k] + tau * wk[W_CACHE + C_V + k]
-                wk[W_DPHI + k] = tau * wk[W_CACHE + C_W + k]
-            K.rotate_left(wk, W_CACHE + C_R, wk, W_DPHI, wk, W_PH + 3)
-            st, _, _ = K.fk_newton(pkc, 0, wk, W_LEG + K.LEG_L, W_PH, W_PH + 3, W_FK, piv,
-                                   opt[O_FK_TOL], int(opt[O_FK_ITERS]))
-            if st != K.OK:
-                return K.NOT_CONVERGED if st == K.NOT_CONVERGED else K.SINGULAR
+                st(wk, W_PH + k, ld(wk, W_CACHE + C_P + k) + tau * ld(wk, W_CACHE + C_V + k))
+                st(wk, W_DPHI + k, tau * ld(wk, W_CACHE + C_W + k))
+            K.rotate_left(wk, W_CACHE + C_R, W_DPHI, W_PH + 3)
+            fks, _, _ = K.fk_newton(pkc, 0, wk, W_LEG + K.LEG_L, W_PH, W_PH + 3, W_FK, opt[O_FK_TOL],
+                                    int(opt[O_FK_ITERS]), alive)
+            status = select(fks != K.F_OK, select(fks == K.F_NOT_CONVERGED, K.F_NOT_CONVERGED, K.F_SINGULAR),
+                            status)
             # twist estimate J_hat^-T qdot
-            K.lu_solve6_t(wk, W_FK + K.FK_LU, piv, W_LD, W_TWH)
+            K.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_LD, W_TWH)
             # remember the estimate for the next warm start
             for k in range(3):
-                wk[W_CACHE + C_P + k] = wk[W_PH + k]
-                wk[W_CACHE + C_V + k] = wk[W_TWH + k]
-                wk[W_CACHE + C_W + k] = wk[W_TWH + 3 + k]
+                st(wk, W_CACHE + C_P + k, ld(wk, W_PH + k))
+                st(wk, W_CACHE + C_V + k, ld(wk, W_TWH + k))
+                st(wk, W_CACHE + C_W + k, ld(wk, W_TWH + 3 + k))
             for k in range(9):
-                wk[W_CACHE + C_R + k] = wk[W_PH + 3 + k]
-            wk[W_CACHE + C_T] = t
+                st(wk, W_CACHE + C_R + k, ld(wk, W_PH + 3 + k))
+            st(wk, W_CACHE + C_T, t)
         # nominal model at the estimated state
         K.model_terms(pkc, 0, wk, W_PH + 3, W_TWH, W_TWH + 3, W_FK + K.FK_LEG, W_MH, W_ETAH, W_UH, W_LDH)
         kp = opt[O_KP]
@@ -136,70 +147,83 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, p
         ff = opt[O_FF]
         for i in range(6):
             # w_c - u_hat
-            wk[W_WC + i] = (ff * ref_qdd[j, i] + kp * wk[W_ERR + i] + kd * (ref_qd[j, i] - wk[W_LD + i])
-                            + ki * wk[oy + 13 + i]) - wk[W_UH + i]
-        K.lu_solve6_t(wk, W_FK + K.FK_LU, piv, W_WC, W_XH)  # xddot_hat = J_hat^-T (w_c - u_hat)
+            st(wk, W_WC + i, (ff * ref_qdd[j, i] + kp * ld(wk, W_ERR + i) + kd * (ref_qd[j, i] - ld(wk, W_LD + i))
+                              + ki * ld(wk, oy + 13 + i)) - ld(wk, W_UH + i))
+        # xddot_hat = J_hat^-T (w_c - u_hat)
+        K.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_XH)
         for r in range(6):
-            acc = wk[W_ETAH + r]
+            acc = ld(wk, W_ETAH + r)
             for k in range(6):
-                acc += wk[W_MH + 6 * r + k] * wk[W_XH + k]
-            wk[W_WC + r] = acc
-        K.lu_solve6(wk, W_FK + K.FK_LU, piv, W_WC, W_F)  # f = J_hat^-1 (M_hat xddot_hat + eta_hat)
+                acc += ld(wk, W_MH + 6 * r + k) * ld(wk, W_XH + k)
+            st(wk, W_WC + r, acc)
+        # f = J_hat^-1 (M_hat xddot_hat + eta_hat)
+        K.lu_solve6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_F)
 
     # plant forward dynamics: M [a; dw] = J f - eta
     K.fd_rhs(wk, W_LEG, W_F, W_ETA, W_RHS)
-    if not K.chol_solve6(wk, W_M, W_CH, W_RHS, W_ACC):
-        return K.SINGULAR
-    qw, qx, qy, qz = wk[oy + 3], wk[oy + 4], wk[oy + 5], wk[oy + 6]
-    w0, w1, w2 = wk[oy + 10], wk[oy + 11], wk[oy + 12]
-    wk[ody] = wk[oy + 7]
-    wk[ody + 1] = wk[oy + 8]
-    wk[ody + 2] = wk[oy + 9]
+    ok = K.chol_solve6(wk, W_M, W_CH, W_RHS, W_ACC)
+    status = select(mand(status == K.F_OK, mnot(ok)), K.F_SINGULAR, status)
+    qw, qx, qy, qz = ld(wk, oy + 3), ld(wk, oy + 4), ld(wk, oy + 5), ld(wk, oy + 6)
+    w0, w1, w2 = ld(wk, oy + 10), ld(wk, oy + 11), ld(wk, oy + 12)
+    st(wk, ody, ld(wk, oy + 7))
+    st(wk, ody + 1, ld(wk, oy + 8))
+    st(wk, ody + 2, ld(wk, oy + 9))
     # dq/dt = 1/2 (0, w) * q
-    wk[ody + 3] = 0.5 * (-w0 * qx - w1 * qy - w2 * qz)
-    wk[ody + 4] = 0.5 * (w0 * qw + w1 * qz - w2 * qy)
-    wk[ody + 5] = 0.5 * (w1 * qw + w2 * qx - w0 * qz)
-    wk[ody + 6] = 0.5 * (w2 * qw + w0 * qy - w1 * qx)
+    st(wk, ody + 3, 0.5 * (-w0 * qx - w1 * qy - w2 * qz))
+    st(wk, ody + 4, 0.5 * (w0 * qw + w1 * qz - w2 * qy))
+    st(wk, ody + 5, 0.5 * (w1 * qw + w2 * qx - w0 * qz))
+    st(wk, ody + 6, 0.5 * (w2 * qw + w0 * qy - w1 * qx))
     for k in range(6):
-        wk[ody + 7 + k] = wk[W_ACC + k]
-        wk[ody + 13 + k] = wk[W_ERR + k]
-    return K.OK
-
-
-@njit(**K.JIT)
-def new_work():  # type: ignore[no-untyped-def]
-    """Work buffer of :func:`_stage` and its pivot array, allocated once per sample."""
-    wk = np.zeros(W_SIZE)
-    piv = np.zeros(6, dtype=np.int64)
-    return wk, piv
+        st(wk, ody + 7 + k, ld(wk, W_ACC + k))
+        st(wk, ody + 13 + k, ld(wk, W_ERR + k))
+    return status
 
 
 @njit(**K.JIT)
 def init_cache(wk, p0, R0):  # type: ignore[no-untyped-def]
     """Start the controller's memory at the pose (``p0``, ``R0``) at rest, ``t = 0``."""
     for k in range(3):
-        wk[W_CACHE + C_P + k] = p0[k]
-        wk[W_CACHE + C_V + k] = 0.0
-        wk[W_CACHE + C_W + k] = 0.0
+        st(wk, W_CACHE + C_P + k, p0[k])
+        st(wk, W_CACHE + C_V + k, 0.0)
+        st(wk, W_CACHE + C_W + k, 0.0)
         for m in range(3):
-            wk[W_CACHE + C_R + 3 * k + m] = R0[k, m]
-    wk[W_CACHE + C_T] = 0.0
+            st(wk, W_CACHE + C_R + 3 * k + m, R0[k, m])
+    st(wk, W_CACHE + C_T, 0.0)
 
 
 @njit(**K.JIT)
-def simulate_one(  # type: ignore[no-untyped-def]
-    pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose,
-):
-    """RK4 integration of one sample; returns (status, index of the failing step or -1).
+def new_work():  # type: ignore[no-untyped-def]
+    """Work buffer of one sample (zeros; the sample alive)."""
+    wk = np.zeros(W_SIZE)
+    wk[W_ALIVE] = 1.0
+    return wk
 
+
+@njit(inline="always", **K.JIT)
+def _fail(wk, failed, code, nl, samples, step, status, fail_step):  # type: ignore[no-untyped-def]
+    """Record the failure ``code`` at ``step`` for the samples in ``failed`` and stop them."""
+    for l in range(nl):
+        if lane(select(failed, 1.0, 0.0), l) != 0.0:
+            status[samples[l]] = int(lane(code, l))
+            fail_step[samples[l]] = step
+    st(wk, W_ALIVE, select(failed, 0.0, ld(wk, W_ALIVE)))
+
+
+@njit(**K.JIT)
+def simulate_lanes(  # type: ignore[no-untyped-def]
+    pk_plant, pk_ctrl, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
+    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step,
+):
+    """RK4 integration of one sample (1-D ``wk``) or of a block of ``LANES`` ((W_SIZE, LANES) ``wk``).
+
+    The caller fills, per sample, the initial state at ``W_Y``, the
+    controller's memory (:func:`init_cache`) and ``W_ALIVE``; ``pk_plant``
+    is the plant's packed row (one sample) or its ``(PACK_SIZE, LANES)``
+    block.  Lane ``l < nl`` is sample ``samples[l]``: its outputs go to
+    ``out_*[samples[l]]``, and a failure sets ``status`` and ``fail_step``.
     ``ref_*`` are on the half-step grid: row ``2 step + {0, 1, 2}`` is the
     time ``t``, ``t + h/2``, ``t + h`` of a step.
     """
-    wk, piv = new_work()
-    for i in range(19):
-        wk[W_Y + i] = y0[i]
-    init_cache(wk, ctrl_p0, ctrl_R0)
     h = dt
     zoh = zoh_every > 0
     # continuous control: evaluate at every stage; ZOH: at the first stage of every zoh_every steps
@@ -218,78 +242,119 @@ def simulate_one(  # type: ignore[no-untyped-def]
                 c = 0.5 * h if s < 3 else h
                 okp = W_K + 19 * (s - 1)
                 for i in range(19):
-                    wk[W_YT + i] = wk[W_Y + i] + c * wk[okp + i]
+                    st(wk, W_YT + i, ld(wk, W_Y + i) + c * ld(wk, okp + i))
                 oy = W_YT
                 ts = t + 0.5 * h if s < 3 else t + h
                 js = j + 1 if s < 3 else j + 2
                 cn = not zoh
             ok_s = W_K + 19 * s
-            st = _stage(pk_plant, pk_ctrl, opt, ts, oy, ok_s, ref_q, ref_qd, ref_qdd, js, cn, wk, piv)
-            if st != K.OK:
-                return st, step
+            alive = ld(wk, W_ALIVE) > 0.5
+            stc = _stage(pk_plant, pk_ctrl, opt, ts, oy, ok_s, ref_q, ref_qd, ref_qdd, js, cn, wk, alive)
+            failed = mand(alive, stc != K.F_OK)
+            if any_(failed):
+                _fail(wk, failed, stc, nl, samples, step, status, fail_step)
+                alive = ld(wk, W_ALIVE) > 0.5
+                if not any_(alive):
+                    return
             if s == 0:
                 if step % rec_every == 0:
                     o = step // rec_every
-                    for i in range(6):
-                        out_err[o, i] = wk[W_ERR + i]
-                        out_f[o, i] = wk[W_F + i]
-                    if rec_pose:
-                        for i in range(7):
-                            out_pose[o, i] = wk[W_Y + i]
+                    for l in range(nl):
+                        if lane(select(alive, 1.0, 0.0), l) != 0.0:
+                            smp = samples[l]
+                            for i in range(6):
+                                out_err[smp, o, i] = lane(ld(wk, W_ERR + i), l)
+                                out_f[smp, o, i] = lane(ld(wk, W_F + i), l)
+                            if rec_pose:
+                                for i in range(7):
+                                    out_pose[smp, o, i] = lane(ld(wk, W_Y + i), l)
                 if step == n_steps:
-                    return K.OK, -1
-                emax = 0.0
+                    return
+                emax = like(wk, 0.0)
                 for i in range(6):
-                    emax = max(emax, abs(wk[W_ERR + i]))
-                if not emax <= opt[O_ERR_MAX]:
-                    return K.DIVERGED, step
+                    emax = max(emax, abs(ld(wk, W_ERR + i)))
+                failed = mand(alive, mnot(emax <= opt[O_ERR_MAX]))
+                if any_(failed):
+                    _fail(wk, failed, like(wk, K.F_DIVERGED), nl, samples, step, status, fail_step)
+                    if not any_(ld(wk, W_ALIVE) > 0.5):
+                        return
                 if zoh:
                     # discrete integral: z_{k+1} = z_k + Tc e_k, held between control instants
                     for i in range(6):
-                        wk[W_K + 13 + i] = 0.0
+                        st(wk, W_K + 13 + i, 0.0)
                     if ctrl_now:
                         for i in range(6):
-                            wk[W_Y + 13 + i] += zoh_every * h * wk[W_ERR + i]
+                            st(wk, W_Y + 13 + i, ld(wk, W_Y + 13 + i) + zoh_every * h * ld(wk, W_ERR + i))
             elif zoh:
                 for i in range(6):
-                    wk[ok_s + 13 + i] = 0.0
+                    st(wk, ok_s + 13 + i, 0.0)
         k1 = W_K
         k2 = W_K + 19
         k3 = W_K + 38
         k4 = W_K + 57
         for i in range(19):
-            wk[W_Y + i] += h / 6.0 * (wk[k1 + i] + 2.0 * wk[k2 + i] + 2.0 * wk[k3 + i] + wk[k4 + i])
-        nq = math.sqrt(wk[W_Y + 3] * wk[W_Y + 3] + wk[W_Y + 4] * wk[W_Y + 4] + wk[W_Y + 5] * wk[W_Y + 5]
-                       + wk[W_Y + 6] * wk[W_Y + 6])
+            st(wk, W_Y + i, ld(wk, W_Y + i) + h / 6.0 * (ld(wk, k1 + i) + 2.0 * ld(wk, k2 + i)
+                                                        + 2.0 * ld(wk, k3 + i) + ld(wk, k4 + i)))
+        q0, q1, q2, q3 = ld(wk, W_Y + 3), ld(wk, W_Y + 4), ld(wk, W_Y + 5), ld(wk, W_Y + 6)
+        nq = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         for i in range(3, 7):
-            wk[W_Y + i] /= nq
-        finite = True
+            st(wk, W_Y + i, ld(wk, W_Y + i) / nq)
+        finite = like(wk, 0.0) == 0.0
         for i in range(19):
-            if not math.isfinite(wk[W_Y + i]):
-                finite = False
-        if not finite:
-            return K.DIVERGED, step
-    return K.OK, -1
+            yi = ld(wk, W_Y + i)
+            finite = mand(finite, (yi - yi) == 0.0)  # false for inf and nan
+        failed = mand(ld(wk, W_ALIVE) > 0.5, mnot(finite))
+        if any_(failed):
+            _fail(wk, failed, like(wk, K.F_DIVERGED), nl, samples, step, status, fail_step)
+            if not any_(ld(wk, W_ALIVE) > 0.5):
+                return
 
 
 def _simulate_batch(  # type: ignore[no-untyped-def]
     pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step,
+    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step, lanes,
 ):
+    """Integrate n samples: one at a time (``lanes == 1``) or in SIMD blocks of ``LANES``."""
     n = y0.shape[0]
     pks = 1 if pk_plant.shape[0] > 1 else 0
-    # samples are handed out one at a time to the workers (dynamic load balancing)
+    nl_max = 1 if lanes == 1 else LANES
+    nblk = (n + nl_max - 1) // nl_max
+    # blocks are handed out one at a time to the workers (dynamic load balancing)
     counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(K.n_workers(n)):
-        i = K.fetch_add(counter)
-        while i < n:
-            if status[i] == K.OK:  # else failed before the start (initial forward kinematics)
-                st, fs = simulate_one(pk_plant[i * pks], pk_ctrl, opt, y0[i], ctrl_p0, ctrl_R0, dt, n_steps,
-                                      rec_every, zoh_every, ref_q, ref_qd, ref_qdd, out_err[i], out_f[i],
-                                      out_pose[i], rec_pose)
-                status[i] = st
-                fail_step[i] = fs
-            i = K.fetch_add(counter)
+    for _ in prange(K.n_workers(nblk)):
+        b = K.fetch_add(counter)
+        while b < nblk:
+            samples = np.arange(b * nl_max, min(n, (b + 1) * nl_max))
+            nl = samples.shape[0]
+            if nl_max == 1:
+                i = samples[0]
+                if status[i] == K.OK:  # else failed before the start (initial forward kinematics)
+                    wk = new_work()
+                    for k in range(19):
+                        wk[W_Y + k] = y0[i, k]
+                    init_cache(wk, ctrl_p0, ctrl_R0)
+                    simulate_lanes(pk_plant[i * pks], pk_ctrl, opt, wk, 1, samples, dt, n_steps, rec_every,
+                                   zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose,
+                                   status, fail_step)
+            else:
+                wkb = np.zeros((W_SIZE, LANES))
+                pkb = np.empty((pk_plant.shape[1], LANES))
+                any_alive = False
+                for l in range(LANES):
+                    # padding lanes repeat the block's first sample and are not alive
+                    i = samples[l] if l < nl else samples[0]
+                    alive = l < nl and status[i] == K.OK
+                    any_alive = any_alive or alive
+                    for k in range(pk_plant.shape[1]):
+                        pkb[k, l] = pk_plant[i * pks, k]
+                    for k in range(19):
+                        wkb[W_Y + k, l] = y0[i, k]
+                    wkb[W_ALIVE, l] = 1.0 if alive else 0.0
+                init_cache(wkb, ctrl_p0, ctrl_R0)
+                if any_alive:
+                    simulate_lanes(pkb, pk_ctrl, opt, wkb, nl, samples, dt, n_steps, rec_every, zoh_every,
+                                   ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
+            b = K.fetch_add(counter)
 
 
 #: One sample is ~5-10 ms of work: two samples already pay for the threads.
@@ -297,19 +362,22 @@ simulate_batch = K.make_parallel_pair(_simulate_batch, 2)
 
 
 @njit(**K.JIT)
-def rhs_one(pk_plant, pk_ctrl, opt, t, y, qd, qd_dot, qd_ddot, wk, piv, dy, f, err):  # type: ignore[no-untyped-def]
+def rhs_one(pk_plant, pk_ctrl, opt, t, y, qd, qd_dot, qd_ddot, wk, dy, f, err):  # type: ignore[no-untyped-def]
     """State derivative at (t, y) for an external (adaptive) integrator.
 
-    ``qd, qd_dot, qd_ddot`` (1, 6): the reference at ``t``; ``wk, piv`` from
-    :func:`new_work`, kept across calls (they hold the controller's memory,
+    ``qd, qd_dot, qd_ddot`` (1, 6): the reference at ``t``; ``wk`` from
+    :func:`new_work`, kept across calls (it holds the controller's memory,
     start it with :func:`init_cache`).
     """
     for i in range(19):
         wk[W_Y + i] = y[i]
-    st = _stage(pk_plant, pk_ctrl, opt, t, W_Y, W_K, qd, qd_dot, qd_ddot, 0, True, wk, piv)
+    stc = _stage(pk_plant, pk_ctrl, opt, t, W_Y, W_K, qd, qd_dot, qd_ddot, 0, True, wk, True)
     for i in range(19):
         dy[i] = wk[W_K + i]
     for i in range(6):
         f[i] = wk[W_F + i]
         err[i] = wk[W_ERR + i]
-    return st
+    return int(stc)
+
+#: Batches at least this large are integrated in SIMD blocks of LANES samples.
+LANES_MIN = 2 * LANES

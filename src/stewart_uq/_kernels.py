@@ -21,29 +21,32 @@ so that ``J f = M [a; dw] + eta`` with
 
 See ``docs/validation.md`` for the derivation checks.
 
-Calling convention (performance): the per-sample kernels read and write flat
-float64 buffers at integer offsets, ``f(buf, off, ...)``, instead of taking
-array views.  A caller keeps all of one sample's data in one work buffer, so
-a kernel call passes few distinct arrays and creates no views (each array
-argument and each view costs reference counting), and loading the inputs
-into scalar locals first lets the compiler keep them in registers (a store
-to one buffer could otherwise alias every other array).  The larger kernels
-are ordinary compiled functions, compiled once and called; only tiny helpers
-are inlined (``inline="always"``: numba's IR inlining is slow to compile).
-The floating-point operations, and their order, are those of the formulas as
-written, so results do not depend on this layout.
+Calling convention (performance).  Every kernel takes the packed robot
+``pk`` (a row of :func:`stewart_uq.geometry.pack`, fields at ``opk + PK_*``)
+and one work buffer ``wk`` holding all of a sample's data at integer
+offsets, ``f(pk, opk, wk, offsets...)``: a call moves two arrays and creates
+no array views (each array argument and each view costs reference
+counting), and the kernels load their inputs into locals first so that the
+compiler keeps them in registers.  The kernels touch ``wk`` and ``pk`` only
+through the primitives of :mod:`stewart_uq._lanes`, and make data-dependent
+choices with its ``select``/``swap_if``/masks, so the same source compiles
+for one sample (1-D buffers, float64 values) and for a block of
+``LANES`` samples evaluated together in SIMD registers (2-D ``(slots,
+LANES)`` buffers), with bit-identical results per sample.  The larger
+kernels are ordinary compiled functions, compiled once per argument types
+and called; only tiny helpers are inlined (``inline="always"``: numba's IR
+inlining is slow to compile).  The floating-point operations, and their
+order, are those of the formulas as written.
 
-Layouts shared by the kernels (row-major throughout):
+Layouts in ``wk`` (row-major throughout):
 
-* pose: ``p`` (3) at ``opos``, ``R`` (9, ``R[r, c]`` at ``oR + 3 r + c``)
-  at ``oR`` (the two need not be adjacent);
+* pose: ``p`` (3) at ``opos``, ``R`` (9, ``R[r, c]`` at ``oR + 3 r + c``);
 * twist: ``v`` (3) at ``ov``, ``w`` (3) at ``ow``;
 * leg block (``LEG_SIZE`` = 42 values at ``ol``): platform points
   ``P_i = R p_i`` at ``ol + LEG_P + 3 i``, unit vectors ``s_i`` at
   ``ol + LEG_S + 3 i``, lengths ``l_i`` at ``ol + LEG_L + i``;
-* 6x6 matrix (36 values at ``o``): ``A[r, c]`` at ``o + 6 r + c``;
-* packed robot: a ``PACK_SIZE`` row of :func:`stewart_uq.geometry.pack` at
-  ``opk`` (fields at ``opk + PK_*``).
+* 6x6 matrix (36 values at ``o``): ``A[r, c]`` at ``o + 6 r + c``; the
+  pivots of an LU factorisation (6, stored as floats) at their own offset.
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ from numba.core import cgutils
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
+from ._lanes import all_, any_, ld, like, mand, mnot, mor, select, st, swap_if
 from .geometry import (
     PACK_SIZE,
     PK_B,
@@ -82,6 +86,11 @@ NOT_CONVERGED = 1
 SINGULAR = 2
 DIVERGED = 3
 INVALID = 4
+# the same as lane values (kernels return per-sample codes as floats)
+F_OK = 0.0
+F_NOT_CONVERGED = 1.0
+F_SINGULAR = 2.0
+F_DIVERGED = 3.0
 
 #: Relative pivot size below which a 6x6 matrix is treated as singular.
 SINGULAR_TOL = 1e-10
@@ -89,7 +98,7 @@ SINGULAR_TOL = 1e-10
 #: Options of every compiled function: the on-disk cache, and IEEE semantics
 #: for float division (``x / 0`` gives inf or nan instead of raising
 #: ZeroDivisionError), which drops a zero test and branch before every
-#: division and lets loops vectorise.  Degenerate inputs then show up as
+#: division and lets the code vectorise.  Degenerate inputs then show up as
 #: non-finite values and failure codes, never as an exception from a kernel.
 JIT = {"cache": True, "error_model": "numpy"}
 
@@ -163,42 +172,47 @@ LEG_S = 18  # s_i (6 x 3)
 LEG_L = 36  # l_i (6)
 LEG_SIZE = 42
 
-# work buffer of fk_newton, relative to its base offset ``ow``
+# work area of fk_newton, relative to its base offset ``ow``
 FK_LEG = 0  # leg block at the current pose (LEG_SIZE)
 FK_LU = FK_LEG + LEG_SIZE  # LU factors of J at the current pose (36)
-FK_RES = FK_LU + 36  # residual q - l (6)
+FK_PIV = FK_LU + 36  # their pivots (6)
+FK_RES = FK_PIV + 6  # residual q - l (6)
 FK_DX = FK_RES + 6  # Newton step [dp; dphi] (6)
 FK_RTMP = FK_DX + 6  # rotation before the step (9)
-FK_SIZE = FK_RTMP + 9
+FK_RNEW = FK_RTMP + 9  # rotation of a trial step (9)
+FK_SIZE = FK_RNEW + 9
 
-#: Number of chunks the batch drivers split a batch into (one work buffer per chunk).
+#: Number of chunks the batch drivers split a batch into (one work buffer per worker).
 NCHUNK = 64
 
 
 # ----------------------------------------------------------------------------- rotations
 @njit(inline="always", **JIT)
-def quat_to_rot(q, oq, R, oR):  # type: ignore[no-untyped-def]
-    """Rotation matrix ``R`` (9 at ``oR``) of the quaternion ``(w, x, y, z)`` at ``q[oq:]`` (normalised here)."""
-    q0 = q[oq]
-    q1 = q[oq + 1]
-    q2 = q[oq + 2]
-    q3 = q[oq + 3]
+def quat_to_rot(wk, oq, oR):  # type: ignore[no-untyped-def]
+    """Rotation matrix (9 at ``oR``) of the quaternion ``(w, x, y, z)`` at ``oq`` (normalised here)."""
+    q0 = ld(wk, oq)
+    q1 = ld(wk, oq + 1)
+    q2 = ld(wk, oq + 2)
+    q3 = ld(wk, oq + 3)
     n = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
     w, x, y, z = q0 / n, q1 / n, q2 / n, q3 / n
-    R[oR + 0] = 1.0 - 2.0 * (y * y + z * z)
-    R[oR + 1] = 2.0 * (x * y - w * z)
-    R[oR + 2] = 2.0 * (x * z + w * y)
-    R[oR + 3] = 2.0 * (x * y + w * z)
-    R[oR + 4] = 1.0 - 2.0 * (x * x + z * z)
-    R[oR + 5] = 2.0 * (y * z - w * x)
-    R[oR + 6] = 2.0 * (x * z - w * y)
-    R[oR + 7] = 2.0 * (y * z + w * x)
-    R[oR + 8] = 1.0 - 2.0 * (x * x + y * y)
+    st(wk, oR + 0, 1.0 - 2.0 * (y * y + z * z))
+    st(wk, oR + 1, 2.0 * (x * y - w * z))
+    st(wk, oR + 2, 2.0 * (x * z + w * y))
+    st(wk, oR + 3, 2.0 * (x * y + w * z))
+    st(wk, oR + 4, 1.0 - 2.0 * (x * x + z * z))
+    st(wk, oR + 5, 2.0 * (y * z - w * x))
+    st(wk, oR + 6, 2.0 * (x * z - w * y))
+    st(wk, oR + 7, 2.0 * (y * z + w * x))
+    st(wk, oR + 8, 1.0 - 2.0 * (x * x + y * y))
 
 
 @njit(inline="always", **JIT)
 def rot_to_quat(R, oR, q, oq):  # type: ignore[no-untyped-def]
-    """Unit quaternion (w >= 0, 4 at ``oq``) of the rotation matrix at ``R[oR:]`` (Shepperd's method)."""
+    """Unit quaternion (w >= 0, 4 at ``q[oq:]``) of the rotation matrix at ``R[oR:]`` (Shepperd's method).
+
+    One sample only (1-D arrays); used to set up initial states.
+    """
     r00, r01, r02 = R[oR], R[oR + 1], R[oR + 2]
     r10, r11, r12 = R[oR + 3], R[oR + 4], R[oR + 5]
     r20, r21, r22 = R[oR + 6], R[oR + 7], R[oR + 8]
@@ -236,17 +250,15 @@ def rot_to_quat(R, oR, q, oq):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **JIT)
-def rotate_left(R, oR, phi, ophi, out, oo):  # type: ignore[no-untyped-def]
-    """``out = exp([phi]x) R`` (rotation vector ``phi`` in the base frame, Rodrigues); ``out`` may alias ``R``."""
-    x, y, z = phi[ophi], phi[ophi + 1], phi[ophi + 2]
+def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
+    """``R_out = exp([phi]x) R`` (rotation vector ``phi`` in the base frame, Rodrigues); ``oo`` may be ``oR``."""
+    x, y, z = ld(wk, ophi), ld(wk, ophi + 1), ld(wk, ophi + 2)
     th2 = x * x + y * y + z * z
     th = math.sqrt(th2)
-    if th < 1e-8:
-        a = 1.0 - th2 / 6.0
-        b = 0.5 - th2 / 24.0
-    else:
-        a = math.sin(th) / th
-        b = (1.0 - math.cos(th)) / th2
+    # series below 1e-8 rad (both forms are evaluated, one is kept)
+    small = th < 1e-8
+    a = select(small, 1.0 - th2 / 6.0, math.sin(th) / th)
+    b = select(small, 0.5 - th2 / 24.0, (1.0 - math.cos(th)) / th2)
     e00 = 1.0 - b * (y * y + z * z)
     e11 = 1.0 - b * (x * x + z * z)
     e22 = 1.0 - b * (x * x + y * y)
@@ -257,239 +269,230 @@ def rotate_left(R, oR, phi, ophi, out, oo):  # type: ignore[no-untyped-def]
     e12 = -a * x + b * y * z
     e21 = a * x + b * y * z
     for c in range(3):
-        r0, r1, r2 = R[oR + c], R[oR + 3 + c], R[oR + 6 + c]
-        out[oo + c] = e00 * r0 + e01 * r1 + e02 * r2
-        out[oo + 3 + c] = e10 * r0 + e11 * r1 + e12 * r2
-        out[oo + 6 + c] = e20 * r0 + e21 * r1 + e22 * r2
+        r0, r1, r2 = ld(wk, oR + c), ld(wk, oR + 3 + c), ld(wk, oR + 6 + c)
+        st(wk, oo + c, e00 * r0 + e01 * r1 + e02 * r2)
+        st(wk, oo + 3 + c, e10 * r0 + e11 * r1 + e12 * r2)
+        st(wk, oo + 6 + c, e20 * r0 + e21 * r1 + e22 * r2)
 
 
 # ----------------------------------------------------------------------------- 6x6 linear algebra
 @njit(inline="always", **JIT)
-def _lu_step(LU, o, piv, k, scale):  # type: ignore[no-untyped-def]
-    """Column ``k`` of :func:`lu_factor6` (pivot search, row swap, elimination); False if the pivot is tiny.
+def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
+    """Column ``k`` of :func:`lu_factor6` (pivot search, row swap, elimination); true where the pivot is fine.
 
     Called with a literal ``k`` so that, once inlined, every loop bound and
     most offsets are constants and the compiler unrolls the step completely.
     """
-    ok = True
-    p = k
-    big = abs(LU[o + 7 * k])
+    p = like(wk, float(k))
+    big = abs(ld(wk, o + 7 * k))
     for i in range(k + 1, 6):
-        v = abs(LU[o + 6 * i + k])
-        if v > big:
-            big = v
-            p = i
-    piv[k] = p
-    if big <= SINGULAR_TOL * scale or not big == big:
-        ok = False
-        big = SINGULAR_TOL * scale
-        LU[o + 6 * p + k] = big if LU[o + 6 * p + k] >= 0 else -big
-    if p != k:
+        v = abs(ld(wk, o + 6 * i + k))
+        m = v > big
+        big = select(m, v, big)
+        p = select(m, float(i), p)
+    st(wk, opiv + k, p)
+    tiny = mor(big <= SINGULAR_TOL * scale, mnot(big == big))
+    for i in range(k + 1, 6):  # swap rows k and p
+        m = p == i
         for j in range(6):
-            t = LU[o + 6 * k + j]
-            LU[o + 6 * k + j] = LU[o + 6 * p + j]
-            LU[o + 6 * p + j] = t
-    inv = 1.0 / LU[o + 7 * k]
+            swap_if(wk, o + 6 * k + j, o + 6 * i + j, m)
+    # a tiny pivot is replaced by +-SINGULAR_TOL * scale (the solves stay finite)
+    bigt = SINGULAR_TOL * scale
+    pv = ld(wk, o + 7 * k)
+    st(wk, o + 7 * k, select(tiny, select(pv >= 0, bigt, -bigt), pv))
+    inv = 1.0 / ld(wk, o + 7 * k)
     for i in range(k + 1, 6):
-        f = LU[o + 6 * i + k] * inv
-        LU[o + 6 * i + k] = f
-        if f != 0.0:
-            for j in range(k + 1, 6):
-                LU[o + 6 * i + j] -= f * LU[o + 6 * k + j]
+        f = ld(wk, o + 6 * i + k) * inv
+        st(wk, o + 6 * i + k, f)
+        nz = f != 0.0
+        for j in range(k + 1, 6):
+            aij = ld(wk, o + 6 * i + j)
+            st(wk, o + 6 * i + j, select(nz, aij - f * ld(wk, o + 6 * k + j), aij))
+    return mnot(tiny)
+
+
+@njit(**JIT)
+def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
+    """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
+
+    Returns false (per sample) when the matrix is (near) singular: a zero
+    matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
+    """
+    scale = like(wk, 0.0)
+    for i in range(36):
+        v = abs(ld(wk, o + i))
+        scale = select(v > scale, v, scale)
+    ok = scale > 0.0
+    # the six column steps, unrolled
+    ok = mand(ok, _lu_step(wk, o, opiv, 0, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 1, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 2, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 3, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 4, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 5, scale))
     return ok
 
 
-@njit(**JIT)
-def lu_factor6(LU, o, piv):  # type: ignore[no-untyped-def]
-    """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``LU[o:]``.
-
-    Returns False when the matrix is (near) singular: a pivot below
-    ``SINGULAR_TOL`` times the largest entry (it is then replaced by that
-    size so that the solves stay finite).
-    """
-    scale = 0.0
-    for i in range(36):
-        v = abs(LU[o + i])
-        if v > scale:
-            scale = v
-    if not scale > 0.0:
-        return False
-    # the six column steps, unrolled
-    ok0 = _lu_step(LU, o, piv, 0, scale)
-    ok1 = _lu_step(LU, o, piv, 1, scale)
-    ok2 = _lu_step(LU, o, piv, 2, scale)
-    ok3 = _lu_step(LU, o, piv, 3, scale)
-    ok4 = _lu_step(LU, o, piv, 4, scale)
-    ok5 = _lu_step(LU, o, piv, 5, scale)
-    return ok0 and ok1 and ok2 and ok3 and ok4 and ok5
+@njit(inline="always", **JIT)
+def _permute(wk, opiv, ox, k):  # type: ignore[no-untyped-def]
+    """Exchange ``x[k]`` and ``x[piv[k]]`` (``piv[k] >= k``)."""
+    p = ld(wk, opiv + k)
+    for r in range(k + 1, 6):
+        swap_if(wk, ox + k, ox + r, p == r)
 
 
 @njit(**JIT)
-def lu_solve6(wk, o, piv, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A x = b`` from :func:`lu_factor6` at ``wk[o:]``, ``b`` at ``ob``, ``x`` at ``ox`` (may alias)."""
-    LU = b = x = wk
+def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
     for i in range(6):
-        x[ox + i] = b[ob + i]
+        st(wk, ox + i, ld(wk, ob + i))
     for k in range(6):
-        p = piv[k]
-        if p != k:
-            t = x[ox + k]
-            x[ox + k] = x[ox + p]
-            x[ox + p] = t
+        _permute(wk, opiv, ox, k)
     for i in range(1, 6):
-        acc = x[ox + i]
+        acc = ld(wk, ox + i)
         for j in range(i):
-            acc -= LU[o + 6 * i + j] * x[ox + j]
-        x[ox + i] = acc
+            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
+        st(wk, ox + i, acc)
     for i in range(5, -1, -1):
-        acc = x[ox + i]
+        acc = ld(wk, ox + i)
         for j in range(i + 1, 6):
-            acc -= LU[o + 6 * i + j] * x[ox + j]
-        x[ox + i] = acc / LU[o + 7 * i]
+            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
+        st(wk, ox + i, acc / ld(wk, o + 7 * i))
 
 
 @njit(**JIT)
-def lu_solve6_t(wk, o, piv, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A^T x = b`` from :func:`lu_factor6` at ``wk[o:]``, ``b`` at ``ob``, ``x`` at ``ox`` (may alias)."""
-    LU = b = x = wk
+def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A^T x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
     for i in range(6):
-        x[ox + i] = b[ob + i]
+        st(wk, ox + i, ld(wk, ob + i))
     for i in range(6):  # U^T z = b
-        acc = x[ox + i]
+        acc = ld(wk, ox + i)
         for j in range(i):
-            acc -= LU[o + 6 * j + i] * x[ox + j]
-        x[ox + i] = acc / LU[o + 7 * i]
+            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
+        st(wk, ox + i, acc / ld(wk, o + 7 * i))
     for i in range(5, -1, -1):  # L^T y = z
-        acc = x[ox + i]
+        acc = ld(wk, ox + i)
         for j in range(i + 1, 6):
-            acc -= LU[o + 6 * j + i] * x[ox + j]
-        x[ox + i] = acc
+            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
+        st(wk, ox + i, acc)
     for k in range(5, -1, -1):
-        p = piv[k]
-        if p != k:
-            t = x[ox + k]
-            x[ox + k] = x[ox + p]
-            x[ox + p] = t
+        _permute(wk, opiv, ox, k)
 
 
 @njit(**JIT)
 def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A`` (all at offsets into ``wk``).
+    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A``.
 
     ``A`` at ``oA`` (lower triangle read), its Cholesky factor written at
-    ``oC``, ``b`` at ``ob``, ``x`` at ``ox``.  Returns False if ``A`` is not
-    positive definite.
+    ``oC``, ``b`` at ``ob``, ``x`` at ``ox``.  Returns false (per sample) if
+    ``A`` is not positive definite (``x`` is then meaningless).
     """
-    A = C = b = x = wk
+    ok = like(wk, 0.0) == 0.0
     for j in range(6):
-        d = A[oA + 7 * j]
+        d = ld(wk, oA + 7 * j)
         for k in range(j):
-            d -= C[oC + 6 * j + k] * C[oC + 6 * j + k]
-        if not d > 0.0:
-            return False
+            d -= ld(wk, oC + 6 * j + k) * ld(wk, oC + 6 * j + k)
+        ok = mand(ok, d > 0.0)
         d = math.sqrt(d)
-        C[oC + 7 * j] = d
+        st(wk, oC + 7 * j, d)
         inv = 1.0 / d
         for i in range(j + 1, 6):
-            acc = A[oA + 6 * i + j]
+            acc = ld(wk, oA + 6 * i + j)
             for k in range(j):
-                acc -= C[oC + 6 * i + k] * C[oC + 6 * j + k]
-            C[oC + 6 * i + j] = acc * inv
+                acc -= ld(wk, oC + 6 * i + k) * ld(wk, oC + 6 * j + k)
+            st(wk, oC + 6 * i + j, acc * inv)
     for i in range(6):
-        acc = b[ob + i]
+        acc = ld(wk, ob + i)
         for k in range(i):
-            acc -= C[oC + 6 * i + k] * x[ox + k]
-        x[ox + i] = acc / C[oC + 7 * i]
+            acc -= ld(wk, oC + 6 * i + k) * ld(wk, ox + k)
+        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
     for i in range(5, -1, -1):
-        acc = x[ox + i]
+        acc = ld(wk, ox + i)
         for k in range(i + 1, 6):
-            acc -= C[oC + 6 * k + i] * x[ox + k]
-        x[ox + i] = acc / C[oC + 7 * i]
-    return True
+            acc -= ld(wk, oC + 6 * k + i) * ld(wk, ox + k)
+        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
+    return ok
 
 
 # ----------------------------------------------------------------------------- kinematics
 @njit(**JIT)
 def legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
-    """Leg block at ``wk[ol:]`` of the pose at (``opos``, ``oR``): points ``P_i = R p_i``, ``s_i``, ``l_i``."""
-    pos = R = lg = wk
-    r00, r01, r02 = R[oR], R[oR + 1], R[oR + 2]
-    r10, r11, r12 = R[oR + 3], R[oR + 4], R[oR + 5]
-    r20, r21, r22 = R[oR + 6], R[oR + 7], R[oR + 8]
-    p0, p1, p2 = pos[opos], pos[opos + 1], pos[opos + 2]
+    """Leg block at ``ol`` of the pose at (``opos``, ``oR``): points ``P_i = R p_i``, ``s_i``, ``l_i``."""
+    r00, r01, r02 = ld(wk, oR), ld(wk, oR + 1), ld(wk, oR + 2)
+    r10, r11, r12 = ld(wk, oR + 3), ld(wk, oR + 4), ld(wk, oR + 5)
+    r20, r21, r22 = ld(wk, oR + 6), ld(wk, oR + 7), ld(wk, oR + 8)
+    p0, p1, p2 = ld(wk, opos), ld(wk, opos + 1), ld(wk, opos + 2)
     for i in range(6):
-        px = pk[opk + PK_P + 3 * i]
-        py = pk[opk + PK_P + 3 * i + 1]
-        pz = pk[opk + PK_P + 3 * i + 2]
+        px = ld(pk, opk + PK_P + 3 * i)
+        py = ld(pk, opk + PK_P + 3 * i + 1)
+        pz = ld(pk, opk + PK_P + 3 * i + 2)
         Px = r00 * px + r01 * py + r02 * pz
         Py = r10 * px + r11 * py + r12 * pz
         Pz = r20 * px + r21 * py + r22 * pz
-        lx = p0 + Px - pk[opk + PK_B + 3 * i]
-        ly = p1 + Py - pk[opk + PK_B + 3 * i + 1]
-        lz = p2 + Pz - pk[opk + PK_B + 3 * i + 2]
+        lx = p0 + Px - ld(pk, opk + PK_B + 3 * i)
+        ly = p1 + Py - ld(pk, opk + PK_B + 3 * i + 1)
+        lz = p2 + Pz - ld(pk, opk + PK_B + 3 * i + 2)
         ll = math.sqrt(lx * lx + ly * ly + lz * lz)
-        lg[ol + LEG_P + 3 * i] = Px
-        lg[ol + LEG_P + 3 * i + 1] = Py
-        lg[ol + LEG_P + 3 * i + 2] = Pz
-        lg[ol + LEG_L + i] = ll
-        lg[ol + LEG_S + 3 * i] = lx / ll
-        lg[ol + LEG_S + 3 * i + 1] = ly / ll
-        lg[ol + LEG_S + 3 * i + 2] = lz / ll
+        st(wk, ol + LEG_P + 3 * i, Px)
+        st(wk, ol + LEG_P + 3 * i + 1, Py)
+        st(wk, ol + LEG_P + 3 * i + 2, Pz)
+        st(wk, ol + LEG_L + i, ll)
+        st(wk, ol + LEG_S + 3 * i, lx / ll)
+        st(wk, ol + LEG_S + 3 * i + 1, ly / ll)
+        st(wk, ol + LEG_S + 3 * i + 2, lz / ll)
 
 
 @njit(inline="always", **JIT)
-def jac(lg, ol, J, oJ):  # type: ignore[no-untyped-def]
-    """The paper's Jacobian ``J = [[s_i], [P_i x s_i]]`` (columns per leg) at ``J[oJ:]``, ``qdot = J^T [v; w]``."""
+def jac(wk, ol, oJ):  # type: ignore[no-untyped-def]
+    """The paper's Jacobian ``J = [[s_i], [P_i x s_i]]`` (columns per leg) at ``oJ``, ``qdot = J^T [v; w]``."""
     for i in range(6):
-        Px = lg[ol + LEG_P + 3 * i]
-        Py = lg[ol + LEG_P + 3 * i + 1]
-        Pz = lg[ol + LEG_P + 3 * i + 2]
-        sx = lg[ol + LEG_S + 3 * i]
-        sy = lg[ol + LEG_S + 3 * i + 1]
-        sz = lg[ol + LEG_S + 3 * i + 2]
-        J[oJ + i] = sx
-        J[oJ + 6 + i] = sy
-        J[oJ + 12 + i] = sz
-        J[oJ + 18 + i] = Py * sz - Pz * sy
-        J[oJ + 24 + i] = Pz * sx - Px * sz
-        J[oJ + 30 + i] = Px * sy - Py * sx
+        Px = ld(wk, ol + LEG_P + 3 * i)
+        Py = ld(wk, ol + LEG_P + 3 * i + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+        sx = ld(wk, ol + LEG_S + 3 * i)
+        sy = ld(wk, ol + LEG_S + 3 * i + 1)
+        sz = ld(wk, ol + LEG_S + 3 * i + 2)
+        st(wk, oJ + i, sx)
+        st(wk, oJ + 6 + i, sy)
+        st(wk, oJ + 12 + i, sz)
+        st(wk, oJ + 18 + i, Py * sz - Pz * sy)
+        st(wk, oJ + 24 + i, Pz * sx - Px * sz)
+        st(wk, oJ + 30 + i, Px * sy - Py * sx)
 
 
 @njit(**JIT)
 def leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
     """Leg rates ``ldot_i`` (6 at ``old``) and leg angular velocities ``w_i`` (6 x 3 at ``owl``)."""
-    lg = v = w = ld = wl = wk
-    v0, v1, v2 = v[ov], v[ov + 1], v[ov + 2]
-    w0, w1, w2 = w[ow], w[ow + 1], w[ow + 2]
+    v0, v1, v2 = ld(wk, ov), ld(wk, ov + 1), ld(wk, ov + 2)
+    w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
     for i in range(6):
-        Px = lg[ol + LEG_P + 3 * i]
-        Py = lg[ol + LEG_P + 3 * i + 1]
-        Pz = lg[ol + LEG_P + 3 * i + 2]
+        Px = ld(wk, ol + LEG_P + 3 * i)
+        Py = ld(wk, ol + LEG_P + 3 * i + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
         vx = v0 + w1 * Pz - w2 * Py
         vy = v1 + w2 * Px - w0 * Pz
         vz = v2 + w0 * Py - w1 * Px
-        sx = lg[ol + LEG_S + 3 * i]
-        sy = lg[ol + LEG_S + 3 * i + 1]
-        sz = lg[ol + LEG_S + 3 * i + 2]
-        ld[old + i] = sx * vx + sy * vy + sz * vz
-        il = 1.0 / lg[ol + LEG_L + i]
-        wl[owl + 3 * i] = (sy * vz - sz * vy) * il
-        wl[owl + 3 * i + 1] = (sz * vx - sx * vz) * il
-        wl[owl + 3 * i + 2] = (sx * vy - sy * vx) * il
+        sx = ld(wk, ol + LEG_S + 3 * i)
+        sy = ld(wk, ol + LEG_S + 3 * i + 1)
+        sz = ld(wk, ol + LEG_S + 3 * i + 2)
+        st(wk, old + i, sx * vx + sy * vy + sz * vz)
+        il = 1.0 / ld(wk, ol + LEG_L + i)
+        st(wk, owl + 3 * i, (sy * vz - sz * vy) * il)
+        st(wk, owl + 3 * i + 1, (sz * vx - sx * vz) * il)
+        st(wk, owl + 3 * i + 2, (sx * vy - sy * vx) * il)
 
 
 @njit(**JIT)
 def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no-untyped-def]
-    """:func:`leg_rates` plus accelerations ``lddot_i`` (6) and leg angular accelerations (6 x 3)."""
-    lg = w = a = dw = ld = wl = ldd = dwl = wk
+    """:func:`leg_rates` plus accelerations ``lddot_i`` (6 at ``oldd``) and leg angular accelerations (6 x 3)."""
     leg_rates(wk, ol, ov, ow, old, owl)
-    w0, w1, w2 = w[ow], w[ow + 1], w[ow + 2]
-    a0, a1, a2 = a[oa], a[oa + 1], a[oa + 2]
-    d0, d1, d2 = dw[odw], dw[odw + 1], dw[odw + 2]
+    w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
+    a0, a1, a2 = ld(wk, oa), ld(wk, oa + 1), ld(wk, oa + 2)
+    d0, d1, d2 = ld(wk, odw), ld(wk, odw + 1), ld(wk, odw + 2)
     for i in range(6):
-        Px = lg[ol + LEG_P + 3 * i]
-        Py = lg[ol + LEG_P + 3 * i + 1]
-        Pz = lg[ol + LEG_P + 3 * i + 2]
+        Px = ld(wk, ol + LEG_P + 3 * i)
+        Py = ld(wk, ol + LEG_P + 3 * i + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
         # w x P
         cx = w1 * Pz - w2 * Py
         cy = w2 * Px - w0 * Pz
@@ -498,20 +501,20 @@ def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no
         ax = a0 + d1 * Pz - d2 * Py + w1 * cz - w2 * cy
         ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
         az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
-        sx = lg[ol + LEG_S + 3 * i]
-        sy = lg[ol + LEG_S + 3 * i + 1]
-        sz = lg[ol + LEG_S + 3 * i + 2]
-        wx = wl[owl + 3 * i]
-        wy = wl[owl + 3 * i + 1]
-        wz = wl[owl + 3 * i + 2]
-        l = lg[ol + LEG_L + i]
-        ldi = ld[old + i]
-        w2l = wx**2 + wy**2 + wz**2
-        ldd[oldd + i] = sx * ax + sy * ay + sz * az + l * w2l
+        sx = ld(wk, ol + LEG_S + 3 * i)
+        sy = ld(wk, ol + LEG_S + 3 * i + 1)
+        sz = ld(wk, ol + LEG_S + 3 * i + 2)
+        wx = ld(wk, owl + 3 * i)
+        wy = ld(wk, owl + 3 * i + 1)
+        wz = ld(wk, owl + 3 * i + 2)
+        l = ld(wk, ol + LEG_L + i)
+        ldi = ld(wk, old + i)
+        w2l = wx * wx + wy * wy + wz * wz
+        st(wk, oldd + i, sx * ax + sy * ay + sz * az + l * w2l)
         il = 1.0 / l
-        dwl[odwl + 3 * i] = ((sy * az - sz * ay) - 2.0 * ldi * wx) * il
-        dwl[odwl + 3 * i + 1] = ((sz * ax - sx * az) - 2.0 * ldi * wy) * il
-        dwl[odwl + 3 * i + 2] = ((sx * ay - sy * ax) - 2.0 * ldi * wz) * il
+        st(wk, odwl + 3 * i, ((sy * az - sz * ay) - 2.0 * ldi * wx) * il)
+        st(wk, odwl + 3 * i + 1, ((sz * ax - sx * az) - 2.0 * ldi * wy) * il)
+        st(wk, odwl + 3 * i + 2, ((sx * ay - sy * ax) - 2.0 * ldi * wz) * il)
 
 
 # ----------------------------------------------------------------------------- dynamics
@@ -519,62 +522,62 @@ def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no
 def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
     """Mass matrix ``M`` (6x6 at ``oM``), bias ``eta``, ``u`` and leg rates ``ldot`` (6 each).
 
-    Requires the leg block :func:`legs` at the same pose.  With these,
-    ``J f = M [a; dw] + eta`` and ``qddot = J^T [a; dw] + u``.  The 21
+    Requires the leg block :func:`legs` (at ``ol``) at the same pose.  With
+    these, ``J f = M [a; dw] + eta`` and ``qddot = J^T [a; dw] + u``.  The 21
     independent entries of ``M`` are accumulated in locals and stored (both
     triangles) at the end.
     """
-    R = v = w = lg = M = eta = u = ld = wk
-    mp = pk[opk + PK_MP]
-    m1 = pk[opk + PK_M1]
-    c1 = pk[opk + PK_C1]
-    i1 = pk[opk + PK_I1]
-    m2 = pk[opk + PK_M2]
-    c2 = pk[opk + PK_C2]
-    i2 = pk[opk + PK_I2]
-    cu = pk[opk + PK_CU]
-    cp = pk[opk + PK_CP]
-    cs = pk[opk + PK_CS]
-    g = pk[opk + PK_G]
+    mp = ld(pk, opk + PK_MP)
+    m1 = ld(pk, opk + PK_M1)
+    c1 = ld(pk, opk + PK_C1)
+    i1 = ld(pk, opk + PK_I1)
+    m2 = ld(pk, opk + PK_M2)
+    c2 = ld(pk, opk + PK_C2)
+    i2 = ld(pk, opk + PK_I2)
+    cu = ld(pk, opk + PK_CU)
+    cp = ld(pk, opk + PK_CP)
+    cs = ld(pk, opk + PK_CS)
+    g = ld(pk, opk + PK_G)
     # platform inertia in {B}: I_p = R diag(I) R^T
-    I0 = pk[opk + PK_IP]
-    I1_ = pk[opk + PK_IP + 1]
-    I2_ = pk[opk + PK_IP + 2]
-    r00, r01, r02 = R[oR], R[oR + 1], R[oR + 2]
-    r10, r11, r12 = R[oR + 3], R[oR + 4], R[oR + 5]
-    r20, r21, r22 = R[oR + 6], R[oR + 7], R[oR + 8]
-    v0, v1, v2 = v[ov], v[ov + 1], v[ov + 2]
-    w0, w1, w2 = w[ow], w[ow + 1], w[ow + 2]
+    I0 = ld(pk, opk + PK_IP)
+    I1_ = ld(pk, opk + PK_IP + 1)
+    I2_ = ld(pk, opk + PK_IP + 2)
+    r00, r01, r02 = ld(wk, oR), ld(wk, oR + 1), ld(wk, oR + 2)
+    r10, r11, r12 = ld(wk, oR + 3), ld(wk, oR + 4), ld(wk, oR + 5)
+    r20, r21, r22 = ld(wk, oR + 6), ld(wk, oR + 7), ld(wk, oR + 8)
+    v0, v1, v2 = ld(wk, ov), ld(wk, ov + 1), ld(wk, ov + 2)
+    w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
     m33 = r00 * I0 * r00 + r01 * I1_ * r01 + r02 * I2_ * r02
     m34 = r00 * I0 * r10 + r01 * I1_ * r11 + r02 * I2_ * r12
     m35 = r00 * I0 * r20 + r01 * I1_ * r21 + r02 * I2_ * r22
     m44 = r10 * I0 * r10 + r11 * I1_ * r11 + r12 * I2_ * r12
     m45 = r10 * I0 * r20 + r11 * I1_ * r21 + r12 * I2_ * r22
     m55 = r20 * I0 * r20 + r21 * I1_ * r21 + r22 * I2_ * r22
-    m00 = mp
-    m11 = mp
-    m22 = mp
-    m01 = m02 = m12 = 0.0
-    m03 = m04 = m05 = m13 = m14 = m15 = m23 = m24 = m25 = 0.0
+    # accumulators start as values of wk's kind (mp may be shared by all lanes)
+    m00 = like(wk, mp)
+    m11 = like(wk, mp)
+    m22 = like(wk, mp)
+    m01 = m02 = m12 = like(wk, 0.0)
+    m03 = m04 = m05 = m13 = m14 = m15 = m23 = m24 = m25 = like(wk, 0.0)
     Iw0 = m33 * w0 + m34 * w1 + m35 * w2
     Iw1 = m34 * w0 + m44 * w1 + m45 * w2
     Iw2 = m35 * w0 + m45 * w1 + m55 * w2
-    e0 = 0.0
-    e1 = 0.0
-    e2 = mp * g
+    e0 = like(wk, 0.0)
+    e1 = like(wk, 0.0)
+    e2 = like(wk, mp * g)
     e3 = w1 * Iw2 - w2 * Iw1
     e4 = w2 * Iw0 - w0 * Iw2
     e5 = w0 * Iw1 - w1 * Iw0
     m1c1 = m1 * c1
     i12 = i1 + i2 + m1c1 * c1
     for i in range(6):
-        Px = lg[ol + LEG_P + 3 * i]
-        Py = lg[ol + LEG_P + 3 * i + 1]
-        Pz = lg[ol + LEG_P + 3 * i + 2]
-        sx = lg[ol + LEG_S + 3 * i]
-        sy = lg[ol + LEG_S + 3 * i + 1]
-        sz = lg[ol + LEG_S + 3 * i + 2]
-        l = lg[ol + LEG_L + i]
+        Px = ld(wk, ol + LEG_P + 3 * i)
+        Py = ld(wk, ol + LEG_P + 3 * i + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+        sx = ld(wk, ol + LEG_S + 3 * i)
+        sy = ld(wk, ol + LEG_S + 3 * i + 1)
+        sz = ld(wk, ol + LEG_S + 3 * i + 2)
+        l = ld(wk, ol + LEG_L + i)
         il = 1.0 / l
         # velocity of the platform point and leg rates
         wPx = w1 * Pz - w2 * Py
@@ -584,7 +587,7 @@ def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore
         vy = v1 + wPy
         vz = v2 + wPz
         ldi = sx * vx + sy * vy + sz * vz
-        ld[old + i] = ldi
+        st(wk, old + i, ldi)
         wx = (sy * vz - sz * vy) * il
         wy = (sz * vx - sx * vz) * il
         wz = (sx * vy - sy * vx) * il
@@ -594,7 +597,7 @@ def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore
         cy = w2 * wPx - w0 * wPz
         cz = w0 * wPy - w1 * wPx
         sc = sx * cx + sy * cy + sz * cz
-        u[ou + i] = sc + l * w2l
+        st(wk, ou + i, sc + l * w2l)
         lc2 = l - c2
         ieq = i12 + m2 * lc2 * lc2
         alpha = ieq * il * il
@@ -650,69 +653,83 @@ def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore
         e3 += Py * Qz - Pz * Qy - cs * rx
         e4 += Pz * Qx - Px * Qz - cs * ry
         e5 += Px * Qy - Py * Qx - cs * rz
-    M[oM + 0] = m00
-    M[oM + 1] = M[oM + 6] = m01
-    M[oM + 2] = M[oM + 12] = m02
-    M[oM + 3] = M[oM + 18] = m03
-    M[oM + 4] = M[oM + 24] = m04
-    M[oM + 5] = M[oM + 30] = m05
-    M[oM + 7] = m11
-    M[oM + 8] = M[oM + 13] = m12
-    M[oM + 9] = M[oM + 19] = m13
-    M[oM + 10] = M[oM + 25] = m14
-    M[oM + 11] = M[oM + 31] = m15
-    M[oM + 14] = m22
-    M[oM + 15] = M[oM + 20] = m23
-    M[oM + 16] = M[oM + 26] = m24
-    M[oM + 17] = M[oM + 32] = m25
-    M[oM + 21] = m33
-    M[oM + 22] = M[oM + 27] = m34
-    M[oM + 23] = M[oM + 33] = m35
-    M[oM + 28] = m44
-    M[oM + 29] = M[oM + 34] = m45
-    M[oM + 35] = m55
-    eta[oeta] = e0
-    eta[oeta + 1] = e1
-    eta[oeta + 2] = e2
-    eta[oeta + 3] = e3
-    eta[oeta + 4] = e4
-    eta[oeta + 5] = e5
+    st(wk, oM + 0, m00)
+    st(wk, oM + 1, m01)
+    st(wk, oM + 6, m01)
+    st(wk, oM + 2, m02)
+    st(wk, oM + 12, m02)
+    st(wk, oM + 3, m03)
+    st(wk, oM + 18, m03)
+    st(wk, oM + 4, m04)
+    st(wk, oM + 24, m04)
+    st(wk, oM + 5, m05)
+    st(wk, oM + 30, m05)
+    st(wk, oM + 7, m11)
+    st(wk, oM + 8, m12)
+    st(wk, oM + 13, m12)
+    st(wk, oM + 9, m13)
+    st(wk, oM + 19, m13)
+    st(wk, oM + 10, m14)
+    st(wk, oM + 25, m14)
+    st(wk, oM + 11, m15)
+    st(wk, oM + 31, m15)
+    st(wk, oM + 14, m22)
+    st(wk, oM + 15, m23)
+    st(wk, oM + 20, m23)
+    st(wk, oM + 16, m24)
+    st(wk, oM + 26, m24)
+    st(wk, oM + 17, m25)
+    st(wk, oM + 32, m25)
+    st(wk, oM + 21, m33)
+    st(wk, oM + 22, m34)
+    st(wk, oM + 27, m34)
+    st(wk, oM + 23, m35)
+    st(wk, oM + 33, m35)
+    st(wk, oM + 28, m44)
+    st(wk, oM + 29, m45)
+    st(wk, oM + 34, m45)
+    st(wk, oM + 35, m55)
+    st(wk, oeta, e0)
+    st(wk, oeta + 1, e1)
+    st(wk, oeta + 2, e2)
+    st(wk, oeta + 3, e3)
+    st(wk, oeta + 4, e4)
+    st(wk, oeta + 5, e5)
 
 
 @njit(**JIT)
 def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
     """Right-hand side ``J f - eta`` (6 at ``orhs``) of the forward dynamics ``M [a; dw] = J f - eta``."""
-    lg = f = eta = rhs = wk
-    r0 = -eta[oeta]
-    r1 = -eta[oeta + 1]
-    r2 = -eta[oeta + 2]
-    r3 = -eta[oeta + 3]
-    r4 = -eta[oeta + 4]
-    r5 = -eta[oeta + 5]
+    r0 = -ld(wk, oeta)
+    r1 = -ld(wk, oeta + 1)
+    r2 = -ld(wk, oeta + 2)
+    r3 = -ld(wk, oeta + 3)
+    r4 = -ld(wk, oeta + 4)
+    r5 = -ld(wk, oeta + 5)
     for k in range(6):
-        Px = lg[ol + LEG_P + 3 * k]
-        Py = lg[ol + LEG_P + 3 * k + 1]
-        Pz = lg[ol + LEG_P + 3 * k + 2]
-        sx = lg[ol + LEG_S + 3 * k]
-        sy = lg[ol + LEG_S + 3 * k + 1]
-        sz = lg[ol + LEG_S + 3 * k + 2]
-        fk = f[of + k]
+        Px = ld(wk, ol + LEG_P + 3 * k)
+        Py = ld(wk, ol + LEG_P + 3 * k + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * k + 2)
+        sx = ld(wk, ol + LEG_S + 3 * k)
+        sy = ld(wk, ol + LEG_S + 3 * k + 1)
+        sz = ld(wk, ol + LEG_S + 3 * k + 2)
+        fk = ld(wk, of + k)
         r0 += sx * fk
         r1 += sy * fk
         r2 += sz * fk
         r3 += (Py * sz - Pz * sy) * fk
         r4 += (Pz * sx - Px * sz) * fk
         r5 += (Px * sy - Py * sx) * fk
-    rhs[orhs] = r0
-    rhs[orhs + 1] = r1
-    rhs[orhs + 2] = r2
-    rhs[orhs + 3] = r3
-    rhs[orhs + 4] = r4
-    rhs[orhs + 5] = r5
+    st(wk, orhs, r0)
+    st(wk, orhs + 1, r1)
+    st(wk, orhs + 2, r2)
+    st(wk, orhs + 3, r3)
+    st(wk, orhs + 4, r4)
+    st(wk, orhs + 5, r5)
 
 
 @njit(**JIT)
-def fk_newton(pk, opk, wk, oq, opos, oR, ow, piv, tol, max_iter):  # type: ignore[no-untyped-def]
+def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ignore[no-untyped-def]
     """Newton-Raphson forward kinematics of the leg lengths at ``oq``, in place on the pose (``opos``, ``oR``).
 
     Iterates ``J^T dx = q - l(x)``, ``p += dx[:3]``, ``R = exp([dx[3:]]x) R``
@@ -720,70 +737,89 @@ def fk_newton(pk, opk, wk, oq, opos, oR, ow, piv, tol, max_iter):  # type: ignor
     step that does not reduce the residual.  ``wk[ow:ow + FK_SIZE]`` is the
     work area (layout ``FK_*``); on return it holds the leg block at the
     returned pose (``ow + FK_LEG``) and the LU factors of its Jacobian
-    (``ow + FK_LU``, pivots in ``piv``).
+    (``ow + FK_LU``, pivots at ``ow + FK_PIV``).  Only the samples where
+    ``alive`` holds are solved (a block's lanes iterate together; a lane
+    that has finished keeps its pose while the others go on).
 
     Returns
     -------
     (status, iterations, residual)
-        ``OK``, ``NOT_CONVERGED`` or ``SINGULAR``; the number of Newton steps
-        taken; the final max-norm leg-length residual [m].
+        Per sample, as floats: ``OK``, ``NOT_CONVERGED`` or ``SINGULAR``; the
+        number of Newton steps taken; the final max-norm leg-length residual [m].
     """
     oleg = ow + FK_LEG
     olu = ow + FK_LU
+    opiv = ow + FK_PIV
     ores = ow + FK_RES
     odx = ow + FK_DX
     ortmp = ow + FK_RTMP
-    q = pos = R = wk
+    ornew = ow + FK_RNEW
     legs(pk, opk, wk, opos, oR, oleg)
-    res = 0.0
+    res = like(wk, 0.0)
     for k in range(6):
-        rk = q[oq + k] - wk[oleg + LEG_L + k]
-        wk[ores + k] = rk
+        rk = ld(wk, oq + k) - ld(wk, oleg + LEG_L + k)
+        st(wk, ores + k, rk)
         res = max(res, abs(rk))
-    it = 0
+    it = like(wk, 0.0)
+    status = like(wk, F_OK)
+    done = mnot(alive)
     while True:
-        jac(wk, oleg, wk, olu)
-        ok = lu_factor6(wk, olu, piv)
-        if res <= tol:
-            return (OK if ok else SINGULAR), it, res
-        if not ok:
-            return SINGULAR, it, res
-        if it >= max_iter:
-            return NOT_CONVERGED, it, res
-        lu_solve6_t(wk, olu, piv, ores, odx)
-        p0, p1, p2 = pos[opos], pos[opos + 1], pos[opos + 2]
+        jac(wk, oleg, olu)
+        ok = lu_factor6(wk, olu, opiv)
+        # the tests of one Newton iteration, in order, for the samples still going
+        stop = mand(mnot(done), res <= tol)
+        status = select(stop, select(ok, F_OK, F_SINGULAR), status)
+        done = mor(done, stop)
+        stop = mand(mnot(done), mnot(ok))
+        status = select(stop, F_SINGULAR, status)
+        done = mor(done, stop)
+        stop = mand(mnot(done), it >= max_iter)
+        status = select(stop, F_NOT_CONVERGED, status)
+        done = mor(done, stop)
+        if all_(done):
+            return status, it, res
+        lu_solve6_t(wk, olu, opiv, ores, odx)
+        p0, p1, p2 = ld(wk, opos), ld(wk, opos + 1), ld(wk, opos + 2)
         for c in range(9):
-            wk[ortmp + c] = R[oR + c]
+            st(wk, ortmp + c, ld(wk, oR + c))
         new = res
+        search = mnot(done)
         for _ in range(30):
-            pos[opos] = p0 + wk[odx]
-            pos[opos + 1] = p1 + wk[odx + 1]
-            pos[opos + 2] = p2 + wk[odx + 2]
-            rotate_left(wk, ortmp, wk, odx + 3, R, oR)
+            # trial step (the samples still searching); line search by halving
+            st(wk, opos, select(search, p0 + ld(wk, odx), ld(wk, opos)))
+            st(wk, opos + 1, select(search, p1 + ld(wk, odx + 1), ld(wk, opos + 1)))
+            st(wk, opos + 2, select(search, p2 + ld(wk, odx + 2), ld(wk, opos + 2)))
+            rotate_left(wk, ortmp, odx + 3, ornew)
+            for c in range(9):
+                st(wk, oR + c, select(search, ld(wk, ornew + c), ld(wk, oR + c)))
             legs(pk, opk, wk, opos, oR, oleg)
-            new = 0.0
-            finite = True
+            trial = like(wk, 0.0)
+            finite = like(wk, 0.0) == 0.0
             for k in range(6):
-                rk = q[oq + k] - wk[oleg + LEG_L + k]
-                if not rk == rk:
-                    finite = False
-                new = max(new, abs(rk))
-            if finite and (new < res or new <= tol):
+                rk = ld(wk, oq + k) - ld(wk, oleg + LEG_L + k)
+                finite = mand(finite, rk == rk)
+                trial = max(trial, abs(rk))
+            new = select(search, trial, new)
+            accept = mand(search, mand(finite, mor(trial < res, trial <= tol)))
+            search = mand(search, mnot(accept))
+            if not any_(search):
                 break
             for k in range(6):
-                wk[odx + k] *= 0.5
+                dk = ld(wk, odx + k)
+                st(wk, odx + k, select(search, dk * 0.5, dk))
         for k in range(6):
-            wk[ores + k] = q[oq + k] - wk[oleg + LEG_L + k]
-        res = new
-        it += 1
+            st(wk, ores + k, ld(wk, oq + k) - ld(wk, oleg + LEG_L + k))
+        going = mnot(done)
+        res = select(going, new, res)
+        it = select(going, it + 1.0, it)
 
 
 # ----------------------------------------------------------------------------- batch drivers
 # Each driver takes C-contiguous arrays with a leading sample axis of length n
-# (pk has n rows or one shared row), views them flat, and loops over NCHUNK
-# chunks of samples (prange in the parallel copy).  A chunk has one work
-# buffer (layout D_*): each sample's inputs are copied in, the kernels run on
-# the buffer, and the outputs are copied out.
+# (pk has n rows or one shared row), views them flat, and hands out NCHUNK
+# chunks of samples to its workers (prange in the parallel copy).  A worker
+# has one work buffer (layout D_*): each sample's inputs are copied in, the
+# kernels run on the buffer, and the outputs are copied out.
 D_P = 0  # position p (3)
 D_R = D_P + 3  # rotation R (9)
 D_V = D_R + 9  # velocity v (3)
@@ -794,7 +830,8 @@ D_Q = D_F + 6  # leg lengths q (6)
 D_LEG = D_Q + 6  # leg block (LEG_SIZE)
 D_M = D_LEG + LEG_SIZE  # mass matrix (36)
 D_LU = D_M + 36  # Jacobian, LU factors of J, or Cholesky factor of M (36)
-D_ETA = D_LU + 36  # eta (6)
+D_PIV = D_LU + 36  # LU pivots (6)
+D_ETA = D_PIV + 6  # eta (6)
 D_U = D_ETA + 6  # u (6)
 D_LD = D_U + 6  # leg rates (6)
 D_WL = D_LD + 6  # leg angular velocities (18)
@@ -852,11 +889,12 @@ def _jacobian_batch(pk, pos, R, out):  # type: ignore[no-untyped-def]
                     _copy(posf, 3 * i, wk, D_P, 3)
                     _copy(Rf, 9 * i, wk, D_R, 9)
                     legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                    jac(wk, D_LEG, outf, 36 * i)
+                    jac(wk, D_LEG, D_LU)
+                    _copy(wk, D_LU, outf, 36 * i, 36)
                 c = fetch_add(counter)
 
 
-def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld, wl, ldd, dwl):  # type: ignore[no-untyped-def]
+def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -866,7 +904,7 @@ def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld, wl, ldd, dwl):  # t
     wf = w.reshape(w.size)
     af = a.reshape(a.size)
     dwf = dw.reshape(dw.size)
-    ldf = ld.reshape(ld.size)
+    ldf = ld_.reshape(ld_.size)
     wlf = wl.reshape(wl.size)
     lddf = ldd.reshape(ldd.size)
     dwlf = dwl.reshape(dwl.size)
@@ -927,7 +965,8 @@ def _model_terms_batch(pk, pos, R, v, w, Mout, eta, u, Jout):  # type: ignore[no
                     _load_state(posf, Rf, vf, wf, i, wk)
                     legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
                     model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                    jac(wk, D_LEG, Jf, 36 * i)
+                    jac(wk, D_LEG, D_LU)
+                    _copy(wk, D_LU, Jf, 36 * i, 36)
                     _copy(wk, D_M, Mf, 36 * i, 36)
                     _copy(wk, D_ETA, etaf, 6 * i, 6)
                     _copy(wk, D_U, uf, 6 * i, 6)
@@ -950,7 +989,6 @@ def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status):  # type: ignore[n
         c = fetch_add(counter)
         if c < nchunk:
             wk = np.empty(D_SIZE)
-            piv = np.empty(6, dtype=np.int64)
             while c < nchunk:
                 for i in range(c * n // nchunk, (c + 1) * n // nchunk):
                     _load_state(posf, Rf, vf, wf, i, wk)
@@ -962,9 +1000,9 @@ def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status):  # type: ignore[n
                         for k in range(6):
                             acc_r += wk[D_M + 6 * r + k] * wk[D_ACC + k]
                         wk[D_RHS + r] = acc_r
-                    jac(wk, D_LEG, wk, D_LU)
-                    ok = lu_factor6(wk, D_LU, piv)
-                    lu_solve6(wk, D_LU, piv, D_RHS, D_X)
+                    jac(wk, D_LEG, D_LU)
+                    ok = lu_factor6(wk, D_LU, D_PIV)
+                    lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
                     _copy(wk, D_X, ff, 6 * i, 6)
                     status[i] = OK if ok else SINGULAR
                 c = fetch_add(counter)
@@ -1012,17 +1050,16 @@ def _fk_batch(pk, q, pos, R, tol, max_iter, status, iters, resid):  # type: igno
         c = fetch_add(counter)
         if c < nchunk:
             wk = np.empty(D_SIZE)
-            piv = np.empty(6, dtype=np.int64)
             while c < nchunk:
                 for i in range(c * n // nchunk, (c + 1) * n // nchunk):
                     _copy(qf, 6 * i, wk, D_Q, 6)
                     _copy(posf, 3 * i, wk, D_P, 3)
                     _copy(Rf, 9 * i, wk, D_R, 9)
-                    st, it, res = fk_newton(pkf, i * pks, wk, D_Q, D_P, D_R, D_FK, piv, tol, max_iter)
+                    st_, it, res = fk_newton(pkf, i * pks, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, True)
                     _copy(wk, D_P, posf, 3 * i, 3)
                     _copy(wk, D_R, Rf, 9 * i, 9)
-                    status[i] = st
-                    iters[i] = it
+                    status[i] = int(st_)
+                    iters[i] = int(it)
                     resid[i] = res
                 c = fetch_add(counter)
 

@@ -480,8 +480,9 @@ def simulate(
     if method == "rk4":
         use_par = (n >= CL.simulate_batch.parallel_min) if parallel is None else parallel
         fn = CL.simulate_batch.parallel if use_par else CL.simulate_batch.serial
+        lanes = CL.LANES if n >= CL.LANES_MIN else 1
         fn(pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step)
+           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step, lanes)
     else:
         _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,
                         rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step)
@@ -539,7 +540,7 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
     for i in range(y0.shape[0]):
         if status[i] != K.OK:
             continue
-        wk, piv = CL.new_work()
+        wk = CL.new_work()
         CL.init_cache(wk, ctrl_p0, ctrl_R0)
         pki = pk_plant[i * pks]
         failed = [K.OK]
@@ -547,7 +548,7 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
         def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
             r = joint_reference(trajectory, ctrl, np.array([t]))  # noqa: B023
             y = np.ascontiguousarray(y)
-            st = CL.rhs_one(pki, pk_ctrl, opt, t, y, r.q, r.qdot, r.qddot, wk, piv, dy, f, err)  # noqa: B023
+            st = CL.rhs_one(pki, pk_ctrl, opt, t, y, r.q, r.qdot, r.qddot, wk, dy, f, err)  # noqa: B023
             if st != K.OK:
                 failed[0] = st  # noqa: B023
                 return np.full(19, np.nan)
@@ -561,7 +562,7 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
         for o in range(m):
             y = np.ascontiguousarray(sol.y[:, o])
             r = joint_reference(trajectory, ctrl, np.array([t_eval[o]]))
-            CL.rhs_one(pki, pk_ctrl, opt, t_eval[o], y, r.q, r.qdot, r.qddot, wk, piv, dy, f, err)
+            CL.rhs_one(pki, pk_ctrl, opt, t_eval[o], y, r.q, r.qdot, r.qddot, wk, dy, f, err)
             out_err[i, o] = err
             out_f[i, o] = f
             if record_pose:

@@ -1,0 +1,520 @@
+"""Lanes: one kernel source for one sample or for a block of ``LANES`` samples (SIMD).
+
+The compiled kernels (:mod:`stewart_uq._kernels`, :mod:`stewart_uq._closedloop`)
+touch their work buffer only through :func:`ld` and :func:`st`, and make
+data-dependent choices with :func:`select`, :func:`swap_if`, :func:`mand`,
+:func:`mor`, :func:`mnot`, :func:`any_` and :func:`all_` instead of ``if``.
+Numba compiles such a kernel once per argument types:
+
+* with a 1-D float64 buffer (one sample), values are plain ``float64``,
+  conditions plain ``bool``, and the primitives reduce to ``wk[i]``,
+  ``a if m else b`` and so on;
+* with a 2-D ``(slots, LANES)`` C-contiguous float64 buffer (slot ``k`` of
+  sample ``l`` at ``[k, l]``), each value is a ``f64x4`` vector (LLVM
+  ``<4 x double>``, one AVX register) holding the same quantity for
+  ``LANES`` samples, conditions are ``mask4`` lane masks, and every
+  arithmetic operation, comparison, ``sqrt``, ``abs`` ... acts lane by lane.
+
+Each lane executes exactly the IEEE operations of the one-sample code in the
+same order (no fused multiply-add, no reassociation; ``sin`` and ``cos`` call
+the same scalar libm per lane), so results are bit-identical between the two
+forms; only the control flow differs (both sides of a choice are computed and
+one selected).  Operations mixing a vector and a scalar broadcast the scalar
+(a quantity shared by all lanes, e.g. the nominal robot or the reference).
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.core.typing.templates import AbstractTemplate, infer_global, signature
+from numba.extending import intrinsic, lower_builtin, models, overload, register_model
+
+#: Samples per SIMD block (4 doubles: one AVX2 register).
+LANES = 4
+
+__all__ = ["LANES", "all_", "any_", "lane", "ld", "like", "mand", "mnot", "mor", "select", "st", "swap_if"]
+
+
+class F64LanesType(types.Type):
+    """``LANES`` float64 values, one per sample of a block."""
+
+    def __init__(self) -> None:
+        super().__init__(name=f"f64x{LANES}")
+
+
+class MaskLanesType(types.Type):
+    """``LANES`` booleans, one per sample of a block."""
+
+    def __init__(self) -> None:
+        super().__init__(name=f"mask{LANES}")
+
+
+f64v = F64LanesType()
+maskv = MaskLanesType()
+_VT = ir.VectorType(ir.DoubleType(), LANES)
+_MT = ir.VectorType(ir.IntType(1), LANES)
+
+
+@register_model(F64LanesType)
+class _F64LanesModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):  # type: ignore[no-untyped-def]
+        super().__init__(dmm, fe_type, _VT)
+
+
+@register_model(MaskLanesType)
+class _MaskLanesModel(models.PrimitiveModel):
+    def __init__(self, dmm, fe_type):  # type: ignore[no-untyped-def]
+        super().__init__(dmm, fe_type, _MT)
+
+
+_SCALARS = (types.Float, types.Integer)
+
+
+def _splat(builder, v, vt=_VT):  # type: ignore[no-untyped-def]
+    undef = ir.Constant(vt, ir.Undefined)
+    x = builder.insert_element(undef, v, ir.Constant(ir.IntType(32), 0))
+    return builder.shuffle_vector(x, undef, ir.Constant(ir.VectorType(ir.IntType(32), LANES), [0] * LANES))
+
+
+def _vec(context, builder, ty, val):  # type: ignore[no-untyped-def]
+    """``val`` of numba type ``ty`` (lanes or a scalar number) as an LLVM vector."""
+    if ty == f64v:
+        return val
+    return _splat(builder, context.cast(builder, val, ty, types.float64))
+
+
+def _mixed(a, b) -> bool:  # type: ignore[no-untyped-def]
+    return (a == f64v and (b == f64v or isinstance(b, _SCALARS))) or (b == f64v and isinstance(a, _SCALARS))
+
+
+_PAIRS = ((f64v, f64v), (f64v, types.Float), (types.Float, f64v), (f64v, types.Integer), (types.Integer, f64v))
+
+
+# ----------------------------------------------------------------------------- arithmetic
+def _def_arith(op, instr):  # type: ignore[no-untyped-def]
+    @infer_global(op)
+    class _Typing(AbstractTemplate):
+        def generic(self, args, kws):  # type: ignore[no-untyped-def]
+            if len(args) == 2 and _mixed(*args):
+                return signature(f64v, *args)
+            return None
+
+    def lower(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        a = _vec(context, builder, sig.args[0], args[0])
+        b = _vec(context, builder, sig.args[1], args[1])
+        return getattr(builder, instr)(a, b)
+
+    for pair in _PAIRS:
+        lower_builtin(op, *pair)(lower)
+
+
+for _op, _instr in (
+    (operator.add, "fadd"), (operator.sub, "fsub"), (operator.mul, "fmul"), (operator.truediv, "fdiv"),
+    (operator.iadd, "fadd"), (operator.isub, "fsub"), (operator.imul, "fmul"), (operator.itruediv, "fdiv"),
+):
+    _def_arith(_op, _instr)
+
+
+@infer_global(operator.neg)
+class _NegTyping(AbstractTemplate):
+    def generic(self, args, kws):  # type: ignore[no-untyped-def]
+        if len(args) == 1 and args[0] == f64v:
+            return signature(f64v, f64v)
+        return None
+
+
+@lower_builtin(operator.neg, f64v)
+def _neg(context, builder, sig, args):  # type: ignore[no-untyped-def]
+    return builder.fneg(args[0])
+
+
+# ----------------------------------------------------------------------------- comparisons
+def _def_cmp(op, code):  # type: ignore[no-untyped-def]
+    @infer_global(op)
+    class _Typing(AbstractTemplate):
+        def generic(self, args, kws):  # type: ignore[no-untyped-def]
+            if len(args) == 2 and _mixed(*args):
+                return signature(maskv, *args)
+            return None
+
+    def lower(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        a = _vec(context, builder, sig.args[0], args[0])
+        b = _vec(context, builder, sig.args[1], args[1])
+        # as numba's float comparisons: ordered, except != (true when either is NaN)
+        if code == "!=":
+            return builder.fcmp_unordered(code, a, b)
+        return builder.fcmp_ordered(code, a, b)
+
+    for pair in _PAIRS:
+        lower_builtin(op, *pair)(lower)
+
+
+for _op, _code in ((operator.lt, "<"), (operator.le, "<="), (operator.gt, ">"), (operator.ge, ">="),
+                   (operator.eq, "=="), (operator.ne, "!=")):
+    _def_cmp(_op, _code)
+
+
+# ----------------------------------------------------------------------------- math
+def _vector_intrinsic(name):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_VT, [_VT]), f"{name}.v{LANES}f64")
+        return builder.call(fn, [args[0]])
+
+    return codegen
+
+
+@intrinsic
+def _vsqrt(typingctx, x):  # type: ignore[no-untyped-def]
+    return f64v(f64v), _vector_intrinsic("llvm.sqrt")
+
+
+@intrinsic
+def _vabs(typingctx, x):  # type: ignore[no-untyped-def]
+    return f64v(f64v), _vector_intrinsic("llvm.fabs")
+
+
+def _per_lane_libm(name):  # type: ignore[no-untyped-def]
+    """Lane-by-lane call of the scalar libm function (the one numba calls for a float)."""
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        impl = context.get_function(getattr(math, name), signature(types.float64, types.float64))
+        out = ir.Constant(_VT, ir.Undefined)
+        for k in range(LANES):
+            idx = ir.Constant(ir.IntType(32), k)
+            out = builder.insert_element(out, impl(builder, [builder.extract_element(args[0], idx)]), idx)
+        return out
+
+    return codegen
+
+
+@intrinsic
+def _vsin(typingctx, x):  # type: ignore[no-untyped-def]
+    return f64v(f64v), _per_lane_libm("sin")
+
+
+@intrinsic
+def _vcos(typingctx, x):  # type: ignore[no-untyped-def]
+    return f64v(f64v), _per_lane_libm("cos")
+
+
+@overload(math.sqrt)
+def _ol_sqrt(x):  # type: ignore[no-untyped-def]
+    if x == f64v:
+        return lambda x: _vsqrt(x)
+    return None
+
+
+@overload(abs)
+def _ol_abs(x):  # type: ignore[no-untyped-def]
+    if x == f64v:
+        return lambda x: _vabs(x)
+    return None
+
+
+@overload(math.sin)
+def _ol_sin(x):  # type: ignore[no-untyped-def]
+    if x == f64v:
+        return lambda x: _vsin(x)
+    return None
+
+
+@overload(math.cos)
+def _ol_cos(x):  # type: ignore[no-untyped-def]
+    if x == f64v:
+        return lambda x: _vcos(x)
+    return None
+
+
+@overload(max)
+def _ol_max(a, b):  # type: ignore[no-untyped-def]
+    if _mixed(a, b):
+        # numba's max of two floats: b if b > a else a
+        return lambda a, b: select(b > a, b, a)
+    return None
+
+
+# ----------------------------------------------------------------------------- masks and selection
+@intrinsic
+def _vselect(typingctx, m, a, b):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        return builder.select(args[0], _vec(context, builder, sig.args[1], args[1]),
+                              _vec(context, builder, sig.args[2], args[2]))
+
+    return f64v(m, a, b), codegen
+
+
+def _mask_binop(instr):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        x, y = args[0], args[1]
+        if sig.args[0] != maskv:
+            x = _splat(builder, x, _MT)
+        if sig.args[1] != maskv:
+            y = _splat(builder, y, _MT)
+        return getattr(builder, instr)(x, y)
+
+    return codegen
+
+
+@intrinsic
+def _mask_and(typingctx, a, b):  # type: ignore[no-untyped-def]
+    return maskv(a, b), _mask_binop("and_")
+
+
+@intrinsic
+def _mask_or(typingctx, a, b):  # type: ignore[no-untyped-def]
+    return maskv(a, b), _mask_binop("or_")
+
+
+@intrinsic
+def _mask_not(typingctx, a):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        return builder.not_(args[0])
+
+    return maskv(a), codegen
+
+
+def _mask_reduce(kind):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        bits = builder.bitcast(args[0], ir.IntType(LANES))
+        if kind == "any":
+            return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(LANES), 0))
+        return builder.icmp_unsigned("==", bits, ir.Constant(ir.IntType(LANES), (1 << LANES) - 1))
+
+    return codegen
+
+
+@intrinsic
+def _mask_any(typingctx, a):  # type: ignore[no-untyped-def]
+    return types.boolean(a), _mask_reduce("any")
+
+
+@intrinsic
+def _mask_all(typingctx, a):  # type: ignore[no-untyped-def]
+    return types.boolean(a), _mask_reduce("all")
+
+
+@intrinsic
+def _vsplat(typingctx, x):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        return _vec(context, builder, sig.args[0], args[0])
+
+    return f64v(x), codegen
+
+
+def select(m, a, b):  # type: ignore[no-untyped-def]
+    """``a`` where ``m`` holds, else ``b`` (lane by lane); both are evaluated."""
+    return a if m else b
+
+
+def mand(a, b):  # type: ignore[no-untyped-def]
+    """Lane-wise ``a and b``."""
+    return a and b
+
+
+def mor(a, b):  # type: ignore[no-untyped-def]
+    """Lane-wise ``a or b``."""
+    return a or b
+
+
+def mnot(a):  # type: ignore[no-untyped-def]
+    """Lane-wise ``not a``."""
+    return not a
+
+
+def any_(m):  # type: ignore[no-untyped-def]
+    """Whether ``m`` holds in any lane."""
+    return bool(m)
+
+
+def all_(m):  # type: ignore[no-untyped-def]
+    """Whether ``m`` holds in every lane."""
+    return bool(m)
+
+
+@overload(select)
+def _ol_select(m, a, b):  # type: ignore[no-untyped-def]
+    if m == maskv:
+        return lambda m, a, b: _vselect(m, a, b)
+    if isinstance(m, types.Boolean) and isinstance(a, _SCALARS) and isinstance(b, _SCALARS):
+        def impl(m, a, b):  # type: ignore[no-untyped-def]
+            return a if m else b
+        return impl
+    return None
+
+
+@overload(mand)
+def _ol_mand(a, b):  # type: ignore[no-untyped-def]
+    if a == maskv or b == maskv:
+        return lambda a, b: _mask_and(a, b)
+    if isinstance(a, types.Boolean) and isinstance(b, types.Boolean):
+        return lambda a, b: a and b
+    return None
+
+
+@overload(mor)
+def _ol_mor(a, b):  # type: ignore[no-untyped-def]
+    if a == maskv or b == maskv:
+        return lambda a, b: _mask_or(a, b)
+    if isinstance(a, types.Boolean) and isinstance(b, types.Boolean):
+        return lambda a, b: a or b
+    return None
+
+
+@overload(mnot)
+def _ol_mnot(a):  # type: ignore[no-untyped-def]
+    if a == maskv:
+        return lambda a: _mask_not(a)
+    if isinstance(a, types.Boolean):
+        return lambda a: not a
+    return None
+
+
+@overload(any_)
+def _ol_any(m):  # type: ignore[no-untyped-def]
+    if m == maskv:
+        return lambda m: _mask_any(m)
+    if isinstance(m, types.Boolean):
+        return lambda m: m
+    return None
+
+
+@overload(all_)
+def _ol_all(m):  # type: ignore[no-untyped-def]
+    if m == maskv:
+        return lambda m: _mask_all(m)
+    if isinstance(m, types.Boolean):
+        return lambda m: m
+    return None
+
+
+# ----------------------------------------------------------------------------- buffers
+def _is_block(a) -> bool:  # type: ignore[no-untyped-def]
+    return isinstance(a, types.Array) and a.ndim == 2 and a.dtype == types.float64
+
+
+def _is_flat(a) -> bool:  # type: ignore[no-untyped-def]
+    return isinstance(a, types.Array) and a.ndim == 1
+
+
+def _slot_pointer(context, builder, aty, aval, idx):  # type: ignore[no-untyped-def]
+    ary = context.make_array(aty)(context, builder, aval)
+    ptr = cgutils.get_item_pointer2(context, builder, ary.data, cgutils.unpack_tuple(builder, ary.shape),
+                                    cgutils.unpack_tuple(builder, ary.strides), aty.layout,
+                                    [idx, context.get_constant(types.intp, 0)], wraparound=False,
+                                    boundscheck=False)
+    return builder.bitcast(ptr, _VT.as_pointer())
+
+
+@intrinsic
+def _vload(typingctx, a, i):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        return builder.load(_slot_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+
+    return f64v(a, i), codegen
+
+
+@intrinsic
+def _vstore(typingctx, a, i, v):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        builder.store(_vec(context, builder, sig.args[2], args[2]),
+                      _slot_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+        return context.get_dummy_value()
+
+    return types.none(a, i, v), codegen
+
+
+@intrinsic
+def _vlane(typingctx, v, k):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        return builder.extract_element(args[0], builder.trunc(args[1], ir.IntType(32)))
+
+    return types.float64(v, k), codegen
+
+
+def ld(a, i):  # type: ignore[no-untyped-def]
+    """Slot ``i`` of a buffer: ``a[i]`` (1-D), or the ``LANES`` values ``a[i, :]`` (block)."""
+    return a[i]
+
+
+def st(a, i, v):  # type: ignore[no-untyped-def]
+    """Store ``v`` in slot ``i`` (a scalar ``v`` goes to every lane of a block)."""
+    a[i] = v
+
+
+def like(a, x):  # type: ignore[no-untyped-def]
+    """The number ``x`` as a value of buffer ``a``'s kind (float64, or broadcast to the lanes)."""
+    return float(x)
+
+
+def lane(v, k):  # type: ignore[no-untyped-def]
+    """Lane ``k`` of a lane value (a scalar is its own lane 0)."""
+    return v
+
+
+def swap_if(a, i, j, m):  # type: ignore[no-untyped-def]
+    """Exchange slots ``i`` and ``j`` of buffer ``a`` where ``m`` holds."""
+    if m:
+        t = a[i]
+        a[i] = a[j]
+        a[j] = t
+
+
+@overload(ld)
+def _ol_ld(a, i):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        return lambda a, i: _vload(a, i)
+    if _is_flat(a):
+        return lambda a, i: a[i]
+    return None
+
+
+@overload(st)
+def _ol_st(a, i, v):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        return lambda a, i, v: _vstore(a, i, v)
+    if _is_flat(a):
+        def impl(a, i, v):  # type: ignore[no-untyped-def]
+            a[i] = v
+        return impl
+    return None
+
+
+@overload(like)
+def _ol_like(a, x):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        return lambda a, x: _vsplat(x)
+    if _is_flat(a):
+        return lambda a, x: float(x)
+    return None
+
+
+@overload(lane)
+def _ol_lane(v, k):  # type: ignore[no-untyped-def]
+    if v == f64v:
+        return lambda v, k: _vlane(v, k)
+    if isinstance(v, _SCALARS):
+        return lambda v, k: float(v)
+    return None
+
+
+@overload(swap_if)
+def _ol_swap_if(a, i, j, m):  # type: ignore[no-untyped-def]
+    if _is_block(a) and m == maskv:
+        def impl(a, i, j, m):  # type: ignore[no-untyped-def]
+            x = _vload(a, i)
+            y = _vload(a, j)
+            _vstore(a, i, _vselect(m, y, x))
+            _vstore(a, j, _vselect(m, x, y))
+        return impl
+    if _is_flat(a) and isinstance(m, types.Boolean):
+        def impl(a, i, j, m):  # type: ignore[no-untyped-def]
+            if m:
+                t = a[i]
+                a[i] = a[j]
+                a[j] = t
+        return impl
+    return None
