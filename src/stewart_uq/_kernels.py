@@ -61,7 +61,7 @@ from numba.core import cgutils
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
-from ._lanes import all_, any_, ld, like, mand, mnot, mor, select, st, swap_if
+from ._lanes import all_, any_, ld, like, mand, mnot, mor, select, st, swap_slots
 from .geometry import (
     PACK_SIZE,
     PK_B,
@@ -292,10 +292,7 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
         p = select(m, float(i), p)
     st(wk, opiv + k, p)
     tiny = mor(big <= SINGULAR_TOL * scale, mnot(big == big))
-    for i in range(k + 1, 6):  # swap rows k and p
-        m = p == i
-        for j in range(6):
-            swap_if(wk, o + 6 * k + j, o + 6 * i + j, m)
+    swap_slots(wk, o + 6 * k, o + 6 * p, 6)  # rows k and p
     # a tiny pivot is replaced by +-SINGULAR_TOL * scale (the solves stay finite)
     bigt = SINGULAR_TOL * scale
     pv = ld(wk, o + 7 * k)
@@ -305,9 +302,13 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
         f = ld(wk, o + 6 * i + k) * inv
         st(wk, o + 6 * i + k, f)
         nz = f != 0.0
-        for j in range(k + 1, 6):
-            aij = ld(wk, o + 6 * i + j)
-            st(wk, o + 6 * i + j, select(nz, aij - f * ld(wk, o + 6 * k + j), aij))
+        if all_(nz):  # the usual case; else some samples skip the update of row i
+            for j in range(k + 1, 6):
+                st(wk, o + 6 * i + j, ld(wk, o + 6 * i + j) - f * ld(wk, o + 6 * k + j))
+        elif any_(nz):
+            for j in range(k + 1, 6):
+                aij = ld(wk, o + 6 * i + j)
+                st(wk, o + 6 * i + j, select(nz, aij - f * ld(wk, o + 6 * k + j), aij))
     return mnot(tiny)
 
 
@@ -335,13 +336,11 @@ def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
 
 @njit(inline="always", **JIT)
 def _permute(wk, opiv, ox, k):  # type: ignore[no-untyped-def]
-    """Exchange ``x[k]`` and ``x[piv[k]]`` (``piv[k] >= k``)."""
-    p = ld(wk, opiv + k)
-    for r in range(k + 1, 6):
-        swap_if(wk, ox + k, ox + r, p == r)
+    """Exchange ``x[k]`` and ``x[piv[k]]``."""
+    swap_slots(wk, ox + k, ox + ld(wk, opiv + k), 1)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
     """Solve ``A x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
     for i in range(6):
@@ -360,7 +359,7 @@ def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
         st(wk, ox + i, acc / ld(wk, o + 7 * i))
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
     """Solve ``A^T x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
     for i in range(6):
@@ -415,7 +414,7 @@ def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
 
 
 # ----------------------------------------------------------------------------- kinematics
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
     """Leg block at ``ol`` of the pose at (``opos``, ``oR``): points ``P_i = R p_i``, ``s_i``, ``l_i``."""
     r00, r01, r02 = ld(wk, oR), ld(wk, oR + 1), ld(wk, oR + 2)
@@ -697,7 +696,7 @@ def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore
     st(wk, oeta + 5, e5)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
     """Right-hand side ``J f - eta`` (6 at ``orhs``) of the forward dynamics ``M [a; dw] = J f - eta``."""
     r0 = -ld(wk, oeta)

@@ -36,7 +36,8 @@ from numba.extending import intrinsic, lower_builtin, models, overload, register
 #: Samples per SIMD block (4 doubles: one AVX2 register).
 LANES = 4
 
-__all__ = ["LANES", "all_", "any_", "lane", "ld", "like", "mand", "mnot", "mor", "select", "st", "swap_if"]
+__all__ = ["LANES", "all_", "any_", "lane", "ld", "like", "mand", "mnot", "mor", "select", "st", "swap_if",
+           "swap_slots"]
 
 
 class F64LanesType(types.Type):
@@ -393,7 +394,7 @@ def _ol_all(m):  # type: ignore[no-untyped-def]
 
 # ----------------------------------------------------------------------------- buffers
 def _is_block(a) -> bool:  # type: ignore[no-untyped-def]
-    return isinstance(a, types.Array) and a.ndim == 2 and a.dtype == types.float64
+    return isinstance(a, types.Array) and a.ndim == 2 and a.dtype == types.float64 and a.layout == "C"
 
 
 def _is_flat(a) -> bool:  # type: ignore[no-untyped-def]
@@ -401,12 +402,20 @@ def _is_flat(a) -> bool:  # type: ignore[no-untyped-def]
 
 
 def _slot_pointer(context, builder, aty, aval, idx):  # type: ignore[no-untyped-def]
+    """Address of slot ``idx`` of a (slots, LANES) C-contiguous block: ``data + idx * LANES`` doubles.
+
+    Slot indices are never negative and always in range (fixed buffer
+    layouts), so there is no wraparound or bounds check.
+    """
     ary = context.make_array(aty)(context, builder, aval)
-    ptr = cgutils.get_item_pointer2(context, builder, ary.data, cgutils.unpack_tuple(builder, ary.shape),
-                                    cgutils.unpack_tuple(builder, ary.strides), aty.layout,
-                                    [idx, context.get_constant(types.intp, 0)], wraparound=False,
-                                    boundscheck=False)
-    return builder.bitcast(ptr, _VT.as_pointer())
+    off = builder.mul(idx, ir.Constant(idx.type, LANES))
+    return builder.bitcast(builder.gep(ary.data, [off]), _VT.as_pointer())
+
+
+def _scalar_pointer(context, builder, aty, aval, idx):  # type: ignore[no-untyped-def]
+    """Address of element ``idx`` of a 1-D C-contiguous array, without the wraparound check of ``a[i]``."""
+    ary = context.make_array(aty)(context, builder, aval)
+    return builder.gep(ary.data, [idx])
 
 
 @intrinsic
@@ -422,6 +431,24 @@ def _vstore(typingctx, a, i, v):  # type: ignore[no-untyped-def]
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
         builder.store(_vec(context, builder, sig.args[2], args[2]),
                       _slot_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+        return context.get_dummy_value()
+
+    return types.none(a, i, v), codegen
+
+
+@intrinsic
+def _sload(typingctx, a, i):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        return builder.load(_scalar_pointer(context, builder, sig.args[0], args[0], args[1]))
+
+    return types.float64(a, i), codegen
+
+
+@intrinsic
+def _sstore(typingctx, a, i, v):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        val = context.cast(builder, args[2], sig.args[2], types.float64)
+        builder.store(val, _scalar_pointer(context, builder, sig.args[0], args[0], args[1]))
         return context.get_dummy_value()
 
     return types.none(a, i, v), codegen
@@ -467,8 +494,8 @@ def swap_if(a, i, j, m):  # type: ignore[no-untyped-def]
 def _ol_ld(a, i):  # type: ignore[no-untyped-def]
     if _is_block(a):
         return lambda a, i: _vload(a, i)
-    if _is_flat(a):
-        return lambda a, i: a[i]
+    if _is_flat(a) and a.dtype == types.float64 and a.layout == "C":
+        return lambda a, i: _sload(a, i)
     return None
 
 
@@ -476,10 +503,8 @@ def _ol_ld(a, i):  # type: ignore[no-untyped-def]
 def _ol_st(a, i, v):  # type: ignore[no-untyped-def]
     if _is_block(a):
         return lambda a, i, v: _vstore(a, i, v)
-    if _is_flat(a):
-        def impl(a, i, v):  # type: ignore[no-untyped-def]
-            a[i] = v
-        return impl
+    if _is_flat(a) and a.dtype == types.float64 and a.layout == "C" and a.mutable:
+        return lambda a, i, v: _sstore(a, i, v)
     return None
 
 
@@ -516,5 +541,54 @@ def _ol_swap_if(a, i, j, m):  # type: ignore[no-untyped-def]
                 t = a[i]
                 a[i] = a[j]
                 a[j] = t
+        return impl
+    return None
+
+
+def swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
+    """Exchange slots ``i .. i + count - 1`` with ``j .. j + count - 1`` (nothing where ``j == i``).
+
+    ``i`` is an integer; ``j`` a slot index per sample (a lane value holding
+    an integer), e.g. a pivot row.  When all lanes of a block agree on ``j``
+    (the usual case: the pivoting of this robot's Jacobian does not change
+    along a trajectory) the rows move as whole vectors; otherwise lane by lane.
+    """
+    jj = int(j)
+    if jj != i:
+        for c in range(count):
+            t = a[i + c]
+            a[i + c] = a[jj + c]
+            a[jj + c] = t
+
+
+@overload(swap_slots)
+def _ol_swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
+    if _is_block(a) and j == f64v:
+        def impl(a, i, j, count):  # type: ignore[no-untyped-def]
+            j0 = _vlane(j, 0)
+            if _mask_all(j == j0):
+                jj = int(j0)
+                if jj != i:
+                    for c in range(count):
+                        x = _vload(a, i + c)
+                        _vstore(a, i + c, _vload(a, jj + c))
+                        _vstore(a, jj + c, x)
+            else:
+                for lane_ in range(LANES):
+                    jj = int(_vlane(j, lane_))
+                    if jj != i:
+                        for c in range(count):
+                            t = a[i + c, lane_]
+                            a[i + c, lane_] = a[jj + c, lane_]
+                            a[jj + c, lane_] = t
+        return impl
+    if _is_flat(a) and isinstance(j, _SCALARS):
+        def impl(a, i, j, count):  # type: ignore[no-untyped-def]
+            jj = int(j)
+            if jj != i:
+                for c in range(count):
+                    t = a[i + c]
+                    a[i + c] = a[jj + c]
+                    a[jj + c] = t
         return impl
     return None
