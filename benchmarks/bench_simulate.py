@@ -36,11 +36,11 @@ t0 = time.perf_counter()
 import stewart_uq as su
 from stewart_uq.trajectory import Circle
 t1 = time.perf_counter()
-plants = su.sample(su.UncertaintyModel.paper(), 2, seed=1).params
+plants = su.sample(su.UncertaintyModel.paper(), 8, seed=1).params
 t2 = time.perf_counter()
-su.simulate(Circle(vmax=0.6), plants, record_pose=False)
+su.simulate(Circle(vmax=0.6), plants, record_pose=False)  # batch: SIMD blocks, parallel
 t3 = time.perf_counter()
-su.simulate(Circle(vmax=0.6), plants[:1].sample(0), record_pose=False)
+su.simulate(Circle(vmax=0.6), plants.sample(0), record_pose=False)  # one sample
 t4 = time.perf_counter()
 print(t1 - t0, t3 - t2, t4 - t3)
 """
@@ -122,7 +122,8 @@ def main() -> None:
     if not args.no_compile:
         cold, warm = compile_times()
         print()
-        print("first simulate() in a fresh process   import [s]  first batch call [s]  first single call [s]")
+        print("first simulate() calls in a fresh process (batch of 8, then one sample; each compiles its own path)")
+        print("                                    import [s]  first batch call [s]  first single call [s]")
         print(f"  empty numba cache (compile)       {cold[0]:10.2f}  {cold[1]:20.2f}  {cold[2]:21.2f}")
         print(f"  populated cache (load)            {warm[0]:10.2f}  {warm[1]:20.2f}  {warm[2]:21.2f}")
 

@@ -310,55 +310,73 @@ def simulate_lanes(  # type: ignore[no-untyped-def]
                 return
 
 
-def _simulate_batch(  # type: ignore[no-untyped-def]
+def _simulate_samples(  # type: ignore[no-untyped-def]
     pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step, lanes,
+    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step,
 ):
-    """Integrate n samples: one at a time (``lanes == 1``) or in SIMD blocks of ``LANES``."""
+    """Integrate n samples one at a time."""
     n = y0.shape[0]
     pks = 1 if pk_plant.shape[0] > 1 else 0
-    nl_max = 1 if lanes == 1 else LANES
-    nblk = (n + nl_max - 1) // nl_max
+    # samples are handed out one at a time to the workers (dynamic load balancing)
+    counter = np.zeros(1, dtype=np.int64)
+    for _ in prange(K.n_workers(n)):
+        i = K.fetch_add(counter)
+        while i < n:
+            if status[i] == K.OK:  # else failed before the start (initial forward kinematics)
+                wk = new_work()
+                for k in range(19):
+                    wk[W_Y + k] = y0[i, k]
+                init_cache(wk, ctrl_p0, ctrl_R0)
+                simulate_lanes(pk_plant[i * pks], pk_ctrl, opt, wk, 1, np.array([i]), dt, n_steps, rec_every,
+                               zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status,
+                               fail_step)
+            i = K.fetch_add(counter)
+
+
+def _simulate_blocks(  # type: ignore[no-untyped-def]
+    pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
+    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step,
+):
+    """Integrate n samples in SIMD blocks of LANES (the last one padded)."""
+    n = y0.shape[0]
+    pks = 1 if pk_plant.shape[0] > 1 else 0
+    npk = pk_plant.shape[1]
+    nblk = (n + LANES - 1) // LANES
     # blocks are handed out one at a time to the workers (dynamic load balancing)
     counter = np.zeros(1, dtype=np.int64)
     for _ in prange(K.n_workers(nblk)):
         b = K.fetch_add(counter)
         while b < nblk:
-            samples = np.arange(b * nl_max, min(n, (b + 1) * nl_max))
+            samples = np.arange(b * LANES, min(n, (b + 1) * LANES))
             nl = samples.shape[0]
-            if nl_max == 1:
-                i = samples[0]
-                if status[i] == K.OK:  # else failed before the start (initial forward kinematics)
-                    wk = new_work()
-                    for k in range(19):
-                        wk[W_Y + k] = y0[i, k]
-                    init_cache(wk, ctrl_p0, ctrl_R0)
-                    simulate_lanes(pk_plant[i * pks], pk_ctrl, opt, wk, 1, samples, dt, n_steps, rec_every,
-                                   zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose,
-                                   status, fail_step)
-            else:
-                wkb = np.zeros((W_SIZE, LANES))
-                pkb = np.empty((pk_plant.shape[1], LANES))
-                any_alive = False
-                for l in range(LANES):
-                    # padding lanes repeat the block's first sample and are not alive
-                    i = samples[l] if l < nl else samples[0]
-                    alive = l < nl and status[i] == K.OK
-                    any_alive = any_alive or alive
-                    for k in range(pk_plant.shape[1]):
-                        pkb[k, l] = pk_plant[i * pks, k]
-                    for k in range(19):
-                        wkb[W_Y + k, l] = y0[i, k]
-                    wkb[W_ALIVE, l] = 1.0 if alive else 0.0
-                init_cache(wkb, ctrl_p0, ctrl_R0)
-                if any_alive:
-                    simulate_lanes(pkb, pk_ctrl, opt, wkb, nl, samples, dt, n_steps, rec_every, zoh_every,
-                                   ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
+            wk = np.zeros((W_SIZE, LANES))
+            pkb = np.empty((npk, LANES))
+            any_alive = False
+            for l in range(LANES):
+                # padding lanes repeat the block's first sample and are not alive
+                i = samples[l] if l < nl else samples[0]
+                alive = l < nl and status[i] == K.OK  # else failed before the start
+                any_alive = any_alive or alive
+                for k in range(npk):
+                    pkb[k, l] = pk_plant[i * pks, k]
+                for k in range(19):
+                    wk[W_Y + k, l] = y0[i, k]
+                wk[W_ALIVE, l] = 1.0 if alive else 0.0
+            init_cache(wk, ctrl_p0, ctrl_R0)
+            if any_alive:
+                simulate_lanes(pkb, pk_ctrl, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
+                               ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
             b = K.fetch_add(counter)
 
 
-#: One sample is ~5-10 ms of work: two samples already pay for the threads.
-simulate_batch = K.make_parallel_pair(_simulate_batch, 2)
+# One sample is ~5-10 ms of work: two samples already pay for the threads.
+#: Drivers: one sample at a time, and SIMD blocks of LANES samples.
+simulate_samples = K.make_parallel_pair(_simulate_samples, 2)
+simulate_blocks = K.make_parallel_pair(_simulate_blocks, 2)
+
+#: Batches at least this large are integrated in SIMD blocks: a block of 4 costs
+#: about 1.8 single samples, so on 2 cores blocks win from 3 samples on.
+LANES_MIN = 3
 
 
 @njit(**K.JIT)
@@ -379,5 +397,3 @@ def rhs_one(pk_plant, pk_ctrl, opt, t, y, qd, qd_dot, qd_ddot, wk, dy, f, err): 
         err[i] = wk[W_ERR + i]
     return int(stc)
 
-#: Batches at least this large are integrated in SIMD blocks of LANES samples.
-LANES_MIN = 2 * LANES

@@ -478,11 +478,11 @@ def simulate(
     fail_step = np.full(n, -1, dtype=np.int64)
 
     if method == "rk4":
-        use_par = (n >= CL.simulate_batch.parallel_min) if parallel is None else parallel
-        fn = CL.simulate_batch.parallel if use_par else CL.simulate_batch.serial
-        lanes = CL.LANES if n >= CL.LANES_MIN else 1
+        pair = CL.simulate_blocks if n >= CL.LANES_MIN else CL.simulate_samples
+        use_par = (n >= pair.parallel_min) if parallel is None else parallel
+        fn = pair.parallel if use_par else pair.serial
         fn(pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step, lanes)
+           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step)
     else:
         _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,
                         rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step)
