@@ -1,0 +1,622 @@
+"""Monte Carlo uncertainty analysis (paper sections 3 and 5.1, Figs. 4-7).
+
+:func:`monte_carlo` sweeps the peak speed of a reference trajectory and, for
+each speed, simulates ``n`` robots drawn from an uncertainty model (Latin
+hypercube by default) under the nominal controller.  The samples are drawn
+once, for the whole study; the work is split into chunks of samples run by
+an executor (:mod:`stewart_uq.runner`) and checkpointed when an output folder
+is given.  :func:`convergence_study` finds the number of samples at which the
+running mean and standard deviation of the RMSE settle.
+
+References
+----------
+.. [1] Seed paper, sections 3 and 5.1.
+.. [2] M. D. McKay, R. J. Beckman, W. J. Conover, Technometrics 21 (1979).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import __version__
+from . import _kernels as K
+from .params import RobotParameters
+from .runner import ChunkStore, Task, chunk_ranges, make_executor, run_tasks
+from .simulate import simulate
+from .study import SimulationOptions, TrajectorySpec
+from .uncertainty import UncertaintyModel, sample
+
+__all__ = [
+    "ConvergenceResult",
+    "MonteCarloConfig",
+    "MonteCarloResult",
+    "convergence_study",
+    "monte_carlo",
+    "running_statistics",
+]
+
+#: Scalar outputs computed for every simulation.
+SCALAR_OUTPUTS = ("rmse", "rmse_literal", "peak_error", "peak_force", "peak_position_error",
+                  "peak_orientation_error")
+
+
+@dataclass(frozen=True)
+class MonteCarloConfig:
+    """Everything that defines a Monte Carlo study (frozen, validated, hashable to a checkpoint key).
+
+    Parameters
+    ----------
+    trajectory : TrajectorySpec
+        Trajectory family (circle or rotation) and its geometry.
+    speeds : tuple of float
+        Peak speeds of the sweep (Vmax [m/s] or wmax [rad/s]), increasing.
+    n_samples : int
+        Monte Carlo samples per speed (the paper: 195).
+    seed : int
+        Seed of the design (drawn once for the whole study).
+    uncertainty : UncertaintyModel
+        Uncertain parameters (default Table 2).
+    sampling : {"lhs", "random", "sobol"}
+        Design of the unit hypercube.
+    simulation : SimulationOptions
+        Integrator and controller settings.
+    series_speed : int
+        Index into ``speeds`` of the speed whose time series (leg forces,
+        joint errors, platform path) are kept; default the last (fastest).
+    keep_series : bool
+        Keep the time series of ``series_speed`` for every sample (needed for
+        percentile envelopes of the forces); otherwise only their running
+        min/max/mean/std are kept (streaming, constant memory).
+    n_paths : int
+        Number of samples whose platform path is kept for Fig. 4.
+    chunk_size : int
+        Samples per chunk (one batched simulation each).
+    """
+
+    trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
+    speeds: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
+    n_samples: int = 195
+    seed: int = 1
+    uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
+    sampling: str = "lhs"
+    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    series_speed: int = -1
+    keep_series: bool = True
+    n_paths: int = 20
+    chunk_size: int = 65
+
+    def __post_init__(self) -> None:
+        speeds = tuple(float(s) for s in np.atleast_1d(np.asarray(self.speeds, dtype=float)))
+        if not speeds or not all(math.isfinite(s) and s > 0 for s in speeds):
+            raise ValueError(f"speeds = {self.speeds!r} must be positive finite numbers")
+        object.__setattr__(self, "speeds", speeds)
+        if int(self.n_samples) < 2:
+            raise ValueError(f"n_samples = {self.n_samples!r} is outside the allowed range [2, inf)")
+        object.__setattr__(self, "n_samples", int(self.n_samples))
+        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+        if not -len(speeds) <= self.series_speed < len(speeds):
+            raise ValueError(f"series_speed = {self.series_speed!r} is outside the allowed range "
+                             f"[{-len(speeds)}, {len(speeds) - 1}]")
+        if int(self.chunk_size) < 1:
+            raise ValueError(f"chunk_size = {self.chunk_size!r} is outside the allowed range [1, inf)")
+        if int(self.n_paths) < 0:
+            raise ValueError(f"n_paths = {self.n_paths!r} is outside the allowed range [0, inf)")
+        if self.sampling not in ("lhs", "random", "sobol"):
+            raise ValueError(f"sampling = {self.sampling!r} is not one of 'lhs', 'random', 'sobol'")
+
+    @property
+    def series_index(self) -> int:
+        """Non-negative index of the series speed."""
+        return self.series_speed % len(self.speeds)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of the whole configuration (TOML-able, hashed for checkpoints)."""
+        return {
+            "trajectory": self.trajectory.to_dict(),
+            "speeds": list(self.speeds),
+            "n_samples": self.n_samples,
+            "seed": int(self.seed),
+            "uncertainty": self.uncertainty.to_dict(),
+            "sampling": self.sampling,
+            "simulation": self.simulation.to_dict(),
+            "series_speed": self.series_speed,
+            "keep_series": self.keep_series,
+            "n_paths": self.n_paths,
+            "chunk_size": self.chunk_size,
+        }
+
+    def replace(self, **changes: Any) -> MonteCarloConfig:
+        """Copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+# ----------------------------------------------------------------------------- one chunk
+def _chunk_outputs(res: Any) -> dict[str, NDArray[Any]]:
+    """Reduce a batched :class:`SimulationResult` to what a study keeps."""
+    pe, oe = res.workspace_error() if res.position is not None else (None, None)
+    out: dict[str, NDArray[Any]] = {
+        "status": res.status.astype(np.int64),
+        "rmse": res.rmse(),
+        "rmse_literal": res.rmse("literal"),
+        "peak_error": res.peak_error(),
+        "peak_force": res.peak_force(),
+    }
+    ok = res.status == K.OK
+    if pe is not None:
+        out["peak_position_error"] = np.where(ok, np.max(pe, axis=-1), np.nan)
+        out["peak_orientation_error"] = np.where(ok, np.max(oe, axis=-1), np.nan)
+    return out
+
+
+def _series_outputs(res: Any, keep_series: bool, n_paths_here: int) -> dict[str, NDArray[Any]]:
+    ok = res.status == K.OK
+    f = res.forces
+    fo = f[ok]
+    out: dict[str, NDArray[Any]] = {
+        # streaming moments of the forces over the valid samples of this chunk
+        "force_count": np.array(fo.shape[0]),
+        "force_sum": fo.sum(axis=0),
+        "force_sumsq": np.square(fo).sum(axis=0),
+        "force_min": fo.min(axis=0) if fo.shape[0] else np.full(f.shape[1:], np.inf),
+        "force_max": fo.max(axis=0) if fo.shape[0] else np.full(f.shape[1:], -np.inf),
+    }
+    if keep_series:
+        out["forces"] = f
+        out["error"] = res.error
+    if n_paths_here > 0 and res.position is not None:
+        out["path"] = res.position[:n_paths_here]
+    return out
+
+
+def _mc_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
+    """Task function: simulate one chunk of samples at one speed (module level: picklable)."""
+    spec: TrajectorySpec = payload["trajectory"]
+    traj = spec.at_speed(payload["speed"])
+    um: UncertaintyModel = payload["uncertainty"]
+    values = payload["values"]
+    plants, valid = um.to_parameters(values, on_invalid="flag")
+    opts: SimulationOptions = payload["simulation"]
+    series = payload["series"]
+    res = simulate(traj, plants, controller_model=payload["nominal"], record_pose=True,
+                   **opts.simulate_kwargs())
+    status = np.where(valid, res.status, K.INVALID)
+    res = dataclasses.replace(res, status=status)
+    out = _chunk_outputs(res)
+    if series:
+        out.update(_series_outputs(res, payload["keep_series"], payload["n_paths"]))
+        out["time"] = res.time
+        out["q_desired"] = res.q_desired
+        out["desired_path"] = traj.evaluate(res.time).p
+    return out
+
+
+# ----------------------------------------------------------------------------- result
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """Result of :func:`monte_carlo`: an :class:`xarray.Dataset` and figures/statistics on it.
+
+    Attributes
+    ----------
+    dataset : xarray.Dataset
+        Dimensions ``speed``, ``sample``, ``parameter``, ``time``, ``leg``
+        (and ``path_sample``, ``xyz``); variables ``rmse(speed, sample)`` and
+        the other scalar outputs, ``status(speed, sample)``,
+        ``values(sample, parameter)``, ``unit(sample, parameter)``, the force
+        moments ``force_mean/std/min/max(time, leg)`` of the series speed and,
+        when kept, ``forces(sample, time, leg)`` and ``error(sample, time, leg)``.
+        The configuration, seed and versions are attributes.
+    """
+
+    dataset: Any
+
+    @property
+    def speeds(self) -> NDArray[np.float64]:
+        """Peak speeds of the sweep."""
+        return np.asarray(self.dataset["speed"].values)
+
+    def n_failed(self) -> NDArray[np.int64]:
+        """Failed (diverged, kinematics failure, invalid) samples per speed."""
+        return np.asarray((self.dataset["status"] != K.OK).sum("sample").values)
+
+    def rmse_envelope(self, percentiles: tuple[float, ...] = (5.0, 50.0, 95.0)) -> Any:
+        """RMSE statistics against speed over the valid samples (failed ones excluded and counted).
+
+        Returns
+        -------
+        xarray.Dataset
+            ``min, max, mean, std, lower = mean - 2 std, upper = mean + 2 std``,
+            ``p<q>`` for each percentile and ``n_valid``, all along ``speed``.
+        """
+        import xarray as xr
+
+        r = self.dataset["rmse"]
+        out = xr.Dataset({
+            "min": r.min("sample"), "max": r.max("sample"), "mean": r.mean("sample"),
+            "std": r.std("sample", ddof=1), "n_valid": r.notnull().sum("sample"),
+        })
+        out["lower"] = out["mean"] - 2 * out["std"]
+        out["upper"] = out["mean"] + 2 * out["std"]
+        for q in percentiles:
+            out[f"p{q:g}"] = r.quantile(q / 100.0, dim="sample").drop_vars("quantile")
+        return out
+
+    def force_envelope(self) -> Any:
+        """Leg-force statistics over time at the series speed: min, max, mean, std, mean +- 2 std."""
+        import xarray as xr
+
+        ds = self.dataset
+        out = xr.Dataset({k: ds[f"force_{k}"] for k in ("min", "max", "mean", "std")})
+        out["lower"] = out["mean"] - 2 * out["std"]
+        out["upper"] = out["mean"] + 2 * out["std"]
+        return out
+
+    def force_variation(self, t: float = 0.47, leg: int = 1) -> dict[str, float]:
+        """Spread of one leg's force across samples at one instant, in % of its mean.
+
+        Definitions (the paper reports "a percentage variation of 31 %" for
+        leg 1 at t = 0.47 s without a formula): ``range_pct = 100 (max - min) / |mean|``
+        and ``two_sigma_pct = 100 * 2 std / |mean|``, over the valid samples at the
+        output time nearest ``t``.
+        """
+        env = self.force_envelope().sel(leg=leg).sel(time=t, method="nearest")
+        mean = float(env["mean"])
+        return {
+            "time": float(env["time"]),
+            "leg": leg,
+            "mean": mean,
+            "min": float(env["min"]),
+            "max": float(env["max"]),
+            "std": float(env["std"]),
+            "range_pct": 100.0 * (float(env["max"]) - float(env["min"])) / abs(mean),
+            "two_sigma_pct": 200.0 * float(env["std"]) / abs(mean),
+        }
+
+    def to_netcdf(self, path: str | Path) -> Path:
+        """Write the dataset (h5netcdf engine)."""
+        path = Path(path)
+        self.dataset.to_netcdf(path, engine="h5netcdf")
+        return path
+
+    @classmethod
+    def from_netcdf(cls, path: str | Path) -> MonteCarloResult:
+        """Read a result written by :meth:`to_netcdf`."""
+        import xarray as xr
+
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            return cls(ds.load())
+
+    def summary(self) -> str:
+        """A short text summary."""
+        env = self.rmse_envelope()
+        ds = self.dataset
+        lines = [f"Monte Carlo: {ds.attrs['trajectory_kind']}, n = {ds.sizes['sample']} samples "
+                 f"({ds.attrs['sampling']}, seed {ds.attrs['seed']}), speeds {ds.attrs['speed_name']}"]
+        lines.append(f"{'speed':>8} {'mean RMSE [m]':>14} {'std [m]':>11} {'min':>11} {'max':>11} {'failed':>6}")
+        nf = self.n_failed()
+        for i, s in enumerate(self.speeds):
+            e = env.isel(speed=i)
+            lines.append(f"{s:8.4g} {float(e['mean']):14.4e} {float(e['std']):11.3e} {float(e['min']):11.3e} "
+                         f"{float(e['max']):11.3e} {int(nf[i]):6d}")
+        if "force_mean" in ds:
+            fv = self.force_variation(min(0.47, float(ds["time"][-1])), 1)
+            lines.append(f"leg 1 force at t = {fv['time']:.3f} s (speed {float(ds.attrs['series_speed_value']):.4g}): "
+                         f"mean {fv['mean']:.3f} N, range {fv['range_pct']:.3f} %, 2 sigma {fv['two_sigma_pct']:.3f} %")
+        return "\n".join(lines)
+
+    # figures (computed here, drawn in plots)
+    def plot_rmse(self, ax: Any = None) -> Any:
+        """Envelope of the RMSE against the peak speed (Figs. 5 and 7)."""
+        from .plots import plot_rmse_envelope
+
+        return plot_rmse_envelope(self, ax=ax)
+
+    def plot_forces(self, ax: Any = None) -> Any:
+        """Envelopes of the leg forces over time (Fig. 6)."""
+        from .plots import plot_force_envelope
+
+        return plot_force_envelope(self, ax=ax)
+
+    def plot_paths(self, ax: Any = None) -> Any:
+        """Reference and uncertain platform paths in 3-D (Fig. 4)."""
+        from .plots import plot_paths
+
+        return plot_paths(self, ax=ax)
+
+
+# ----------------------------------------------------------------------------- driver
+def _study_attrs(cfg: MonteCarloConfig, kind: str) -> dict[str, Any]:
+    import json
+
+    import numba
+    import scipy
+
+    from .runner import config_hash
+
+    return {
+        "study": kind,
+        "trajectory_kind": cfg.trajectory.kind,
+        "speed_name": cfg.trajectory.speed_name,
+        "seed": int(cfg.seed),
+        "sampling": cfg.sampling,
+        "n_samples": cfg.n_samples,
+        "config": json.dumps(cfg.to_dict()),
+        "config_hash": config_hash(cfg.to_dict()),
+        "stewart_uq_version": __version__,
+        "numpy_version": np.__version__,
+        "scipy_version": scipy.__version__,
+        "numba_version": numba.__version__,
+        "python_version": platform.python_version(),
+        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def monte_carlo(
+    config: MonteCarloConfig | None = None,
+    *,
+    controller_model: RobotParameters | None = None,
+    executor: Any = None,
+    out: str | Path | None = None,
+    overwrite: bool = False,
+    progress: bool = False,
+) -> MonteCarloResult:
+    """Run a Monte Carlo speed sweep.
+
+    Parameters
+    ----------
+    config : MonteCarloConfig, optional
+        The study; default the paper's circle sweep with ns = 195.
+    controller_model : RobotParameters, optional
+        Nominal robot of the controller; default ``config.uncertainty.base``.
+    executor : Executor or str, optional
+        ``"serial"`` (default), ``"processes"``, ``"dask"`` or an executor object.
+    out : path, optional
+        Checkpoint folder: finished chunks are written there as they complete
+        and a rerun resumes from them.
+    overwrite : bool
+        Discard checkpoints of a different configuration in ``out``.
+    progress : bool
+        Progress bar on stderr.
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    cfg = MonteCarloConfig() if config is None else config
+    nominal = cfg.uncertainty.base if controller_model is None else controller_model
+    smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")  # type: ignore[arg-type]
+    ranges = chunk_ranges(cfg.n_samples, cfg.chunk_size)
+    si = cfg.series_index
+    tasks = []
+    for k, speed in enumerate(cfg.speeds):
+        for c, (a, b) in enumerate(ranges):
+            tasks.append(Task(
+                key=f"mc-s{k:03d}-c{c:05d}",
+                payload={
+                    "trajectory": cfg.trajectory, "speed": speed, "uncertainty": cfg.uncertainty,
+                    "values": np.asarray(smp.values[a:b]), "simulation": cfg.simulation, "nominal": nominal,
+                    "series": k == si, "keep_series": cfg.keep_series,
+                    "n_paths": max(0, min(cfg.n_paths, b) - a),
+                },
+            ))
+    store = ChunkStore(out, {"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)},
+                       overwrite=overwrite) if out is not None else None
+    ex = make_executor(executor or "serial") if isinstance(executor, str) or executor is None else executor
+    try:
+        results, stats = run_tasks(_mc_chunk, tasks, executor=ex, store=store,
+                                   progress="monte carlo" if progress else False)
+    finally:
+        if ex is not executor:
+            ex.close()
+    ds = _assemble(cfg, smp, results, ranges)
+    ds.attrs.update(_study_attrs(cfg, "monte_carlo"))
+    ds.attrs["series_speed_value"] = cfg.speeds[si]
+    ds.attrs["chunks_computed"] = stats.computed
+    ds.attrs["chunks_resumed"] = stats.resumed
+    ds.attrs["wall_time"] = stats.wall_time
+    ds.attrs["executor"] = getattr(ex, "name", type(ex).__name__)
+    return MonteCarloResult(ds)
+
+
+def _robot_dict(p: RobotParameters) -> dict[str, Any]:
+    return {k: (None if v is None else np.asarray(v)) for k, v in p.as_dict().items()}
+
+
+def _assemble(cfg: MonteCarloConfig, smp: Any, results: dict[str, Any], ranges: list[tuple[int, int]]) -> Any:
+    import xarray as xr
+
+    ns, nspd = cfg.n_samples, len(cfg.speeds)
+    si = cfg.series_index
+    scal = {name: np.full((nspd, ns), np.nan) for name in SCALAR_OUTPUTS}
+    status = np.zeros((nspd, ns), dtype=np.int64)
+    for k in range(nspd):
+        for c, (a, b) in enumerate(ranges):
+            r = results[f"mc-s{k:03d}-c{c:05d}"]
+            status[k, a:b] = r["status"]
+            for name in SCALAR_OUTPUTS:
+                if name in r:
+                    scal[name][k, a:b] = r[name]
+    units = {"rmse": "m", "rmse_literal": "m", "peak_error": "m", "peak_force": "N",
+             "peak_position_error": "m", "peak_orientation_error": "rad"}
+    data: dict[str, Any] = {name: (("speed", "sample"), v, {"units": units[name]}) for name, v in scal.items()}
+    data["status"] = (("speed", "sample"), status,
+                      {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters"})
+    data["values"] = (("sample", "parameter"), np.asarray(smp.values))
+    data["unit"] = (("sample", "parameter"), np.asarray(smp.unit))
+    coords: dict[str, Any] = {"speed": np.asarray(cfg.speeds), "sample": np.arange(ns),
+                              "parameter": list(smp.names)}
+    first = results[f"mc-s{si:03d}-c00000"]
+    coords["time"] = first["time"]
+    coords["leg"] = np.arange(1, 7)
+    chunks = [results[f"mc-s{si:03d}-c{c:05d}"] for c in range(len(ranges))]
+    cnt = sum(int(r["force_count"]) for r in chunks)
+    s1 = sum(r["force_sum"] for r in chunks)
+    s2 = sum(r["force_sumsq"] for r in chunks)
+    mean = s1 / max(cnt, 1)
+    var = np.maximum(s2 - cnt * mean**2, 0.0) / max(cnt - 1, 1)
+    data["force_mean"] = (("time", "leg"), mean, {"units": "N"})
+    data["force_std"] = (("time", "leg"), np.sqrt(var), {"units": "N"})
+    data["force_min"] = (("time", "leg"), np.min([r["force_min"] for r in chunks], axis=0), {"units": "N"})
+    data["force_max"] = (("time", "leg"), np.max([r["force_max"] for r in chunks], axis=0), {"units": "N"})
+    data["q_desired"] = (("time", "leg"), first["q_desired"], {"units": "m"})
+    if cfg.keep_series:
+        data["forces"] = (("sample", "time", "leg"), np.concatenate([r["forces"] for r in chunks]), {"units": "N"})
+        data["error"] = (("sample", "time", "leg"), np.concatenate([r["error"] for r in chunks]), {"units": "m"})
+    paths = [r["path"] for r in chunks if "path" in r]
+    if paths:
+        p = np.concatenate(paths)
+        data["path"] = (("path_sample", "time", "xyz"), p, {"units": "m"})
+        coords["path_sample"] = np.arange(p.shape[0])
+    data["desired_path"] = (("time", "xyz"), first["desired_path"], {"units": "m"})
+    coords["xyz"] = ["x", "y", "z"]
+    return xr.Dataset(data, coords=coords)
+
+
+# ----------------------------------------------------------------------------- convergence
+def running_statistics(y: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Running mean and sample standard deviation of ``y[:m]`` for m = 1..len(y) (NaN ignored)."""
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y)
+    cnt = np.cumsum(ok)
+    s1 = np.cumsum(np.where(ok, y, 0.0))
+    mean = s1 / np.maximum(cnt, 1)
+    # Welford-free but stable enough: centre on the final mean first
+    c = np.nanmean(y) if ok.any() else 0.0
+    s2 = np.cumsum(np.where(ok, (y - c) ** 2, 0.0))
+    var = (s2 - cnt * (mean - c) ** 2) / np.maximum(cnt - 1, 1)
+    std = np.sqrt(np.maximum(var, 0.0))
+    std[cnt < 2] = np.nan
+    mean[cnt < 1] = np.nan
+    return mean, std
+
+
+def settled_size(values: ArrayLike, tol: float) -> int:
+    """Smallest m such that ``|values[j] - values[-1]| <= tol |values[-1]|`` for every j >= m - 1."""
+    v = np.asarray(values, dtype=float)
+    final = v[-1]
+    bad = ~(np.abs(v - final) <= tol * abs(final))
+    idx = np.flatnonzero(bad)
+    return 1 if idx.size == 0 else int(idx[-1]) + 2
+
+
+@dataclass(frozen=True, eq=False)
+class ConvergenceResult:
+    """Running mean and standard deviation of the RMSE against the number of samples.
+
+    Attributes
+    ----------
+    n : ndarray (N,)
+        Number of samples 1..N.
+    mean, std : ndarray (N,)
+        Running mean and standard deviation of the RMSE [m].
+    rmse : ndarray (N,)
+        The RMSE of each sample, in design order [m].
+    tol : float
+        Relative tolerance.
+    n_mean, n_std, n_required : int
+        Smallest n at which the mean, the std, and both, stay within ``tol`` of
+        their final values for the rest of the run.
+    speed : float
+        Peak speed of the study.
+    attrs : dict
+        Configuration, seed, versions.
+    """
+
+    n: NDArray[np.int64]
+    mean: NDArray[np.float64]
+    std: NDArray[np.float64]
+    rmse: NDArray[np.float64]
+    tol: float
+    n_mean: int
+    n_std: int
+    n_required: int
+    speed: float
+    attrs: dict[str, Any]
+
+    def to_xarray(self) -> Any:
+        """As an :class:`xarray.Dataset` (dim ``n``)."""
+        import xarray as xr
+
+        attrs = dict(self.attrs)
+        attrs.update({"tol": self.tol, "n_mean": self.n_mean, "n_std": self.n_std,
+                      "n_required": self.n_required, "speed": self.speed})
+        return xr.Dataset({"running_mean": ("n", self.mean, {"units": "m"}),
+                           "running_std": ("n", self.std, {"units": "m"}),
+                           "rmse": ("n", self.rmse, {"units": "m"})}, coords={"n": self.n}, attrs=attrs)
+
+    def summary(self) -> str:
+        """One-paragraph summary."""
+        return (f"convergence at {self.attrs.get('speed_name', 'speed')} = {self.speed:.4g}: running mean within "
+                f"{100 * self.tol:g} % from n = {self.n_mean}, std from n = {self.n_std}; both: "
+                f"n = {self.n_required} (of {self.n[-1]}; the paper found ns = 195). Final mean "
+                f"{self.mean[-1]:.4e} m, std {self.std[-1]:.3e} m.")
+
+    def plot(self, ax: Any = None) -> Any:
+        """Running mean and std against n."""
+        from .plots import plot_convergence
+
+        return plot_convergence(self, ax=ax)
+
+
+def convergence_study(
+    config: MonteCarloConfig | None = None,
+    *,
+    n_max: int = 1000,
+    speed: float | None = None,
+    tol: float = 0.01,
+    controller_model: RobotParameters | None = None,
+    executor: Any = None,
+    out: str | Path | None = None,
+    overwrite: bool = False,
+    progress: bool = False,
+) -> ConvergenceResult:
+    """Convergence of the RMSE statistics with the number of Monte Carlo samples.
+
+    One design of ``n_max`` samples is simulated at one speed (default the
+    configuration's series speed); the running mean and standard deviation
+    of the RMSE over its first ``n`` samples are computed for every ``n``.
+    Prefixes of a Latin hypercube are not Latin hypercubes, but its rows
+    come in random order, so each prefix is a random subsample.
+
+    Parameters
+    ----------
+    config : MonteCarloConfig, optional
+        Trajectory, uncertainty, sampling, seed and simulation settings.
+    n_max : int
+        Size of the design.
+    speed : float, optional
+        Peak speed; default ``config.speeds[config.series_speed]``.
+    tol : float
+        Relative tolerance (default 1 %).
+
+    Returns
+    -------
+    ConvergenceResult
+    """
+    cfg = MonteCarloConfig() if config is None else config
+    if not (0 < tol < 1):
+        raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
+    spd = cfg.speeds[cfg.series_index] if speed is None else float(speed)
+    sub = cfg.replace(speeds=(spd,), n_samples=int(n_max), series_speed=0, keep_series=False, n_paths=0)
+    res = monte_carlo(sub, controller_model=controller_model, executor=executor, out=out, overwrite=overwrite,
+                      progress=progress)
+    y = np.asarray(res.dataset["rmse"].values[0])
+    mean, std = running_statistics(y)
+    n_mean = settled_size(mean, tol)
+    n_std = settled_size(std, tol)
+    attrs = {k: v for k, v in res.dataset.attrs.items()}
+    attrs["n_failed"] = int(np.count_nonzero(~np.isfinite(y)))
+    return ConvergenceResult(
+        n=np.arange(1, y.size + 1), mean=mean, std=std, rmse=y, tol=float(tol), n_mean=n_mean, n_std=n_std,
+        n_required=max(n_mean, n_std), speed=spd, attrs=attrs,
+    )

@@ -1,0 +1,427 @@
+"""Chunked execution of studies: executors, checkpoints and resume.
+
+A study is split into *tasks*, each a chunk of samples simulated in one
+batched call.  A task is a pure function of its (picklable) specification,
+so the numbers do not depend on the executor, the number of workers or the
+order in which chunks finish: every random number is drawn once, for the
+whole design, before the study is split.
+
+Executors (all with the same small interface, :class:`Executor`):
+
+- :class:`SerialExecutor`: in this process (numba may still use all cores).
+- :class:`ProcessExecutor`: a local process pool (one numba thread each).
+- :class:`DaskExecutor`: ``dask.distributed``; a local cluster, or an existing
+  one given by its scheduler address.
+
+Checkpoints (:class:`ChunkStore`): every finished chunk is written at once to
+its own NetCDF file in the output folder (written to a temporary name, then
+renamed atomically), stamped with the hash of the study configuration and a
+checksum of its content.  Running the same study on the same folder again
+skips the finished chunks; a killed run loses only the chunks in flight.  A
+different configuration on the same folder is refused unless ``overwrite``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+__all__ = [
+    "CheckpointError",
+    "ChunkStore",
+    "DaskExecutor",
+    "Executor",
+    "ProcessExecutor",
+    "SerialExecutor",
+    "Task",
+    "config_hash",
+    "make_executor",
+    "run_tasks",
+]
+
+ChunkResult = dict[str, np.ndarray]
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint folder that belongs to another study, or a corrupt chunk file."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One chunk of a study.
+
+    Attributes
+    ----------
+    key : str
+        Unique, file-name-safe name of the chunk within the study (``"s03-c0002"``).
+    payload : Any
+        What the task function needs (picklable), e.g. the sample slice and the speed.
+    """
+
+    key: str
+    payload: Any
+
+
+# ----------------------------------------------------------------------------- executors
+class Executor(Protocol):
+    """Runs ``fn(payload)`` for many tasks and yields results as they finish."""
+
+    name: str
+
+    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+        """Yield ``(task, fn(task.payload))`` in completion order."""
+        ...
+
+    def close(self) -> None:
+        """Release workers."""
+        ...
+
+
+class SerialExecutor:
+    """Run the tasks one after another in this process."""
+
+    name = "serial"
+
+    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+        for task in tasks:
+            yield task, fn(task.payload)
+
+    def close(self) -> None:
+        return None
+
+
+def _worker_init() -> None:
+    # one numba thread per worker process: the pool provides the parallelism
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except Exception:  # pragma: no cover
+        pass
+
+
+def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
+    fn, payload = fn_payload
+    _worker_init()
+    return fn(payload)
+
+
+class ProcessExecutor:
+    """A local pool of ``workers`` processes (``concurrent.futures``)."""
+
+    name = "processes"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = _check_workers(workers)
+        self._pool: ProcessPoolExecutor | None = None
+
+    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+        if self._pool is None:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn" if sys.platform == "darwin" else "forkserver")
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init)
+        pending: dict[Future[ChunkResult], Task] = {}
+        it = iter(tasks)
+        # keep at most 2 tasks per worker in flight (bounded memory)
+        for task in it:
+            pending[self._pool.submit(fn, task.payload)] = task
+            if len(pending) >= 2 * self.workers:
+                break
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                task = pending.pop(fut)
+                yield task, fut.result()
+                nxt = next(it, None)
+                if nxt is not None:
+                    pending[self._pool.submit(fn, nxt.payload)] = nxt
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class DaskExecutor:
+    """Run the tasks on a ``dask.distributed`` cluster.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of an existing scheduler (``"tcp://host:8786"``).  Without it a
+        :class:`distributed.LocalCluster` of ``workers`` single-threaded
+        worker processes is started (and closed by :meth:`close`).
+    workers : int, optional
+        Workers of the local cluster (default: the number of cores).
+    """
+
+    name = "dask"
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None) -> None:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - optional dependency
+            raise ImportError(
+                "the dask executor needs dask.distributed: pip install 'stewart-uq[dask]'"
+            ) from exc
+        self.scheduler = scheduler
+        self.workers = _check_workers(workers)
+        self._cluster = None
+        if scheduler is None:
+            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                         dashboard_address=None)
+            self.client = Client(self._cluster)
+        else:
+            self.client = Client(scheduler)
+        self.client.run(_worker_init)
+
+    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+        from distributed import as_completed
+
+        futures = {self.client.submit(fn, t.payload, key=f"stewart-uq-{t.key}-{id(tasks)}", pure=False): t
+                   for t in tasks}
+        for fut in as_completed(futures):
+            task = futures[fut]
+            result = fut.result()
+            fut.release()
+            yield task, result
+
+    def close(self) -> None:
+        self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def _check_workers(workers: int | None) -> int:
+    if workers is None:
+        return max(1, os.cpu_count() or 1)
+    w = int(workers)
+    if w < 1:
+        raise ValueError(f"workers = {workers!r} is outside the allowed range [1, inf)")
+    return w
+
+
+def make_executor(kind: str = "serial", *, workers: int | None = None, scheduler: str | None = None) -> Any:
+    """Build an executor by name: ``"serial"``, ``"processes"`` or ``"dask"``."""
+    if kind == "serial":
+        return SerialExecutor()
+    if kind == "processes":
+        return ProcessExecutor(workers)
+    if kind == "dask":
+        return DaskExecutor(scheduler, workers)
+    raise ValueError(f"executor = {kind!r} is not one of 'serial', 'processes', 'dask'")
+
+
+# ----------------------------------------------------------------------------- checkpoints
+def _canonical(obj: Any) -> Any:
+    if isinstance(obj, Mapping):
+        return {str(k): _canonical(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(obj, (list, tuple)):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return {"__array__": obj.dtype.str, "shape": list(obj.shape),
+                "sha256": hashlib.sha256(np.ascontiguousarray(obj).tobytes()).hexdigest()}
+    if isinstance(obj, (np.floating, float)):
+        return float(obj).hex()
+    if isinstance(obj, (np.integer, int, bool, str)) or obj is None:
+        return obj if not isinstance(obj, np.integer) else int(obj)
+    return repr(obj)
+
+
+def config_hash(config: Mapping[str, Any]) -> str:
+    """SHA-256 of a canonical JSON form of a study configuration (floats hashed exactly)."""
+    text = json.dumps(_canonical(config), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _content_checksum(arrays: Mapping[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(name.encode())
+        h.update(a.dtype.str.encode())
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+class ChunkStore:
+    """One folder of per-chunk NetCDF checkpoints of one study.
+
+    Parameters
+    ----------
+    folder : path
+        Output folder; ``folder/chunks/`` holds the chunk files and
+        ``folder/chunks/study.json`` the configuration and its hash.
+    config : mapping
+        The study configuration (JSON-able; hashed with :func:`config_hash`).
+    overwrite : bool
+        Discard checkpoints of a different configuration instead of refusing.
+    """
+
+    def __init__(self, folder: str | Path, config: Mapping[str, Any], *, overwrite: bool = False) -> None:
+        self.folder = Path(folder) / "chunks"
+        self.hash = config_hash(config)
+        manifest = self.folder / "study.json"
+        if manifest.exists():
+            try:
+                old = json.loads(manifest.read_text())
+                old_hash = old["config_hash"]
+            except (ValueError, KeyError) as exc:
+                if not overwrite:
+                    raise CheckpointError(f"{manifest} is unreadable ({exc}); use overwrite to start afresh") from exc
+                old_hash = None
+            if old_hash != self.hash:
+                if not overwrite:
+                    raise CheckpointError(
+                        f"{self.folder} holds checkpoints of a different study configuration "
+                        f"(hash {str(old_hash)[:12]}..., this one {self.hash[:12]}...); use another output "
+                        "folder, or --overwrite to discard them"
+                    )
+                shutil.rmtree(self.folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        if not manifest.exists():
+            tmp = manifest.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps({"config_hash": self.hash, "config": _canonical(config)}, indent=1))
+            os.replace(tmp, manifest)
+
+    def path(self, key: str) -> Path:
+        """File of a chunk."""
+        return self.folder / f"{key}.nc"
+
+    def write(self, key: str, arrays: Mapping[str, np.ndarray]) -> None:
+        """Write a finished chunk atomically (temporary file, fsync, rename)."""
+        import xarray as xr
+
+        ds = xr.Dataset({name: (tuple(f"{name}_d{i}" for i in range(np.ndim(a))), np.asarray(a))
+                         for name, a in arrays.items()})
+        ds.attrs["config_hash"] = self.hash
+        ds.attrs["checksum"] = _content_checksum({k: np.asarray(v) for k, v in arrays.items()})
+        ds.attrs["key"] = key
+        tmp = self.folder / f".{key}.{os.getpid()}.tmp"
+        ds.to_netcdf(tmp, engine="h5netcdf")
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.path(key))
+
+    def read(self, key: str) -> ChunkResult:
+        """Read and verify a chunk; raises :class:`CheckpointError` if foreign or corrupt."""
+        import xarray as xr
+
+        path = self.path(key)
+        try:
+            with xr.open_dataset(path, engine="h5netcdf") as ds:
+                arrays = {name: ds[name].values.copy() for name in ds.data_vars}
+                attrs = dict(ds.attrs)
+        except Exception as exc:
+            raise CheckpointError(f"checkpoint {path} is unreadable: {exc}") from exc
+        if attrs.get("config_hash") != self.hash:
+            raise CheckpointError(f"checkpoint {path} belongs to another study configuration")
+        if attrs.get("checksum") != _content_checksum(arrays):
+            raise CheckpointError(f"checkpoint {path} is corrupt (checksum mismatch)")
+        return arrays
+
+    def finished(self) -> set[str]:
+        """Keys of the chunk files present (not yet verified)."""
+        return {p.stem for p in self.folder.glob("*.nc")}
+
+
+# ----------------------------------------------------------------------------- driver
+@dataclass
+class RunStats:
+    """What :func:`run_tasks` did."""
+
+    n_tasks: int = 0
+    computed: int = 0
+    resumed: int = 0
+    recomputed_corrupt: int = 0
+    wall_time: float = 0.0
+
+
+def run_tasks(
+    fn: Callable[[Any], ChunkResult],
+    tasks: Iterable[Task],
+    *,
+    executor: Any = None,
+    store: ChunkStore | None = None,
+    progress: bool | str = False,
+) -> tuple[dict[str, ChunkResult], RunStats]:
+    """Run tasks (skipping those already checkpointed) and return all chunk results by key.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(payload) -> dict of arrays``; must be picklable for process and
+        Dask executors (a module-level function).
+    tasks : iterable of Task
+    executor : Executor, optional
+        Default :class:`SerialExecutor`.
+    store : ChunkStore, optional
+        Checkpoints: finished chunks are read from it and new ones written
+        to it as soon as they complete.  A corrupt or foreign chunk file is
+        reported on stderr and recomputed.
+    progress : bool or str
+        Show a progress bar (tqdm) on stderr; a string is its label.
+    """
+    t0 = time.perf_counter()
+    tasks = list(tasks)
+    keys = [t.key for t in tasks]
+    if len(set(keys)) != len(keys):
+        raise ValueError("run_tasks: task keys must be unique")
+    executor = SerialExecutor() if executor is None else executor
+    stats = RunStats(n_tasks=len(tasks))
+    results: dict[str, ChunkResult] = {}
+    todo: list[Task] = []
+    if store is not None:
+        have = store.finished()
+        for t in tasks:
+            if t.key in have:
+                try:
+                    results[t.key] = store.read(t.key)
+                    stats.resumed += 1
+                    continue
+                except CheckpointError as exc:
+                    print(f"stewart-uq: {exc}; recomputing it", file=sys.stderr)
+                    stats.recomputed_corrupt += 1
+            todo.append(t)
+    else:
+        todo = tasks
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="chunk",
+                   desc=progress if isinstance(progress, str) else None, file=sys.stderr, leave=False)
+    try:
+        for task, res in executor.run(fn, todo):
+            res = {k: np.asarray(v) for k, v in res.items()}
+            if store is not None:
+                store.write(task.key, res)
+            results[task.key] = res
+            stats.computed += 1
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    stats.wall_time = time.perf_counter() - t0
+    return {k: results[k] for k in keys}, stats
+
+
+def chunk_ranges(n: int, chunk_size: int) -> list[tuple[int, int]]:
+    """Split ``range(n)`` into consecutive ``[start, stop)`` chunks of ``chunk_size``."""
+    if int(chunk_size) < 1:
+        raise ValueError(f"chunk_size = {chunk_size!r} is outside the allowed range [1, inf)")
+    return [(a, min(a + int(chunk_size), n)) for a in range(0, n, int(chunk_size))]
