@@ -8,6 +8,7 @@ from typing import Any
 
 def register(sub: Any) -> None:
     """Add the study sub-commands to the CLI's sub-parser collection."""
-    from . import cli_simulate
+    from . import cli_simulate, cli_study
 
     cli_simulate.register(sub)
+    cli_study.register(sub)

@@ -1,0 +1,279 @@
+"""Variance-based sensitivity of the robot's tracking accuracy (paper sections 4 and 5.2, Figs. 8-9).
+
+:func:`robot_sensitivity` evaluates a pick-freeze (Saltelli) design of the
+uncertain parameters with closed-loop simulations at one speed and returns
+total-effect (and optionally first-order) Sobol indices with bootstrap
+intervals, plus their convergence on nested prefixes of the design.  The
+general estimator lives in :mod:`stewart_uq.sobol`; the chunked, checkpointed
+execution in :mod:`stewart_uq.runner`.
+
+References
+----------
+.. [1] Seed paper, section 4 and eq. (13).
+.. [2] A. Saltelli et al., "Variance based sensitivity analysis of model output.
+   Design and estimator for the total sensitivity index", Comput. Phys. Commun.
+   181 (2010) 259-270.
+.. [3] M. J. W. Jansen, "Analysis of variance designs for model output",
+   Comput. Phys. Commun. 117 (1999) 35-43.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _kernels as K
+from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
+from .params import RobotParameters
+from .runner import ChunkStore, Task, chunk_ranges, make_executor, run_tasks
+from .sobol import SobolConvergence, SobolResult, analyze, index_convergence, sobol_design
+from .study import SimulationOptions, TrajectorySpec
+from .uncertainty import UncertaintyModel
+
+__all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
+
+
+@dataclass(frozen=True)
+class SensitivityConfig:
+    """A robot sensitivity study (frozen, validated).
+
+    Parameters
+    ----------
+    trajectory : TrajectorySpec
+        Trajectory family.
+    speed : float
+        Peak speed of the study (the paper: the maximum of the sweep).
+    n : int
+        Base samples ns (the paper: 195, giving N = ns (k + 1) = 1950 runs for k = 9).
+    output : str
+        Scalar output: one of ``rmse`` (default), ``rmse_literal``, ``peak_error``,
+        ``peak_force``, ``peak_position_error``, ``peak_orientation_error``.
+    scheme : {"total", "first-and-total"}
+        ``"total"``: A and A_B^(i), ``n (k + 1)`` runs, Jansen total effects (the paper).
+        ``"first-and-total"``: adds B, ``n (k + 2)`` runs, Saltelli (2010) first-order indices.
+    sampling : {"lhs", "random", "sobol"}
+    seed : int
+    bootstrap : int
+        Bootstrap resamples of the confidence intervals.
+    confidence : float
+        Confidence level of the intervals.
+    uncertainty : UncertaintyModel
+    simulation : SimulationOptions
+    chunk_size : int
+        Runs per chunk.
+    """
+
+    trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
+    speed: float = 1.0
+    n: int = 195
+    output: str = "rmse"
+    scheme: str = "total"
+    sampling: str = "lhs"
+    seed: int = 1
+    bootstrap: int = 1000
+    confidence: float = 0.95
+    uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
+    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    chunk_size: int = 195
+
+    def __post_init__(self) -> None:
+        if self.output not in SCALAR_OUTPUTS:
+            raise ValueError(f"output = {self.output!r} is not one of {', '.join(SCALAR_OUTPUTS)}")
+        if self.scheme not in ("total", "first-and-total"):
+            raise ValueError(f"scheme = {self.scheme!r} is not one of 'total', 'first-and-total'")
+        if not (float(self.speed) > 0 and np.isfinite(self.speed)):
+            raise ValueError(f"speed = {self.speed!r} is outside the allowed range (0, inf)")
+        if int(self.n) < 2:
+            raise ValueError(f"n = {self.n!r} is outside the allowed range [2, inf)")
+        if int(self.chunk_size) < 1:
+            raise ValueError(f"chunk_size = {self.chunk_size!r} is outside the allowed range [1, inf)")
+        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+
+    @property
+    def n_runs(self) -> int:
+        """Number of simulations: ``n (k + 1)`` or ``n (k + 2)``."""
+        k = self.uncertainty.k
+        return self.n * (k + 1 if self.scheme == "total" else k + 2)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (TOML-able, hashed for checkpoints)."""
+        return {
+            "trajectory": self.trajectory.to_dict(), "speed": float(self.speed), "n": int(self.n),
+            "output": self.output, "scheme": self.scheme, "sampling": self.sampling, "seed": int(self.seed),
+            "bootstrap": int(self.bootstrap), "confidence": float(self.confidence),
+            "uncertainty": self.uncertainty.to_dict(), "simulation": self.simulation.to_dict(),
+            "chunk_size": int(self.chunk_size),
+        }
+
+    def replace(self, **changes: Any) -> SensitivityConfig:
+        """Copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True, eq=False)
+class SensitivityResult:
+    """Indices, their convergence and the raw outputs of a robot sensitivity study.
+
+    Attributes
+    ----------
+    indices : SobolResult
+        Total-effect (and first-order) indices with intervals.
+    convergence : SobolConvergence
+        Indices on nested prefixes of the design (n = 32, 64, ..., n).
+    outputs : dict of ndarray (N,)
+        Every scalar output of every run, in design order, and ``status``.
+    config : SensitivityConfig
+    attrs : dict
+        Seed, versions, counts.
+    """
+
+    indices: SobolResult
+    convergence: SobolConvergence
+    outputs: dict[str, NDArray[Any]]
+    config: SensitivityConfig
+    attrs: dict[str, Any]
+
+    def to_xarray(self) -> Any:
+        """Indices (dim ``parameter``), outputs (dim ``run``) and attributes in one Dataset."""
+        import xarray as xr
+
+        ds = self.indices.to_xarray()
+        for name, v in self.outputs.items():
+            ds[f"run_{name}"] = ("run", np.asarray(v))
+        conv = self.convergence.to_xarray()
+        for name in conv.data_vars:
+            ds[f"convergence_{name}"] = conv[name].rename({d: f"convergence_{d}" for d in conv[name].dims
+                                                           if d != "parameter"})
+        ds.attrs.update({k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.attrs.items()})
+        return ds
+
+    def dominant(self, threshold: float = 0.1) -> list[str]:
+        """Parameters whose total-effect index is at least ``threshold``, largest first."""
+        order = np.argsort(-np.asarray(self.indices.total))
+        return [self.indices.names[i] for i in order if self.indices.total[i] >= threshold]
+
+    def table(self) -> str:
+        """Text table of the indices with their interval half-widths."""
+        r = self.indices
+        lines = [f"{'parameter':>10} {'S_T':>8} {'+-':>7}" + (f" {'S_1':>8} {'+-':>7}" if r.first is not None else "")]
+        for i, name in enumerate(r.names):
+            line = f"{name:>10} {r.total[i]:8.4f} {r.total_conf[i]:7.4f}"
+            if r.first is not None and r.first_conf is not None:
+                line += f" {r.first[i]:8.4f} {r.first_conf[i]:7.4f}"
+            lines.append(line)
+        return "\n".join(lines)
+
+    def plot(self, ax: Any = None) -> Any:
+        """Bar chart of the indices with intervals (Figs. 8 and 9)."""
+        fig = self.indices.plot(ax=ax)
+        axes = fig.axes
+        if axes:
+            c = self.config
+            axes[0].set_title(f"{c.trajectory.kind}: Sobol indices of {c.output} at "
+                              f"{c.trajectory.speed_name} = {c.speed:.3g} (n = {c.n}, N = {c.n_runs})")
+        return fig
+
+
+def _sens_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
+    return _mc_chunk(payload)
+
+
+def robot_sensitivity(
+    config: SensitivityConfig | None = None,
+    *,
+    controller_model: RobotParameters | None = None,
+    executor: Any = None,
+    out: str | Path | None = None,
+    overwrite: bool = False,
+    progress: bool = False,
+) -> SensitivityResult:
+    """Sobol indices of a scalar closed-loop output to the uncertain parameters.
+
+    Failed runs (diverged, kinematics failure, invalid sample) give NaN
+    outputs; :func:`stewart_uq.sobol.analyze` then drops the whole
+    pick-freeze row of each (for every index) and reports the count.
+
+    Parameters
+    ----------
+    config : SensitivityConfig, optional
+        Default: the circle at Vmax = 1 m/s, ns = 195, total effects of the RMSE.
+    controller_model : RobotParameters, optional
+        Nominal robot; default ``config.uncertainty.base``.
+    executor : Executor or str, optional
+    out : path, optional
+        Checkpoint folder (resume on rerun).
+    overwrite : bool
+    progress : bool
+
+    Returns
+    -------
+    SensitivityResult
+    """
+    cfg = SensitivityConfig() if config is None else config
+    um = cfg.uncertainty
+    nominal = um.base if controller_model is None else controller_model
+    design = sobol_design(um.k, cfg.n, scheme=cfg.scheme, sampling=cfg.sampling, seed=cfg.seed)
+    X = design.physical(um)
+    n_runs = X.shape[0]
+    ranges = chunk_ranges(n_runs, cfg.chunk_size)
+    tasks = [
+        Task(key=f"sobol-c{c:05d}", payload={
+            "trajectory": cfg.trajectory, "speed": float(cfg.speed), "uncertainty": um,
+            "values": np.asarray(X[a:b]), "simulation": cfg.simulation, "nominal": nominal,
+            "series": False, "keep_series": False, "n_paths": 0,
+        })
+        for c, (a, b) in enumerate(ranges)
+    ]
+    store = ChunkStore(out, {"sensitivity": cfg.to_dict(), "nominal": _robot_dict(nominal)},
+                       overwrite=overwrite) if out is not None else None
+    ex = make_executor(executor or "serial") if isinstance(executor, str) or executor is None else executor
+    try:
+        results, stats = run_tasks(_sens_chunk, tasks, executor=ex, store=store,
+                                   progress="sensitivity" if progress else False)
+    finally:
+        if ex is not executor:
+            ex.close()
+    outputs: dict[str, NDArray[Any]] = {name: np.full(n_runs, np.nan) for name in SCALAR_OUTPUTS}
+    outputs["status"] = np.zeros(n_runs, dtype=np.int64)
+    for c, (a, b) in enumerate(ranges):
+        r = results[f"sobol-c{c:05d}"]
+        for name in outputs:
+            if name in r:
+                outputs[name][a:b] = r[name]
+    y = outputs[cfg.output]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the failure count is reported in the result
+        indices = analyze(design, y, names=um.names, bootstrap=cfg.bootstrap, confidence=cfg.confidence,
+                          seed=cfg.seed)
+        conv = index_convergence(design, y, names=um.names, bootstrap=min(cfg.bootstrap, 300),
+                                 confidence=cfg.confidence, seed=cfg.seed)
+    mc_like = _study_attrs_sens(cfg)
+    mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != K.OK)),
+                    "chunks_computed": stats.computed, "chunks_resumed": stats.resumed,
+                    "wall_time": stats.wall_time, "executor": getattr(ex, "name", type(ex).__name__)})
+    return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like)
+
+
+def _study_attrs_sens(cfg: SensitivityConfig) -> dict[str, Any]:
+    from .montecarlo import MonteCarloConfig
+
+    base = _study_attrs(MonteCarloConfig(trajectory=cfg.trajectory, speeds=(cfg.speed,), n_samples=max(cfg.n, 2),
+                                         seed=cfg.seed, uncertainty=cfg.uncertainty, sampling=cfg.sampling,
+                                         simulation=cfg.simulation), "sensitivity")
+    import json
+
+    from .runner import config_hash
+
+    base["config"] = json.dumps(cfg.to_dict())
+    base["config_hash"] = config_hash(cfg.to_dict())
+    base["scheme"] = cfg.scheme
+    base["output"] = cfg.output
+    return base
