@@ -31,7 +31,7 @@ from . import _kernels as K
 from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
 from .params import RobotParameters
 from .runner import ChunkStore, Task, chunk_ranges, make_executor, run_tasks
-from .sobol import SobolConvergence, SobolResult, analyze, index_convergence, sobol_design
+from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
 from .study import SimulationOptions, TrajectorySpec
 from .uncertainty import UncertaintyModel
 
@@ -131,6 +131,8 @@ class SensitivityResult:
     config : SensitivityConfig
     attrs : dict
         Seed, versions, counts.
+    design : SobolDesign
+        The evaluated pick-freeze design.
     """
 
     indices: SobolResult
@@ -138,6 +140,21 @@ class SensitivityResult:
     outputs: dict[str, NDArray[Any]]
     config: SensitivityConfig
     attrs: dict[str, Any]
+    design: SobolDesign | None = None
+
+    def indices_for(self, output: str) -> SobolResult:
+        """Indices of another scalar output of the same runs (no new simulation)."""
+        if self.design is None:
+            raise ValueError("indices_for needs the design")
+        if output not in self.outputs or output == "status":
+            raise ValueError(f"output = {output!r} is not one of {', '.join(SCALAR_OUTPUTS)}")
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return analyze(self.design, self.outputs[output], names=self.config.uncertainty.names,
+                           bootstrap=self.config.bootstrap, confidence=self.config.confidence,
+                           seed=self.config.seed)
 
     def to_xarray(self) -> Any:
         """Indices (dim ``parameter``), outputs (dim ``run``) and attributes in one Dataset."""
@@ -259,7 +276,8 @@ def robot_sensitivity(
     mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != K.OK)),
                     "chunks_computed": stats.computed, "chunks_resumed": stats.resumed,
                     "wall_time": stats.wall_time, "executor": getattr(ex, "name", type(ex).__name__)})
-    return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like)
+    return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like,
+                             design=design)
 
 
 def _study_attrs_sens(cfg: SensitivityConfig) -> dict[str, Any]:

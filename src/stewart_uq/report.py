@@ -1,0 +1,276 @@
+"""The reproduction report: configuration, figures, index tables and a claim-by-claim comparison.
+
+The claims are the qualitative statements of the paper's sections 5.1-5.2;
+each is tested against the measured numbers with a stated criterion, and
+the report says whether it holds.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+
+STRUCTURAL = ("rp", "phi_p", "rb", "phi_b", "s")
+FRICTION = ("cu", "cp", "cs")
+
+
+def _idx(res: Any, names: tuple[str, ...]) -> dict[str, tuple[float, float]]:
+    r = res.indices if hasattr(res, "indices") else res
+    return {n: (float(r.total[i]), float(r.total_conf[i])) for i, n in enumerate(r.names) if n in names}
+
+
+def _fmt_idx(d: dict[str, tuple[float, float]]) -> str:
+    return ", ".join(f"{k} {v:.3f} +- {c:.3f}" for k, (v, c) in d.items())
+
+
+def _increasing(y: np.ndarray) -> bool:
+    return bool(np.all(np.diff(y) > 0))
+
+
+def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each qualitative claim of the paper, the measured evidence and whether it holds."""
+    claims: list[dict[str, Any]] = []
+
+    def add(section: str, claim: str, measured: str, holds: bool | None, note: str = "") -> None:
+        claims.append({"section": section, "claim": claim, "measured": measured,
+                       "holds": "yes" if holds else ("no" if holds is not None else "n/a"), "note": note})
+
+    conv = results["convergence"]
+    add("5.1", "The RMSE statistics converge; ns = 195 samples suffice.",
+        f"running mean within {100 * conv.tol:g} % of its final value from n = {conv.n_mean}, "
+        f"std from n = {conv.n_std} (design of {conv.n[-1]})",
+        conv.n_required <= 195,
+        "The settling point depends on the tolerance and on the design size; a 1 % tolerance on the standard "
+        "deviation needs thousands of samples (its relative standard error is about 1/sqrt(2n)).")
+    mc_c, mc_r = results["mc_circle"], results["mc_rotation"]
+    for name, mc, sec in (("circle", mc_c, "5.1 (Fig. 5)"), ("rotation", mc_r, "5.1 (Fig. 7)")):
+        env = mc.rmse_envelope()
+        mean = env["mean"].values
+        std = env["std"].values
+        add(sec, f"{name}: the mean and the dispersion of the random RMSE increase with the speed.",
+            "mean RMSE " + ", ".join(f"{m:.3e}" for m in mean) + " m; std " + ", ".join(f"{s:.2e}" for s in std)
+            + f" m at speeds {', '.join(f'{s:.3g}' for s in mc.speeds)}; failed runs {int(mc.n_failed().sum())}",
+            _increasing(mean) and _increasing(std))
+    ec, er = mc_c.rmse_envelope(), mc_r.rmse_envelope()
+    add("5.1 (Fig. 7)", "The dispersion of the random RMSE is smaller for the rotation than for the circle "
+        "(same joint-space speeds).",
+        f"std at the fastest speed: circle {float(ec['std'][-1]):.3e} m, rotation {float(er['std'][-1]):.3e} m",
+        float(er["std"][-1]) < float(ec["std"][-1]))
+    fv = mc_c.force_variation(0.47, 1)
+    add("5.1 (Fig. 6)", "The leg forces vary considerably: leg 1 varies by 31 % of its mean at t = 0.47 s.",
+        f"leg 1 at t = {fv['time']:.3f} s: mean {fv['mean']:.2f} N, range (max - min) {fv['range_pct']:.2f} %, "
+        f"2 sigma {fv['two_sigma_pct']:.2f} % of the mean",
+        fv["range_pct"] >= 10.0,
+        "The paper states no formula and no trajectory duration, so the instant is not comparable one to one; "
+        "with Table 2 dispersions the commanded forces of this model vary by a few per cent at most. "
+        "Criterion: range >= 10 %.")
+    ws_dev = None
+    if "path" in mc_c.dataset:
+        dev = mc_c.dataset["path"].values - mc_c.dataset["desired_path"].values[None]
+        ws_dev = float(np.nanmax(np.linalg.norm(dev, axis=-1)))
+    add("5.1 (Fig. 4)", "The uncertainties produce a small variation of the trajectory tracked by the platform.",
+        f"largest workspace deviation of the plotted paths: {ws_dev * 1e3:.3f} mm" if ws_dev is not None else "n/a",
+        ws_dev is not None and ws_dev > 0,
+        "Joint-space tracking errors are micrometres; the workspace deviation is dominated by the structural "
+        "parameters, which the joint-space controller cannot see.")
+    sc, sr = results["sens_circle"], results["sens_rotation"]
+    tc = dict(zip(sc.indices.names, sc.indices.total, strict=True))
+    tr = dict(zip(sr.indices.names, sr.indices.total, strict=True))
+    top_c = max(tc, key=tc.__getitem__)
+    add("5.2 (Fig. 8)", "Circle: the position accuracy is most sensitive to the platform mass mp.",
+        f"largest S_T: {top_c} ({tc[top_c]:.3f}); mp {tc.get('mp', float('nan')):.3f}", top_c == "mp")
+    struct_c = {k: tc[k] for k in STRUCTURAL if k in tc}
+    add("5.2 (Fig. 8)", "Circle: the structural parameters exhibit a significant sensitivity.",
+        _fmt_idx(_idx(sc, STRUCTURAL)), max(struct_c.values(), default=0.0) >= 0.05,
+        "Criterion: some structural S_T >= 0.05.")
+    fr_c = {k: tc[k] for k in FRICTION if k in tc}
+    add("5.2 (Fig. 8)", "Circle: the friction of the joints has a negligible sensitivity.",
+        _fmt_idx(_idx(sc, FRICTION)), max(fr_c.values(), default=0.0) < 0.05, "Criterion: every friction S_T < 0.05.")
+    top3 = sorted(tr, key=tr.__getitem__, reverse=True)[:3]
+    add("5.2 (Fig. 9)", "Rotation: the accuracy is highly sensitive to rb, phi_p and phi_b.",
+        f"three largest S_T: {', '.join(f'{k} ({tr[k]:.3f})' for k in top3)}",
+        {"rb", "phi_p", "phi_b"} <= set(top3))
+    fr_r = {k: tr[k] for k in FRICTION if k in tr}
+    add("5.2 (Fig. 9)", "Rotation: the friction coefficients are little sensitive.",
+        _fmt_idx(_idx(sr, FRICTION)), max(fr_r.values(), default=0.0) < 0.05, "Criterion: every friction S_T < 0.05.")
+    add("5.2 (Fig. 9)", "Rotation: the platform mass has a small sensitivity.",
+        f"mp {tr.get('mp', float('nan')):.3f}", tr.get("mp", 1.0) < 0.05, "Criterion: S_T(mp) < 0.05.")
+    for name in ("circle", "rotation"):
+        ws = results.get(f"sens_ws_{name}")
+        if ws is not None:
+            t = dict(zip(ws.names, ws.total, strict=True))
+            top = sorted(t, key=t.__getitem__, reverse=True)[:3]
+            add("beyond the paper", f"{name}: sensitivity of the peak workspace position error.",
+                "three largest S_T: " + ", ".join(f"{k} ({t[k]:.3f})" for k in top),
+                None, "The same runs, a workspace output instead of the joint-space RMSE.")
+    return claims
+
+
+def _config_lines(cfg: Any, results: dict[str, Any]) -> list[str]:
+    from .geometry import inertial_properties
+
+    study = cfg.study
+    ip = inertial_properties(study.uncertainty.base)
+    sim = study.simulation
+    mc = results["mc_circle"]
+    tr = study.trajectory
+    return [
+        f"- Robot: Table 1 of the paper; home height z0 = {tr.z0} m, home leg length l0 = {ip.l0:.5f} m; "
+        f"members split by s from l0 (lower {float(ip.len_lower):.4f} m, upper {float(ip.len_upper):.4f} m), solid "
+        f"cylinders; platform mass {float(ip.mp):.4f} kg from its cylinder (MODEL.md).",
+        "- Friction: cu and cs act as rotational damping [N m s/rad], cp as linear [N s/m] (MODEL.md).",
+        f"- Controller: PID computed torque in joint space with feed-forward = {sim.feedforward}, "
+        f"wr = {sim.wr} rad/s, xi = {sim.xi} (kP, kD, kI = {sim.gains.kp:g}, {sim.gains.kd:g}, {sim.gains.ki:g}); "
+        f"model evaluated at the pose {sim.controller_pose} by nominal forward kinematics; continuous time"
+        + (f", zero-order hold {sim.control_period} s" if sim.control_period else "") + ".",
+        f"- Integrator: classical RK4, dt = {sim.dt * 1e3:g} ms (convergence study in docs/validation.md), "
+        f"outputs every {sim.output_dt * 1e3:g} ms.",
+        f"- Trajectories: circle of radius {tr.radius} m tilted {np.degrees(tr.tilt):g} deg about x, R = I; "
+        f"rotation about x-y-z with amplitude {tr.amplitude} rad; quintic time law; {tr.settle} s of settling "
+        "simulated after the motion; the rotation's speeds have the same durations T as the circle's "
+        "(equal peak leg speeds).",
+        f"- Circle speeds Vmax [m/s]: {', '.join(f'{s:.4g}' for s in mc.speeds)}; rotation speeds wmax [rad/s]: "
+        f"{', '.join(f'{s:.4g}' for s in results['mc_rotation'].speeds)}.",
+        "- RMSE: the true RMS over time of each joint error, averaged over the six legs, "
+        "(1/6) sum_i sqrt(mean_t e_i(t)^2), sampled every 1 ms from t = 0 to the end (MODEL.md; "
+        "the printed eq. (14) has no time normalisation and is kept as rmse_literal).",
+        f"- Uncertainty: Table 2 ({', '.join(f'{n} {100 * d:g} %' for n, d in zip(study.uncertainty.names, study.uncertainty.dispersions, strict=True))}), "
+        f"normal, eq. (8); Latin hypercube; seed {cfg.seed}.",
+        f"- Sizes: ns = {cfg.samples} per speed, convergence design of {cfg.convergence_n_max}, Sobol ns = "
+        f"{cfg.sensitivity_samples} with N = ns (k + 1) = {results['sens_circle'].config.n_runs} runs per "
+        f"trajectory, {cfg.bootstrap} bootstrap resamples.",
+    ]
+
+
+def _versions() -> str:
+    import numba
+    import scipy
+    import xarray
+
+    return (f"stewart-uq {__version__}, Python {platform.python_version()}, numpy {np.__version__}, "
+            f"scipy {scipy.__version__}, numba {numba.__version__}, xarray {xarray.__version__}")
+
+
+def _indices_md(res: Any, title: str) -> list[str]:
+    r = res.indices if hasattr(res, "indices") else res
+    lines = [f"**{title}**", "", "| parameter | S_T | +- (95 %) |" + (" S_1 | +- |" if r.first is not None else ""),
+             "|---|---|---|" + ("---|---|" if r.first is not None else "")]
+    for i, n in enumerate(r.names):
+        row = f"| {n} | {r.total[i]:.4f} | {r.total_conf[i]:.4f} |"
+        if r.first is not None and r.first_conf is not None:
+            row += f" {r.first[i]:.4f} | {r.first_conf[i]:.4f} |"
+        lines.append(row)
+    return [*lines, ""]
+
+
+def write_report(out: Path, cfg: Any, results: dict[str, Any], figures: dict[str, Path],
+                 claims: list[dict[str, Any]], timings: dict[str, float]) -> tuple[Path, Path]:
+    """Write ``report.md`` and a self-contained ``report.html`` into ``out``."""
+    conv = results["convergence"]
+    md: list[str] = [
+        "# stewart-uq: reproduction of the uncertainty and sensitivity analysis of a 6-UPS robot",
+        "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} on {platform.node()} ({platform.machine()}, "
+        f"{platform.processor() or 'cpu'}), {_versions()}.",
+        f"Total run time {timings['total']:.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()
+                                                           if k != "total") + ").",
+        "",
+        "## Configuration and the defaults the paper does not state",
+        "",
+        *_config_lines(cfg, results),
+        "",
+        "## Claims of the paper and what this run measured",
+        "",
+        "| section | claim | measured | holds | note |",
+        "|---|---|---|---|---|",
+        *[f"| {c['section']} | {c['claim']} | {c['measured']} | {c['holds']} | {c['note']} |" for c in claims],
+        "",
+        "## Convergence of the Monte Carlo statistics",
+        "",
+        conv.summary(),
+        "",
+        "![convergence](convergence.png)",
+        "",
+    ]
+    for name, fig_no in (("circle", "5"), ("rotation", "7")):
+        mc = results[f"mc_{name}"]
+        md += [f"## Monte Carlo: {name}", "", "```", mc.summary(), "```", "",
+               f"![paths {name}](paths_{name}.png)", "", f"![RMSE envelope {name} (Fig. {fig_no})](rmse_envelope_{name}.png)",
+               "", f"![force envelopes {name}](force_envelope_{name}.png)", ""]
+    for name, fig_no in (("circle", "8"), ("rotation", "9")):
+        s = results[f"sens_{name}"]
+        md += [f"## Sensitivity: {name} (Fig. {fig_no})", "",
+               f"{s.config.n_runs} runs at {s.config.trajectory.speed_name} = {s.config.speed:.4g}, "
+               f"{s.attrs['n_failed_runs']} failed; output {s.config.output}.", "",
+               *_indices_md(s, f"Total-effect indices of the RMSE ({name})"),
+               f"![Sobol {name}](sobol_{name}.png)", "", f"![Sobol convergence {name}](sobol_convergence_{name}.png)",
+               "", *_indices_md(results[f"sens_ws_{name}"], f"Indices of the peak workspace position error ({name})"),
+               f"![Sobol workspace {name}](sobol_workspace_{name}.png)", ""]
+    md += ["## Files", "", "convergence.nc, montecarlo_circle.nc, montecarlo_rotation.nc, sensitivity_circle.nc, "
+           "sensitivity_rotation.nc (and .csv), the figures as PNG and SVG, claims.json; checkpoints in work/.", ""]
+    md_text = "\n".join(md)
+    md_path = out / "report.md"
+    md_path.write_text(md_text)
+    html_path = out / "report.html"
+    html_path.write_text(_to_html(md_text, out))
+    return md_path, html_path
+
+
+def _to_html(md_text: str, folder: Path) -> str:
+    """A minimal Markdown-to-HTML conversion with embedded images (no external dependency)."""
+    body: list[str] = []
+    in_table = False
+    in_code = False
+    for line in md_text.splitlines():
+        if line.startswith("```"):
+            body.append("</pre>" if in_code else "<pre>")
+            in_code = not in_code
+            continue
+        if in_code:
+            body.append(html.escape(line))
+            continue
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if all(set(c) <= {"-"} for c in cells):
+                continue
+            if not in_table:
+                body.append("<table>")
+                in_table = True
+                body.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cells) + "</tr>")
+            else:
+                body.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
+            continue
+        if in_table:
+            body.append("</table>")
+            in_table = False
+        if line.startswith("!["):
+            alt = line[2:line.index("]")]
+            src = line[line.index("(") + 1:line.rindex(")")]
+            p = folder / src
+            data = base64.b64encode(p.read_bytes()).decode() if p.exists() else ""
+            body.append(f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}" '
+                        f'style="max-width:100%"><figcaption>{html.escape(alt)}</figcaption></figure>')
+        elif line.startswith("# "):
+            body.append(f"<h1>{html.escape(line[2:])}</h1>")
+        elif line.startswith("## "):
+            body.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("- "):
+            body.append(f"<li>{html.escape(line[2:])}</li>")
+        elif line.startswith("**") and line.endswith("**"):
+            body.append(f"<p><b>{html.escape(line.strip('*'))}</b></p>")
+        elif line.strip():
+            body.append(f"<p>{html.escape(line)}</p>")
+    if in_table:
+        body.append("</table>")
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+             "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:4px;vertical-align:top}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>stewart-uq reproduction</title>"
+            f"<style>{style}</style></head><body>" + "\n".join(body) + "</body></html>\n")
