@@ -64,7 +64,7 @@ def mc_config(study: StudyFile, args: argparse.Namespace | None = None, **overri
         "sampling": pick(getattr(a, "sampling", None), t, "sampling", "lhs"),
         "simulation": _sim_with_cli(study, a),
         "series_speed": int(t.get("series_speed", -1)),
-        "keep_series": bool(t.get("keep_series", True)),
+        "keep_series": bool(getattr(a, "keep_series", False) or t.get("keep_series", False)),
         "n_paths": int(t.get("paths", 20)),
         "chunk_size": int(pick(getattr(a, "chunk_size", None), t, "chunk_size", run_chunk or 65)),
     }
@@ -213,6 +213,8 @@ def register(sub: Any) -> None:
     p.add_argument("--speeds", default=None, help="'start:stop:count' or 'a,b,c' [m/s or rad/s]")
     p.add_argument("--samples", type=int, default=None)
     p.add_argument("--sampling", choices=["lhs", "random", "sobol"], default=None)
+    p.add_argument("--keep-series", dest="keep_series", action="store_true",
+                   help="keep every sample's force and error time series (memory grows with the samples)")
     p.add_argument("--out", default="out/montecarlo")
     add_run_options(p)
     p.set_defaults(func=_run_mc)

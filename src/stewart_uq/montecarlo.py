@@ -73,9 +73,9 @@ class MonteCarloConfig:
         Index into ``speeds`` of the speed whose time series (leg forces,
         joint errors, platform path) are kept; default the last (fastest).
     keep_series : bool
-        Keep the time series of ``series_speed`` for every sample (needed for
-        percentile envelopes of the forces); otherwise only their running
-        min/max/mean/std are kept (streaming, constant memory).
+        Keep the force and joint-error time series of ``series_speed`` for
+        every sample (memory grows with ``n_samples``); by default only their
+        running min/max/mean/std are kept (streaming, constant memory).
     n_paths : int
         Number of samples whose platform path is kept for Fig. 4.
     chunk_size : int
@@ -90,7 +90,7 @@ class MonteCarloConfig:
     sampling: str = "lhs"
     simulation: SimulationOptions = field(default_factory=SimulationOptions)
     series_speed: int = -1
-    keep_series: bool = True
+    keep_series: bool = False
     n_paths: int = 20
     chunk_size: int = 65
 
@@ -159,19 +159,9 @@ def _chunk_outputs(res: Any) -> dict[str, NDArray[Any]]:
 
 
 def _series_outputs(res: Any, keep_series: bool, n_paths_here: int) -> dict[str, NDArray[Any]]:
-    ok = res.status == K.OK
-    f = res.forces
-    fo = f[ok]
-    out: dict[str, NDArray[Any]] = {
-        # streaming moments of the forces over the valid samples of this chunk
-        "force_count": np.array(fo.shape[0]),
-        "force_sum": fo.sum(axis=0),
-        "force_sumsq": np.square(fo).sum(axis=0),
-        "force_min": fo.min(axis=0) if fo.shape[0] else np.full(f.shape[1:], np.inf),
-        "force_max": fo.max(axis=0) if fo.shape[0] else np.full(f.shape[1:], -np.inf),
-    }
+    """Time series of the series speed: per-sample forces (reduced in sample order by the driver)."""
+    out: dict[str, NDArray[Any]] = {"forces": res.forces}
     if keep_series:
-        out["forces"] = f
         out["error"] = res.error
     if n_paths_here > 0 and res.position is not None:
         out["path"] = res.position[:n_paths_here]
@@ -403,6 +393,7 @@ def monte_carlo(
             tasks.append(Task(
                 key=f"mc-s{k:03d}-c{c:05d}",
                 payload={
+                    "speed_index": k, "chunk_index": c,
                     "trajectory": cfg.trajectory, "speed": speed, "uncertainty": cfg.uncertainty,
                     "values": np.asarray(smp.values[a:b]), "simulation": cfg.simulation, "nominal": nominal,
                     "series": k == si, "keep_series": cfg.keep_series,
@@ -411,18 +402,20 @@ def monte_carlo(
             ))
     store = ChunkStore(out, {"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)},
                        overwrite=overwrite) if out is not None else None
+    acc = _Accumulator(cfg, smp, ranges)
     ex = make_executor(executor or "serial") if isinstance(executor, str) or executor is None else executor
     try:
-        results, stats = run_tasks(_mc_chunk, tasks, executor=ex, store=store,
-                                   progress="monte carlo" if progress else False)
+        stats = run_tasks(_mc_chunk, tasks, acc.add, executor=ex, store=store,
+                          progress="monte carlo" if progress else False)
     finally:
         if ex is not executor:
             ex.close()
-    ds = _assemble(cfg, smp, results, ranges)
+    ds = acc.dataset()
     ds.attrs.update(_study_attrs(cfg, "monte_carlo"))
     ds.attrs["series_speed_value"] = cfg.speeds[si]
     ds.attrs["chunks_computed"] = stats.computed
     ds.attrs["chunks_resumed"] = stats.resumed
+    ds.attrs["chunks_recomputed_corrupt"] = stats.recomputed_corrupt
     ds.attrs["wall_time"] = stats.wall_time
     ds.attrs["executor"] = getattr(ex, "name", type(ex).__name__)
     return MonteCarloResult(ds)
@@ -432,54 +425,109 @@ def _robot_dict(p: RobotParameters) -> dict[str, Any]:
     return {k: (None if v is None else np.asarray(v)) for k, v in p.as_dict().items()}
 
 
-def _assemble(cfg: MonteCarloConfig, smp: Any, results: dict[str, Any], ranges: list[tuple[int, int]]) -> Any:
-    import xarray as xr
+class _Accumulator:
+    """Reduce chunk results as they arrive, in constant memory (unless time series are kept).
 
-    ns, nspd = cfg.n_samples, len(cfg.speeds)
-    si = cfg.series_index
-    scal = {name: np.full((nspd, ns), np.nan) for name in SCALAR_OUTPUTS}
-    status = np.zeros((nspd, ns), dtype=np.int64)
-    for k in range(nspd):
-        for c, (a, b) in enumerate(ranges):
-            r = results[f"mc-s{k:03d}-c{c:05d}"]
-            status[k, a:b] = r["status"]
-            for name in SCALAR_OUTPUTS:
-                if name in r:
-                    scal[name][k, a:b] = r[name]
-    units = {"rmse": "m", "rmse_literal": "m", "peak_error": "m", "peak_force": "N",
-             "peak_position_error": "m", "peak_orientation_error": "rad"}
-    data: dict[str, Any] = {name: (("speed", "sample"), v, {"units": units[name]}) for name, v in scal.items()}
-    data["status"] = (("speed", "sample"), status,
-                      {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters"})
-    data["values"] = (("sample", "parameter"), np.asarray(smp.values))
-    data["unit"] = (("sample", "parameter"), np.asarray(smp.unit))
-    coords: dict[str, Any] = {"speed": np.asarray(cfg.speeds), "sample": np.arange(ns),
-                              "parameter": list(smp.names)}
-    first = results[f"mc-s{si:03d}-c00000"]
-    coords["time"] = first["time"]
-    coords["leg"] = np.arange(1, 7)
-    chunks = [results[f"mc-s{si:03d}-c{c:05d}"] for c in range(len(ranges))]
-    cnt = sum(int(r["force_count"]) for r in chunks)
-    s1 = sum(r["force_sum"] for r in chunks)
-    s2 = sum(r["force_sumsq"] for r in chunks)
-    mean = s1 / max(cnt, 1)
-    var = np.maximum(s2 - cnt * mean**2, 0.0) / max(cnt - 1, 1)
-    data["force_mean"] = (("time", "leg"), mean, {"units": "N"})
-    data["force_std"] = (("time", "leg"), np.sqrt(var), {"units": "N"})
-    data["force_min"] = (("time", "leg"), np.min([r["force_min"] for r in chunks], axis=0), {"units": "N"})
-    data["force_max"] = (("time", "leg"), np.max([r["force_max"] for r in chunks], axis=0), {"units": "N"})
-    data["q_desired"] = (("time", "leg"), first["q_desired"], {"units": "m"})
-    if cfg.keep_series:
-        data["forces"] = (("sample", "time", "leg"), np.concatenate([r["forces"] for r in chunks]), {"units": "N"})
-        data["error"] = (("sample", "time", "leg"), np.concatenate([r["error"] for r in chunks]), {"units": "m"})
-    paths = [r["path"] for r in chunks if "path" in r]
-    if paths:
-        p = np.concatenate(paths)
-        data["path"] = (("path_sample", "time", "xyz"), p, {"units": "m"})
-        coords["path_sample"] = np.arange(p.shape[0])
-    data["desired_path"] = (("time", "xyz"), first["desired_path"], {"units": "m"})
-    coords["xyz"] = ["x", "y", "z"]
-    return xr.Dataset(data, coords=coords)
+    Scalar outputs go straight to their (speed, sample) slots.  The force
+    envelopes of the series speed are Welford running moments and min/max
+    updated sample by sample in sample order (chunks arriving early wait in an
+    :class:`~stewart_uq.runner.OrderedFeed`), so every number is the same to
+    the bit whatever the executor, the worker count or the chunk size.
+    """
+
+    def __init__(self, cfg: MonteCarloConfig, smp: Any, ranges: list[tuple[int, int]]) -> None:
+        from .runner import OrderedFeed
+
+        self.cfg, self.smp, self.ranges = cfg, smp, ranges
+        ns, nspd = cfg.n_samples, len(cfg.speeds)
+        self.scal = {name: np.full((nspd, ns), np.nan) for name in SCALAR_OUTPUTS}
+        self.status = np.zeros((nspd, ns), dtype=np.int64)
+        self.feed = OrderedFeed(self._series)
+        self.common: dict[str, NDArray[Any]] = {}
+        self.count: NDArray[np.float64] | None = None
+        self.mean: NDArray[np.float64] | None = None
+        self.m2: NDArray[np.float64] | None = None
+        self.fmin: NDArray[np.float64] | None = None
+        self.fmax: NDArray[np.float64] | None = None
+        self.forces: NDArray[np.float64] | None = None
+        self.error: NDArray[np.float64] | None = None
+        self.paths: list[NDArray[np.float64]] = []
+
+    def add(self, task: Task, r: dict[str, NDArray[Any]]) -> None:
+        k, c = task.payload["speed_index"], task.payload["chunk_index"]
+        a, b = self.ranges[c]
+        self.status[k, a:b] = r["status"]
+        for name in SCALAR_OUTPUTS:
+            if name in r:
+                self.scal[name][k, a:b] = r[name]
+        if k == self.cfg.series_index:
+            self.feed.add(c, r)
+
+    def _series(self, c: int, r: dict[str, NDArray[Any]]) -> None:
+        a, b = self.ranges[c]
+        f = r["forces"]
+        if self.mean is None:
+            self.common = {"time": r["time"], "q_desired": r["q_desired"], "desired_path": r["desired_path"]}
+            shape = f.shape[1:]
+            self.count = np.zeros(())
+            self.mean = np.zeros(shape)
+            self.m2 = np.zeros(shape)
+            self.fmin = np.full(shape, np.inf)
+            self.fmax = np.full(shape, -np.inf)
+            if self.cfg.keep_series:
+                self.forces = np.full((self.cfg.n_samples, *shape), np.nan)
+                self.error = np.full((self.cfg.n_samples, *shape), np.nan)
+        assert self.mean is not None and self.m2 is not None and self.fmin is not None and self.fmax is not None
+        ok = r["status"] == K.OK
+        for i in range(f.shape[0]):  # Welford, sample by sample, in sample order
+            if not ok[i]:
+                continue
+            self.count = self.count + 1.0
+            delta = f[i] - self.mean
+            self.mean += delta / self.count
+            self.m2 += delta * (f[i] - self.mean)
+            np.minimum(self.fmin, f[i], out=self.fmin)
+            np.maximum(self.fmax, f[i], out=self.fmax)
+        if self.forces is not None and self.error is not None:
+            self.forces[a:b] = f
+            self.error[a:b] = r["error"]
+        if "path" in r:
+            self.paths.append(r["path"])
+
+    def dataset(self) -> Any:
+        import xarray as xr
+
+        cfg, smp = self.cfg, self.smp
+        units = {"rmse": "m", "rmse_literal": "m", "peak_error": "m", "peak_force": "N",
+                 "peak_position_error": "m", "peak_orientation_error": "rad"}
+        data: dict[str, Any] = {name: (("speed", "sample"), v, {"units": units[name]})
+                                for name, v in self.scal.items()}
+        data["status"] = (("speed", "sample"), self.status,
+                          {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters"})
+        data["values"] = (("sample", "parameter"), np.asarray(smp.values))
+        data["unit"] = (("sample", "parameter"), np.asarray(smp.unit))
+        coords: dict[str, Any] = {"speed": np.asarray(cfg.speeds), "sample": np.arange(cfg.n_samples),
+                                  "parameter": list(smp.names), "leg": np.arange(1, 7), "xyz": ["x", "y", "z"]}
+        if self.mean is not None and self.count is not None:
+            cnt = float(self.count)
+            var = self.m2 / max(cnt - 1.0, 1.0) if cnt > 1 else np.full_like(self.mean, np.nan)
+            coords["time"] = self.common["time"]
+            tl = ("time", "leg")
+            data["force_mean"] = (tl, self.mean if cnt > 0 else np.full_like(self.mean, np.nan), {"units": "N"})
+            data["force_std"] = (tl, np.sqrt(var), {"units": "N"})
+            data["force_min"] = (tl, self.fmin, {"units": "N"})
+            data["force_max"] = (tl, self.fmax, {"units": "N"})
+            data["force_count"] = ((), int(cnt))
+            data["q_desired"] = (tl, self.common["q_desired"], {"units": "m"})
+            data["desired_path"] = (("time", "xyz"), self.common["desired_path"], {"units": "m"})
+            if self.forces is not None and self.error is not None:
+                data["forces"] = (("sample", "time", "leg"), self.forces, {"units": "N"})
+                data["error"] = (("sample", "time", "leg"), self.error, {"units": "m"})
+            if self.paths:
+                p = np.concatenate(self.paths)
+                data["path"] = (("path_sample", "time", "xyz"), p, {"units": "m"})
+                coords["path_sample"] = np.arange(p.shape[0])
+        return xr.Dataset(data, coords=coords)
 
 
 # ----------------------------------------------------------------------------- convergence

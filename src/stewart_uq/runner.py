@@ -353,12 +353,17 @@ class RunStats:
 def run_tasks(
     fn: Callable[[Any], ChunkResult],
     tasks: Iterable[Task],
+    consume: Callable[[Task, ChunkResult], None],
     *,
     executor: Any = None,
     store: ChunkStore | None = None,
     progress: bool | str = False,
-) -> tuple[dict[str, ChunkResult], RunStats]:
-    """Run tasks (skipping those already checkpointed) and return all chunk results by key.
+) -> RunStats:
+    """Run tasks, skipping those already checkpointed, and hand every chunk result to ``consume``.
+
+    Results are not retained here: ``consume`` reduces them as they come
+    (checkpointed chunks first, in task order, then the computed ones in
+    completion order), so memory stays at a few chunks.
 
     Parameters
     ----------
@@ -366,6 +371,8 @@ def run_tasks(
         ``fn(payload) -> dict of arrays``; must be picklable for process and
         Dask executors (a module-level function).
     tasks : iterable of Task
+    consume : callable
+        ``consume(task, result)``, called once per task.
     executor : Executor, optional
         Default :class:`SerialExecutor`.
     store : ChunkStore, optional
@@ -374,6 +381,10 @@ def run_tasks(
         reported on stderr and recomputed.
     progress : bool or str
         Show a progress bar (tqdm) on stderr; a string is its label.
+
+    Returns
+    -------
+    RunStats
     """
     t0 = time.perf_counter()
     tasks = list(tasks)
@@ -382,19 +393,20 @@ def run_tasks(
         raise ValueError("run_tasks: task keys must be unique")
     executor = SerialExecutor() if executor is None else executor
     stats = RunStats(n_tasks=len(tasks))
-    results: dict[str, ChunkResult] = {}
     todo: list[Task] = []
     if store is not None:
         have = store.finished()
         for t in tasks:
             if t.key in have:
                 try:
-                    results[t.key] = store.read(t.key)
-                    stats.resumed += 1
-                    continue
+                    res = store.read(t.key)
                 except CheckpointError as exc:
                     print(f"stewart-uq: {exc}; recomputing it", file=sys.stderr)
                     stats.recomputed_corrupt += 1
+                else:
+                    consume(t, res)
+                    stats.resumed += 1
+                    continue
             todo.append(t)
     else:
         todo = tasks
@@ -409,7 +421,7 @@ def run_tasks(
             res = {k: np.asarray(v) for k, v in res.items()}
             if store is not None:
                 store.write(task.key, res)
-            results[task.key] = res
+            consume(task, res)
             stats.computed += 1
             if bar is not None:
                 bar.update(1)
@@ -417,7 +429,28 @@ def run_tasks(
         if bar is not None:
             bar.close()
     stats.wall_time = time.perf_counter() - t0
-    return {k: results[k] for k in keys}, stats
+    return stats
+
+
+class OrderedFeed:
+    """Feed chunk results to ``sink`` in chunk-index order, buffering early arrivals.
+
+    Reductions whose floating-point result depends on the order of the
+    additions (sums, Welford moments) then give the same bits whatever the
+    executor or the completion order.
+    """
+
+    def __init__(self, sink: Callable[[int, ChunkResult], None]) -> None:
+        self.sink = sink
+        self.next = 0
+        self.buffer: dict[int, ChunkResult] = {}
+
+    def add(self, index: int, result: ChunkResult) -> None:
+        """Accept chunk ``index``; flush every chunk that is now in order."""
+        self.buffer[index] = result
+        while self.next in self.buffer:
+            self.sink(self.next, self.buffer.pop(self.next))
+            self.next += 1
 
 
 def chunk_ranges(n: int, chunk_size: int) -> list[tuple[int, int]]:

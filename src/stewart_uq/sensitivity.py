@@ -241,7 +241,7 @@ def robot_sensitivity(
     ranges = chunk_ranges(n_runs, cfg.chunk_size)
     tasks = [
         Task(key=f"sobol-c{c:05d}", payload={
-            "trajectory": cfg.trajectory, "speed": float(cfg.speed), "uncertainty": um,
+            "chunk_index": c, "trajectory": cfg.trajectory, "speed": float(cfg.speed), "uncertainty": um,
             "values": np.asarray(X[a:b]), "simulation": cfg.simulation, "nominal": nominal,
             "series": False, "keep_series": False, "n_paths": 0,
         })
@@ -249,20 +249,22 @@ def robot_sensitivity(
     ]
     store = ChunkStore(out, {"sensitivity": cfg.to_dict(), "nominal": _robot_dict(nominal)},
                        overwrite=overwrite) if out is not None else None
-    ex = make_executor(executor or "serial") if isinstance(executor, str) or executor is None else executor
-    try:
-        results, stats = run_tasks(_sens_chunk, tasks, executor=ex, store=store,
-                                   progress="sensitivity" if progress else False)
-    finally:
-        if ex is not executor:
-            ex.close()
     outputs: dict[str, NDArray[Any]] = {name: np.full(n_runs, np.nan) for name in SCALAR_OUTPUTS}
     outputs["status"] = np.zeros(n_runs, dtype=np.int64)
-    for c, (a, b) in enumerate(ranges):
-        r = results[f"sobol-c{c:05d}"]
+
+    def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
+        a, b = ranges[task.payload["chunk_index"]]
         for name in outputs:
             if name in r:
                 outputs[name][a:b] = r[name]
+
+    ex = make_executor(executor or "serial") if isinstance(executor, str) or executor is None else executor
+    try:
+        stats = run_tasks(_sens_chunk, tasks, consume, executor=ex, store=store,
+                          progress="sensitivity" if progress else False)
+    finally:
+        if ex is not executor:
+            ex.close()
     y = outputs[cfg.output]
     import warnings
 
