@@ -30,7 +30,15 @@ from .kinematics import (
 from .params import Gains, ParameterError, RobotParameters
 from .simulate import DEFAULT_DT, SimulationResult, Status, simulate
 from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol, sobol_design
-from .trajectory import Circle, CsvTrajectory, Rotation, Trajectory, WorkspaceError, check_workspace, joint_reference
+from .trajectory import (
+    Circle,
+    CsvTrajectory,
+    Rotation,
+    Trajectory,
+    WorkspaceError,
+    check_workspace,
+    joint_reference,
+)
 from .uncertainty import Samples, UncertainParameter, UncertaintyModel, sample, sample_unit
 
 __version__ = "0.1.0"

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from .runner import write_netcdf_atomic
+
 
 def make_trajectory(kind: str, speed: float | None) -> Any:
     """Circle (speed = Vmax [m/s]) or rotation (speed = wmax [rad/s]) with the MODEL.md defaults."""
@@ -35,7 +37,7 @@ def _run(args: argparse.Namespace) -> int:
     ds = res.to_xarray()
     ds = ds.assign_coords(sample=["nominal", "perturbed"])
     if args.format == "netcdf":
-        ds.to_netcdf(out / "simulation.nc", engine="h5netcdf")
+        write_netcdf_atomic(ds, out / "simulation.nc")
     else:
         rows = [res.time]
         names = ["t"]

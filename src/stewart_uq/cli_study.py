@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import StudyFile, load_study, parse_speeds
+from .runner import write_netcdf_atomic
 
 
 def pick(cli_value: Any, table: dict[str, Any], key: str, default: Any) -> Any:
@@ -121,7 +122,7 @@ def _run_conv(args: argparse.Namespace) -> int:
                                 overwrite=args.overwrite, progress=not args.quiet)
     finally:
         ex.close()
-    res.to_xarray().to_netcdf(out / "convergence.nc", engine="h5netcdf")
+    write_netcdf_atomic(res.to_xarray(), out / "convergence.nc")
     save_figure(res.plot(), out, f"convergence_{cfg.trajectory.kind}")
     (out / "summary.txt").write_text(res.summary() + "\n")
     print(res.summary())
@@ -168,7 +169,7 @@ def _run_sens(args: argparse.Namespace) -> int:
     finally:
         ex.close()
     kind = cfg.trajectory.kind
-    res.to_xarray().to_netcdf(out / f"sensitivity_{kind}.nc", engine="h5netcdf")
+    write_netcdf_atomic(res.to_xarray(), out / f"sensitivity_{kind}.nc")
     write_indices_csv(res, out / f"sensitivity_{kind}.csv")
     save_figure(res.plot(), out, f"sobol_{kind}")
     save_figure(res.convergence.plot(), out, f"sobol_convergence_{kind}")

@@ -272,10 +272,10 @@ class MonteCarloResult:
         }
 
     def to_netcdf(self, path: str | Path) -> Path:
-        """Write the dataset (h5netcdf engine)."""
-        path = Path(path)
-        self.dataset.to_netcdf(path, engine="h5netcdf")
-        return path
+        """Write the dataset (h5netcdf engine; a temporary file renamed into place)."""
+        from .runner import write_netcdf_atomic
+
+        return write_netcdf_atomic(self.dataset, path)
 
     @classmethod
     def from_netcdf(cls, path: str | Path) -> MonteCarloResult:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import StudyFile, load_study, parse_speeds
+from .runner import write_netcdf_atomic
 from .study import TrajectorySpec
 from .trajectory import Rotation
 
@@ -123,7 +124,7 @@ def reproduce(
         conv = convergence_study(mc_c_cfg, n_max=cfg.convergence_n_max, tol=float(study.convergence.get("tol", 0.01)),
                                  executor=ex, out=out / "work" / "convergence", overwrite=overwrite,
                                  progress=progress)
-        conv.to_xarray().to_netcdf(out / "convergence.nc", engine="h5netcdf")
+        write_netcdf_atomic(conv.to_xarray(), out / "convergence.nc")
         figures["convergence"] = save_figure(conv.plot(), out, "convergence")[0]
         results["convergence"] = conv
         timings["convergence"] = time.perf_counter() - t0
@@ -145,7 +146,7 @@ def reproduce(
                                bootstrap=cfg.bootstrap)
             sens = robot_sensitivity(scfg, executor=ex, out=out / "work" / f"sens_{name}", overwrite=overwrite,
                                      progress=progress)
-            sens.to_xarray().to_netcdf(out / f"sensitivity_{name}.nc", engine="h5netcdf")
+            write_netcdf_atomic(sens.to_xarray(), out / f"sensitivity_{name}.nc")
             write_indices_csv(sens, out / f"sensitivity_{name}.csv")
             results[f"sens_{name}"] = sens
             figures[f"sobol_{name}"] = save_figure(sens.plot(), out, f"sobol_{name}")[0]

@@ -453,6 +453,15 @@ class OrderedFeed:
             self.next += 1
 
 
+def write_netcdf_atomic(ds: Any, path: str | Path) -> Path:
+    """Write an xarray Dataset to ``path`` through a temporary file and an atomic rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    ds.to_netcdf(tmp, engine="h5netcdf")
+    os.replace(tmp, path)
+    return path
+
+
 def chunk_ranges(n: int, chunk_size: int) -> list[tuple[int, int]]:
     """Split ``range(n)`` into consecutive ``[start, stop)`` chunks of ``chunk_size``."""
     if int(chunk_size) < 1:

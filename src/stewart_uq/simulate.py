@@ -212,7 +212,8 @@ class SimulationResult:
             data["position"] = ((*lead, "time", "xyz"), self.position, {"units": "m"})
             data["quaternion"] = ((*lead, "time", "wxyz"), self.quaternion)
         coords = {"time": self.time, "leg": np.arange(1, 7)}
-        attrs = {k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.stats.items()}
+        attrs = {k: (int(v) if isinstance(v, bool) else v if isinstance(v, (int, float, str)) else str(v))
+                 for k, v in self.stats.items()}
         attrs["trajectory"] = repr(self.trajectory)
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
