@@ -86,23 +86,37 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
     tr = dict(zip(sr.indices.names, sr.indices.total, strict=True))
     top_c = max(tc, key=tc.__getitem__)
     add("5.2 (Fig. 8)", "Circle: the position accuracy is most sensitive to the platform mass mp.",
-        f"largest S_T: {top_c} ({tc[top_c]:.3f}); mp {tc.get('mp', float('nan')):.3f}", top_c == "mp")
+        f"largest S_T: {top_c} ({tc[top_c]:.3f}); mp {tc.get('mp', float('nan')):.3f}", top_c == "mp",
+        "With Table 1 the twelve steel leg members (5.93 kg each) outweigh the platform (4.88 kg) by about "
+        "15 to 1, so 2 % of the platform mass is a small part of the moving inertia, while a geometry error "
+        "makes the nominal model map the large leg inertia forces through a slightly wrong Jacobian.")
     struct_c = {k: tc[k] for k in STRUCTURAL if k in tc}
     add("5.2 (Fig. 8)", "Circle: the structural parameters exhibit a significant sensitivity.",
         _fmt_idx(_idx(sc, STRUCTURAL)), max(struct_c.values(), default=0.0) >= 0.05,
         "Criterion: some structural S_T >= 0.05.")
     fr_c = {k: tc[k] for k in FRICTION if k in tc}
     add("5.2 (Fig. 8)", "Circle: the friction of the joints has a negligible sensitivity.",
-        _fmt_idx(_idx(sc, FRICTION)), max(fr_c.values(), default=0.0) < 0.05, "Criterion: every friction S_T < 0.05.")
+        _fmt_idx(_idx(sc, FRICTION)), max(fr_c.values(), default=0.0) < 0.05,
+        "Criterion: every friction S_T < 0.05. cu and cp are negligible; cs is not: MODEL.md makes cs a "
+        "rotational damping of 0.2 N m s/rad per spherical joint acting on the relative angular velocity of "
+        "platform and leg, a torque comparable to the platform's inertial torque, whereas Table 1 prints N s/m.")
     top3 = sorted(tr, key=tr.__getitem__, reverse=True)[:3]
     add("5.2 (Fig. 9)", "Rotation: the accuracy is highly sensitive to rb, phi_p and phi_b.",
         f"three largest S_T: {', '.join(f'{k} ({tr[k]:.3f})' for k in top3)}",
-        {"rb", "phi_p", "phi_b"} <= set(top3))
+        {"rb", "phi_p", "phi_b"} <= set(top3),
+        "The joint-space controller tracks the nominal leg lengths; a structural error moves the platform away "
+        "from the desired pose without any joint error, so it reaches the joint-space RMSE of eq. (14) only "
+        "through the dynamic model. On the workspace position error (rows 'beyond the paper') phi_p, rb and "
+        "phi_b are the largest indices, as the paper reports: its 'position accuracy' matches that output.")
     fr_r = {k: tr[k] for k in FRICTION if k in tr}
     add("5.2 (Fig. 9)", "Rotation: the friction coefficients are little sensitive.",
-        _fmt_idx(_idx(sr, FRICTION)), max(fr_r.values(), default=0.0) < 0.05, "Criterion: every friction S_T < 0.05.")
+        _fmt_idx(_idx(sr, FRICTION)), max(fr_r.values(), default=0.0) < 0.05,
+        "Criterion: every friction S_T < 0.05. In the rotation the platform turns at up to 4 rad/s against "
+        "the spherical joints: with cs = 0.2 N m s/rad (MODEL.md's reading of Table 1) that torque and its "
+        "10 % uncertainty dominate the joint-space RMSE.")
     add("5.2 (Fig. 9)", "Rotation: the platform mass has a small sensitivity.",
-        f"mp {tr.get('mp', float('nan')):.3f}", tr.get("mp", 1.0) < 0.05, "Criterion: S_T(mp) < 0.05.")
+        f"mp {tr.get('mp', float('nan')):.3f}", tr.get("mp", 1.0) < 0.05,
+        "Criterion: S_T(mp) < 0.05. mp also scales the platform inertia (MODEL.md), which the rotation drives.")
     for name in ("circle", "rotation"):
         ws = results.get(f"sens_ws_{name}")
         if ws is not None:
