@@ -40,7 +40,7 @@ def main(out: Path) -> None:
     # 4. the Sobol estimator on the Ishigami function, against its exact indices
     r = su.sobol(ishigami, [scipy.stats.uniform(-np.pi, 2 * np.pi)] * 3, n=4096, seed=2,
                  scheme="first-and-total")
-    first, total = ishigami_indices()
+    _, total = ishigami_indices()
     print("Ishigami S_T estimated:", np.round(r.total, 3), " exact:", np.round(total, 3))
 
 

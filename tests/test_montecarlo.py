@@ -139,7 +139,7 @@ def test_convergence_study_uses_prefixes() -> None:
     # The convergence curve is the running statistics of one design (reference: running_statistics).
     cfg = MonteCarloConfig(speeds=(1.0,), n_samples=2, seed=5)
     res = convergence_study(cfg, n_max=24, tol=0.05)
-    mean, std = running_statistics(res.rmse)
+    mean, _ = running_statistics(res.rmse)
     np.testing.assert_array_equal(res.mean, mean)
     assert 1 <= res.n_required <= 24
     assert res.n_required == max(res.n_mean, res.n_std)

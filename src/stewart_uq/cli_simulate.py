@@ -54,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
 
     fig = plot_simulation(res, sample=1)
     fig.savefig(out / "simulation.png", dpi=120)
-    rm = res.rmse()
+    rm = np.atleast_1d(res.rmse())
     print(f"{traj.name}: peak speed {traj.peak_speed:.4g}, T = {traj.duration:.4g} s, dt = {args.dt:g} s")
     print(f"  RMSE nominal = {rm[0]:.4e} m, perturbed = {rm[1]:.4e} m; status {res.status_names}")
     print(f"  wrote {out}")

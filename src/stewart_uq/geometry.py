@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -125,7 +126,7 @@ class InertialProperties:
     l0: NDArray[np.float64] | float
 
 
-def _cylinder(radius: object, length: object, density: object) -> tuple[object, object]:
+def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any]:
     """Mass [kg] and transverse inertia about the centre of mass [kg m^2] of a solid cylinder."""
     r2 = np.square(radius)
     m = density * math.pi * r2 * length  # type: ignore[operator]

@@ -152,7 +152,7 @@ def _chunk_outputs(res: Any) -> dict[str, NDArray[Any]]:
         "peak_force": res.peak_force(),
     }
     ok = res.status == K.OK
-    if pe is not None:
+    if pe is not None and oe is not None:
         out["peak_position_error"] = np.where(ok, np.max(pe, axis=-1), np.nan)
         out["peak_orientation_error"] = np.where(ok, np.max(oe, axis=-1), np.nan)
     return out
@@ -444,7 +444,7 @@ class _Accumulator:
         self.status = np.zeros((nspd, ns), dtype=np.int64)
         self.feed = OrderedFeed(self._series)
         self.common: dict[str, NDArray[Any]] = {}
-        self.count: NDArray[np.float64] | None = None
+        self.count = 0.0
         self.mean: NDArray[np.float64] | None = None
         self.m2: NDArray[np.float64] | None = None
         self.fmin: NDArray[np.float64] | None = None
@@ -469,7 +469,6 @@ class _Accumulator:
         if self.mean is None:
             self.common = {"time": r["time"], "q_desired": r["q_desired"], "desired_path": r["desired_path"]}
             shape = f.shape[1:]
-            self.count = np.zeros(())
             self.mean = np.zeros(shape)
             self.m2 = np.zeros(shape)
             self.fmin = np.full(shape, np.inf)
@@ -482,7 +481,7 @@ class _Accumulator:
         for i in range(f.shape[0]):  # Welford, sample by sample, in sample order
             if not ok[i]:
                 continue
-            self.count = self.count + 1.0
+            self.count += 1.0
             delta = f[i] - self.mean
             self.mean += delta / self.count
             self.m2 += delta * (f[i] - self.mean)
@@ -508,7 +507,7 @@ class _Accumulator:
         data["unit"] = (("sample", "parameter"), np.asarray(smp.unit))
         coords: dict[str, Any] = {"speed": np.asarray(cfg.speeds), "sample": np.arange(cfg.n_samples),
                                   "parameter": list(smp.names), "leg": np.arange(1, 7), "xyz": ["x", "y", "z"]}
-        if self.mean is not None and self.count is not None:
+        if self.mean is not None and self.m2 is not None:
             cnt = float(self.count)
             var = self.m2 / max(cnt - 1.0, 1.0) if cnt > 1 else np.full_like(self.mean, np.nan)
             coords["time"] = self.common["time"]

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["RobotParameters", "Gains", "FIELD_RANGES", "ParameterError"]
+__all__ = ["FIELD_RANGES", "Gains", "ParameterError", "RobotParameters"]
 
 
 class ParameterError(ValueError):
@@ -207,7 +207,7 @@ class RobotParameters:
         """Select samples of a batch: an int gives a single robot, a slice or array a batch."""
         if self._n is None:
             raise TypeError("a single RobotParameters cannot be indexed")
-        out = {}
+        out: dict[str, Any] = {}
         for name in self.field_names():
             value = getattr(self, name)
             out[name] = value[index] if isinstance(value, np.ndarray) else value
@@ -230,7 +230,7 @@ class RobotParameters:
         """A batch of ``n`` robots: scalar fields repeated, batched fields checked."""
         if self._n is not None and self._n != n:
             raise ValueError(f"cannot broadcast a batch of {self._n} robots to {n}")
-        out = {}
+        out: dict[str, Any] = {}
         for name, value in self.as_dict().items():
             if value is None:
                 out[name] = None
@@ -254,7 +254,7 @@ class RobotParameters:
                 out[name] = None
                 continue
             out[name] = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) *
-                                        np.ones(it.batch_size or 1) for v, it in zip(vals, items)])
+                                        np.ones(it.batch_size or 1) for v, it in zip(vals, items, strict=True)])
         return RobotParameters(**out)
 
     def platform_cylinder_mass(self) -> float | NDArray[np.float64]:

@@ -135,7 +135,7 @@ def plot_paths(result: Any, ax: Any = None, magnify: float | None = None) -> Any
         for i in range(paths.shape[0]):
             d = ref + mag * dev[i]
             ax.plot(d[:, 0], d[:, 1], d[:, 2], lw=0.6, alpha=0.6, color="C0",
-                    label="uncertain (deviation x %.0e)" % mag if i == 0 else None)
+                    label=f"uncertain (deviation x {mag:.0e})" if i == 0 else None)
         ax.set_title(f"{ds.attrs.get('trajectory_kind', '')}: {paths.shape[0]} uncertain paths, "
                      f"deviations magnified x{mag:.0e}")
     ax.set_xlabel("x [m]")

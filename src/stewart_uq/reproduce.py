@@ -34,7 +34,9 @@ __all__ = ["ReproduceConfig", "reproduce"]
 def rotation_speed_for(circle_speed: float, circle: TrajectorySpec, rotation: TrajectorySpec) -> float:
     """wmax of the rotation with the same duration T as the circle at Vmax = ``circle_speed``."""
     T = circle.at_speed(circle_speed).duration
-    return Rotation(duration=T, amplitude=rotation.amplitude, settle=rotation.settle, z0=rotation.z0).wmax
+    wmax = Rotation(duration=T, amplitude=rotation.amplitude, settle=rotation.settle, z0=rotation.z0).wmax
+    assert wmax is not None
+    return float(wmax)
 
 
 @dataclass(frozen=True)

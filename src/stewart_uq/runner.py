@@ -29,6 +29,7 @@ import os
 import shutil
 import sys
 import time
+import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -190,7 +191,12 @@ class DaskExecutor:
     def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
         from distributed import as_completed
 
-        futures = {self.client.submit(fn, t.payload, key=f"stewart-uq-{t.key}-{id(tasks)}", pure=False): t
+        # A fresh token per run: keys must never repeat on a scheduler (id(tasks) is reused by
+        # CPython and collides across clients of a shared cluster, and Dask hands back the result
+        # of a live future with the same key, whatever the payload).  _call sets numba to one
+        # thread in the thread that runs the task (client.run only reaches the worker's main thread).
+        token = uuid.uuid4().hex
+        futures = {self.client.submit(_call, (fn, t.payload), key=f"stewart-uq-{t.key}-{token}", pure=False): t
                    for t in tasks}
         for fut in as_completed(futures):
             task = futures[fut]
@@ -323,7 +329,7 @@ class ChunkStore:
         path = self.path(key)
         try:
             with xr.open_dataset(path, engine="h5netcdf") as ds:
-                arrays = {name: ds[name].values.copy() for name in ds.data_vars}
+                arrays = {str(name): ds[name].values.copy() for name in ds.data_vars}
                 attrs = dict(ds.attrs)
         except Exception as exc:
             raise CheckpointError(f"checkpoint {path} is unreadable: {exc}") from exc

@@ -158,7 +158,6 @@ class SensitivityResult:
 
     def to_xarray(self) -> Any:
         """Indices (dim ``parameter``), outputs (dim ``run``) and attributes in one Dataset."""
-        import xarray as xr
 
         ds = self.indices.to_xarray()
         for name, v in self.outputs.items():
