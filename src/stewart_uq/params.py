@@ -309,7 +309,7 @@ class Gains:
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"Gains.{name} = {value!r} is outside the allowed range [0, inf)")
             object.__setattr__(self, name, value)
-        if self.ki > 0.0 and not self.kd * self.kp > self.ki:
+        if not self.kd * self.kp > self.ki:
             raise ValueError(
                 f"Gains: kd * kp = {self.kd * self.kp:g} must exceed ki = {self.ki:g} "
                 "for a stable closed loop (Routh-Hurwitz)"
