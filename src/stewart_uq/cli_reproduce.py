@@ -12,7 +12,7 @@ def _run(args: argparse.Namespace) -> int:
     from .reproduce import ReproduceConfig, reproduce
 
     study = load_study(args.config)
-    cfg = ReproduceConfig.from_study(study, quick=args.quick)
+    cfg = reproduce_config(ReproduceConfig.from_study(study, quick=args.quick), study, args)
     ex = executor_from(args, study)
     try:
         res = reproduce(args.out, cfg, executor=ex, overwrite=args.overwrite, progress=not args.quiet)
@@ -22,6 +22,23 @@ def _run(args: argparse.Namespace) -> int:
         print(f"[{c['holds']:>3}] {c['section']}: {c['claim']}\n       {c['measured']}")
     print(f"total {res['timings']['total']:.1f} s; report: {args.out}/report.html and report.md")
     return 0
+
+
+def reproduce_config(cfg: Any, study: Any, args: argparse.Namespace) -> Any:
+    """Apply the shared run options (``--seed``, ``--dt``, ``--chunk-size``, ``[run] chunk_size``)."""
+    import dataclasses
+
+    changes: dict[str, Any] = {}
+    if getattr(args, "seed", None) is not None:
+        changes["seed"] = int(args.seed)
+    if getattr(args, "chunk_size", None) is not None:
+        changes["chunk_size"] = int(args.chunk_size)
+    elif "chunk_size" not in study.reproduce and "chunk_size" in study.run:
+        changes["chunk_size"] = int(study.run["chunk_size"])
+    if getattr(args, "dt", None) is not None:
+        sim = dataclasses.replace(cfg.study.simulation, dt=float(args.dt))
+        changes["study"] = dataclasses.replace(cfg.study, simulation=sim)
+    return dataclasses.replace(cfg, **changes)
 
 
 def register(sub: Any) -> None:

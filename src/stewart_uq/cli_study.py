@@ -111,7 +111,9 @@ def _run_conv(args: argparse.Namespace) -> int:
 
     study = study_with_cli(args)
     t = study.convergence
-    cfg = mc_config(study, args)
+    # [convergence] seed, sampling, chunk_size: below the command line, above [montecarlo]
+    over = {k: t[k] for k in ("seed", "sampling", "chunk_size") if k in t and getattr(args, k, None) is None}
+    cfg = mc_config(study, args, **over)
     speed = pick(args.speed, t, "speed", None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -274,6 +274,17 @@ class RobotParameters:
 
     __hash__ = None  # type: ignore[assignment]
 
+    def __getstate__(self) -> dict[str, Any]:
+        # the packed-kernel cache is derived data: rebuilt (read-only) after unpickling, so that
+        # worker processes see the same array types as the main process (one numba specialisation)
+        state = dict(self.__dict__)
+        state["_pack_cache"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for key, value in state.items():
+            object.__setattr__(self, key, value)
+
 
 @dataclass(frozen=True)
 class Gains:

@@ -335,6 +335,8 @@ class ChunkStore:
             raise CheckpointError(f"checkpoint {path} is unreadable: {exc}") from exc
         if attrs.get("config_hash") != self.hash:
             raise CheckpointError(f"checkpoint {path} belongs to another study configuration")
+        if attrs.get("key") != key:  # e.g. a file copied or renamed onto another chunk's name
+            raise CheckpointError(f"checkpoint {path} holds chunk {attrs.get('key')!r}, not {key!r}")
         if attrs.get("checksum") != _content_checksum(arrays):
             raise CheckpointError(f"checkpoint {path} is corrupt (checksum mismatch)")
         return arrays
