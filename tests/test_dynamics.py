@@ -267,7 +267,6 @@ def test_joint_space_dynamics():
     assert np.all(np.isfinite(bad.A[0])) and np.all(np.isnan(bad.A[1])) and np.all(np.isnan(bad.h[1]))
 
 
-@pytest.mark.xfail(strict=True, reason="BUG in src: fk_newton ignores NaN residuals (see test_kinematics)")
 def test_joint_space_dynamics_flags_nan_leg_lengths():
     # JointSpaceDynamics docstring: A and h are NaN where the forward kinematics failed.  BUG: a NaN leg
     # length passes _kernels.fk_newton as converged (max(0.0, nan) == 0.0), so status is 0 and A, h are

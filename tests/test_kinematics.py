@@ -202,12 +202,11 @@ def test_forward_kinematics_never_returns_a_wrong_pose():
     np.testing.assert_allclose(fk.p[-1], [0, 0, math.sqrt(100 - d2)], atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG in src: fk_newton's max() drops NaN residuals -> status OK")
 @pytest.mark.parametrize("which", ["all", "one"])
 def test_forward_kinematics_nan_leg_lengths_are_flagged(which):
     # Failure reporting: NaN leg lengths cannot be solved and must give a non-OK status and a NaN pose.
-    # BUG (_kernels.fk_newton): `res = max(res, abs(r[k]))` ignores a NaN residual (max(0.0, nan) == 0.0),
-    # so q = [nan]*6, or the home lengths with one of them NaN, report status OK with the home guess.
+    # Regression (fixed in _kernels.fk_newton): `res = max(res, abs(r[k]))` ignored a NaN residual,
+    # so q = [nan]*6, or the home lengths with one of them NaN, reported status OK with the home guess.
     q = kinematics.leg_lengths(PAPER, P0, E3)
     q = np.full(6, np.nan) if which == "all" else np.r_[q[:5], np.nan]
     fk = kinematics.forward_kinematics(PAPER, q)

@@ -398,10 +398,6 @@ def test_divergence_threshold_is_applied(fast_circle):
     assert np.abs(res.error[:k]).max() <= 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: method='scipy' ignores divergence_threshold (_simulate_scipy never "
-                   "compares the error with opt[O_ERR_MAX]); a plant whose error reaches 0.11 m is reported 'ok'. "
-                   "Fix: in the output loop of _simulate_scipy flag DIVERGED at the first output with "
-                   "max|err| > opt[CL.O_ERR_MAX] (fail_step = o) and stop, as the RK4 driver does")
 def test_scipy_flags_divergence_like_rk4(fast_circle):
     # Checks method="scipy" honours divergence_threshold as RK4 does (the docstring of simulate: "a sample
     # whose joint error exceeds this [m] is flagged diverged").  The 200x-mass plant exceeds 0.05 m at

@@ -240,7 +240,9 @@ def simulate_one(  # type: ignore[no-untyped-def]
                     return K.OK, -1
                 emax = 0.0
                 for i in range(6):
-                    emax = max(emax, abs(wk[W_ERR + i]))
+                    ei = abs(wk[W_ERR + i])
+                    if not ei <= emax:  # NaN-safe: a NaN error makes emax NaN, which fails the test below
+                        emax = ei
                 if not emax <= opt[O_ERR_MAX]:
                     return K.DIVERGED, step
                 if zoh:

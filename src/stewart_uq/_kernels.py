@@ -725,8 +725,9 @@ def fk_newton(pk, opk, wk, oq, opos, oR, ow, piv, tol, max_iter):  # type: ignor
     Returns
     -------
     (status, iterations, residual)
-        ``OK``, ``NOT_CONVERGED`` or ``SINGULAR``; the number of Newton steps
-        taken; the final max-norm leg-length residual [m].
+        ``OK``, ``NOT_CONVERGED``, ``SINGULAR`` or ``INVALID`` (non-finite leg
+        lengths or guess); the number of Newton steps taken; the final
+        max-norm leg-length residual [m].
     """
     oleg = ow + FK_LEG
     olu = ow + FK_LU
@@ -739,7 +740,10 @@ def fk_newton(pk, opk, wk, oq, opos, oR, ow, piv, tol, max_iter):  # type: ignor
     for k in range(6):
         rk = q[oq + k] - wk[oleg + LEG_L + k]
         wk[ores + k] = rk
-        res = max(res, abs(rk))
+        ak = abs(rk)
+        if not ak < math.inf:  # NaN or inf in q or in the guess (max() would drop a NaN)
+            return INVALID, 0, math.inf
+        res = max(res, ak)
     it = 0
     while True:
         jac(wk, oleg, wk, olu)

@@ -51,7 +51,8 @@ class FKStatus:
     OK = K.OK
     NOT_CONVERGED = K.NOT_CONVERGED
     SINGULAR = K.SINGULAR
-    names = {K.OK: "ok", K.NOT_CONVERGED: "not converged", K.SINGULAR: "singular"}
+    INVALID = K.INVALID
+    names = {K.OK: "ok", K.NOT_CONVERGED: "not converged", K.SINGULAR: "singular", K.INVALID: "invalid input"}
 
 
 def home_pose(params: RobotParameters) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -204,7 +205,7 @@ class ForwardKinematicsResult:
     R : ndarray (..., 3, 3)
         Platform orientation (NaN where ``status != 0``).
     status : ndarray (...,) of int
-        0 ok, 1 not converged, 2 singular pose (see :class:`FKStatus`).
+        0 ok, 1 not converged, 2 singular pose, 4 non-finite input (see :class:`FKStatus`).
     iterations : ndarray (...,) of int
         Newton steps taken.
     residual : ndarray (...,)

@@ -563,6 +563,10 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
             y = np.ascontiguousarray(sol.y[:, o])
             r = joint_reference(trajectory, ctrl, np.array([t_eval[o]]))
             CL.rhs_one(pki, pk_ctrl, opt, t_eval[o], y, r.q, r.qdot, r.qddot, wk, piv, dy, f, err)
+            if not np.max(np.abs(err)) <= opt[CL.O_ERR_MAX]:  # same divergence rule as the RK4 driver
+                status[i] = K.DIVERGED
+                fail_step[i] = o
+                break
             out_err[i, o] = err
             out_f[i, o] = f
             if record_pose:
