@@ -219,7 +219,7 @@ def joint_space_dynamics(
 
 
 def _masked_solve_t(J: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    out = np.full(np.broadcast_shapes(J.shape[:-2], b.shape[:-1]) + (6,), np.nan)
+    out = np.full((*np.broadcast_shapes(J.shape[:-2], b.shape[:-1]), 6), np.nan)
     ok = np.all(np.isfinite(J), axis=(-2, -1))
     Jb = np.broadcast_to(J, (*out.shape[:-1], 6, 6))
     bb = np.broadcast_to(b, out.shape)

@@ -514,7 +514,7 @@ def simulate(
     quat = out_pose[..., 3:7] if record_pose else None
     q_desired = ref_q[:: 2 * rec_every][:n_out] if method == "rk4" else joint_reference(trajectory, ctrl, time).q
     return SimulationResult(
-        time=time,
+        time=np.asarray(time, dtype=np.float64),
         q_desired=np.array(q_desired),
         error=_drop(out_err, single),
         forces=_drop(out_f, single),
@@ -546,7 +546,7 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
         failed = [K.OK]
 
         def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-            r = joint_reference(trajectory, ctrl, np.array([t]))  # noqa: B023
+            r = joint_reference(trajectory, ctrl, np.array([t]))
             y = np.ascontiguousarray(y)
             st = CL.rhs_one(pki, pk_ctrl, opt, t, y, r.q, r.qdot, r.qddot, wk, piv, dy, f, err)  # noqa: B023
             if st != K.OK:
