@@ -34,29 +34,36 @@ def _fig_axes(ax: Any, nrows: int = 1, ncols: int = 1, **kw: Any) -> tuple[Any, 
 
 
 def plot_simulation(result: Any, sample: int | None = None, ax: Any = None) -> Any:
-    """Joint errors and commanded forces of a :class:`~stewart_uq.simulate.SimulationResult`.
+    """Desired vs actual platform position, joint errors and commanded forces of a simulation.
 
     Parameters
     ----------
     result : SimulationResult
     sample : int, optional
         Which sample of a batch (default 0).
-    ax : sequence of two matplotlib Axes, optional
+    ax : sequence of three matplotlib Axes, optional
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = _fig_axes(ax, 2, 1, figsize=(7, 6), sharex=True)
+    fig, axes = _fig_axes(ax, 3, 1, figsize=(7, 8), sharex=True)
     r = result.sample(sample or 0) if result.is_batch else result
     t = r.time
-    for leg in range(6):
-        axes[0].plot(t, 1e6 * r.error[:, leg], lw=1, label=f"leg {leg + 1}")
-        axes[1].plot(t, r.forces[:, leg], lw=1)
-    axes[0].set_ylabel("joint error q_d - q [um]")
+    desired = r.trajectory.evaluate(t).p
+    for k, name in enumerate("xyz"):
+        axes[0].plot(t, 1e3 * desired[:, k], f"C{k}--", lw=1, label=f"{name} desired")
+        if r.position is not None:
+            axes[0].plot(t, 1e3 * r.position[:, k], f"C{k}-", lw=1, alpha=0.7, label=f"{name} actual")
+    axes[0].set_ylabel("platform position [mm]")
     axes[0].legend(ncol=3, fontsize=7)
-    axes[1].set_ylabel("commanded force [N]")
-    axes[1].set_xlabel("time [s]")
+    for leg in range(6):
+        axes[1].plot(t, 1e6 * r.error[:, leg], lw=1, label=f"leg {leg + 1}")
+        axes[2].plot(t, r.forces[:, leg], lw=1)
+    axes[1].set_ylabel("joint error q_d - q [um]")
+    axes[1].legend(ncol=3, fontsize=7)
+    axes[2].set_ylabel("commanded force [N]")
+    axes[2].set_xlabel("time [s]")
     axes[0].set_title(f"{r.trajectory.name}: status {r.status_names}, RMSE {r.rmse():.3e} m")
     fig.tight_layout()
     return fig
