@@ -176,10 +176,14 @@ class SimulationResult:
             raise ValueError("workspace_error needs the pose: simulate with record_pose=True")
         d = self.trajectory.evaluate(self.time)
         pos_err = np.linalg.norm(self.position - d.p, axis=-1)
-        Ract = quat_to_matrix(self.quaternion)
-        Rrel = np.einsum("...ji,...jk->...ik", d.R, Ract)
-        cosang = np.clip((np.trace(Rrel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-        return pos_err, np.arccos(cosang)
+        # relative rotation r = conj(q_d) * q; its angle 2 atan2(|r_vec|, |r_w|) is accurate near zero
+        qd = matrix_to_quat(d.R)
+        q = self.quaternion / np.linalg.norm(self.quaternion, axis=-1, keepdims=True)
+        wd, vd = qd[:, 0], qd[:, 1:]
+        w, v = q[..., 0], q[..., 1:]
+        r_w = wd * w + np.sum(vd * v, axis=-1)
+        r_v = wd[:, None] * v - w[..., None] * vd - np.cross(vd, v)
+        return pos_err, 2.0 * np.arctan2(np.linalg.norm(r_v, axis=-1), np.abs(r_w))
 
     def peak_workspace_error(self) -> tuple[NDArray[np.float64] | float, NDArray[np.float64] | float]:
         """Peak position [m] and orientation [rad] errors over time."""
