@@ -72,7 +72,8 @@ def plot_simulation(result: Any, sample: int | None = None, ax: Any = None) -> A
 def plot_rmse_envelope(result: Any, ax: Any = None) -> Any:
     """Envelopes of the random RMSE against the peak speed (paper Figs. 5 and 7).
 
-    Shows min-max, mean +- 2 std and the mean, with the count of failed samples.
+    Shows min-max, mean +- 2 std (which may dip below zero for a skewed RMSE), the 5 % and 95 %
+    percentiles and the mean, with the count of failed samples.
     """
     fig, ax = _fig_axes(ax, figsize=(6.4, 4.2))
     env = result.rmse_envelope()
@@ -80,6 +81,8 @@ def plot_rmse_envelope(result: Any, ax: Any = None) -> Any:
     ax.fill_between(s, 1e6 * env["min"], 1e6 * env["max"], color="C0", alpha=0.2, label="min-max")
     ax.plot(s, 1e6 * env["lower"], "C0--", lw=1, label="mean +- 2 std")
     ax.plot(s, 1e6 * env["upper"], "C0--", lw=1)
+    ax.plot(s, 1e6 * env["p5"], "C1:", lw=1, label="5 % / 95 % percentiles")
+    ax.plot(s, 1e6 * env["p95"], "C1:", lw=1)
     ax.plot(s, 1e6 * env["mean"], "C0-o", ms=3, label="mean")
     ds = result.dataset
     ax.set_xlabel(ds.attrs.get("speed_name", "speed"))
