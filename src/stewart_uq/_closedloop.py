@@ -272,7 +272,9 @@ def simulate_lanes(  # type: ignore[no-untyped-def]
                     return
                 emax = like(wk, 0.0)
                 for i in range(6):
-                    emax = max(emax, abs(ld(wk, W_ERR + i)))
+                    ei = abs(ld(wk, W_ERR + i))
+                    # NaN-safe: a NaN error makes emax NaN, which fails the test below
+                    emax = select(mnot(ei <= emax), ei, emax)
                 failed = mand(alive, mnot(emax <= opt[O_ERR_MAX]))
                 if any_(failed):
                     _fail(wk, failed, like(wk, K.F_DIVERGED), nl, samples, step, status, fail_step)

@@ -91,6 +91,7 @@ F_OK = 0.0
 F_NOT_CONVERGED = 1.0
 F_SINGULAR = 2.0
 F_DIVERGED = 3.0
+F_INVALID = 4.0
 
 #: Relative pivot size below which a 6x6 matrix is treated as singular.
 SINGULAR_TOL = 1e-10
@@ -743,8 +744,9 @@ def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ign
     Returns
     -------
     (status, iterations, residual)
-        Per sample, as floats: ``OK``, ``NOT_CONVERGED`` or ``SINGULAR``; the
-        number of Newton steps taken; the final max-norm leg-length residual [m].
+        Per sample, as floats: ``OK``, ``NOT_CONVERGED``, ``SINGULAR`` or ``INVALID``
+        (non-finite leg lengths or guess); the number of Newton steps taken; the
+        final max-norm leg-length residual [m].
     """
     oleg = ow + FK_LEG
     olu = ow + FK_LU
@@ -755,13 +757,20 @@ def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ign
     ornew = ow + FK_RNEW
     legs(pk, opk, wk, opos, oR, oleg)
     res = like(wk, 0.0)
+    invalid = like(wk, 0.0) != 0.0
     for k in range(6):
         rk = ld(wk, oq + k) - ld(wk, oleg + LEG_L + k)
         st(wk, ores + k, rk)
-        res = max(res, abs(rk))
+        ak = abs(rk)
+        # NaN or inf in q or in the guess (max() would drop a NaN)
+        invalid = mor(invalid, mnot(ak < math.inf))
+        res = max(res, ak)
     it = like(wk, 0.0)
-    status = like(wk, F_OK)
-    done = mnot(alive)
+    status = select(invalid, F_INVALID, like(wk, F_OK))
+    res = select(invalid, math.inf, res)
+    done = mor(mnot(alive), invalid)
+    if all_(done):
+        return status, it, res
     while True:
         jac(wk, oleg, olu)
         ok = lu_factor6(wk, olu, opiv)

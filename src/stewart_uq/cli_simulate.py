@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from .runner import write_netcdf_atomic
+
 
 def make_trajectory(kind: str, speed: float | None) -> Any:
     """Circle (speed = Vmax [m/s]) or rotation (speed = wmax [rad/s]) with the MODEL.md defaults."""
@@ -35,7 +37,7 @@ def _run(args: argparse.Namespace) -> int:
     ds = res.to_xarray()
     ds = ds.assign_coords(sample=["nominal", "perturbed"])
     if args.format == "netcdf":
-        ds.to_netcdf(out / "simulation.nc", engine="h5netcdf")
+        write_netcdf_atomic(ds, out / "simulation.nc")
     else:
         rows = [res.time]
         names = ["t"]
@@ -52,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
 
     fig = plot_simulation(res, sample=1)
     fig.savefig(out / "simulation.png", dpi=120)
-    rm = res.rmse()
+    rm = np.atleast_1d(res.rmse())
     print(f"{traj.name}: peak speed {traj.peak_speed:.4g}, T = {traj.duration:.4g} s, dt = {args.dt:g} s")
     print(f"  RMSE nominal = {rm[0]:.4e} m, perturbed = {rm[1]:.4e} m; status {res.status_names}")
     print(f"  wrote {out}")

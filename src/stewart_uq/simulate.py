@@ -176,10 +176,14 @@ class SimulationResult:
             raise ValueError("workspace_error needs the pose: simulate with record_pose=True")
         d = self.trajectory.evaluate(self.time)
         pos_err = np.linalg.norm(self.position - d.p, axis=-1)
-        Ract = quat_to_matrix(self.quaternion)
-        Rrel = np.einsum("...ji,...jk->...ik", d.R, Ract)
-        cosang = np.clip((np.trace(Rrel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-        return pos_err, np.arccos(cosang)
+        # relative rotation r = conj(q_d) * q; its angle 2 atan2(|r_vec|, |r_w|) is accurate near zero
+        qd = matrix_to_quat(d.R)
+        q = self.quaternion / np.linalg.norm(self.quaternion, axis=-1, keepdims=True)
+        wd, vd = qd[:, 0], qd[:, 1:]
+        w, v = q[..., 0], q[..., 1:]
+        r_w = wd * w + np.sum(vd * v, axis=-1)
+        r_v = wd[:, None] * v - w[..., None] * vd - np.cross(vd, v)
+        return pos_err, 2.0 * np.arctan2(np.linalg.norm(r_v, axis=-1), np.abs(r_w))
 
     def peak_workspace_error(self) -> tuple[NDArray[np.float64] | float, NDArray[np.float64] | float]:
         """Peak position [m] and orientation [rad] errors over time."""
@@ -214,7 +218,8 @@ class SimulationResult:
             data["position"] = ((*lead, "time", "xyz"), self.position, {"units": "m"})
             data["quaternion"] = ((*lead, "time", "wxyz"), self.quaternion)
         coords = {"time": self.time, "leg": np.arange(1, 7)}
-        attrs = {k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.stats.items()}
+        attrs = {k: (int(v) if isinstance(v, bool) else v if isinstance(v, (int, float, str)) else str(v))
+                 for k, v in self.stats.items()}
         attrs["trajectory"] = repr(self.trajectory)
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
@@ -514,7 +519,7 @@ def simulate(
     quat = out_pose[..., 3:7] if record_pose else None
     q_desired = ref_q[:: 2 * rec_every][:n_out] if method == "rk4" else joint_reference(trajectory, ctrl, time).q
     return SimulationResult(
-        time=time,
+        time=np.asarray(time, dtype=np.float64),
         q_desired=np.array(q_desired),
         error=_drop(out_err, single),
         forces=_drop(out_f, single),
@@ -546,7 +551,7 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
         failed = [K.OK]
 
         def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-            r = joint_reference(trajectory, ctrl, np.array([t]))  # noqa: B023
+            r = joint_reference(trajectory, ctrl, np.array([t]))
             y = np.ascontiguousarray(y)
             st = CL.rhs_one(pki, pk_ctrl, opt, t, y, r.q, r.qdot, r.qddot, wk, dy, f, err)  # noqa: B023
             if st != K.OK:
@@ -563,6 +568,10 @@ def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_
             y = np.ascontiguousarray(sol.y[:, o])
             r = joint_reference(trajectory, ctrl, np.array([t_eval[o]]))
             CL.rhs_one(pki, pk_ctrl, opt, t_eval[o], y, r.q, r.qdot, r.qddot, wk, dy, f, err)
+            if not np.max(np.abs(err)) <= opt[CL.O_ERR_MAX]:  # same divergence rule as the RK4 driver
+                status[i] = K.DIVERGED
+                fail_step[i] = o
+                break
             out_err[i, o] = err
             out_f[i, o] = f
             if record_pose:
