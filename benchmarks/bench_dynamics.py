@@ -40,21 +40,26 @@ def _states(n: int, seed: int = 0):  # type: ignore[no-untyped-def]
     return p, R, v, w, a, dw, f
 
 
-def _best_time(fn, min_time: float, repeats: int) -> float:  # type: ignore[no-untyped-def]
-    """Best per-call wall time over ``repeats`` rounds of at least ``min_time`` s each."""
+def _call_times(fn, min_time: float, repeats: int) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """(best, median) wall time of one call, over ``repeats`` rounds of at least ``min_time`` s.
+
+    Calls are timed one by one: on a shared machine a parallel call can stall
+    for a scheduler tick (~4 ms) when another process holds a core, which a
+    round average would fold into every call.  The best call is the machine's
+    speed; the median shows what the load did.
+    """
     fn()
-    best = float("inf")
+    times = []
     for _ in range(repeats):
-        k = 0
-        t0 = time.perf_counter()
+        t_round = time.perf_counter()
         while True:
+            t0 = time.perf_counter()
             fn()
-            k += 1
-            el = time.perf_counter() - t0
-            if el >= min_time:
+            t1 = time.perf_counter()
+            times.append(t1 - t0)
+            if t1 - t_round >= min_time:
                 break
-        best = min(best, el / k)
-    return best
+    return float(np.min(times)), float(np.median(times))
 
 
 def main() -> None:
@@ -79,17 +84,20 @@ def main() -> None:
             prm = plants[:n]
             args_fd = (p[:n], R[:n], v[:n], w[:n], f[:n])
             args_id = (p[:n], R[:n], v[:n], w[:n], a[:n], dw[:n])
-        t_fd = _best_time(lambda: su.forward_dynamics(prm, *args_fd), min_time, repeats)  # noqa: B023
-        t_id = _best_time(lambda: su.inverse_dynamics(prm, *args_id), min_time, repeats)  # noqa: B023
-        rows.append((n, t_fd, t_id))
+        t_fd, m_fd = _call_times(lambda: su.forward_dynamics(prm, *args_fd), min_time, repeats)  # noqa: B023
+        t_id, m_id = _call_times(lambda: su.inverse_dynamics(prm, *args_id), min_time, repeats)  # noqa: B023
+        rows.append((n, t_fd, t_id, m_fd, m_id))
+    print(f"load average after the runs: {os.getloadavg()}")
 
     print()
-    print(f"{'batch':>6} | {'forward: evals/s':>16} {'us/call':>9} | {'inverse: evals/s':>16} {'us/call':>9}")
-    print("-" * 66)
-    for n, t_fd, t_id in rows:
-        print(f"{n:6d} | {n / t_fd:16.4g} {t_fd * 1e6:9.2f} | {n / t_id:16.4g} {t_id * 1e6:9.2f}")
+    print("best call (median call in brackets)")
+    print(f"{'batch':>6} | {'forward: evals/s':>22} {'us/call':>18} | {'inverse: evals/s':>22} {'us/call':>18}")
+    print("-" * 96)
+    for n, t_fd, t_id, m_fd, m_id in rows:
+        print(f"{n:6d} | {n / t_fd:9.3g} ({n / m_fd:9.3g}) {t_fd * 1e6:8.2f} ({m_fd * 1e6:8.2f})"
+              f" | {n / t_id:9.3g} ({n / m_id:9.3g}) {t_id * 1e6:8.2f} ({m_id * 1e6:8.2f})")
     print()
-    for n, t_fd, _ in rows:
+    for n, t_fd, _, _, _ in rows:
         if n == 1:
             ok = t_fd * 1e6 <= TARGET_SINGLE_US
             print(f"target: forward dynamics batch 1 <= {TARGET_SINGLE_US:g} us: "

@@ -61,7 +61,7 @@ from numba.core import cgutils
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
-from ._lanes import all_, any_, ld, like, mand, mnot, mor, select, st, swap_slots
+from ._lanes import LANES, all_, any_, lane, ld, like, mand, mnot, mor, select, st, swap_slots
 from .geometry import (
     PACK_SIZE,
     PK_B,
@@ -1072,6 +1072,101 @@ def _fk_batch(pk, q, pos, R, tol, max_iter, status, iters, resid):  # type: igno
                 c = fetch_add(counter)
 
 
+# SIMD block drivers: LANES samples per kernel call, one column of a (D_SIZE, LANES)
+# work buffer each (the same kernels as above, compiled for lanes).  The last block
+# repeats its last sample in the unused lanes.
+@njit(inline="always", **JIT)
+def _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb):  # type: ignore[no-untyped-def]
+    for l in range(LANES):
+        i = min(b * LANES + l, n - 1)
+        for k in range(PACK_SIZE):
+            pkb[k, l] = pkf[i * pks + k]
+        for k in range(3):
+            wk[D_P + k, l] = posf[3 * i + k]
+            wk[D_V + k, l] = vf[3 * i + k]
+            wk[D_W + k, l] = wf[3 * i + k]
+        for k in range(9):
+            wk[D_R + k, l] = Rf[9 * i + k]
+
+
+@njit(inline="always", **JIT)
+def _store_block(wk, o, m, out, n, b, ok, status):  # type: ignore[no-untyped-def]
+    for l in range(LANES):
+        i = b * LANES + l
+        if i < n:
+            for k in range(m):
+                out[m * i + k] = wk[o + k, l]
+            status[i] = OK if lane(select(ok, 1.0, 0.0), l) != 0.0 else SINGULAR
+
+
+def _inverse_dynamics_blocks(pk, pos, R, v, w, acc, f, status):  # type: ignore[no-untyped-def]
+    n = pos.shape[0]
+    pks = PACK_SIZE if pk.shape[0] > 1 else 0
+    pkf = pk.reshape(pk.size)
+    posf = pos.reshape(pos.size)
+    Rf = R.reshape(R.size)
+    vf = v.reshape(v.size)
+    wf = w.reshape(w.size)
+    accf = acc.reshape(acc.size)
+    ff = f.reshape(f.size)
+    nblk = (n + LANES - 1) // LANES
+    counter = np.zeros(1, dtype=np.int64)
+    for _ in prange(n_workers(nblk)):
+        b = fetch_add(counter)
+        if b < nblk:
+            wk = np.empty((D_SIZE, LANES))
+            pkb = np.empty((PACK_SIZE, LANES))
+            while b < nblk:
+                _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
+                for l in range(LANES):
+                    i = min(b * LANES + l, n - 1)
+                    for k in range(6):
+                        wk[D_ACC + k, l] = accf[6 * i + k]
+                legs(pkb, 0, wk, D_P, D_R, D_LEG)
+                model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                for r in range(6):  # M [a; dw] + eta
+                    acc_r = ld(wk, D_ETA + r)
+                    for k in range(6):
+                        acc_r += ld(wk, D_M + 6 * r + k) * ld(wk, D_ACC + k)
+                    st(wk, D_RHS + r, acc_r)
+                jac(wk, D_LEG, D_LU)
+                ok = lu_factor6(wk, D_LU, D_PIV)
+                lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
+                _store_block(wk, D_X, 6, ff, n, b, ok, status)
+                b = fetch_add(counter)
+
+
+def _forward_dynamics_blocks(pk, pos, R, v, w, f, acc, status):  # type: ignore[no-untyped-def]
+    n = pos.shape[0]
+    pks = PACK_SIZE if pk.shape[0] > 1 else 0
+    pkf = pk.reshape(pk.size)
+    posf = pos.reshape(pos.size)
+    Rf = R.reshape(R.size)
+    vf = v.reshape(v.size)
+    wf = w.reshape(w.size)
+    ff = f.reshape(f.size)
+    accf = acc.reshape(acc.size)
+    nblk = (n + LANES - 1) // LANES
+    counter = np.zeros(1, dtype=np.int64)
+    for _ in prange(n_workers(nblk)):
+        b = fetch_add(counter)
+        if b < nblk:
+            wk = np.empty((D_SIZE, LANES))
+            pkb = np.empty((PACK_SIZE, LANES))
+            while b < nblk:
+                _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
+                for l in range(LANES):
+                    i = min(b * LANES + l, n - 1)
+                    for k in range(6):
+                        wk[D_F + k, l] = ff[6 * i + k]
+                legs(pkb, 0, wk, D_P, D_R, D_LEG)
+                model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
+                ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
+                _store_block(wk, D_X, 6, accf, n, b, ok, status)
+                b = fetch_add(counter)
+
+
 @njit(**JIT)
 def rot_to_quat_batch(R, q):  # type: ignore[no-untyped-def]
     """Unit quaternions ``q`` (n, 4) of the rotation matrices ``R`` (n, 3, 3), C-contiguous."""
@@ -1091,6 +1186,12 @@ model_terms_batch = make_parallel_pair(_model_terms_batch, 32)
 inverse_dynamics_batch = make_parallel_pair(_inverse_dynamics_batch, 32)
 forward_dynamics_batch = make_parallel_pair(_forward_dynamics_batch, 32)
 fk_batch = make_parallel_pair(_fk_batch, 32)
+
+inverse_dynamics_blocks = make_parallel_pair(_inverse_dynamics_blocks, 32)
+forward_dynamics_blocks = make_parallel_pair(_forward_dynamics_blocks, 32)
+
+#: Batches at least this large go to the SIMD block drivers (``*_blocks``).
+BLOCK_MIN = 16
 
 #: Default batch size from which drivers run in parallel (see ``DriverPair.parallel_min``).
 PARALLEL_MIN = 32

@@ -115,7 +115,8 @@ def inverse_dynamics(
     acc[:, 3:] = dwf
     f = np.empty((n, 6))
     status = np.empty(n, dtype=np.int64)
-    driver(K.inverse_dynamics_batch, n)(pk, pf, Rf, vf, wf, acc, f, status)
+    pair = K.inverse_dynamics_blocks if n >= K.BLOCK_MIN else K.inverse_dynamics_batch
+    driver(pair, n)(pk, pf, Rf, vf, wf, acc, f, status)
     mark_failed(f, status)
     return f.reshape((*lead, 6))
 
@@ -148,7 +149,8 @@ def forward_dynamics(
     n = pf.shape[0]
     acc = np.empty((n, 6))
     status = np.empty(n, dtype=np.int64)
-    driver(K.forward_dynamics_batch, n)(pk, pf, Rf, vf, wf, ff, acc, status)
+    pair = K.forward_dynamics_blocks if n >= K.BLOCK_MIN else K.forward_dynamics_batch
+    driver(pair, n)(pk, pf, Rf, vf, wf, ff, acc, status)
     mark_failed(acc, status)
     acc = acc.reshape((*lead, 6))
     return acc[..., :3], acc[..., 3:]
