@@ -376,9 +376,9 @@ def _simulate_blocks(  # type: ignore[no-untyped-def]
 simulate_samples = K.make_parallel_pair(_simulate_samples, 2)
 simulate_blocks = K.make_parallel_pair(_simulate_blocks, 2)
 
-#: Batches at least this large are integrated in SIMD blocks: a block of 4 costs
-#: about 1.8 single samples, so on 2 cores blocks win from 3 samples on.
-LANES_MIN = 3
+#: Batches at least this large are integrated in SIMD blocks: a block of 8 costs
+#: about 3 single samples, so on 2 cores blocks win from 6 or 7 samples on.
+LANES_MIN = 6
 
 
 @njit(**K.JIT)

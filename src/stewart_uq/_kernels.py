@@ -29,7 +29,7 @@ no array views (each array argument and each view costs reference
 counting), and the kernels load their inputs into locals first so that the
 compiler keeps them in registers.  The kernels touch ``wk`` and ``pk`` only
 through the primitives of :mod:`stewart_uq._lanes`, and make data-dependent
-choices with its ``select``/``swap_if``/masks, so the same source compiles
+choices with its ``select``/``swap_slots``/masks, so the same source compiles
 for one sample (1-D buffers, float64 values) and for a block of
 ``LANES`` samples evaluated together in SIMD registers (2-D ``(slots,
 LANES)`` buffers), with bit-identical results per sample.  The larger

@@ -2,7 +2,7 @@
 
 The compiled kernels (:mod:`stewart_uq._kernels`, :mod:`stewart_uq._closedloop`)
 touch their work buffer only through :func:`ld` and :func:`st`, and make
-data-dependent choices with :func:`select`, :func:`swap_if`, :func:`mand`,
+data-dependent choices with :func:`select`, :func:`swap_slots`, :func:`mand`,
 :func:`mor`, :func:`mnot`, :func:`any_` and :func:`all_` instead of ``if``.
 Numba compiles such a kernel once per argument types:
 
@@ -10,10 +10,11 @@ Numba compiles such a kernel once per argument types:
   conditions plain ``bool``, and the primitives reduce to ``wk[i]``,
   ``a if m else b`` and so on;
 * with a 2-D ``(slots, LANES)`` C-contiguous float64 buffer (slot ``k`` of
-  sample ``l`` at ``[k, l]``), each value is a ``f64x4`` vector (LLVM
-  ``<4 x double>``, one AVX register) holding the same quantity for
-  ``LANES`` samples, conditions are ``mask4`` lane masks, and every
-  arithmetic operation, comparison, ``sqrt``, ``abs`` ... acts lane by lane.
+  sample ``l`` at ``[k, l]``), each value is a vector of ``LANES``
+  doubles (numba type ``f64x8``, LLVM ``<8 x double>``: two AVX2
+  registers) holding the same quantity for ``LANES`` samples, conditions
+  are ``mask8`` lane masks, and every arithmetic operation, comparison,
+  ``sqrt``, ``abs`` ... acts lane by lane.
 
 Each lane executes exactly the IEEE operations of the one-sample code in the
 same order (no fused multiply-add, no reassociation; ``sin`` and ``cos`` call
@@ -33,11 +34,11 @@ from numba.core import cgutils, types
 from numba.core.typing.templates import AbstractTemplate, infer_global, signature
 from numba.extending import intrinsic, lower_builtin, models, overload, register_model
 
-#: Samples per SIMD block (4 doubles: one AVX2 register).
-LANES = 4
+#: Samples per SIMD block: 8 doubles, two AVX2 registers per value (on this Zen 1 CPU, which splits
+#: 256-bit operations in halves, the second register hides latency: ~10 % faster than 4).
+LANES = 8
 
-__all__ = ["LANES", "all_", "any_", "lane", "ld", "like", "mand", "mnot", "mor", "select", "st", "swap_if",
-           "swap_slots"]
+__all__ = ["LANES", "all_", "any_", "lane", "ld", "like", "mand", "mnot", "mor", "select", "st", "swap_slots"]
 
 
 class F64LanesType(types.Type):
@@ -482,14 +483,6 @@ def lane(v, k):  # type: ignore[no-untyped-def]
     return v
 
 
-def swap_if(a, i, j, m):  # type: ignore[no-untyped-def]
-    """Exchange slots ``i`` and ``j`` of buffer ``a`` where ``m`` holds."""
-    if m:
-        t = a[i]
-        a[i] = a[j]
-        a[j] = t
-
-
 @overload(ld)
 def _ol_ld(a, i):  # type: ignore[no-untyped-def]
     if _is_block(a):
@@ -523,25 +516,6 @@ def _ol_lane(v, k):  # type: ignore[no-untyped-def]
         return lambda v, k: _vlane(v, k)
     if isinstance(v, _SCALARS):
         return lambda v, k: float(v)
-    return None
-
-
-@overload(swap_if)
-def _ol_swap_if(a, i, j, m):  # type: ignore[no-untyped-def]
-    if _is_block(a) and m == maskv:
-        def impl(a, i, j, m):  # type: ignore[no-untyped-def]
-            x = _vload(a, i)
-            y = _vload(a, j)
-            _vstore(a, i, _vselect(m, y, x))
-            _vstore(a, j, _vselect(m, x, y))
-        return impl
-    if _is_flat(a) and isinstance(m, types.Boolean):
-        def impl(a, i, j, m):  # type: ignore[no-untyped-def]
-            if m:
-                t = a[i]
-                a[i] = a[j]
-                a[j] = t
-        return impl
     return None
 
 

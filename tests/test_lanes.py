@@ -1,0 +1,109 @@
+"""SIMD lanes (stewart_uq._lanes): a block of samples gives bit-identical results to one sample at a time.
+
+The kernels are compiled for one sample (1-D work buffer) and for blocks of LANES samples (2-D buffer,
+one column per sample).  Every lane must run exactly the IEEE operations of the one-sample code, so the
+comparisons here are exact (assert_array_equal), not approximate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+import stewart_uq as su
+from stewart_uq import _kernels as K
+from stewart_uq._batch import flat_inputs
+from stewart_uq._lanes import LANES, all_, any_, lane, ld, like, mand, mnot, mor, select, st, swap_slots
+from stewart_uq.trajectory import Circle
+
+
+@njit(error_model="numpy")
+def _primitives(wk):  # type: ignore[no-untyped-def]
+    a = ld(wk, 0)
+    b = ld(wk, 1)
+    m = a > b
+    st(wk, 2, select(m, a, b))
+    st(wk, 3, max(a, b))
+    st(wk, 4, math.sqrt(abs(a - b)) + math.sin(a) * math.cos(b) - (-a) / 3 + 2 * b + like(wk, 0.5))
+    st(wk, 5, select(mor(mand(m, mnot(b > 0.5)), a == 3.0), 1.0, 0.0))
+    swap_slots(wk, 6, 6 + ld(wk, 8), 2)  # exchange slots 6, 7 with 6 + j, 7 + j
+    return any_(m), all_(m), lane(a, 0)
+
+
+def test_primitives_lane_by_lane_equal_scalar() -> None:
+    rng = np.random.default_rng(3)
+    block = np.zeros((12, LANES))
+    block[0:2] = rng.normal(size=(2, LANES))
+    block[0, 0] = 3.0
+    block[6:8] = rng.normal(size=(2, LANES))
+    block[8] = rng.integers(0, 3, size=LANES)  # per-lane swap partner (0: none)
+    block[9:12] = rng.normal(size=(3, LANES))
+    cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
+    gt = block[0] > block[1]
+    anym, allm, a0 = _primitives(block)
+    for k in range(LANES):
+        _primitives(cols[k])
+        np.testing.assert_array_equal(block[:, k], cols[k])
+    assert anym == bool(gt.any()) and allm == bool(gt.all())
+    assert a0 == block[0, 0]
+    # uniform swap partner (all lanes agree) takes the whole-vector path
+    block[8] = 2.0
+    cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
+    _primitives(block)
+    for k in range(LANES):
+        _primitives(cols[k])
+        np.testing.assert_array_equal(block[:, k], cols[k])
+
+
+def _states(rng, n):  # type: ignore[no-untyped-def]
+    p = np.array([0.0, 0.0, 0.5]) + rng.uniform(-0.05, 0.05, (n, 3))
+    R = np.empty((n, 3, 3))
+    for i, (x, y, z) in enumerate(rng.uniform(-0.1, 0.1, (n, 3))):
+        cx, sx, cy, sy, cz, sz = math.cos(x), math.sin(x), math.cos(y), math.sin(y), math.cos(z), math.sin(z)
+        R[i] = (np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]]) @ np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+                @ np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]]))
+    return (p, R, rng.normal(0, 0.3, (n, 3)), rng.normal(0, 1, (n, 3)), rng.normal(0, 3, (n, 3)),
+            rng.normal(0, 10, (n, 3)), rng.normal(70, 30, (n, 6)))
+
+
+def test_dynamics_blocks_equal_one_sample_drivers() -> None:
+    # n not a multiple of LANES: the last block is padded
+    n = 3 * LANES + 3
+    rng = np.random.default_rng(11)
+    p, R, v, w, a, dw, f = _states(rng, n)
+    plants = su.sample(su.UncertaintyModel.paper(), n, seed=2).params
+    _, pk, (pf, Rf, vf, wf, ff) = flat_inputs(plants, [("p", p, (3,)), ("R", R, (3, 3)), ("v", v, (3,)),
+                                                       ("w", w, (3,)), ("f", f, (6,))])
+    acc = np.ascontiguousarray(np.concatenate([a, dw], axis=1))
+    for blocks, single, args in (
+        (K.forward_dynamics_blocks, K.forward_dynamics_batch, (pk, pf, Rf, vf, wf, ff)),
+        (K.inverse_dynamics_blocks, K.inverse_dynamics_batch, (pk, pf, Rf, vf, wf, acc)),
+    ):
+        out1, st1 = np.empty((n, 6)), np.empty(n, dtype=np.int64)
+        single.serial(*args, out1, st1)
+        for drv in (blocks.serial, blocks.parallel):
+            out2, st2 = np.empty((n, 6)), np.empty(n, dtype=np.int64)
+            drv(*args, out2, st2)
+            np.testing.assert_array_equal(out2, out1)
+            np.testing.assert_array_equal(st2, st1)
+
+
+def test_simulate_blocks_equal_single_samples() -> None:
+    # a batch of LANES + 3 plants runs as SIMD blocks (one padded); each plant alone runs one at a time.
+    # A low divergence threshold makes some samples of a block fail at different steps.
+    n = LANES + 3
+    plants = su.sample(su.UncertaintyModel.paper(), n, seed=1).params
+    traj = Circle(vmax=0.6)
+    for kwargs in ({}, {"divergence_threshold": 1.2e-6}):
+        batch = su.simulate(traj, plants, record_pose=True, **kwargs)
+        assert batch.stats["n_samples"] == n
+        for i in range(n):
+            one = su.simulate(traj, plants.sample(i), record_pose=True, **kwargs)
+            assert int(one.status) == int(batch.status[i])
+            np.testing.assert_array_equal(one.error, batch.error[i])
+            np.testing.assert_array_equal(one.forces, batch.forces[i])
+            np.testing.assert_array_equal(one.position, batch.position[i])
+            np.testing.assert_array_equal(one.fail_time, batch.fail_time[i])
+    assert np.any(batch.status != 0) and np.any(batch.status == 0)
