@@ -19,6 +19,15 @@ from .params import RobotParameters
 _F64 = np.dtype(np.float64)
 
 
+def _ro(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A read-only view: the compiled drivers then see one array type (read-only inputs) whatever
+    the caller passed, so numba compiles one specialisation per driver instead of two or three."""
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
+
+
 def _fast_flat(
     params: RobotParameters, arrays: list[tuple[str, ArrayLike, tuple[int, ...]]]
 ) -> tuple[tuple[int, ...], NDArray[np.float64], list[NDArray[np.float64]]] | None:
@@ -50,12 +59,12 @@ def _fast_flat(
         if single:
             if a.shape != core:
                 return None
-            flat.append(a[None])
+            flat.append(_ro(a[None]))
         else:
             if a.shape[1:] != core or a.shape[:1] != lead:
                 return None
-            flat.append(a)
-    return lead, pack(params), flat
+            flat.append(_ro(a))
+    return lead, _ro(pack(params)), flat
 
 
 def flat_inputs(
@@ -105,11 +114,11 @@ def flat_inputs(
     for a, (_, _, core) in zip(conv, arrays, strict=True):
         if a.shape[: a.ndim - len(core)] != lead:
             a = np.broadcast_to(a, lead + core)
-        flat.append(np.ascontiguousarray(a.reshape((n, *core))))
+        flat.append(_ro(np.ascontiguousarray(a.reshape((n, *core)))))
     pk = pack(params)
     if nb is not None and (len(lead) > 1 or lead != (nb,)):
         pk = np.ascontiguousarray(np.broadcast_to(pk, (*lead, pk.shape[1])).reshape(n, pk.shape[1]))
-    return lead, pk, flat
+    return lead, _ro(pk), flat
 
 
 def mark_failed(out: NDArray[np.float64], status: NDArray[np.int64]) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
-from ._batch import driver, flat_inputs
+from ._batch import _ro, driver, flat_inputs
 from .params import RobotParameters
 
 __all__ = [
@@ -167,7 +167,7 @@ def leg_motion(
     lead, pk, flat = flat_inputs(params, arrs)
     n = flat[0].shape[0]
     if not with_acc:
-        flat += [np.zeros((n, 3)), np.zeros((n, 3))]
+        flat += [_ro(np.zeros((n, 3))), _ro(np.zeros((n, 3)))]
     ld = np.empty((n, 6))
     wl = np.empty((n, 6, 3))
     ldd = np.empty((n, 6))

@@ -252,6 +252,9 @@ def matrix_to_quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
     """Unit quaternions (..., 4), scalar first and w >= 0, of rotation matrices (..., 3, 3)."""
     R = np.ascontiguousarray(R, dtype=float)
     flat = R.reshape(-1, 3, 3)
+    if flat.flags.writeable:  # one compiled specialisation (read-only input)
+        flat = flat.view()
+        flat.flags.writeable = False
     out = np.empty((flat.shape[0], 4))
     K.rot_to_quat_batch(flat, out)
     return out.reshape((*R.shape[:-2], 4))
