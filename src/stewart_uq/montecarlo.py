@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import __version__
 from . import _kernels as K
 from .params import RobotParameters
-from .runner import ChunkStore, Task, chunk_ranges, make_executor, run_tasks
+from .runner import Task, chunk_ranges, run_study
 from .simulate import simulate
 from .study import SimulationOptions, TrajectorySpec
 from .uncertainty import UncertaintyModel, sample
@@ -400,16 +400,10 @@ def monte_carlo(
                     "n_paths": max(0, min(cfg.n_paths, b) - a),
                 },
             ))
-    store = ChunkStore(out, {"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)},
-                       overwrite=overwrite) if out is not None else None
     acc = _Accumulator(cfg, smp, ranges)
-    ex = make_executor(executor or "serial") if isinstance(executor, str) or executor is None else executor
-    try:
-        stats = run_tasks(_mc_chunk, tasks, acc.add, executor=ex, store=store,
-                          progress="monte carlo" if progress else False)
-    finally:
-        if ex is not executor:
-            ex.close()
+    stats, ex_name = run_study(_mc_chunk, tasks, acc.add, executor=executor, out=out, overwrite=overwrite,
+                               config={"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)},
+                               progress="monte carlo" if progress else False)
     ds = acc.dataset()
     ds.attrs.update(_study_attrs(cfg, "monte_carlo"))
     ds.attrs["series_speed_value"] = cfg.speeds[si]
@@ -417,7 +411,7 @@ def monte_carlo(
     ds.attrs["chunks_resumed"] = stats.resumed
     ds.attrs["chunks_recomputed_corrupt"] = stats.recomputed_corrupt
     ds.attrs["wall_time"] = stats.wall_time
-    ds.attrs["executor"] = getattr(ex, "name", type(ex).__name__)
+    ds.attrs["executor"] = ex_name
     return MonteCarloResult(ds)
 
 

@@ -440,6 +440,34 @@ def run_tasks(
     return stats
 
 
+def run_study(
+    fn: Callable[[Any], ChunkResult],
+    tasks: Iterable[Task],
+    consume: Callable[[Task, ChunkResult], None],
+    *,
+    config: Mapping[str, Any],
+    executor: Any = None,
+    out: str | Path | None = None,
+    overwrite: bool = False,
+    progress: bool | str = False,
+) -> tuple[RunStats, str]:
+    """:func:`run_tasks` with the study's checkpoint store and executor set up (and closed if built here).
+
+    ``executor`` is an executor object (left open) or a name for :func:`make_executor` (default
+    ``"serial"``); with ``out``, chunks are checkpointed in a :class:`ChunkStore` of ``config``.
+    Returns the run statistics and the executor's name.
+    """
+    store = ChunkStore(out, config, overwrite=overwrite) if out is not None else None
+    own = executor is None or isinstance(executor, str)
+    ex = make_executor(executor or "serial") if own else executor
+    try:
+        stats = run_tasks(fn, tasks, consume, executor=ex, store=store, progress=progress)
+    finally:
+        if own:
+            ex.close()
+    return stats, getattr(ex, "name", type(ex).__name__)
+
+
 class OrderedFeed:
     """Feed chunk results to ``sink`` in chunk-index order, buffering early arrivals.
 

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from . import _kernels as K
 from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
 from .params import RobotParameters
-from .runner import ChunkStore, Task, chunk_ranges, make_executor, run_tasks
+from .runner import Task, chunk_ranges, run_study
 from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
 from .study import SimulationOptions, TrajectorySpec
 from .uncertainty import UncertaintyModel
@@ -246,8 +246,6 @@ def robot_sensitivity(
         })
         for c, (a, b) in enumerate(ranges)
     ]
-    store = ChunkStore(out, {"sensitivity": cfg.to_dict(), "nominal": _robot_dict(nominal)},
-                       overwrite=overwrite) if out is not None else None
     outputs: dict[str, NDArray[Any]] = {name: np.full(n_runs, np.nan) for name in SCALAR_OUTPUTS}
     outputs["status"] = np.zeros(n_runs, dtype=np.int64)
 
@@ -257,13 +255,9 @@ def robot_sensitivity(
             if name in r:
                 outputs[name][a:b] = r[name]
 
-    ex = make_executor(executor or "serial") if isinstance(executor, str) or executor is None else executor
-    try:
-        stats = run_tasks(_sens_chunk, tasks, consume, executor=ex, store=store,
-                          progress="sensitivity" if progress else False)
-    finally:
-        if ex is not executor:
-            ex.close()
+    stats, ex_name = run_study(_sens_chunk, tasks, consume, executor=executor, out=out, overwrite=overwrite,
+                               config={"sensitivity": cfg.to_dict(), "nominal": _robot_dict(nominal)},
+                               progress="sensitivity" if progress else False)
     y = outputs[cfg.output]
     import warnings
 
@@ -276,7 +270,7 @@ def robot_sensitivity(
     mc_like = _study_attrs_sens(cfg)
     mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != K.OK)),
                     "chunks_computed": stats.computed, "chunks_resumed": stats.resumed,
-                    "wall_time": stats.wall_time, "executor": getattr(ex, "name", type(ex).__name__)})
+                    "wall_time": stats.wall_time, "executor": ex_name})
     return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like,
                              design=design)
 
