@@ -90,6 +90,38 @@ def test_dynamics_blocks_equal_one_sample_drivers() -> None:
             np.testing.assert_array_equal(st2, st1)
 
 
+def test_fk_blocks_equal_one_sample_driver() -> None:
+    # forward kinematics of legs of random poses from the home guess, one plant per sample: the lanes of a
+    # block iterate together (a converged lane keeps its pose), so poses, status, iteration counts and
+    # residuals must equal one sample at a time exactly.  Two samples get non-finite leg lengths (INVALID)
+    # and one a max_iter too small to converge for the larger poses.
+    n = 2 * LANES + 5
+    rng = np.random.default_rng(12)
+    p, R, *_ = _states(rng, n)
+    plants = su.sample(su.UncertaintyModel.paper(), n, seed=4).params
+    q = np.asarray(su.leg_lengths(plants, p, R))
+    q[3, 2] = np.nan
+    q[LANES + 1, 0] = np.inf
+    home_p, home_R = su.home_pose(plants)
+    _, pk, (qf, pf, Rf) = flat_inputs(plants, [("q", q, (6,)), ("p", home_p, (3,)), ("R", home_R, (3, 3))])
+    for max_iter in (50, 3):
+        outs = []
+        for drv in (K.fk_batch.serial, K.fk_blocks.serial, K.fk_blocks.parallel, K.fk_batch.parallel):
+            pos, rot = pf.copy(), Rf.copy()
+            status, iters, resid = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)
+            drv(pk, qf, pos, rot, 1e-12, max_iter, status, iters, resid)
+            outs.append((pos, rot, status, iters, resid))
+        for other in outs[1:]:
+            for x, y in zip(outs[0], other, strict=True):
+                np.testing.assert_array_equal(x, y)
+        status = outs[0][2]
+        assert status[3] == K.INVALID and status[LANES + 1] == K.INVALID
+        if max_iter == 50:
+            assert np.count_nonzero(status == K.OK) == n - 2
+        else:
+            assert np.any(status == K.NOT_CONVERGED)
+
+
 def test_simulate_blocks_equal_single_samples() -> None:
     # a batch of LANES + 3 plants runs as SIMD blocks (one padded); each plant alone runs one at a time.
     # A low divergence threshold makes some samples of a block fail at different steps.

@@ -302,17 +302,17 @@ def test_make_executor_names_and_errors() -> None:
 
 
 def _threads(_payload: object) -> dict[str, np.ndarray]:
-    import numba
+    from stewart_uq import _kernels
 
-    return {"n": np.array([numba.get_num_threads()])}
+    return {"n": np.array([_kernels.get_threads()])}
 
 
-def test_dask_keys_are_unique_per_run_and_numba_single_threaded() -> None:
+def test_dask_keys_are_unique_per_run_and_single_threaded() -> None:
     # Regression (bug fixed in DaskExecutor.run): task keys were "stewart-uq-<key>-<id(tasks)>".
     # id() values are reused, and Dask returns the result of a live future with the same key
     # whatever the new payload, so a second run could silently get the first run's numbers.  Here
     # the same list object (same id) is run twice while the first run's futures are alive; the
-    # second run must see its own payloads (reference: _fn).  Also: tasks run with one numba thread
+    # second run must see its own payloads (reference: _fn).  Also: tasks run with one driver thread
     # (client.run(_worker_init) reached only the worker's main thread, not its task threads).
     distributed = pytest.importorskip("distributed")
     from stewart_uq.runner import DaskExecutor

@@ -18,6 +18,7 @@ in docs/validation.md (closed-loop section); the first call of a session compile
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -442,7 +443,7 @@ def test_workspace_violation_refused_before_simulating(monkeypatch):
         raise AssertionError("the integrator ran")
 
     for name in ("simulate_samples", "simulate_blocks"):
-        monkeypatch.setattr(_closedloop, name, _closedloop.K.DriverPair(trap, trap, 1))
+        monkeypatch.setattr(_closedloop, name, SimpleNamespace(serial=trap, parallel=trap, parallel_min=1))
     big = Circle(vmax=1.0, radius=0.4)
     with pytest.raises(WorkspaceError, match=r"leg \d is .* m long at t = .* s") as info:
         simulate(big)

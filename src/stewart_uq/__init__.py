@@ -6,6 +6,7 @@ The public API is re-exported here; the submodules hold the details:
 :mod:`~stewart_uq.uncertainty`, :mod:`~stewart_uq.sobol`, :mod:`~stewart_uq.testing`.
 """
 
+from ._kernels import get_threads, set_threads
 from .dynamics import (
     JointSpaceDynamics,
     bias,
@@ -71,6 +72,7 @@ __all__ = [
     "check_workspace",
     "forward_dynamics",
     "forward_kinematics",
+    "get_threads",
     "home_leg_length",
     "home_pose",
     "index_convergence",
@@ -88,6 +90,7 @@ __all__ = [
     "platform_points",
     "sample",
     "sample_unit",
+    "set_threads",
     "simulate",
     "sobol",
     "sobol_design",

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import _kernels as K
 from ._lanes import LANES, any_, lane, ld, like, mand, mnot, select, st
@@ -314,67 +314,69 @@ def simulate_lanes(  # type: ignore[no-untyped-def]
 
 def _simulate_samples(  # type: ignore[no-untyped-def]
     pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step,
+    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step, counter,
 ):
     """Integrate n samples one at a time."""
     n = y0.shape[0]
     pks = 1 if pk_plant.shape[0] > 1 else 0
     # samples are handed out one at a time to the workers (dynamic load balancing)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(K.n_workers(n)):
+    i = K.fetch_add(counter)
+    while i < n:
+        if status[i] == K.OK:  # else failed before the start (initial forward kinematics)
+            wk = new_work()
+            for k in range(19):
+                wk[W_Y + k] = y0[i, k]
+            init_cache(wk, ctrl_p0, ctrl_R0)
+            simulate_lanes(pk_plant[i * pks], pk_ctrl, opt, wk, 1, np.array([i]), dt, n_steps, rec_every,
+                           zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status,
+                           fail_step)
         i = K.fetch_add(counter)
-        while i < n:
-            if status[i] == K.OK:  # else failed before the start (initial forward kinematics)
-                wk = new_work()
-                for k in range(19):
-                    wk[W_Y + k] = y0[i, k]
-                init_cache(wk, ctrl_p0, ctrl_R0)
-                simulate_lanes(pk_plant[i * pks], pk_ctrl, opt, wk, 1, np.array([i]), dt, n_steps, rec_every,
-                               zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status,
-                               fail_step)
-            i = K.fetch_add(counter)
 
 
 def _simulate_blocks(  # type: ignore[no-untyped-def]
     pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step,
+    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step, counter,
 ):
     """Integrate n samples in SIMD blocks of LANES (the last one padded)."""
     n = y0.shape[0]
     pks = 1 if pk_plant.shape[0] > 1 else 0
     npk = pk_plant.shape[1]
     nblk = (n + LANES - 1) // LANES
+    # the nominal robot as a block too: the controller's kernels (model terms, forward kinematics) then
+    # have the plant's argument types and are compiled once for both (the values are the same bits)
+    pkc = np.empty((npk, LANES))
+    for l in range(LANES):
+        for k in range(npk):
+            pkc[k, l] = pk_ctrl[k]
     # blocks are handed out one at a time to the workers (dynamic load balancing)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(K.n_workers(nblk)):
+    b = K.fetch_add(counter)
+    while b < nblk:
+        samples = np.arange(b * LANES, min(n, (b + 1) * LANES))
+        nl = samples.shape[0]
+        wk = np.zeros((W_SIZE, LANES))
+        pkb = np.empty((npk, LANES))
+        any_alive = False
+        for l in range(LANES):
+            # padding lanes repeat the block's first sample and are not alive
+            i = samples[l] if l < nl else samples[0]
+            alive = l < nl and status[i] == K.OK  # else failed before the start
+            any_alive = any_alive or alive
+            for k in range(npk):
+                pkb[k, l] = pk_plant[i * pks, k]
+            for k in range(19):
+                wk[W_Y + k, l] = y0[i, k]
+            wk[W_ALIVE, l] = 1.0 if alive else 0.0
+        init_cache(wk, ctrl_p0, ctrl_R0)
+        if any_alive:
+            simulate_lanes(pkb, pkc, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
+                           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
         b = K.fetch_add(counter)
-        while b < nblk:
-            samples = np.arange(b * LANES, min(n, (b + 1) * LANES))
-            nl = samples.shape[0]
-            wk = np.zeros((W_SIZE, LANES))
-            pkb = np.empty((npk, LANES))
-            any_alive = False
-            for l in range(LANES):
-                # padding lanes repeat the block's first sample and are not alive
-                i = samples[l] if l < nl else samples[0]
-                alive = l < nl and status[i] == K.OK  # else failed before the start
-                any_alive = any_alive or alive
-                for k in range(npk):
-                    pkb[k, l] = pk_plant[i * pks, k]
-                for k in range(19):
-                    wk[W_Y + k, l] = y0[i, k]
-                wk[W_ALIVE, l] = 1.0 if alive else 0.0
-            init_cache(wk, ctrl_p0, ctrl_R0)
-            if any_alive:
-                simulate_lanes(pkb, pk_ctrl, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
-                               ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
-            b = K.fetch_add(counter)
 
 
 # One sample is ~5-10 ms of work: two samples already pay for the threads.
 #: Drivers: one sample at a time, and SIMD blocks of LANES samples.
-simulate_samples = K.make_parallel_pair(_simulate_samples, 2)
-simulate_blocks = K.make_parallel_pair(_simulate_blocks, 2)
+simulate_samples = K.Driver(_simulate_samples, 2)
+simulate_blocks = K.Driver(_simulate_blocks, 2)
 
 #: Batches at least this large are integrated in SIMD blocks: a block of 8 costs
 #: about 3 single samples, so on 2 cores blocks win from 6 or 7 samples on.

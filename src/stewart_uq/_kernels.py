@@ -52,11 +52,14 @@ Layouts in ``wk`` (row-major throughout):
 from __future__ import annotations
 
 import math
-import types
-from typing import Any, NamedTuple
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
+import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 from numba.core import cgutils
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
@@ -104,33 +107,108 @@ SINGULAR_TOL = 1e-10
 JIT = {"cache": True, "error_model": "numpy"}
 
 
-class DriverPair(NamedTuple):
-    """A batch driver compiled serial and parallel, and the batch size from which the parallel one pays."""
-
-    serial: Any
-    parallel: Any
-    parallel_min: int
+def _default_threads() -> int:
+    """Threads of the batch drivers by default: ``NUMBA_NUM_THREADS`` (numba's default: the CPUs available)."""
+    return max(1, int(numba.config.NUMBA_NUM_THREADS))
 
 
-def make_parallel_pair(py_func, parallel_min):  # type: ignore[no-untyped-def]
-    """Compile a batch driver twice: serial (small batches) and parallel.
+_THREADS = _default_threads()
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+_LOCAL = threading.local()
 
-    The driver's loop over workers uses ``prange``; the serial copy runs it
-    as a plain loop.  The copies get distinct qualified names so that numba's
-    on-disk cache keeps them apart.  ``parallel_min``: the batch size from
-    which :func:`pick` takes the parallel copy (where it beats the serial one
-    by a margin, measured on 2 cores: starting the threads costs a few us).
+
+def set_threads(n: int, *, this_thread: bool = False) -> None:
+    """Set the number of threads the batch drivers run on (1: the calling thread only).
+
+    Parameters
+    ----------
+    n : int
+        Threads, ``1 <= n <= 256``.  The default is ``NUMBA_NUM_THREADS``
+        (the number of CPUs available).
+    this_thread : bool
+        Only for the drivers called from the calling thread (as numba's
+        ``set_num_threads``); the executors' workers use it, so that tasks
+        run in threads of a Dask worker get one driver thread each.
     """
-    serial_f = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__ + "_serial")
-    serial_f.__qualname__ = py_func.__qualname__ + "_serial"
-    par_f = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__ + "_parallel")
-    par_f.__qualname__ = py_func.__qualname__ + "_parallel"
-    return DriverPair(njit(**JIT)(serial_f), njit(parallel=True, **JIT)(par_f), parallel_min)
+    global _THREADS
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= int(n) <= 256:
+        raise ValueError(f"threads = {n!r}: must be an integer in [1, 256]")
+    if this_thread:
+        _LOCAL.threads = int(n)
+    else:
+        _THREADS = int(n)
 
 
-def pick(pair, n):  # type: ignore[no-untyped-def]
-    """The serial or the parallel compiled driver of a pair, by batch size."""
-    return pair.parallel if n >= pair.parallel_min else pair.serial
+def get_threads() -> int:
+    """Number of threads the batch drivers called from this thread run on (see :func:`set_threads`)."""
+    return int(getattr(_LOCAL, "threads", _THREADS))
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=255, thread_name_prefix="stewart-uq")
+        return _POOL
+
+
+def _reset_pool_after_fork() -> None:  # a forked child has none of the parent's threads
+    global _POOL, _POOL_LOCK
+    _POOL = None
+    _POOL_LOCK = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_reset_pool_after_fork)
+
+
+class Driver:
+    """A batch driver, compiled once (serial, GIL released) and run on one or several threads.
+
+    ``py_func(*args, counter)`` is a worker: it takes chunks of the batch by
+    :func:`fetch_add` on the shared int64 ``counter`` until none is left.
+    :meth:`serial` runs one worker on the calling thread; :meth:`parallel`
+    runs :func:`get_threads` workers at once (the calling thread and pool
+    threads), which balance the load dynamically: a thread slowed down by
+    other processes takes fewer chunks.  Each sample is computed the same
+    way whichever thread takes it, so both give the same bits.
+
+    Python threads rather than numba's ``parallel=True``: the parallel copy
+    of a driver costs seconds of extra compilation (its gufunc wrapper and
+    threading layer), which dominated a first run; starting the workers
+    costs ~20-50 us instead of ~4 us, hence the larger ``parallel_min``.
+
+    ``parallel_min``: the batch size from which :func:`pick` takes the
+    parallel run (where it beats the serial one by a margin, on 2 cores).
+    """
+
+    def __init__(self, py_func: Any, parallel_min: int) -> None:
+        self.jit = njit(nogil=True, **JIT)(py_func)
+        self.parallel_min = parallel_min
+
+    def serial(self, *args: Any) -> None:
+        """Run the driver on the calling thread."""
+        self.jit(*args, np.zeros(1, dtype=np.int64))
+
+    def parallel(self, *args: Any) -> None:
+        """Run the driver on :func:`get_threads` threads sharing its work counter."""
+        nt = get_threads()
+        counter = np.zeros(1, dtype=np.int64)
+        if nt <= 1:
+            self.jit(*args, counter)
+            return
+        futures = [_pool().submit(self.jit, *args, counter) for _ in range(nt - 1)]
+        try:
+            self.jit(*args, counter)
+        finally:
+            for fut in futures:
+                fut.result()
+
+
+def pick(driver: Driver, n: int) -> Any:
+    """The serial or the parallel run of a driver, by batch size ``n``."""
+    return driver.parallel if n >= driver.parallel_min and get_threads() > 1 else driver.serial
 
 
 @intrinsic
@@ -146,24 +224,6 @@ def fetch_add(typingctx, counter):  # type: ignore[no-untyped-def]
         return builder.atomic_rmw("add", ptr, context.get_constant(nbtypes.int64, 1), "seq_cst")
 
     return nbtypes.int64(counter), codegen
-
-
-#: Most workers a driver starts (at least the number of threads).
-MAX_WORKERS = 64
-
-
-@njit(inline="always", **JIT)
-def n_workers(nchunk):  # type: ignore[no-untyped-def]
-    """Workers of a driver: ``min(nchunk, MAX_WORKERS)``.
-
-    The drivers hand out chunks dynamically (:func:`fetch_add` on a shared
-    counter) rather than splitting the batch evenly up front (numba's OpenMP
-    layer schedules a ``prange`` statically), so a thread that is slowed down
-    by other processes on the machine takes fewer chunks.  A worker that
-    finds no chunk left exits at once; the first one on each thread does the
-    work.
-    """
-    return min(nchunk, MAX_WORKERS)
 
 
 # ----------------------------------------------------------------------------- buffer layouts
@@ -314,7 +374,7 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
-def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
+def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
 
     Returns false (per sample) when the matrix is (near) singular: a zero
@@ -333,6 +393,12 @@ def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     ok = mand(ok, _lu_step(wk, o, opiv, 4, scale))
     ok = mand(ok, _lu_step(wk, o, opiv, 5, scale))
     return ok
+
+
+@njit(inline="always", **JIT)
+def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
+    """Call :func:`_lu_factor6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    return _lu_factor6(wk, np.int64(o), np.int64(opiv))
 
 
 @njit(inline="always", **JIT)
@@ -380,7 +446,7 @@ def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
-def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
+def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
     """Solve ``A x = b`` for symmetric positive definite 6x6 ``A``.
 
     ``A`` at ``oA`` (lower triangle read), its Cholesky factor written at
@@ -412,6 +478,12 @@ def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
             acc -= ld(wk, oC + 6 * k + i) * ld(wk, ox + k)
         st(wk, ox + i, acc / ld(wk, oC + 7 * i))
     return ok
+
+
+@njit(inline="always", **JIT)
+def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Call :func:`_chol_solve6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    return _chol_solve6(wk, np.int64(oA), np.int64(oC), np.int64(ob), np.int64(ox))
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -461,7 +533,7 @@ def jac(wk, ol, oJ):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
-def leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
+def _leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
     """Leg rates ``ldot_i`` (6 at ``old``) and leg angular velocities ``w_i`` (6 x 3 at ``owl``)."""
     v0, v1, v2 = ld(wk, ov), ld(wk, ov + 1), ld(wk, ov + 2)
     w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
@@ -482,8 +554,14 @@ def leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
         st(wk, owl + 3 * i + 2, (sx * vy - sy * vx) * il)
 
 
+@njit(inline="always", **JIT)
+def leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
+    """Call :func:`_leg_rates` with its offsets typed int64 (one compiled kernel for every call site)."""
+    return _leg_rates(wk, np.int64(ol), np.int64(ov), np.int64(ow), np.int64(old), np.int64(owl))
+
+
 @njit(**JIT)
-def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no-untyped-def]
+def _leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no-untyped-def]
     """:func:`leg_rates` plus accelerations ``lddot_i`` (6 at ``oldd``) and leg angular accelerations (6 x 3)."""
     leg_rates(wk, ol, ov, ow, old, owl)
     w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
@@ -517,9 +595,16 @@ def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no
         st(wk, odwl + 3 * i + 2, ((sx * ay - sy * ax) - 2.0 * ldi * wz) * il)
 
 
+@njit(inline="always", **JIT)
+def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no-untyped-def]
+    """Call :func:`_leg_accel` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    return _leg_accel(wk, i8(ol), i8(ov), i8(ow), i8(oa), i8(odw), i8(old), i8(owl), i8(oldd), i8(odwl))
+
+
 # ----------------------------------------------------------------------------- dynamics
 @njit(**JIT)
-def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
+def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
     """Mass matrix ``M`` (6x6 at ``oM``), bias ``eta``, ``u`` and leg rates ``ldot`` (6 each).
 
     Requires the leg block :func:`legs` (at ``ol``) at the same pose.  With
@@ -698,6 +783,13 @@ def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore
 
 
 @njit(inline="always", **JIT)
+def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
+    """Call :func:`_model_terms` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    return _model_terms(pk, i8(opk), wk, i8(oR), i8(ov), i8(ow), i8(ol), i8(oM), i8(oeta), i8(ou), i8(old))
+
+
+@njit(inline="always", **JIT)
 def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
     """Right-hand side ``J f - eta`` (6 at ``orhs``) of the forward dynamics ``M [a; dw] = J f - eta``."""
     r0 = -ld(wk, oeta)
@@ -729,7 +821,7 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
-def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ignore[no-untyped-def]
+def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ignore[no-untyped-def]
     """Newton-Raphson forward kinematics of the leg lengths at ``oq``, in place on the pose (``opos``, ``oR``).
 
     Iterates ``J^T dx = q - l(x)``, ``p += dx[:3]``, ``R = exp([dx[3:]]x) R``
@@ -822,10 +914,17 @@ def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ign
         it = select(going, it + 1.0, it)
 
 
+@njit(inline="always", **JIT)
+def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ignore[no-untyped-def]
+    """Call :func:`_fk_newton` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    return _fk_newton(pk, i8(opk), wk, i8(oq), i8(opos), i8(oR), i8(ow), tol, i8(max_iter), alive)
+
+
 # ----------------------------------------------------------------------------- batch drivers
 # Each driver takes C-contiguous arrays with a leading sample axis of length n
 # (pk has n rows or one shared row), views them flat, and hands out NCHUNK
-# chunks of samples to its workers (prange in the parallel copy).  A worker
+# chunks of samples to its workers (threads sharing ``counter``).  A worker
 # has one work buffer (layout D_*): each sample's inputs are copied in, the
 # kernels run on the buffer, and the outputs are copied out.
 D_P = 0  # position p (3)
@@ -857,7 +956,7 @@ def _copy(src, osrc, dst, odst, m):  # type: ignore[no-untyped-def]
         dst[odst + k] = src[osrc + k]
 
 
-def _leg_lengths_batch(pk, pos, R, out):  # type: ignore[no-untyped-def]
+def _leg_lengths_batch(pk, pos, R, out, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -865,21 +964,19 @@ def _leg_lengths_batch(pk, pos, R, out):  # type: ignore[no-untyped-def]
     Rf = R.reshape(R.size)
     outf = out.reshape(out.size)
     nchunk = min(n, NCHUNK)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nchunk)):
-        c = fetch_add(counter)
-        if c < nchunk:
-            wk = np.empty(D_SIZE)
-            while c < nchunk:
-                for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                    _copy(posf, 3 * i, wk, D_P, 3)
-                    _copy(Rf, 9 * i, wk, D_R, 9)
-                    legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                    _copy(wk, D_LEG + LEG_L, outf, 6 * i, 6)
-                c = fetch_add(counter)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _copy(posf, 3 * i, wk, D_P, 3)
+                _copy(Rf, 9 * i, wk, D_R, 9)
+                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
+                _copy(wk, D_LEG + LEG_L, outf, 6 * i, 6)
+            c = fetch_add(counter)
 
 
-def _jacobian_batch(pk, pos, R, out):  # type: ignore[no-untyped-def]
+def _jacobian_batch(pk, pos, R, out, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -887,22 +984,20 @@ def _jacobian_batch(pk, pos, R, out):  # type: ignore[no-untyped-def]
     Rf = R.reshape(R.size)
     outf = out.reshape(out.size)
     nchunk = min(n, NCHUNK)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nchunk)):
-        c = fetch_add(counter)
-        if c < nchunk:
-            wk = np.empty(D_SIZE)
-            while c < nchunk:
-                for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                    _copy(posf, 3 * i, wk, D_P, 3)
-                    _copy(Rf, 9 * i, wk, D_R, 9)
-                    legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                    jac(wk, D_LEG, D_LU)
-                    _copy(wk, D_LU, outf, 36 * i, 36)
-                c = fetch_add(counter)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _copy(posf, 3 * i, wk, D_P, 3)
+                _copy(Rf, 9 * i, wk, D_R, 9)
+                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
+                jac(wk, D_LEG, D_LU)
+                _copy(wk, D_LU, outf, 36 * i, 36)
+            c = fetch_add(counter)
 
 
-def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl):  # type: ignore[no-untyped-def]
+def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -917,29 +1012,27 @@ def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl):  # 
     lddf = ldd.reshape(ldd.size)
     dwlf = dwl.reshape(dwl.size)
     nchunk = min(n, NCHUNK)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nchunk)):
-        c = fetch_add(counter)
-        if c < nchunk:
-            wk = np.empty(D_SIZE)
-            while c < nchunk:
-                for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                    _copy(posf, 3 * i, wk, D_P, 3)
-                    _copy(Rf, 9 * i, wk, D_R, 9)
-                    _copy(vf, 3 * i, wk, D_V, 3)
-                    _copy(wf, 3 * i, wk, D_W, 3)
-                    legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                    if with_acc:
-                        _copy(af, 3 * i, wk, D_ACC, 3)
-                        _copy(dwf, 3 * i, wk, D_ACC + 3, 3)
-                        leg_accel(wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_DWL)
-                        _copy(wk, D_LDD, lddf, 6 * i, 6)
-                        _copy(wk, D_DWL, dwlf, 18 * i, 18)
-                    else:
-                        leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
-                    _copy(wk, D_LD, ldf, 6 * i, 6)
-                    _copy(wk, D_WL, wlf, 18 * i, 18)
-                c = fetch_add(counter)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _copy(posf, 3 * i, wk, D_P, 3)
+                _copy(Rf, 9 * i, wk, D_R, 9)
+                _copy(vf, 3 * i, wk, D_V, 3)
+                _copy(wf, 3 * i, wk, D_W, 3)
+                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
+                if with_acc:
+                    _copy(af, 3 * i, wk, D_ACC, 3)
+                    _copy(dwf, 3 * i, wk, D_ACC + 3, 3)
+                    leg_accel(wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_DWL)
+                    _copy(wk, D_LDD, lddf, 6 * i, 6)
+                    _copy(wk, D_DWL, dwlf, 18 * i, 18)
+                else:
+                    leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
+                _copy(wk, D_LD, ldf, 6 * i, 6)
+                _copy(wk, D_WL, wlf, 18 * i, 18)
+            c = fetch_add(counter)
 
 
 @njit(inline="always", **JIT)
@@ -950,7 +1043,7 @@ def _load_state(posf, Rf, vf, wf, i, wk):  # type: ignore[no-untyped-def]
     _copy(wf, 3 * i, wk, D_W, 3)
 
 
-def _model_terms_batch(pk, pos, R, v, w, Mout, eta, u, Jout):  # type: ignore[no-untyped-def]
+def _model_terms_batch(pk, pos, R, v, w, Mout, eta, u, Jout, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -963,25 +1056,23 @@ def _model_terms_batch(pk, pos, R, v, w, Mout, eta, u, Jout):  # type: ignore[no
     uf = u.reshape(u.size)
     Jf = Jout.reshape(Jout.size)
     nchunk = min(n, NCHUNK)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nchunk)):
-        c = fetch_add(counter)
-        if c < nchunk:
-            wk = np.empty(D_SIZE)
-            while c < nchunk:
-                for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                    _load_state(posf, Rf, vf, wf, i, wk)
-                    legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                    model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                    jac(wk, D_LEG, D_LU)
-                    _copy(wk, D_LU, Jf, 36 * i, 36)
-                    _copy(wk, D_M, Mf, 36 * i, 36)
-                    _copy(wk, D_ETA, etaf, 6 * i, 6)
-                    _copy(wk, D_U, uf, 6 * i, 6)
-                c = fetch_add(counter)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _load_state(posf, Rf, vf, wf, i, wk)
+                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
+                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                jac(wk, D_LEG, D_LU)
+                _copy(wk, D_LU, Jf, 36 * i, 36)
+                _copy(wk, D_M, Mf, 36 * i, 36)
+                _copy(wk, D_ETA, etaf, 6 * i, 6)
+                _copy(wk, D_U, uf, 6 * i, 6)
+            c = fetch_add(counter)
 
 
-def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status):  # type: ignore[no-untyped-def]
+def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -992,31 +1083,29 @@ def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status):  # type: ignore[n
     accf = acc.reshape(acc.size)
     ff = f.reshape(f.size)
     nchunk = min(n, NCHUNK)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nchunk)):
-        c = fetch_add(counter)
-        if c < nchunk:
-            wk = np.empty(D_SIZE)
-            while c < nchunk:
-                for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                    _load_state(posf, Rf, vf, wf, i, wk)
-                    _copy(accf, 6 * i, wk, D_ACC, 6)
-                    legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                    model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                    for r in range(6):  # M [a; dw] + eta
-                        acc_r = wk[D_ETA + r]
-                        for k in range(6):
-                            acc_r += wk[D_M + 6 * r + k] * wk[D_ACC + k]
-                        wk[D_RHS + r] = acc_r
-                    jac(wk, D_LEG, D_LU)
-                    ok = lu_factor6(wk, D_LU, D_PIV)
-                    lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
-                    _copy(wk, D_X, ff, 6 * i, 6)
-                    status[i] = OK if ok else SINGULAR
-                c = fetch_add(counter)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _load_state(posf, Rf, vf, wf, i, wk)
+                _copy(accf, 6 * i, wk, D_ACC, 6)
+                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
+                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                for r in range(6):  # M [a; dw] + eta
+                    acc_r = wk[D_ETA + r]
+                    for k in range(6):
+                        acc_r += wk[D_M + 6 * r + k] * wk[D_ACC + k]
+                    wk[D_RHS + r] = acc_r
+                jac(wk, D_LEG, D_LU)
+                ok = lu_factor6(wk, D_LU, D_PIV)
+                lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
+                _copy(wk, D_X, ff, 6 * i, 6)
+                status[i] = OK if ok else SINGULAR
+            c = fetch_add(counter)
 
 
-def _forward_dynamics_batch(pk, pos, R, v, w, f, acc, status):  # type: ignore[no-untyped-def]
+def _forward_dynamics_batch(pk, pos, R, v, w, f, acc, status, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -1027,25 +1116,23 @@ def _forward_dynamics_batch(pk, pos, R, v, w, f, acc, status):  # type: ignore[n
     ff = f.reshape(f.size)
     accf = acc.reshape(acc.size)
     nchunk = min(n, NCHUNK)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nchunk)):
-        c = fetch_add(counter)
-        if c < nchunk:
-            wk = np.empty(D_SIZE)
-            while c < nchunk:
-                for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                    _load_state(posf, Rf, vf, wf, i, wk)
-                    _copy(ff, 6 * i, wk, D_F, 6)
-                    legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                    model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                    fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
-                    ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
-                    _copy(wk, D_X, accf, 6 * i, 6)
-                    status[i] = OK if ok else SINGULAR
-                c = fetch_add(counter)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _load_state(posf, Rf, vf, wf, i, wk)
+                _copy(ff, 6 * i, wk, D_F, 6)
+                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
+                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
+                ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
+                _copy(wk, D_X, accf, 6 * i, 6)
+                status[i] = OK if ok else SINGULAR
+            c = fetch_add(counter)
 
 
-def _fk_batch(pk, q, pos, R, tol, max_iter, status, iters, resid):  # type: ignore[no-untyped-def]
+def _fk_batch(pk, q, pos, R, tol, max_iter, status, iters, resid, counter):  # type: ignore[no-untyped-def]
     n = q.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -1053,23 +1140,21 @@ def _fk_batch(pk, q, pos, R, tol, max_iter, status, iters, resid):  # type: igno
     posf = pos.reshape(pos.size)
     Rf = R.reshape(R.size)
     nchunk = min(n, NCHUNK)
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nchunk)):
-        c = fetch_add(counter)
-        if c < nchunk:
-            wk = np.empty(D_SIZE)
-            while c < nchunk:
-                for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                    _copy(qf, 6 * i, wk, D_Q, 6)
-                    _copy(posf, 3 * i, wk, D_P, 3)
-                    _copy(Rf, 9 * i, wk, D_R, 9)
-                    st_, it, res = fk_newton(pkf, i * pks, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, True)
-                    _copy(wk, D_P, posf, 3 * i, 3)
-                    _copy(wk, D_R, Rf, 9 * i, 9)
-                    status[i] = int(st_)
-                    iters[i] = int(it)
-                    resid[i] = res
-                c = fetch_add(counter)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _copy(qf, 6 * i, wk, D_Q, 6)
+                _copy(posf, 3 * i, wk, D_P, 3)
+                _copy(Rf, 9 * i, wk, D_R, 9)
+                st_, it, res = fk_newton(pkf, i * pks, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, True)
+                _copy(wk, D_P, posf, 3 * i, 3)
+                _copy(wk, D_R, Rf, 9 * i, 9)
+                status[i] = int(st_)
+                iters[i] = int(it)
+                resid[i] = res
+            c = fetch_add(counter)
 
 
 # SIMD block drivers: LANES samples per kernel call, one column of a (D_SIZE, LANES)
@@ -1099,7 +1184,7 @@ def _store_block(wk, o, m, out, n, b, ok, status):  # type: ignore[no-untyped-de
             status[i] = OK if lane(select(ok, 1.0, 0.0), l) != 0.0 else SINGULAR
 
 
-def _inverse_dynamics_blocks(pk, pos, R, v, w, acc, f, status):  # type: ignore[no-untyped-def]
+def _inverse_dynamics_blocks(pk, pos, R, v, w, acc, f, status, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -1110,33 +1195,31 @@ def _inverse_dynamics_blocks(pk, pos, R, v, w, acc, f, status):  # type: ignore[
     accf = acc.reshape(acc.size)
     ff = f.reshape(f.size)
     nblk = (n + LANES - 1) // LANES
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nblk)):
-        b = fetch_add(counter)
-        if b < nblk:
-            wk = np.empty((D_SIZE, LANES))
-            pkb = np.empty((PACK_SIZE, LANES))
-            while b < nblk:
-                _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
-                for l in range(LANES):
-                    i = min(b * LANES + l, n - 1)
-                    for k in range(6):
-                        wk[D_ACC + k, l] = accf[6 * i + k]
-                legs(pkb, 0, wk, D_P, D_R, D_LEG)
-                model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                for r in range(6):  # M [a; dw] + eta
-                    acc_r = ld(wk, D_ETA + r)
-                    for k in range(6):
-                        acc_r += ld(wk, D_M + 6 * r + k) * ld(wk, D_ACC + k)
-                    st(wk, D_RHS + r, acc_r)
-                jac(wk, D_LEG, D_LU)
-                ok = lu_factor6(wk, D_LU, D_PIV)
-                lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
-                _store_block(wk, D_X, 6, ff, n, b, ok, status)
-                b = fetch_add(counter)
+    b = fetch_add(counter)
+    if b < nblk:
+        wk = np.empty((D_SIZE, LANES))
+        pkb = np.empty((PACK_SIZE, LANES))
+        while b < nblk:
+            _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
+            for l in range(LANES):
+                i = min(b * LANES + l, n - 1)
+                for k in range(6):
+                    wk[D_ACC + k, l] = accf[6 * i + k]
+            legs(pkb, 0, wk, D_P, D_R, D_LEG)
+            model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+            for r in range(6):  # M [a; dw] + eta
+                acc_r = ld(wk, D_ETA + r)
+                for k in range(6):
+                    acc_r += ld(wk, D_M + 6 * r + k) * ld(wk, D_ACC + k)
+                st(wk, D_RHS + r, acc_r)
+            jac(wk, D_LEG, D_LU)
+            ok = lu_factor6(wk, D_LU, D_PIV)
+            lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
+            _store_block(wk, D_X, 6, ff, n, b, ok, status)
+            b = fetch_add(counter)
 
 
-def _forward_dynamics_blocks(pk, pos, R, v, w, f, acc, status):  # type: ignore[no-untyped-def]
+def _forward_dynamics_blocks(pk, pos, R, v, w, f, acc, status, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf = pk.reshape(pk.size)
@@ -1147,24 +1230,61 @@ def _forward_dynamics_blocks(pk, pos, R, v, w, f, acc, status):  # type: ignore[
     ff = f.reshape(f.size)
     accf = acc.reshape(acc.size)
     nblk = (n + LANES - 1) // LANES
-    counter = np.zeros(1, dtype=np.int64)
-    for _ in prange(n_workers(nblk)):
-        b = fetch_add(counter)
-        if b < nblk:
-            wk = np.empty((D_SIZE, LANES))
-            pkb = np.empty((PACK_SIZE, LANES))
-            while b < nblk:
-                _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
-                for l in range(LANES):
-                    i = min(b * LANES + l, n - 1)
-                    for k in range(6):
-                        wk[D_F + k, l] = ff[6 * i + k]
-                legs(pkb, 0, wk, D_P, D_R, D_LEG)
-                model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
-                ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
-                _store_block(wk, D_X, 6, accf, n, b, ok, status)
-                b = fetch_add(counter)
+    b = fetch_add(counter)
+    if b < nblk:
+        wk = np.empty((D_SIZE, LANES))
+        pkb = np.empty((PACK_SIZE, LANES))
+        while b < nblk:
+            _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
+            for l in range(LANES):
+                i = min(b * LANES + l, n - 1)
+                for k in range(6):
+                    wk[D_F + k, l] = ff[6 * i + k]
+            legs(pkb, 0, wk, D_P, D_R, D_LEG)
+            model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+            fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
+            ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
+            _store_block(wk, D_X, 6, accf, n, b, ok, status)
+            b = fetch_add(counter)
+
+
+def _fk_blocks(pk, q, pos, R, tol, max_iter, status, iters, resid, counter):  # type: ignore[no-untyped-def]
+    n = q.shape[0]
+    pks = PACK_SIZE if pk.shape[0] > 1 else 0
+    pkf = pk.reshape(pk.size)
+    qf = q.reshape(q.size)
+    posf = pos.reshape(pos.size)
+    Rf = R.reshape(R.size)
+    nblk = (n + LANES - 1) // LANES
+    b = fetch_add(counter)
+    if b < nblk:
+        wk = np.empty((D_SIZE, LANES))
+        pkb = np.empty((PACK_SIZE, LANES))
+        while b < nblk:
+            for l in range(LANES):
+                i = min(b * LANES + l, n - 1)
+                for k in range(PACK_SIZE):
+                    pkb[k, l] = pkf[i * pks + k]
+                for k in range(6):
+                    wk[D_Q + k, l] = qf[6 * i + k]
+                for k in range(3):
+                    wk[D_P + k, l] = posf[3 * i + k]
+                for k in range(9):
+                    wk[D_R + k, l] = Rf[9 * i + k]
+            # every lane solved (the padding lanes repeat the last sample): the same call, with the
+            # same argument types, as the controller's in the closed loop, so one compiled kernel serves both
+            st_, it, res = fk_newton(pkb, 0, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, like(wk, 0.0) == 0.0)
+            for l in range(LANES):
+                i = b * LANES + l
+                if i < n:
+                    for k in range(3):
+                        posf[3 * i + k] = wk[D_P + k, l]
+                    for k in range(9):
+                        Rf[9 * i + k] = wk[D_R + k, l]
+                    status[i] = int(lane(st_, l))
+                    iters[i] = int(lane(it, l))
+                    resid[i] = lane(res, l)
+            b = fetch_add(counter)
 
 
 @njit(**JIT)
@@ -1179,19 +1299,20 @@ def rot_to_quat_batch(R, q):  # type: ignore[no-untyped-def]
 # parallel_min from serial/parallel timings on 2 cores (parallel start-up ~3-4 us): the
 # parallel copy wins from ~16 evaluations of the dynamics and the forward kinematics
 # (0.5-0.7 us each) and ~64 of the cheap kinematics (0.1 us); twice that for margin.
-leg_lengths_batch = make_parallel_pair(_leg_lengths_batch, 128)
-jacobian_batch = make_parallel_pair(_jacobian_batch, 128)
-leg_motion_batch = make_parallel_pair(_leg_motion_batch, 64)
-model_terms_batch = make_parallel_pair(_model_terms_batch, 32)
-inverse_dynamics_batch = make_parallel_pair(_inverse_dynamics_batch, 32)
-forward_dynamics_batch = make_parallel_pair(_forward_dynamics_batch, 32)
-fk_batch = make_parallel_pair(_fk_batch, 32)
+leg_lengths_batch = Driver(_leg_lengths_batch, 128)
+jacobian_batch = Driver(_jacobian_batch, 128)
+leg_motion_batch = Driver(_leg_motion_batch, 64)
+model_terms_batch = Driver(_model_terms_batch, 32)
+inverse_dynamics_batch = Driver(_inverse_dynamics_batch, 32)
+forward_dynamics_batch = Driver(_forward_dynamics_batch, 32)
+fk_batch = Driver(_fk_batch, 32)
+fk_blocks = Driver(_fk_blocks, 32)
 
-inverse_dynamics_blocks = make_parallel_pair(_inverse_dynamics_blocks, 32)
-forward_dynamics_blocks = make_parallel_pair(_forward_dynamics_blocks, 32)
+inverse_dynamics_blocks = Driver(_inverse_dynamics_blocks, 32)
+forward_dynamics_blocks = Driver(_forward_dynamics_blocks, 32)
 
 #: Batches at least this large go to the SIMD block drivers (``*_blocks``).
 BLOCK_MIN = 16
 
-#: Default batch size from which drivers run in parallel (see ``DriverPair.parallel_min``).
+#: Default batch size from which drivers run in parallel (see ``Driver.parallel_min``).
 PARALLEL_MIN = 32

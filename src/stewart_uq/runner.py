@@ -9,7 +9,7 @@ whole design, before the study is split.
 Executors (all with the same small interface, :class:`Executor`):
 
 - :class:`SerialExecutor`: in this process (numba may still use all cores).
-- :class:`ProcessExecutor`: a local process pool (one numba thread each).
+- :class:`ProcessExecutor`: a local process pool (one driver thread each).
 - :class:`DaskExecutor`: ``dask.distributed``; a local cluster, or an existing
   one given by its scheduler address.
 
@@ -103,13 +103,10 @@ class SerialExecutor:
 
 
 def _worker_init() -> None:
-    # one numba thread per worker process: the pool provides the parallelism
-    try:
-        import numba
+    # one driver thread per worker (process or Dask task thread): the executor provides the parallelism
+    from . import _kernels
 
-        numba.set_num_threads(1)
-    except Exception:  # pragma: no cover
-        pass
+    _kernels.set_threads(1, this_thread=True)
 
 
 def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
