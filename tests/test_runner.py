@@ -24,6 +24,7 @@ from stewart_uq.runner import (
     ProcessExecutor,
     SerialExecutor,
     Task,
+    ThreadExecutor,
     chunk_ranges,
     config_hash,
     make_executor,
@@ -289,16 +290,38 @@ def test_chunk_ranges() -> None:
 
 # ----------------------------------------------------------------------------- executors
 def test_make_executor_names_and_errors() -> None:
-    # The three executor names; anything else, or a worker count < 1, is a clear ValueError.
+    # The four executor names; anything else, or a worker count < 1, is a clear ValueError.
     assert isinstance(make_executor("serial"), SerialExecutor)
     ex = make_executor("processes", workers=2)
     assert isinstance(ex, ProcessExecutor) and ex.workers == 2 and ex.name == "processes"
     ex.close()  # never started: nothing to release
-    with pytest.raises(ValueError, match="'serial', 'processes', 'dask'"):
-        make_executor("threads")
+    ex = make_executor("threads", workers=3)
+    assert isinstance(ex, ThreadExecutor) and ex.workers == 3 and ex.name == "threads"
+    ex.close()
+    with pytest.raises(ValueError, match="'serial', 'threads', 'processes', 'dask'"):
+        make_executor("thread")
     for bad in (0, -1):
         with pytest.raises(ValueError, match="workers"):
             make_executor("processes", workers=bad)
+        with pytest.raises(ValueError, match="workers"):
+            make_executor("threads", workers=bad)
+
+
+def test_thread_executor_runs_each_task_on_one_driver_thread() -> None:
+    # The pool's threads limit the drivers to one thread each (the pool provides the parallelism), while
+    # the calling thread keeps its own setting; results come back for every task (reference: _fn).
+    from stewart_uq import _kernels
+
+    ex = make_executor("threads", workers=2)
+    try:
+        got = {t.key: r for t, r in ex.run(_threads, _tasks(5))}
+        assert sorted(got) == sorted(t.key for t in _tasks(5))
+        assert all(int(r["n"][0]) == 1 for r in got.values())
+        for t, r in ex.run(_fn, _tasks(3, x=0.5)):
+            _assert_same(r, _fn(t.payload))
+    finally:
+        ex.close()
+    assert _kernels.get_threads() == _kernels._THREADS
 
 
 def _threads(_payload: object) -> dict[str, np.ndarray]:

@@ -107,6 +107,13 @@ def test_mc_processes_two_workers(mc_reference, processes) -> None:  # type: ign
     assert_datasets_identical(res.dataset, mc_reference)
 
 
+def test_mc_threads_two_workers(mc_reference) -> None:  # type: ignore[no-untyped-def]
+    # A pool of 2 threads of this process (one driver thread each, chunks finishing out of order).
+    res = monte_carlo(MC.replace(chunk_size=5), executor="threads")
+    assert res.dataset.attrs["executor"] == "threads"
+    assert_datasets_identical(res.dataset, mc_reference)
+
+
 def test_mc_dask_local_cluster_two_workers(mc_reference, dask_cluster) -> None:  # type: ignore[no-untyped-def]
     # A dask.distributed LocalCluster with 2 workers gives the serial numbers (issue 7, item 5).
     res = monte_carlo(MC.replace(chunk_size=3), executor=dask_cluster)
@@ -130,12 +137,12 @@ def sens_reference():  # type: ignore[no-untyped-def]
     return robot_sensitivity(SENS).to_xarray()
 
 
-@pytest.mark.parametrize("where", ["serial", "processes", "dask"])
+@pytest.mark.parametrize("where", ["serial", "threads", "processes", "dask"])
 def test_sensitivity_identical_across_executors(sens_reference, where, request) -> None:  # type: ignore[no-untyped-def]
     # Sobol first-order and total indices, their bootstrap intervals, their convergence and every
     # run's outputs: identical with 7 runs per chunk on each executor (reference: one chunk, serial).
-    executor = {"serial": None, "processes": "processes", "dask": "dask_cluster"}[where]
-    if executor is not None:
+    executor = {"serial": None, "threads": "threads", "processes": "processes", "dask": "dask_cluster"}[where]
+    if executor not in (None, "threads"):
         executor = request.getfixturevalue(executor)
     res = robot_sensitivity(SENS.replace(chunk_size=7), executor=executor)
     assert res.attrs["chunks_computed"] == 6

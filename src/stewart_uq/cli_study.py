@@ -31,7 +31,7 @@ def executor_from(args: argparse.Namespace, study: StudyFile) -> Any:
     """Build the executor named by ``--executor`` / ``[run]``."""
     from .runner import make_executor
 
-    kind = pick(getattr(args, "executor", None), study.run, "executor", "serial")
+    kind = pick(getattr(args, "executor", None), study.run, "executor", "threads")
     workers = pick(getattr(args, "workers", None), study.run, "workers", None)
     scheduler = pick(getattr(args, "scheduler", None), study.run, "scheduler", None)
     return make_executor(kind, workers=workers, scheduler=scheduler)
@@ -201,7 +201,8 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default=None, help="TOML study file (see stewart_uq.config)")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--dt", type=float, default=None, help="RK4 step [s]")
-    p.add_argument("--executor", choices=["serial", "processes", "dask"], default=None)
+    p.add_argument("--executor", choices=["serial", "threads", "processes", "dask"], default=None,
+                   help="what runs the chunks (default: threads, one chunk per core)")
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://host:port)")
     p.add_argument("--chunk-size", dest="chunk_size", type=int, default=None, help="samples per chunk")

@@ -116,7 +116,7 @@ def reproduce(
     rs = tuple(cfg.rotation_speeds) if cfg.rotation_speeds is not None else tuple(
         rotation_speed_for(v, circle, rotation) for v in cs)
     own_ex = executor is None or isinstance(executor, str)
-    ex = make_executor(executor or "serial") if own_ex else executor
+    ex = make_executor(executor or "threads") if own_ex else executor
     results: dict[str, Any] = {}
     figures: dict[str, Path] = {}
     try:

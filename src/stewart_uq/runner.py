@@ -8,7 +8,10 @@ whole design, before the study is split.
 
 Executors (all with the same small interface, :class:`Executor`):
 
-- :class:`SerialExecutor`: in this process (numba may still use all cores).
+- :class:`SerialExecutor`: in this process, one chunk at a time (the kernels
+  still use all cores).
+- :class:`ThreadExecutor`: threads of this process, one chunk and one driver
+  thread each (the kernels release the GIL).
 - :class:`ProcessExecutor`: a local process pool (one driver thread each).
 - :class:`DaskExecutor`: ``dask.distributed``; a local cluster, or an existing
   one given by its scheduler address.
@@ -31,7 +34,7 @@ import sys
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -46,6 +49,7 @@ __all__ = [
     "ProcessExecutor",
     "SerialExecutor",
     "Task",
+    "ThreadExecutor",
     "config_hash",
     "make_executor",
     "run_tasks",
@@ -115,6 +119,53 @@ def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
     return fn(payload)
 
 
+def _run_on_pool(pool: Any, workers: int, fn: Callable[[Any], ChunkResult],
+                 tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    """Submit tasks to a ``concurrent.futures`` pool, at most 2 per worker in flight (bounded memory)."""
+    pending: dict[Future[ChunkResult], Task] = {}
+    it = iter(tasks)
+    for task in it:
+        pending[pool.submit(fn, task.payload)] = task
+        if len(pending) >= 2 * workers:
+            break
+    while pending:
+        done, _ = wait(pending, return_when=FIRST_COMPLETED)
+        for fut in done:
+            task = pending.pop(fut)
+            yield task, fut.result()
+            nxt = next(it, None)
+            if nxt is not None:
+                pending[pool.submit(fn, nxt.payload)] = nxt
+
+
+class ThreadExecutor:
+    """A pool of ``workers`` threads of this process, one driver thread each.
+
+    The compiled kernels release the GIL, so the workers simulate chunks in
+    parallel while the calling thread writes checkpoints and reduces results
+    (work that leaves a core idle with :class:`SerialExecutor`); no process
+    start-up, no pickling.  The default for ``workers`` is the number of
+    cores.
+    """
+
+    name = "threads"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = _check_workers(workers)
+        self._pool: ThreadPoolExecutor | None = None
+
+    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="stewart-uq-task",
+                                            initializer=_worker_init)
+        yield from _run_on_pool(self._pool, self.workers, fn, tasks)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
 class ProcessExecutor:
     """A local pool of ``workers`` processes (``concurrent.futures``)."""
 
@@ -130,21 +181,7 @@ class ProcessExecutor:
 
             ctx = mp.get_context("spawn" if sys.platform == "darwin" else "forkserver")
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init)
-        pending: dict[Future[ChunkResult], Task] = {}
-        it = iter(tasks)
-        # keep at most 2 tasks per worker in flight (bounded memory)
-        for task in it:
-            pending[self._pool.submit(fn, task.payload)] = task
-            if len(pending) >= 2 * self.workers:
-                break
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                task = pending.pop(fut)
-                yield task, fut.result()
-                nxt = next(it, None)
-                if nxt is not None:
-                    pending[self._pool.submit(fn, nxt.payload)] = nxt
+        yield from _run_on_pool(self._pool, self.workers, fn, tasks)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -217,14 +254,16 @@ def _check_workers(workers: int | None) -> int:
 
 
 def make_executor(kind: str = "serial", *, workers: int | None = None, scheduler: str | None = None) -> Any:
-    """Build an executor by name: ``"serial"``, ``"processes"`` or ``"dask"``."""
+    """Build an executor by name: ``"serial"``, ``"threads"``, ``"processes"`` or ``"dask"``."""
     if kind == "serial":
         return SerialExecutor()
+    if kind == "threads":
+        return ThreadExecutor(workers)
     if kind == "processes":
         return ProcessExecutor(workers)
     if kind == "dask":
         return DaskExecutor(scheduler, workers)
-    raise ValueError(f"executor = {kind!r} is not one of 'serial', 'processes', 'dask'")
+    raise ValueError(f"executor = {kind!r} is not one of 'serial', 'threads', 'processes', 'dask'")
 
 
 # ----------------------------------------------------------------------------- checkpoints
