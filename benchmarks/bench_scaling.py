@@ -4,8 +4,9 @@
                                        [--memory 500,2000,8000] [--md benchmarks/_scaling_section.md]
 
 Throughput: the circle at Vmax = 1 m/s (MODEL.md defaults, 0.79 s simulated per sample), ``--samples``
-samples, run serially (numba's own threads: the parallel driver from 64 samples per chunk) and on a
-local process pool of 1 and 2 workers (one numba thread each), for each chunk size; the pool is
+samples, run serially (one chunk at a time on the drivers' threads), on a pool of 2 threads (one chunk
+and one driver thread each) and on a local process pool of 1 and 2 workers (one driver thread each),
+for each chunk size; the pool is
 started and the kernels loaded before the clock starts.  The ``--repeat`` repeats go round-robin
 over all configurations (other jobs' load bursts spread over all of them); reported: the best and
 median wall time and the best throughput in simulated seconds per wall second.  Every run's RMSE
@@ -99,10 +100,11 @@ def throughput(samples: int, chunks: list[int], repeat: int, dask: bool) -> list
     import numpy as np
 
     from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
-    from stewart_uq.runner import ProcessExecutor, SerialExecutor
+    from stewart_uq.runner import ProcessExecutor, SerialExecutor, ThreadExecutor
 
     base = MonteCarloConfig(speeds=(1.0,), n_samples=samples, n_paths=0, seed=1)
     setups: list[tuple[str, int, object]] = [("serial", os.cpu_count() or 1, SerialExecutor()),
+                                             ("threads", 2, ThreadExecutor(2)),
                                              ("processes", 1, ProcessExecutor(1)),
                                              ("processes", 2, ProcessExecutor(2))]
     if dask:
@@ -173,9 +175,10 @@ def markdown(info: dict[str, str], cmd: str, tp: list[dict[str, object]], mem: l
              "(compare the best times).", ""]
     if tp:
         lines += [f"Monte Carlo, circle at Vmax = 1 m/s, {samples} samples (one speed, 0.79 s simulated each); "
-                  "throughput in simulated seconds per wall second.  *serial*: this process, numba's own "
-                  "threads (parallel driver from 64 samples per chunk); *processes*: a local pool, one "
-                  "numba thread per worker.  Repeats go round-robin over the configurations; best and median of "
+                  "throughput in simulated seconds per wall second.  *serial*: this process, one chunk at a "
+                  "time on the drivers' threads (parallel from 2 samples per chunk); *threads*: a pool of "
+                  "threads of this process, one chunk and one driver thread each; *processes*: a local pool, "
+                  "one driver thread per worker.  Repeats go round-robin over the configurations; best and median of "
                   "the repeats.  Every run's RMSE is identical to the bit.", "",
                   "| executor | workers | chunk size | chunks | best wall [s] | median [s] | runs/s | "
                   "sim-s / wall-s | other jobs' CPU, best run / mean [cores] |",

@@ -1314,5 +1314,9 @@ forward_dynamics_blocks = Driver(_forward_dynamics_blocks, 32)
 #: Batches at least this large go to the SIMD block drivers (``*_blocks``).
 BLOCK_MIN = 16
 
+#: Forward kinematics goes to SIMD blocks from this batch size: the closed loop's (``_closedloop.LANES_MIN``),
+#: so that a batched simulation's initial poses use the Newton kernel compiled for its controller.
+FK_BLOCK_MIN = 6
+
 #: Default batch size from which drivers run in parallel (see ``Driver.parallel_min``).
 PARALLEL_MIN = 32

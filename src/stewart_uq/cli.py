@@ -47,6 +47,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compile(args: argparse.Namespace) -> int:
+    from .warmup import warm_up
+
+    r = warm_up()
+    state = "compiled (cache was empty" + (", helper process" if r.helper else "") + ")" if r.cold else "loaded"
+    print(f"stewart-uq compile: kernels {state} in {r.wall_time:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``stewart-uq``."""
     parser = argparse.ArgumentParser(
@@ -57,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p_info = sub.add_parser("info", help="print the nominal robot")
     p_info.set_defaults(func=_cmd_info)
+    p_comp = sub.add_parser("compile", help="compile the kernels into numba's cache (what a first run does)")
+    p_comp.set_defaults(func=_cmd_compile)
     from . import _cli_study
 
     _cli_study.register(sub)

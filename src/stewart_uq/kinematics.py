@@ -273,7 +273,7 @@ def forward_kinematics(
     status = np.empty(n, dtype=np.int64)
     iters = np.empty(n, dtype=np.int64)
     resid = np.empty(n)
-    drv = K.fk_blocks if n >= K.BLOCK_MIN else K.fk_batch
+    drv = K.fk_blocks if n >= K.FK_BLOCK_MIN else K.fk_batch
     driver(drv, n)(pk, qf, pf, Rf, float(tol), int(max_iter), status, iters, resid)
     bad = status != K.OK
     if np.any(bad):

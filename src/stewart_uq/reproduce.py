@@ -103,6 +103,7 @@ def reproduce(
     from .report import claims_table, write_report
     from .runner import make_executor
     from .sensitivity import robot_sensitivity
+    from .warmup import warm_up
 
     cfg = ReproduceConfig() if config is None else config
     out = Path(out)
@@ -115,6 +116,10 @@ def reproduce(
     cs = tuple(cfg.circle_speeds)
     rs = tuple(cfg.rotation_speeds) if cfg.rotation_speeds is not None else tuple(
         rotation_speed_for(v, circle, rotation) for v in cs)
+    # compile (first run, on two cores) or load the kernels before the executor's workers need them
+    t0 = time.perf_counter()
+    warm_up()
+    timings["compile"] = time.perf_counter() - t0
     own_ex = executor is None or isinstance(executor, str)
     ex = make_executor(executor or "threads") if own_ex else executor
     results: dict[str, Any] = {}

@@ -1,0 +1,162 @@
+"""Compile the batched closed loop ahead of a study, on two cores when numba's cache is cold.
+
+numba compiles each kernel on its first use and keeps the machine code in its
+on-disk cache, so only a first run pays: about 30 s on one core for the
+kernels of a batched study (the rest of the machine idle).  :func:`warm_up`
+splits that work.  A helper process compiles the forward kinematics (the
+Newton solver and the LU factorisation, ~10 s) while this process compiles the
+reference kinematics and the dynamics terms (~10 s); then this process
+compiles the closed loop itself, which loads the helper's kernels from the
+cache instead of compiling them again.  On a warm cache it only loads (well
+under a second) and starts no helper.
+
+Each group compiles through the same calls a study makes, so the compiled
+signatures are the production ones; ``tests/test_warmup.py`` checks that after
+:func:`warm_up` on an empty cache a batched simulation compiles nothing.
+
+    python -m stewart_uq.warmup [GROUP]      # GROUP: fk, dynamics, loop (default: all, as warm_up)
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from . import _closedloop as CL
+from . import _kernels as K
+from ._lanes import LANES
+from .geometry import PACK_SIZE
+
+__all__ = ["WarmUp", "cache_is_cold", "warm_up"]
+
+#: Longest wait for the helper process [s] (beyond it this process compiles what is missing itself).
+HELPER_TIMEOUT = 300.0
+
+
+@dataclass(frozen=True)
+class WarmUp:
+    """What :func:`warm_up` did.
+
+    Attributes
+    ----------
+    cold : bool
+        The cache had no compiled closed loop at the start.
+    helper : bool
+        A helper process compiled part of the kernels.
+    helper_ok : bool
+        The helper finished without error (False if none ran).
+    wall_time : float
+        Wall time of :func:`warm_up` [s].
+    """
+
+    cold: bool
+    helper: bool
+    helper_ok: bool
+    wall_time: float
+
+
+def _cached_overloads(dispatcher: Any) -> int:
+    """Entries in a dispatcher's on-disk cache index (numba internals; -1 if they cannot be read)."""
+    try:
+        return len(dispatcher._cache._cache_file._load_index())
+    except Exception:  # another numba version, or caching unavailable
+        return -1
+
+
+def cache_is_cold() -> bool:
+    """Whether numba's cache holds no compiled batched closed loop (a first run would compile)."""
+    return _cached_overloads(CL.simulate_blocks.jit) == 0
+
+
+@njit(cache=True, error_model="numpy")
+def _dynamics_terms(pk, wk):  # type: ignore[no-untyped-def]
+    # the closed loop's calls of the model terms and the Cholesky solve, with its argument types
+    K.model_terms(pk, 0, wk, 0, 9, 12, 15, 57, 93, 99, 105)
+    K.chol_solve6(wk, 57, 111, 147, 153)
+
+
+def _plants(n: int) -> Any:
+    from .uncertainty import UncertaintyModel, sample
+
+    return sample(UncertaintyModel.paper(), n, seed=0).params
+
+
+def compile_group(name: str) -> None:
+    """Compile (or load) one group of kernels: ``"fk"``, ``"dynamics"`` or ``"loop"``."""
+    from .kinematics import forward_kinematics, home_pose, leg_lengths
+    from .simulate import DEFAULT_DT, _nominal, _prepare, simulate
+    from .trajectory import Circle
+
+    if name == "fk":
+        # SIMD forward kinematics (the plants' initial poses): Newton solver and LU factorisation
+        plants = _plants(K.FK_BLOCK_MIN)
+        p, R = home_pose(plants)
+        forward_kinematics(plants, np.asarray(leg_lengths(plants, p, R)))
+    elif name == "dynamics":
+        # reference and workspace check (leg lengths, Jacobian, leg motion), the dynamics terms
+        _prepare(Circle(vmax=1.0), _nominal(), DEFAULT_DT, 4, 2, True)
+        wk = np.zeros((256, LANES))
+        wk[0] = wk[4] = wk[8] = 1.0  # R = I
+        _dynamics_terms(np.zeros((PACK_SIZE, LANES)), wk)
+    elif name == "loop":
+        # the batched closed loop itself
+        simulate(Circle(vmax=1.0), _plants(LANES), t_end=2 * DEFAULT_DT, workspace_check=False)
+    else:
+        raise ValueError(f"warm-up group = {name!r} is not one of 'fk', 'dynamics', 'loop'")
+
+
+def warm_up(*, helper: bool | None = None) -> WarmUp:
+    """Compile, or load from numba's cache, the kernels of a batched study.
+
+    Parameters
+    ----------
+    helper : bool, optional
+        Compile the forward kinematics in a helper process at the same time.
+        Default: when the cache is cold and the machine has more than one CPU.
+
+    Returns
+    -------
+    WarmUp
+    """
+    t0 = time.perf_counter()
+    cold = cache_is_cold()
+    if helper is None:
+        helper = cold and (os.cpu_count() or 1) > 1
+    proc = None
+    if helper:
+        proc = subprocess.Popen([sys.executable, "-m", "stewart_uq.warmup", "fk"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    else:
+        compile_group("fk")
+    compile_group("dynamics")
+    helper_ok = False
+    if proc is not None:
+        try:
+            helper_ok = proc.wait(timeout=HELPER_TIMEOUT) == 0
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    compile_group("loop")  # loads what the helper compiled (or compiles it if the helper failed)
+    return WarmUp(cold=cold, helper=proc is not None, helper_ok=helper_ok, wall_time=time.perf_counter() - t0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m stewart_uq.warmup [GROUP]``."""
+    args = sys.argv[1:] if argv is None else argv
+    if args:
+        for name in args:
+            compile_group(name)
+    else:
+        print(warm_up())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
