@@ -1,9 +1,10 @@
 """Wall time of the full reproduction and its speedup over a per-sample SciPy ``solve_ivp`` loop.
 
-    python benchmarks/bench_reproduce.py [--quick] [--out DIR]
+    python benchmarks/bench_reproduce.py [--quick] [--cold] [--out DIR]
 
-Runs ``stewart-uq reproduce`` in a fresh subprocess (numba cache as it is on disk: run twice to see the
-cached figure), reports the wall time per stage, the simulated seconds and the closed-loop throughput,
+Runs ``stewart-uq reproduce`` in a fresh subprocess (numba's cache as it is on disk; with ``--cold``, a
+first run on an empty cache and then a cached one), reports the wall time per stage, the simulated seconds
+and the closed-loop throughput,
 then times ``simulate(..., method="scipy")`` (the same closed loop, adaptive DOP853, one sample at a time)
 on a few runs of the same study and extrapolates the baseline's wall time for the whole reproduction.
 """
@@ -56,26 +57,46 @@ def scipy_baseline_rate(n_runs: int = 2) -> float:
     return n_runs * traj.t_end / wall
 
 
+def run_once(out: Path, quick: bool, env: dict[str, str]) -> tuple[float, dict[str, float]]:
+    """Wall time of one ``stewart-uq reproduce`` process [s] and its stage timings (``timings.json``)."""
+    cmd = [sys.executable, "-m", "stewart_uq.cli", "reproduce", "--out", str(out), "--quiet"]
+    if quick:
+        cmd.append("--quick")
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env={**os.environ, "MPLBACKEND": "Agg", **env})
+    wall = time.perf_counter() - t
+    return wall, json.loads((out / "timings.json").read_text())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--cold", action="store_true",
+                    help="first run on an empty numba cache (a new NUMBA_CACHE_DIR), then a cached run on it")
     ap.add_argument("--baseline-runs", type=int, default=2)
     args = ap.parse_args()
     out = Path(args.out or tempfile.mkdtemp(prefix="bench_reproduce_"))
-    cmd = [sys.executable, "-m", "stewart_uq.cli", "reproduce", "--out", str(out), "--overwrite", "--quiet"]
-    if args.quick:
-        cmd.append("--quick")
-    t = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env={**os.environ, "MPLBACKEND": "Agg"})
-    wall = time.perf_counter() - t
-    claims = json.loads((out / "claims.json").read_text())
-    sim_s = simulated_seconds(out)
-    base = scipy_baseline_rate(args.baseline_runs)
+    if args.cold:
+        cache = tempfile.mkdtemp(prefix="bench_reproduce_numba_")
+        runs = [("first run (empty cache)", "first", {"NUMBA_CACHE_DIR": cache}),
+                ("cached", "cached", {"NUMBA_CACHE_DIR": cache})]
+    else:
+        runs = [("cache as it is", "run", {})]
     print(f"machine: {platform.machine()} {platform.processor()}, {os.cpu_count()} cores; "
-          f"date {time.strftime('%Y-%m-%d %H:%M')}")
-    print(f"reproduce{' --quick' if args.quick else ''}: wall {wall:.1f} s (process incl. imports), "
-          f"{sim_s:.0f} simulated seconds, {sim_s / wall:.0f} simulated s per wall s, {len(claims)} claims")
+          f"date {time.strftime('%Y-%m-%d %H:%M')} UTC; load average {os.getloadavg()[0]:.2f}")
+    for label, sub, env in runs:
+        run_out = out / sub
+        if run_out.exists():  # a folder of an earlier run would be resumed from its checkpoints
+            raise SystemExit(f"{run_out} exists: give a new --out")
+        wall, timings = run_once(run_out, args.quick, env)
+        stages = ", ".join(f"{k} {v:.1f}" for k, v in timings.items() if k != "total")
+        print(f"reproduce{' --quick' if args.quick else ''}, {label}: wall {wall:.1f} s (process incl. imports); "
+              f"report total {timings['total']:.1f} s ({stages}); load average {os.getloadavg()[0]:.2f}")
+    claims = json.loads((run_out / "claims.json").read_text())
+    sim_s = simulated_seconds(run_out)
+    print(f"{sim_s:.0f} simulated seconds, {sim_s / wall:.0f} simulated s per wall s (last run), {len(claims)} claims")
+    base = scipy_baseline_rate(args.baseline_runs)
     print(f"SciPy solve_ivp per-sample baseline: {base:.2f} simulated s per wall s -> "
           f"{sim_s / base:.0f} s for the same work; speedup {sim_s / base / wall:.0f}x")
 

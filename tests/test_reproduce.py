@@ -54,6 +54,11 @@ def test_claim_table_is_complete(run) -> None:  # type: ignore[no-untyped-def]
     sections = {c["section"] for c in claims}
     assert {"5.1", "5.1 (Fig. 5)", "5.1 (Fig. 6)", "5.1 (Fig. 7)", "5.2 (Fig. 8)", "5.2 (Fig. 9)"} <= sections
     assert all(c["holds"] in ("yes", "no", "n/a") for c in claims)
+    # the stage wall times, also in the report (compile: loading the cached kernels, or compiling them)
+    timings = json.loads((run / "timings.json").read_text())
+    assert set(timings) == {"compile", "convergence", "montecarlo_circle", "sensitivity_circle",
+                            "montecarlo_rotation", "sensitivity_rotation", "figures", "total"}
+    assert timings["total"] >= sum(v for k, v in timings.items() if k != "total") > 0
     md = (run / "report.md").read_text()
     for key in ("home height", "RMSE", "dt = 1 ms", "seed 1"):
         assert key in md, key

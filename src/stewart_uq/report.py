@@ -229,7 +229,7 @@ def write_report(out: Path, cfg: Any, results: dict[str, Any], figures: dict[str
                "", *_indices_md(results[f"sens_ws_{name}"], f"Indices of the peak workspace position error ({name})"),
                f"![Sobol workspace {name}](sobol_workspace_{name}.png)", ""]
     md += ["## Files", "", "convergence.nc, montecarlo_circle.nc, montecarlo_rotation.nc, sensitivity_circle.nc, "
-           "sensitivity_rotation.nc (and .csv), the figures as PNG and SVG, claims.json; checkpoints in work/.", ""]
+           "sensitivity_rotation.nc (and .csv), the figures as PNG and SVG, claims.json, timings.json (stage wall times [s]); checkpoints in work/.", ""]
     md_text = "\n".join(md)
     md_path = out / "report.md"
     md_path.write_text(md_text)

@@ -17,8 +17,10 @@ comparison with the paper.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,6 +83,55 @@ class ReproduceConfig:
         return d
 
 
+def _titled(make: Callable[[], Any], title: str) -> Any:
+    fig = make()
+    fig.axes[0].set_title(title)
+    return fig
+
+
+class _FigureThread:
+    """Draws and writes the figures on one background thread while the next stage simulates.
+
+    Drawing is single-threaded Python (matplotlib), the simulations run in compiled code that releases
+    the GIL, so the two overlap.  Only this thread touches pyplot while it runs.
+    """
+
+    def __init__(self, out: Path) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        import matplotlib
+
+        from .plots import _pyplot
+
+        _pyplot()  # selects Agg unless an interactive backend is already running
+        self.out = out
+        # an interactive (GUI) backend must stay on its own thread: then draw in the caller's
+        headless = matplotlib.get_backend().lower() in ("agg", "svg", "pdf", "cairo")
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stewart-uq-figures") if headless else None
+        self._jobs: dict[str, Any] = {}
+
+    def _draw(self, make: Callable[[], Any], stem: str) -> Path:
+        from .cli_study import save_figure
+
+        return save_figure(make(), self.out, stem)[0]
+
+    def submit(self, make: Callable[[], Any], stem: str) -> str:
+        """Queue ``make()`` (returns a figure) to be written as ``stem``.png/.svg; returns ``stem``."""
+        if self._pool is None:
+            self._jobs[stem] = self._draw(make, stem)
+        else:
+            self._jobs[stem] = self._pool.submit(self._draw, make, stem)
+        return stem
+
+    def wait(self) -> dict[str, Path]:
+        """The PNG path of every figure, once all are written (re-raises a drawing error)."""
+        return {stem: job if isinstance(job, Path) else job.result() for stem, job in self._jobs.items()}
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+
 def reproduce(
     out: str | Path,
     config: ReproduceConfig | None = None,
@@ -98,7 +149,7 @@ def reproduce(
         ``sens_circle``, ``sens_rotation``), the ``claims`` table and the
         ``timings`` [s].
     """
-    from .cli_study import mc_config, save_figure, sens_config, write_indices_csv
+    from .cli_study import mc_config, sens_config, write_indices_csv
     from .montecarlo import convergence_study, monte_carlo
     from .report import claims_table, write_report
     from .runner import make_executor
@@ -123,7 +174,8 @@ def reproduce(
     own_ex = executor is None or isinstance(executor, str)
     ex = make_executor(executor or "threads") if own_ex else executor
     results: dict[str, Any] = {}
-    figures: dict[str, Path] = {}
+    stems: dict[str, str] = {}  # figure name -> file stem
+    plots = _FigureThread(out)
     try:
         t0 = time.perf_counter()
         mc_c_cfg = mc_config(dataclasses.replace(study, trajectory=circle), None, speeds=cs, n_samples=cfg.samples,
@@ -132,7 +184,7 @@ def reproduce(
                                  executor=ex, out=out / "work" / "convergence", overwrite=overwrite,
                                  progress=progress)
         write_netcdf_atomic(conv.to_xarray(), out / "convergence.nc")
-        figures["convergence"] = save_figure(conv.plot(), out, "convergence")[0]
+        stems["convergence"] = plots.submit(conv.plot, "convergence")
         results["convergence"] = conv
         timings["convergence"] = time.perf_counter() - t0
         for name, spec, speeds in (("circle", circle, cs), ("rotation", rotation, rs)):
@@ -143,9 +195,9 @@ def reproduce(
                              progress=progress)
             mc.to_netcdf(out / f"montecarlo_{name}.nc")
             results[f"mc_{name}"] = mc
-            figures[f"rmse_{name}"] = save_figure(mc.plot_rmse(), out, f"rmse_envelope_{name}")[0]
-            figures[f"forces_{name}"] = save_figure(mc.plot_forces(), out, f"force_envelope_{name}")[0]
-            figures[f"paths_{name}"] = save_figure(mc.plot_paths(), out, f"paths_{name}")[0]
+            stems[f"rmse_{name}"] = plots.submit(mc.plot_rmse, f"rmse_envelope_{name}")
+            stems[f"forces_{name}"] = plots.submit(mc.plot_forces, f"force_envelope_{name}")
+            stems[f"paths_{name}"] = plots.submit(mc.plot_paths, f"paths_{name}")
             timings[f"montecarlo_{name}"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             scfg = sens_config(dataclasses.replace(study, trajectory=spec), None, speed=float(speeds[-1]),
@@ -156,21 +208,27 @@ def reproduce(
             write_netcdf_atomic(sens.to_xarray(), out / f"sensitivity_{name}.nc")
             write_indices_csv(sens, out / f"sensitivity_{name}.csv")
             results[f"sens_{name}"] = sens
-            figures[f"sobol_{name}"] = save_figure(sens.plot(), out, f"sobol_{name}")[0]
-            figures[f"sobol_conv_{name}"] = save_figure(sens.convergence.plot(), out, f"sobol_convergence_{name}")[0]
+            stems[f"sobol_{name}"] = plots.submit(sens.plot, f"sobol_{name}")
+            stems[f"sobol_conv_{name}"] = plots.submit(sens.convergence.plot, f"sobol_convergence_{name}")
             ws = sens.indices_for("peak_position_error")
-            fig = ws.plot()
-            fig.axes[0].set_title(f"{name}: Sobol indices of the peak workspace position error")
-            figures[f"sobol_ws_{name}"] = save_figure(fig, out, f"sobol_workspace_{name}")[0]
+            stems[f"sobol_ws_{name}"] = plots.submit(
+                functools.partial(_titled, ws.plot, f"{name}: Sobol indices of the peak workspace position error"),
+                f"sobol_workspace_{name}")
             results[f"sens_ws_{name}"] = ws
             timings[f"sensitivity_{name}"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        paths = plots.wait()
+        timings["figures"] = time.perf_counter() - t0
     finally:
+        plots.close()
         if own_ex:
             ex.close()
+    figures = {k: paths[stem] for k, stem in stems.items()}
     timings["total"] = time.perf_counter() - t_start
     claims = claims_table(results)
     write_report(out, cfg, results, figures, claims, timings)
     (out / "claims.json").write_text(json.dumps(claims, indent=1, default=float))
+    (out / "timings.json").write_text(json.dumps(timings, indent=1))
     return {**results, "claims": claims, "timings": timings, "figures": figures}
 
 
