@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import xarray as xr
 
@@ -13,6 +15,16 @@ def test_info_prints_nominal_robot(capsys) -> None:  # type: ignore[no-untyped-d
     assert main(["info"]) == 0
     out = capsys.readouterr().out
     assert "70.4192" in out and "0.532467" in out and "4.8804 kg" in out
+
+
+def test_compile_command_reports_what_it_did(capsys) -> None:  # type: ignore[no-untyped-def]
+    # compiles on a cold cache, loads on a warm one; afterwards the closed loop is in the cache index
+    from stewart_uq.warmup import cache_is_cold
+
+    assert main(["compile"]) == 0
+    out = capsys.readouterr().out
+    assert re.fullmatch(r"stewart-uq compile: kernels (loaded|compiled \(cache was empty.*\)) in [0-9.]+ s\n", out)
+    assert cache_is_cold() is False
 
 
 def test_simulate_writes_files(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -281,8 +281,9 @@ def test_joint_space_dynamics_flags_nan_leg_lengths():
 # ================================================================================== batching and shapes
 def test_batched_robots_equal_per_sample_calls():
     # A batch of n robots (different rb, phi_b, s, mp, cu, ...) evaluated in one call equals n single
-    # calls (bitwise for the serial driver); n = 80 >= PARALLEL_MIN exercises the parallel driver too.
-    for n in (5, 80):
+    # calls, bitwise: n = 5 runs one sample at a time, 80 in SIMD blocks, 600 (>= the drivers' parallel_min)
+    # in SIMD blocks on several threads.
+    for n in (5, 80, 600):
         rng = np.random.default_rng(50 + n)
         batch = RobotParameters(rb=rng.uniform(0.27, 0.31, n), phi_b=np.radians(rng.uniform(28, 36, n)),
                                 rp=rng.uniform(0.22, 0.26, n), s=rng.uniform(0.4, 0.6, n),

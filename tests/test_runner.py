@@ -310,7 +310,7 @@ def test_make_executor_names_and_errors() -> None:
 def test_thread_executor_runs_each_task_on_one_driver_thread() -> None:
     # The pool's threads limit the drivers to one thread each (the pool provides the parallelism), while
     # the calling thread keeps its own setting; results come back for every task (reference: _fn).
-    from stewart_uq import _kernels
+    from stewart_uq import _threads as driver_threads
 
     ex = make_executor("threads", workers=2)
     try:
@@ -321,13 +321,13 @@ def test_thread_executor_runs_each_task_on_one_driver_thread() -> None:
             _assert_same(r, _fn(t.payload))
     finally:
         ex.close()
-    assert _kernels.get_threads() == _kernels._THREADS
+    assert driver_threads.get_threads() == driver_threads._THREADS
 
 
 def _threads(_payload: object) -> dict[str, np.ndarray]:
-    from stewart_uq import _kernels
+    from stewart_uq import _threads as driver_threads
 
-    return {"n": np.array([_kernels.get_threads()])}
+    return {"n": np.array([driver_threads.get_threads()])}
 
 
 def test_dask_keys_are_unique_per_run_and_single_threaded() -> None:

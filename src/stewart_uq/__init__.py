@@ -6,7 +6,7 @@ The public API is re-exported here; the submodules hold the details:
 :mod:`~stewart_uq.uncertainty`, :mod:`~stewart_uq.sobol`, :mod:`~stewart_uq.testing`.
 """
 
-from ._kernels import get_threads, set_threads
+from ._threads import get_threads, set_threads
 from .dynamics import (
     JointSpaceDynamics,
     bias,

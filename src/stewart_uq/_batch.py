@@ -59,7 +59,9 @@ def _fast_flat(
         if single:
             if a.shape != core:
                 return None
-            flat.append(_ro(a[None]))
+            v = a[None]  # a new view: made read-only in place (cheaper than _ro's second view)
+            v.flags.writeable = False
+            flat.append(v)
         else:
             if a.shape[1:] != core or a.shape[:1] != lead:
                 return None

@@ -52,12 +52,8 @@ Layouts in ``wk`` (row-major throughout):
 from __future__ import annotations
 
 import math
-import os
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-import numba
 import numpy as np
 from numba import njit
 from numba.core import cgutils
@@ -65,6 +61,7 @@ from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
 from ._lanes import LANES, all_, any_, lane, ld, like, mand, mnot, mor, select, st, swap_slots
+from ._threads import get_threads, run_parallel
 from .geometry import (
     PACK_SIZE,
     PK_B,
@@ -107,62 +104,6 @@ SINGULAR_TOL = 1e-10
 JIT = {"cache": True, "error_model": "numpy"}
 
 
-def _default_threads() -> int:
-    """Threads of the batch drivers by default: ``NUMBA_NUM_THREADS`` (numba's default: the CPUs available)."""
-    return max(1, int(numba.config.NUMBA_NUM_THREADS))
-
-
-_THREADS = _default_threads()
-_POOL: ThreadPoolExecutor | None = None
-_POOL_LOCK = threading.Lock()
-_LOCAL = threading.local()
-
-
-def set_threads(n: int, *, this_thread: bool = False) -> None:
-    """Set the number of threads the batch drivers run on (1: the calling thread only).
-
-    Parameters
-    ----------
-    n : int
-        Threads, ``1 <= n <= 256``.  The default is ``NUMBA_NUM_THREADS``
-        (the number of CPUs available).
-    this_thread : bool
-        Only for the drivers called from the calling thread (as numba's
-        ``set_num_threads``); the executors' workers use it, so that tasks
-        run in threads of a Dask worker get one driver thread each.
-    """
-    global _THREADS
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= int(n) <= 256:
-        raise ValueError(f"threads = {n!r}: must be an integer in [1, 256]")
-    if this_thread:
-        _LOCAL.threads = int(n)
-    else:
-        _THREADS = int(n)
-
-
-def get_threads() -> int:
-    """Number of threads the batch drivers called from this thread run on (see :func:`set_threads`)."""
-    return int(getattr(_LOCAL, "threads", _THREADS))
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    with _POOL_LOCK:
-        if _POOL is None:
-            _POOL = ThreadPoolExecutor(max_workers=255, thread_name_prefix="stewart-uq")
-        return _POOL
-
-
-def _reset_pool_after_fork() -> None:  # a forked child has none of the parent's threads
-    global _POOL, _POOL_LOCK
-    _POOL = None
-    _POOL_LOCK = threading.Lock()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_reset_pool_after_fork)
-
-
 class Driver:
     """A batch driver, compiled once (serial, GIL released) and run on one or several threads.
 
@@ -174,10 +115,11 @@ class Driver:
     other processes takes fewer chunks.  Each sample is computed the same
     way whichever thread takes it, so both give the same bits.
 
-    Python threads rather than numba's ``parallel=True``: the parallel copy
-    of a driver costs seconds of extra compilation (its gufunc wrapper and
-    threading layer), which dominated a first run; starting the workers
-    costs ~20-50 us instead of ~4 us, hence the larger ``parallel_min``.
+    Python threads (:mod:`stewart_uq._threads`) rather than numba's
+    ``parallel=True``: a parallel copy of a driver costs seconds of extra
+    compilation (its gufunc wrapper and threading layer), which dominated a
+    first run; starting the helper threads costs ~20 us instead of ~4 us,
+    hence the larger ``parallel_min``.
 
     ``parallel_min``: the batch size from which :func:`pick` takes the
     parallel run (where it beats the serial one by a margin, on 2 cores).
@@ -193,17 +135,7 @@ class Driver:
 
     def parallel(self, *args: Any) -> None:
         """Run the driver on :func:`get_threads` threads sharing its work counter."""
-        nt = get_threads()
-        counter = np.zeros(1, dtype=np.int64)
-        if nt <= 1:
-            self.jit(*args, counter)
-            return
-        futures = [_pool().submit(self.jit, *args, counter) for _ in range(nt - 1)]
-        try:
-            self.jit(*args, counter)
-        finally:
-            for fut in futures:
-                fut.result()
+        run_parallel(self.jit, (*args, np.zeros(1, dtype=np.int64)))
 
 
 def pick(driver: Driver, n: int) -> Any:
@@ -1296,20 +1228,20 @@ def rot_to_quat_batch(R, q):  # type: ignore[no-untyped-def]
         rot_to_quat(Rf, 9 * i, qf, 4 * i)
 
 
-# parallel_min from serial/parallel timings on 2 cores (parallel start-up ~3-4 us): the
-# parallel copy wins from ~16 evaluations of the dynamics and the forward kinematics
-# (0.5-0.7 us each) and ~64 of the cheap kinematics (0.1 us); twice that for margin.
-leg_lengths_batch = Driver(_leg_lengths_batch, 128)
-jacobian_batch = Driver(_jacobian_batch, 128)
-leg_motion_batch = Driver(_leg_motion_batch, 64)
-model_terms_batch = Driver(_model_terms_batch, 32)
-inverse_dynamics_batch = Driver(_inverse_dynamics_batch, 32)
-forward_dynamics_batch = Driver(_forward_dynamics_batch, 32)
-fk_batch = Driver(_fk_batch, 32)
-fk_blocks = Driver(_fk_blocks, 32)
+# parallel_min from serial/parallel timings on 2 cores (BENCHMARKS.md; a parallel run costs ~20 us to start
+# and end, two lock hand-offs): the dynamics and the forward kinematics gain from ~400 evaluations, the cheap
+# kinematics (0.05 us per evaluation) not below a few thousand.
+leg_lengths_batch = Driver(_leg_lengths_batch, 4096)
+jacobian_batch = Driver(_jacobian_batch, 4096)
+leg_motion_batch = Driver(_leg_motion_batch, 2048)
+model_terms_batch = Driver(_model_terms_batch, 512)
+inverse_dynamics_batch = Driver(_inverse_dynamics_batch, 512)
+forward_dynamics_batch = Driver(_forward_dynamics_batch, 512)
+fk_batch = Driver(_fk_batch, 512)
+fk_blocks = Driver(_fk_blocks, 512)
 
-inverse_dynamics_blocks = Driver(_inverse_dynamics_blocks, 32)
-forward_dynamics_blocks = Driver(_forward_dynamics_blocks, 32)
+inverse_dynamics_blocks = Driver(_inverse_dynamics_blocks, 512)
+forward_dynamics_blocks = Driver(_forward_dynamics_blocks, 512)
 
 #: Batches at least this large go to the SIMD block drivers (``*_blocks``).
 BLOCK_MIN = 16
@@ -1317,6 +1249,3 @@ BLOCK_MIN = 16
 #: Forward kinematics goes to SIMD blocks from this batch size: the closed loop's (``_closedloop.LANES_MIN``),
 #: so that a batched simulation's initial poses use the Newton kernel compiled for its controller.
 FK_BLOCK_MIN = 6
-
-#: Default batch size from which drivers run in parallel (see ``Driver.parallel_min``).
-PARALLEL_MIN = 32

@@ -108,9 +108,9 @@ class SerialExecutor:
 
 def _worker_init() -> None:
     # one driver thread per worker (process or Dask task thread): the executor provides the parallelism
-    from . import _kernels
+    from . import _threads
 
-    _kernels.set_threads(1, this_thread=True)
+    _threads.set_threads(1, this_thread=True)
 
 
 def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
