@@ -138,7 +138,30 @@ def _run_on_pool(pool: Any, workers: int, fn: Callable[[Any], ChunkResult],
                 pending[pool.submit(fn, nxt.payload)] = nxt
 
 
-class ThreadExecutor:
+class _PoolExecutor:
+    """An executor on a ``concurrent.futures`` pool of ``workers``, started on first use."""
+
+    name = "pool"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = _check_workers(workers)
+        self._pool: Any = None
+
+    def _make_pool(self) -> Any:
+        raise NotImplementedError
+
+    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+        if self._pool is None:
+            self._pool = self._make_pool()
+        yield from _run_on_pool(self._pool, self.workers, fn, tasks)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class ThreadExecutor(_PoolExecutor):
     """A pool of ``workers`` threads of this process, one driver thread each.
 
     The compiled kernels release the GIL, so the workers simulate chunks in
@@ -150,43 +173,21 @@ class ThreadExecutor:
 
     name = "threads"
 
-    def __init__(self, workers: int | None = None) -> None:
-        self.workers = _check_workers(workers)
-        self._pool: ThreadPoolExecutor | None = None
-
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="stewart-uq-task",
-                                            initializer=_worker_init)
-        yield from _run_on_pool(self._pool, self.workers, fn, tasks)
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+    def _make_pool(self) -> ThreadPoolExecutor:
+        return ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="stewart-uq-task",
+                                  initializer=_worker_init)
 
 
-class ProcessExecutor:
+class ProcessExecutor(_PoolExecutor):
     """A local pool of ``workers`` processes (``concurrent.futures``)."""
 
     name = "processes"
 
-    def __init__(self, workers: int | None = None) -> None:
-        self.workers = _check_workers(workers)
-        self._pool: ProcessPoolExecutor | None = None
+    def _make_pool(self) -> ProcessPoolExecutor:
+        import multiprocessing as mp
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
-        if self._pool is None:
-            import multiprocessing as mp
-
-            ctx = mp.get_context("spawn" if sys.platform == "darwin" else "forkserver")
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init)
-        yield from _run_on_pool(self._pool, self.workers, fn, tasks)
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        ctx = mp.get_context("spawn" if sys.platform == "darwin" else "forkserver")
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init)
 
 
 class DaskExecutor:
