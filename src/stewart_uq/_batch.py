@@ -24,7 +24,7 @@ def _ro(a: NDArray[np.float64]) -> NDArray[np.float64]:
     the caller passed, so numba compiles one specialisation per driver instead of two or three."""
     if a.flags.writeable:
         a = a.view()
-        a.flags.writeable = False
+        a.setflags(write=False)  # cheaper than assigning flags.writeable
     return a
 
 
@@ -60,7 +60,7 @@ def _fast_flat(
             if a.shape != core:
                 return None
             v = a[None]  # a new view: made read-only in place (cheaper than _ro's second view)
-            v.flags.writeable = False
+            v.setflags(write=False)
             flat.append(v)
         else:
             if a.shape[1:] != core or a.shape[:1] != lead:

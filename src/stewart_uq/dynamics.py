@@ -152,6 +152,8 @@ def forward_dynamics(
     pair = K.forward_dynamics_blocks if n >= K.BLOCK_MIN else K.forward_dynamics_batch
     driver(pair, n)(pk, pf, Rf, vf, wf, ff, acc, status)
     mark_failed(acc, status)
+    if not lead:  # one evaluation (the cheaper indexing matters at ~20 us a call)
+        return acc[0, :3], acc[0, 3:]
     acc = acc.reshape((*lead, 6))
     return acc[..., :3], acc[..., 3:]
 
