@@ -17,3 +17,14 @@ def test_quickstart_runs(tmp_path, monkeypatch, capsys) -> None:  # type: ignore
     assert "70.4192" in out  # MODEL.md static check
     assert (tmp_path / "quickstart_rmse.png").stat().st_size > 0
     assert (tmp_path / "quickstart_simulation.png").stat().st_size > 0
+
+
+def test_example_study_file_is_valid() -> None:
+    # examples/study.toml passes the strict study-file validation and names a known executor
+    from stewart_uq.config import load_study
+    from stewart_uq.runner import make_executor
+
+    study = load_study(str(EXAMPLES / "study.toml"))
+    ex = make_executor(study.run["executor"], workers=study.run.get("workers"))
+    assert ex.name == study.run["executor"] == "threads"
+    ex.close()

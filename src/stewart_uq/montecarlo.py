@@ -369,7 +369,7 @@ def monte_carlo(
     controller_model : RobotParameters, optional
         Nominal robot of the controller; default ``config.uncertainty.base``.
     executor : Executor or str, optional
-        ``"serial"`` (default), ``"processes"``, ``"dask"`` or an executor object.
+        ``"serial"`` (default), ``"threads"``, ``"processes"``, ``"dask"`` or an executor object.
     out : path, optional
         Checkpoint folder: finished chunks are written there as they complete
         and a rerun resumes from them.

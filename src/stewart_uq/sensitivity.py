@@ -222,6 +222,7 @@ def robot_sensitivity(
     controller_model : RobotParameters, optional
         Nominal robot; default ``config.uncertainty.base``.
     executor : Executor or str, optional
+        ``"serial"`` (default), ``"threads"``, ``"processes"``, ``"dask"`` or an executor object.
     out : path, optional
         Checkpoint folder (resume on rerun).
     overwrite : bool
