@@ -63,3 +63,42 @@ def test_this_thread_override_is_local(restore_threads) -> None:  # type: ignore
     t.join()
     assert seen == [1]
     assert su.get_threads() == 2
+
+
+def test_run_parallel_reraises_and_waits_for_every_helper(restore_threads) -> None:  # type: ignore[no-untyped-def]
+    # an exception on a helper thread reaches the caller only after all threads finished; the helpers stay
+    # usable for the next run; a run that finds the helpers busy runs on its caller's thread alone.
+    import time
+
+    from stewart_uq._threads import run_parallel
+
+    su.set_threads(3)
+    calls: list[str] = []
+    lock = threading.Lock()
+
+    def job(tag: str) -> None:
+        name = threading.current_thread().name
+        time.sleep(0.02)
+        with lock:
+            calls.append(name)
+        if tag == "boom" and name.startswith("stewart-uq-driver"):
+            raise RuntimeError("helper failed")
+
+    with pytest.raises(RuntimeError, match="helper failed"):
+        run_parallel(job, ("boom",))
+    assert len(calls) == 3  # the caller and both helpers ran to the end
+    calls.clear()
+    run_parallel(job, ("ok",))
+    assert len(calls) == 3 and sum(c.startswith("stewart-uq-driver") for c in calls) == 2
+
+    # nested: a parallel run started while the helpers are busy runs on its caller only
+    inner: list[int] = []
+
+    def outer(_tag: str) -> None:
+        if threading.current_thread() is threading.main_thread():
+            before = len(calls)
+            run_parallel(job, ("ok",))
+            inner.append(len(calls) - before)
+
+    run_parallel(outer, ("x",))
+    assert inner == [1]

@@ -123,7 +123,12 @@ def run_parallel(fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
         except BaseException as exc:
             error = exc
         for h in used:
-            h.done.acquire()
+            while True:  # wait for every helper even through a KeyboardInterrupt: they write into args
+                try:
+                    h.done.acquire()
+                    break
+                except BaseException as exc:
+                    error = error or exc
             h.job = None
             error = error or h.error
         if error is not None:
