@@ -63,8 +63,8 @@ def test_fk_blocks_threshold_is_the_closed_loops() -> None:
 
 
 def test_compile_group_names_and_warm_cache() -> None:
-    with pytest.raises(ValueError, match="warm-up group = 'all' is not one of 'fk', 'dynamics', 'loop'"):
+    with pytest.raises(ValueError, match="warm-up group = 'all' is not one of 'fk', 'dynamics', 'loop', 'single'"):
         warmup.compile_group("all")
-    r = warmup.warm_up(helper=False)  # in this process: compiles whatever the suite has not yet
+    r = warmup.warm_up(helper=False, single=True)  # in this process: compiles whatever the suite has not yet
     assert not r.helper and not r.helper_ok
     assert warmup.cache_is_cold() is False  # the closed loop is now in the cache index

@@ -50,7 +50,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 def _cmd_compile(args: argparse.Namespace) -> int:
     from .warmup import warm_up
 
-    r = warm_up()
+    r = warm_up(single=True)
     state = "compiled (cache was empty" + (", helper process" if r.helper else "") + ")" if r.cold else "loaded"
     print(f"stewart-uq compile: kernels {state} in {r.wall_time:.1f} s")
     return 0
@@ -66,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p_info = sub.add_parser("info", help="print the nominal robot")
     p_info.set_defaults(func=_cmd_info)
-    p_comp = sub.add_parser("compile", help="compile the kernels into numba's cache (what a first run does)")
+    p_comp = sub.add_parser("compile",
+                            help="compile the kernels into numba's cache (studies and one-robot simulations)")
     p_comp.set_defaults(func=_cmd_compile)
     from . import _cli_study
 

@@ -14,7 +14,7 @@ Each group compiles through the same calls a study makes, so the compiled
 signatures are the production ones; ``tests/test_warmup.py`` checks that after
 :func:`warm_up` on an empty cache a batched simulation compiles nothing.
 
-    python -m stewart_uq.warmup [GROUP]      # GROUP: fk, dynamics, loop (default: all, as warm_up)
+    python -m stewart_uq.warmup [GROUP ...]  # GROUP: fk, dynamics, loop, single (default: as warm_up)
 """
 
 from __future__ import annotations
@@ -108,11 +108,14 @@ def compile_group(name: str) -> None:
     elif name == "loop":
         # the batched closed loop itself
         simulate(Circle(vmax=1.0), _plants(LANES), t_end=2 * DEFAULT_DT, workspace_check=False)
+    elif name == "single":
+        # the one-sample path (fewer than _closedloop.LANES_MIN plants): its own 1-D kernels
+        simulate(Circle(vmax=1.0), _nominal(), t_end=2 * DEFAULT_DT, workspace_check=False)
     else:
-        raise ValueError(f"warm-up group = {name!r} is not one of 'fk', 'dynamics', 'loop'")
+        raise ValueError(f"warm-up group = {name!r} is not one of 'fk', 'dynamics', 'loop', 'single'")
 
 
-def warm_up(*, helper: bool | None = None) -> WarmUp:
+def warm_up(*, helper: bool | None = None, single: bool = False) -> WarmUp:
     """Compile, or load from numba's cache, the kernels of a batched study.
 
     Parameters
@@ -120,6 +123,10 @@ def warm_up(*, helper: bool | None = None) -> WarmUp:
     helper : bool, optional
         Compile the forward kinematics in a helper process at the same time.
         Default: when the cache is cold and the machine has more than one CPU.
+    single : bool
+        Also the one-sample path (a simulation of fewer than 6 plants, e.g.
+        ``stewart-uq simulate``): ~25 s more work on a cold cache, in a second
+        helper process when ``helper``.
 
     Returns
     -------
@@ -129,22 +136,31 @@ def warm_up(*, helper: bool | None = None) -> WarmUp:
     cold = cache_is_cold()
     if helper is None:
         helper = cold and (os.cpu_count() or 1) > 1
-    proc = None
-    if helper:
-        proc = subprocess.Popen([sys.executable, "-m", "stewart_uq.warmup", "fk"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    else:
+    procs = [_spawn(g) for g in (["fk", "single"] if single else ["fk"])] if helper else []
+    if not procs:
         compile_group("fk")
     compile_group("dynamics")
-    helper_ok = False
-    if proc is not None:
-        try:
-            helper_ok = proc.wait(timeout=HELPER_TIMEOUT) == 0
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    helper_ok = bool(procs) and _wait(procs[0])
     compile_group("loop")  # loads what the helper compiled (or compiles it if the helper failed)
-    return WarmUp(cold=cold, helper=proc is not None, helper_ok=helper_ok, wall_time=time.perf_counter() - t0)
+    if single:
+        helper_ok = (_wait(procs[1]) and helper_ok) if procs else helper_ok
+        compile_group("single")  # loads it (or compiles it if the helper failed)
+    return WarmUp(cold=cold, helper=bool(procs), helper_ok=helper_ok, wall_time=time.perf_counter() - t0)
+
+
+def _spawn(group: str) -> subprocess.Popen[bytes]:
+    return subprocess.Popen([sys.executable, "-m", "stewart_uq.warmup", group],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _wait(proc: subprocess.Popen[bytes]) -> bool:
+    """Whether a helper finished without error (killed after HELPER_TIMEOUT)."""
+    try:
+        return proc.wait(timeout=HELPER_TIMEOUT) == 0
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return False
 
 
 def main(argv: list[str] | None = None) -> int:
