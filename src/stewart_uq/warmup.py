@@ -24,6 +24,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -149,7 +150,11 @@ def warm_up(*, helper: bool | None = None, single: bool = False) -> WarmUp:
 
 
 def _spawn(group: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, "-m", "stewart_uq.warmup", group],
+    """A helper process compiling ``group``, importing this very copy of the package."""
+    here = str(Path(__file__).resolve().parents[1])
+    path = os.environ.get("PYTHONPATH")
+    env = {**os.environ, "PYTHONPATH": here if not path else here + os.pathsep + path}
+    return subprocess.Popen([sys.executable, "-m", "stewart_uq.warmup", group], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
