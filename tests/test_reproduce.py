@@ -60,5 +60,5 @@ def test_claim_table_is_complete(run) -> None:  # type: ignore[no-untyped-def]
                             "montecarlo_rotation", "sensitivity_rotation", "figures", "total"}
     assert timings["total"] >= sum(v for k, v in timings.items() if k != "total") > 0
     md = (run / "report.md").read_text()
-    for key in ("home height", "RMSE", "dt = 1 ms", "seed 1"):
+    for key in ("home height", "RMSE", "dt = 1 ms", "seed 1", "executor threads (", " CPUs)"):
         assert key in md, key

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import html
+import os
 import platform
 import time
 from pathlib import Path
@@ -186,16 +187,17 @@ def _indices_md(res: Any, title: str) -> list[str]:
 
 
 def write_report(out: Path, cfg: Any, results: dict[str, Any], figures: dict[str, Path],
-                 claims: list[dict[str, Any]], timings: dict[str, float]) -> tuple[Path, Path]:
-    """Write ``report.md`` and a self-contained ``report.html`` into ``out``."""
+                 claims: list[dict[str, Any]], timings: dict[str, float], executor: str = "") -> tuple[Path, Path]:
+    """Write ``report.md`` and a self-contained ``report.html`` into ``out``; ``executor`` describes the run."""
     conv = results["convergence"]
     md: list[str] = [
         "# stewart-uq: reproduction of the uncertainty and sensitivity analysis of a 6-UPS robot",
         "",
         f"Generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} on {platform.node()} ({platform.machine()}, "
-        f"{platform.processor() or 'cpu'}), {_versions()}.",
+        f"{platform.processor() or 'cpu'}, {os.cpu_count()} CPUs), {_versions()}.",
         f"Total run time {timings['total']:.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()
-                                                           if k != "total") + ").",
+                                                           if k != "total") + ")"
+        + (f"; executor {executor}." if executor else "."),
         "",
         "## Configuration and the defaults the paper does not state",
         "",

@@ -226,7 +226,9 @@ def reproduce(
     figures = {k: paths[stem] for k, stem in stems.items()}
     timings["total"] = time.perf_counter() - t_start
     claims = claims_table(results)
-    write_report(out, cfg, results, figures, claims, timings)
+    workers = getattr(ex, "workers", None)
+    write_report(out, cfg, results, figures, claims, timings,
+                 executor=getattr(ex, "name", type(ex).__name__) + (f" ({workers} workers)" if workers else ""))
     (out / "claims.json").write_text(json.dumps(claims, indent=1, default=float))
     (out / "timings.json").write_text(json.dumps(timings, indent=1))
     return {**results, "claims": claims, "timings": timings, "figures": figures}
