@@ -245,9 +245,17 @@ class DaskExecutor:
             self._cluster.close()
 
 
+def _available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the platform has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
 def _check_workers(workers: int | None) -> int:
     if workers is None:
-        return max(1, os.cpu_count() or 1)
+        return _available_cpus()
     w = int(workers)
     if w < 1:
         raise ValueError(f"workers = {workers!r} is outside the allowed range [1, inf)")
