@@ -112,7 +112,7 @@ def throughput(samples: int, chunks: list[int], repeat: int, dask: bool) -> list
 
         setups.append(("dask", 2, DaskExecutor(workers=2)))
     for _, workers, ex in setups:
-        # warm-up: start the workers, load the kernels (serial and parallel drivers) in each
+        # warm-up: start the workers, load the kernels (one-sample and SIMD-block paths) in each
         monte_carlo(base.replace(n_samples=max(2 * workers, 2), chunk_size=1), executor=ex)
         monte_carlo(base.replace(n_samples=64 * workers, chunk_size=64), executor=ex)
     walls: dict[tuple[int, int], list[float]] = {}

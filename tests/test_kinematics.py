@@ -160,7 +160,7 @@ def test_forward_kinematics_batch_and_warm_start():
     # The batched FK solves every sample; a warm start at the answer converges in 0 or 1 step
     # (residual already at rounding level).
     rng = np.random.default_rng(2)
-    p, R = random_poses(rng, 100)  # >= 64 samples: the parallel driver
+    p, R = random_poses(rng, 100)  # SIMD blocks of 8 (threads: tests/test_lanes.py, tests/test_threads.py)
     q = kinematics.leg_lengths(PAPER, p, R)
     fk = kinematics.forward_kinematics(PAPER, q)
     assert fk.p.shape == (100, 3) and fk.R.shape == (100, 3, 3) and fk.status.shape == (100,)

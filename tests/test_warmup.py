@@ -1,8 +1,9 @@
 """Ahead-of-time compilation (stewart_uq.warmup): after warm_up a batched study compiles nothing.
 
-The slow test runs warm_up in a fresh process on an empty numba cache (its own NUMBA_CACHE_DIR), then a
-second fresh process runs batched simulations of another trajectory and size, a Monte Carlo chunk and a
-Sobol chunk, and counts the signatures any stewart_uq kernel had to compile (numba's cache misses): none.
+The slow test runs warm_up(single=True) (what ``stewart-uq compile`` runs) in a fresh process on an empty numba
+cache (its own NUMBA_CACHE_DIR), then a second fresh process runs batched simulations of another trajectory and
+size, one-robot and two-robot simulations and a Monte Carlo study, and counts the signatures any stewart_uq
+kernel had to compile (numba's cache misses): none.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ cold = warmup.cache_is_cold()
 plants = su.sample(su.UncertaintyModel.paper(), 13, seed=3).params
 su.simulate(su.Rotation(wmax=2.0), plants, t_end=0.05)
 su.simulate(su.Circle(vmax=0.5), plants[:7], t_end=0.05, record_pose=False)
+su.simulate(su.Circle(vmax=0.6), t_end=0.05)  # one robot: the one-sample path
+su.simulate(su.Rotation(wmax=1.0), plants[:2], t_end=0.05)
 monte_carlo(MonteCarloConfig(trajectory=TrajectorySpec(kind="circle"), speeds=(1.0,), n_samples=9, n_paths=2))
 disp = [d for m in (_kernels, _closedloop, warmup) for d in vars(m).values() if isinstance(d, Dispatcher)]
 disp += [d.jit for m in (_kernels, _closedloop) for d in vars(m).values() if isinstance(d, _kernels.Driver)]
@@ -42,7 +45,7 @@ print(json.dumps({"cold": cold, "misses": misses, "hits": hits}))
 @pytest.mark.slow
 def test_warm_up_on_an_empty_cache_covers_a_batched_study(tmp_path) -> None:  # type: ignore[no-untyped-def]
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    code = "from stewart_uq.warmup import warm_up; r = warm_up(); print(r.cold, r.helper, r.helper_ok)"
+    code = "from stewart_uq.warmup import warm_up; r = warm_up(single=True); print(r.cold, r.helper, r.helper_ok)"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     cold, helper, helper_ok = out.stdout.split()

@@ -487,8 +487,7 @@ def simulate(
 
     if method == "rk4":
         pair = CL.simulate_blocks if n >= CL.LANES_MIN else CL.simulate_samples
-        use_par = (n >= pair.parallel_min) if parallel is None else parallel
-        fn = pair.parallel if use_par else pair.serial
+        fn = K.pick(pair, n) if parallel is None else (pair.parallel if parallel else pair.serial)
         fn(pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
            ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step)
     else:
