@@ -37,13 +37,16 @@ import stewart_uq as su
 from stewart_uq.trajectory import Circle
 t1 = time.perf_counter()
 plants = su.sample(su.UncertaintyModel.paper(), 8, seed=1).params
+NOMINAL = su.RobotParameters.paper()
 t2 = time.perf_counter()
-su.simulate(Circle(vmax=0.6), plants, record_pose=False)  # batch: SIMD blocks, parallel
+su.simulate(Circle(vmax=0.6), plants, controller_model=NOMINAL, record_pose=False)  # batch: SIMD blocks, parallel
 t3 = time.perf_counter()
-su.simulate(Circle(vmax=0.6), plants.sample(0), record_pose=False)  # one sample
+su.simulate(Circle(vmax=0.6), plants.sample(0), controller_model=NOMINAL, record_pose=False)  # one sample
 t4 = time.perf_counter()
 print(t1 - t0, t3 - t2, t4 - t3)
 """
+
+NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
 
 
 def compile_times() -> tuple[list[float], list[float]]:
@@ -75,8 +78,8 @@ def main() -> None:
     print(f"load average (1, 5, 15 min) at start: {os.getloadavg()}")
     traj = Circle(vmax=0.6)
     allp = su.sample(su.UncertaintyModel.paper(), max(args.sizes), seed=1).params
-    su.simulate(traj, allp[:2], record_pose=False)  # compile / load the cache
-    su.simulate(traj, allp.sample(0), record_pose=False)
+    su.simulate(traj, allp[:2], controller_model=NOMINAL, record_pose=False)  # compile / load the cache
+    su.simulate(traj, allp.sample(0), controller_model=NOMINAL, record_pose=False)
 
     rows = []
     for n in args.sizes:
@@ -86,7 +89,7 @@ def main() -> None:
         sim_s = 0.0
         for _ in range(reps):
             t0 = time.perf_counter()
-            r = su.simulate(traj, plants, record_pose=False)
+            r = su.simulate(traj, plants, controller_model=NOMINAL, record_pose=False)
             wall = time.perf_counter() - t0
             sim_s = r.stats["simulated_seconds"]
             best = min(best, wall)
@@ -106,7 +109,7 @@ def main() -> None:
     if not args.no_scipy:
         ns = args.scipy_samples
         t0 = time.perf_counter()
-        r = su.simulate(traj, allp[:ns], method="scipy", record_pose=False)
+        r = su.simulate(traj, allp[:ns], controller_model=NOMINAL, method="scipy", record_pose=False)
         wall = time.perf_counter() - t0
         sim_s = ns * (r.time[-1] - r.time[0])
         scipy_rate = sim_s / wall

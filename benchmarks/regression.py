@@ -23,6 +23,8 @@ import numpy as np
 import stewart_uq as su
 from stewart_uq.trajectory import Circle, Rotation
 
+NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
+
 
 def _poses(rng: np.random.Generator, n: int):  # type: ignore[no-untyped-def]
     p = np.array([0.0, 0.0, 0.5]) + rng.uniform(-0.05, 0.05, (n, 3))
@@ -41,29 +43,29 @@ def compute() -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     plants = su.sample(su.UncertaintyModel.paper(), 20, seed=1).params
     for name, traj in (("circle", Circle(vmax=0.6)), ("rotation", Rotation(wmax=2.46))):
-        r = su.simulate(traj, plants, record_pose=True)
+        r = su.simulate(traj, plants, controller_model=NOMINAL, record_pose=True)
         out[f"{name}_error"] = r.error
         out[f"{name}_forces"] = r.forces
         out[f"{name}_position"] = r.position
         out[f"{name}_status"] = r.status.astype(float)
-        r1 = su.simulate(traj, plants.sample(3), record_pose=False)
+        r1 = su.simulate(traj, plants.sample(3), controller_model=NOMINAL, record_pose=False)
         out[f"{name}_single_error"] = r1.error
         out[f"{name}_single_forces"] = r1.forces
     # true-pose controller and zero-order hold variants (other branches of _stage),
     # small batches (one sample at a time) and larger ones (SIMD blocks, with padding)
     for tag, sub in (("", plants[:4]), ("_blk", plants[:11])):
-        r = su.simulate(Circle(vmax=0.6), sub, controller_pose="true", record_pose=False)
+        r = su.simulate(Circle(vmax=0.6), sub, controller_model=NOMINAL, controller_pose="true", record_pose=False)
         out[f"truepose{tag}_error"] = r.error
         out[f"truepose{tag}_forces"] = r.forces
-        r = su.simulate(Circle(vmax=0.6), sub, control_period=2e-3, record_pose=False)
+        r = su.simulate(Circle(vmax=0.6), sub, controller_model=NOMINAL, control_period=2e-3, record_pose=False)
         out[f"zoh{tag}_error"] = r.error
         out[f"zoh{tag}_forces"] = r.forces
     # failures in some samples of a block: divergence, forward kinematics not converging
-    r = su.simulate(Circle(vmax=0.6), plants[:13], divergence_threshold=1.2e-6, record_pose=False)
+    r = su.simulate(Circle(vmax=0.6), plants[:13], controller_model=NOMINAL, divergence_threshold=1.2e-6, record_pose=False)
     out["diverge_error"] = r.error
     out["diverge_status"] = r.status.astype(float)
     out["diverge_fail_time"] = r.fail_time
-    r = su.simulate(Rotation(wmax=2.46), plants[:9], fk_tol=1.2e-16, record_pose=False)
+    r = su.simulate(Rotation(wmax=2.46), plants[:9], controller_model=NOMINAL, fk_tol=1.2e-16, record_pose=False)
     out["fkfail_error"] = r.error
     out["fkfail_status"] = r.status.astype(float)
     out["fkfail_fail_time"] = r.fail_time

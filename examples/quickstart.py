@@ -25,10 +25,11 @@ def main(out: Path) -> None:
     z = np.zeros(3)
     print("static forces at home [N]:", np.round(su.inverse_dynamics(robot, p, R, z, z, z, z), 4))
 
-    # 2. one closed-loop simulation: nominal controller, a plant with 2 % more platform mass
+    # 2. one closed-loop simulation: the controller's model is the nominal robot, the plant has 2 % more
+    #    platform mass
     traj = su.Circle(vmax=0.6)
     heavy = robot.replace(mp=1.02 * robot.platform_cylinder_mass())
-    res = su.simulate(traj, heavy)
+    res = su.simulate(traj, heavy, controller_model=robot)
     print(f"circle at 0.6 m/s, +2 % mp: RMSE = {res.rmse():.3e} m, status {res.status_names}")
     res.plot().savefig(out / "quickstart_simulation.png")
 

@@ -45,6 +45,8 @@ import numpy as np
 import stewart_uq as su
 from stewart_uq.trajectory import Circle, Rotation
 
+NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
+
 METRIC_DT = 1e-3  # output interval of the metric (MODEL.md) [s]
 
 
@@ -59,7 +61,7 @@ def run(traj, plants, dt: float, t_end: float, common_dt: float, n_metric: int) 
     # record every 1 ms when dt divides 1 ms, else every step (dt = 2, 4 ms)
     out_dt = METRIC_DT if k_out >= 1 and abs(k_out * dt - METRIC_DT) <= 1e-9 * METRIC_DT else dt
     t0 = time.perf_counter()
-    res = su.simulate(traj, plants, dt=dt, output_dt=out_dt, t_end=t_end)
+    res = su.simulate(traj, plants, controller_model=NOMINAL, dt=dt, output_dt=out_dt, t_end=t_end)
     wall = time.perf_counter() - t0
     if not np.all(res.ok):
         raise RuntimeError(f"{traj.name}: dt = {dt} s: samples failed: {res.status_names}")
@@ -92,7 +94,7 @@ def study(args: argparse.Namespace) -> list[dict]:
         ref_floor = run(traj, nominal, args.ref_dt, t_end, args.common_dt, n_metric)
         # independent check of the reference: adaptive DOP853 (tight tolerances) on a few samples
         for i in range(min(args.check_scipy, args.n)):
-            sc = su.simulate(traj, plants.sample(i), method="scipy", rtol=1e-11, atol=1e-13)
+            sc = su.simulate(traj, plants.sample(i), controller_model=NOMINAL, method="scipy", rtol=1e-11, atol=1e-13)
             if not sc.ok:
                 raise RuntimeError(f"{traj.name}: DOP853 failed on sample {i}: {sc.status_names}")
             rel = abs(sc.rmse() - ref["metric"][i]) / ref["metric"][i]

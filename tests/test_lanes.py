@@ -129,10 +129,11 @@ def test_simulate_blocks_equal_single_samples() -> None:
     plants = su.sample(su.UncertaintyModel.paper(), n, seed=1).params
     traj = Circle(vmax=0.6)
     for kwargs in ({}, {"divergence_threshold": 1.2e-6}):
-        batch = su.simulate(traj, plants, record_pose=True, **kwargs)
+        batch = su.simulate(traj, plants, record_pose=True, controller_model=su.RobotParameters.paper(), **kwargs)
         assert batch.stats["n_samples"] == n
         for i in range(n):
-            one = su.simulate(traj, plants.sample(i), record_pose=True, **kwargs)
+            one = su.simulate(traj, plants.sample(i), record_pose=True, controller_model=su.RobotParameters.paper(),
+                              **kwargs)
             assert int(one.status) == int(batch.status[i])
             np.testing.assert_array_equal(one.error, batch.error[i])
             np.testing.assert_array_equal(one.forces, batch.forces[i])

@@ -33,7 +33,7 @@ def test_rmse_matches_direct_simulation(small_result: MonteCarloResult) -> None:
     # LHS samples (reference: stewart_uq.simulate on sample(..., seed=3)).
     smp = sample(SMALL.uncertainty, SMALL.n_samples, seed=SMALL.seed)
     for k, speed in enumerate(SMALL.speeds):
-        direct = simulate(SMALL.trajectory.at_speed(speed), smp.params)
+        direct = simulate(SMALL.trajectory.at_speed(speed), smp)
         np.testing.assert_array_equal(small_result.dataset["rmse"].values[k], direct.rmse())
     np.testing.assert_array_equal(small_result.dataset["values"].values, smp.values)
 

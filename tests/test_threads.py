@@ -42,7 +42,7 @@ def test_thread_count_does_not_change_results(restore_threads) -> None:  # type:
         su.set_threads(nt)
         assert su.get_threads() == nt
         a, dw = su.forward_dynamics(plants, p, R, v, w, f)
-        sim = su.simulate(traj, plants[0:12], t_end=0.05)
+        sim = su.simulate(traj, plants[0:12], controller_model=su.RobotParameters.paper(), t_end=0.05)
         results.append((np.asarray(a), np.asarray(dw), sim.error, sim.forces))
     for other in results[1:]:
         for x, y in zip(results[0], other, strict=True):

@@ -29,10 +29,11 @@ from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
 from stewart_uq.study import TrajectorySpec
 cold = warmup.cache_is_cold()
 plants = su.sample(su.UncertaintyModel.paper(), 13, seed=3).params
-su.simulate(su.Rotation(wmax=2.0), plants, t_end=0.05)
-su.simulate(su.Circle(vmax=0.5), plants[:7], t_end=0.05, record_pose=False)
-su.simulate(su.Circle(vmax=0.6), t_end=0.05)  # one robot: the one-sample path
-su.simulate(su.Rotation(wmax=1.0), plants[:2], t_end=0.05)
+su.simulate(su.Rotation(wmax=2.0), plants, controller_model=su.RobotParameters.paper(), t_end=0.05)
+su.simulate(su.Circle(vmax=0.5), plants[:7], controller_model=su.RobotParameters.paper(), t_end=0.05,
+            record_pose=False)
+su.simulate(su.Circle(vmax=0.6), su.RobotParameters.paper(), t_end=0.05)  # one robot: the one-sample path
+su.simulate(su.Rotation(wmax=1.0), plants[:2], controller_model=su.RobotParameters.paper(), t_end=0.05)
 monte_carlo(MonteCarloConfig(trajectory=TrajectorySpec(kind="circle"), speeds=(1.0,), n_samples=9, n_paths=2))
 disp = [d for m in (_kernels, _closedloop, warmup) for d in vars(m).values() if isinstance(d, Dispatcher)]
 disp += [d.jit for m in (_kernels, _closedloop) for d in vars(m).values() if isinstance(d, _kernels.Driver)]

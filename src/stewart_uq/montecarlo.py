@@ -20,6 +20,7 @@ import dataclasses
 import math
 import platform
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,26 +28,27 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import __version__
+from . import __version__, paper
 from . import _kernels as K
+from .outputs import OUTPUTS, evaluate
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
 from .simulate import simulate
-from .study import SimulationOptions, TrajectorySpec
+from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel, sample
 
 __all__ = [
     "ConvergenceResult",
     "MonteCarloConfig",
     "MonteCarloResult",
+    "convergence_args",
     "convergence_study",
     "monte_carlo",
     "running_statistics",
 ]
 
-#: Scalar outputs computed for every simulation.
-SCALAR_OUTPUTS = ("rmse", "rmse_literal", "peak_error", "peak_force", "peak_position_error",
-                  "peak_orientation_error")
+#: Scalar outputs computed for every simulation (:mod:`stewart_uq.outputs`).
+SCALAR_OUTPUTS = tuple(OUTPUTS)
 
 
 @dataclass(frozen=True)
@@ -56,19 +58,24 @@ class MonteCarloConfig:
     Parameters
     ----------
     trajectory : TrajectorySpec
-        Trajectory family (circle or rotation) and its geometry.
+        Trajectory family (circle, rotation or CSV) and its geometry; centred on the robot's home pose.
     speeds : tuple of float
-        Peak speeds of the sweep (Vmax [m/s] or wmax [rad/s]), increasing.
+        Speeds of the sweep (Vmax [m/s], wmax [rad/s] or a CSV time scale, see ``trajectory.speed_name``).
     n_samples : int
         Monte Carlo samples per speed (the paper: 195).
     seed : int
         Seed of the design (drawn once for the whole study).
     uncertainty : UncertaintyModel
-        Uncertain parameters (default Table 2).
+        Uncertain parameters around the nominal robot ``uncertainty.base`` (default: Table 2 around the paper's
+        robot).
     sampling : {"lhs", "random", "sobol"}
         Design of the unit hypercube.
     simulation : SimulationOptions
-        Integrator and controller settings.
+        Integrator settings.
+    controller : ControllerSpec
+        Gains and options of the controller; its model is ``controller.model_for(uncertainty.base)``.
+    outputs : tuple of str
+        Outputs the summary reports (every output is computed and stored).
     series_speed : int
         Index into ``speeds`` of the speed whose time series (leg forces,
         joint errors, platform path) are kept; default the last (fastest).
@@ -83,15 +90,17 @@ class MonteCarloConfig:
     """
 
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
-    speeds: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
-    n_samples: int = 195
-    seed: int = 1
+    speeds: tuple[float, ...] = paper.CIRCLE_SPEEDS
+    n_samples: int = paper.NS
+    seed: int = paper.SEED
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
     sampling: str = "lhs"
     simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
+    outputs: tuple[str, ...] = SCALAR_OUTPUTS
     series_speed: int = -1
     keep_series: bool = False
-    n_paths: int = 20
+    n_paths: int = paper.N_PATHS
     chunk_size: int = 65
 
     def __post_init__(self) -> None:
@@ -119,10 +128,21 @@ class MonteCarloConfig:
         """Non-negative index of the series speed."""
         return self.series_speed % len(self.speeds)
 
+    @property
+    def robot(self) -> RobotParameters:
+        """The nominal robot (the base of the uncertainty model)."""
+        return self.uncertainty.base
+
+    @property
+    def controller_model(self) -> RobotParameters:
+        """The robot the controller's model is built on."""
+        return self.controller.model_for(self.uncertainty.base)
+
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict of the whole configuration (TOML-able, hashed for checkpoints)."""
+        """Plain dict of what defines the runs (hashed for checkpoints; ``outputs`` only selects the report)."""
         return {
-            "trajectory": self.trajectory.to_dict(),
+            "trajectory": self.trajectory.identity(),
+            "controller": self.controller.to_dict(),
             "speeds": list(self.speeds),
             "n_samples": self.n_samples,
             "seed": int(self.seed),
@@ -139,23 +159,28 @@ class MonteCarloConfig:
         """Copy with some fields changed."""
         return dataclasses.replace(self, **changes)
 
+    @classmethod
+    def from_study(cls, study: Study, **changes: Any) -> MonteCarloConfig:
+        """The Monte Carlo study of a specification (``[montecarlo]`` with the tables it uses).
+
+        ``chunk_size`` defaults to ``[run] chunk_size``, else 65; ``changes`` override fields.
+        """
+        t = study.montecarlo
+        kw: dict[str, Any] = {
+            "trajectory": study.trajectory, "speeds": study.speeds, "n_samples": t.samples, "seed": t.seed,
+            "uncertainty": study.uncertain, "sampling": t.sampling, "simulation": study.simulation,
+            "controller": study.controller, "outputs": study.outputs.names, "series_speed": t.series_speed,
+            "keep_series": t.keep_series, "n_paths": t.paths,
+            "chunk_size": t.chunk_size or study.run.chunk_size or 65,
+        }
+        kw.update(changes)
+        return cls(**kw)
+
 
 # ----------------------------------------------------------------------------- one chunk
 def _chunk_outputs(res: Any) -> dict[str, NDArray[Any]]:
-    """Reduce a batched :class:`SimulationResult` to what a study keeps."""
-    pe, oe = res.workspace_error() if res.position is not None else (None, None)
-    out: dict[str, NDArray[Any]] = {
-        "status": res.status.astype(np.int64),
-        "rmse": res.rmse(),
-        "rmse_literal": res.rmse("literal"),
-        "peak_error": res.peak_error(),
-        "peak_force": res.peak_force(),
-    }
-    ok = res.status == K.OK
-    if pe is not None and oe is not None:
-        out["peak_position_error"] = np.where(ok, np.max(pe, axis=-1), np.nan)
-        out["peak_orientation_error"] = np.where(ok, np.max(oe, axis=-1), np.nan)
-    return out
+    """Reduce a batched :class:`SimulationResult` to what a study keeps: the status and every output."""
+    return {"status": res.status.astype(np.int64), **evaluate(res)}
 
 
 def _series_outputs(res: Any, keep_series: bool, n_paths_here: int) -> dict[str, NDArray[Any]]:
@@ -171,14 +196,15 @@ def _series_outputs(res: Any, keep_series: bool, n_paths_here: int) -> dict[str,
 def _mc_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
     """Task function: simulate one chunk of samples at one speed (module level: picklable)."""
     spec: TrajectorySpec = payload["trajectory"]
-    traj = spec.at_speed(payload["speed"])
     um: UncertaintyModel = payload["uncertainty"]
+    traj = spec.at_speed(payload["speed"], um.base)
     values = payload["values"]
     plants, valid = um.to_parameters(values, on_invalid="flag")
     opts: SimulationOptions = payload["simulation"]
+    ctrl: ControllerSpec = payload["controller"]
     series = payload["series"]
     res = simulate(traj, plants, controller_model=payload["nominal"], record_pose=True,
-                   **opts.simulate_kwargs())
+                   **opts.simulate_kwargs(), **ctrl.simulate_kwargs())
     status = np.where(valid, res.status, K.INVALID)
     res = dataclasses.replace(res, status=status)
     out = _chunk_outputs(res)
@@ -297,6 +323,16 @@ class MonteCarloResult:
             e = env.isel(speed=i)
             lines.append(f"{s:8.4g} {float(e['mean']):14.4e} {float(e['std']):11.3e} {float(e['min']):11.3e} "
                          f"{float(e['max']):11.3e} {int(nf[i]):6d}")
+        others = [o for o in str(ds.attrs.get("outputs", "")).split(",") if o and o != "rmse" and o in ds]
+        if others:
+            lines.append("other outputs, mean +- std at each speed:")
+            for name in others:
+                v = ds[name].values
+                with warnings.catch_warnings():  # a speed whose runs all failed gives NaN
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    m, sd = np.nanmean(v, axis=1), np.nanstd(v, axis=1, ddof=1)
+                lines.append(f"  {name} [{OUTPUTS[name].unit}]: " + ", ".join(
+                    f"{a:.4g} +- {b:.2g}" for a, b in zip(m, sd, strict=True)))
         if "force_mean" in ds:
             fv = self.force_variation(min(0.47, float(ds["time"][-1])), 1)
             lines.append(f"leg 1 force at t = {fv['time']:.3f} s (speed {float(ds.attrs['series_speed_value']):.4g}): "
@@ -339,6 +375,7 @@ def _study_attrs(cfg: MonteCarloConfig, kind: str) -> dict[str, Any]:
         "seed": int(cfg.seed),
         "sampling": cfg.sampling,
         "n_samples": cfg.n_samples,
+        "outputs": ",".join(cfg.outputs),
         "config": json.dumps(cfg.to_dict()),
         "config_hash": config_hash(cfg.to_dict()),
         "stewart_uq_version": __version__,
@@ -358,7 +395,7 @@ def monte_carlo(
     executor: Any = None,
     out: str | Path | None = None,
     overwrite: bool = False,
-    progress: bool = False,
+    progress: bool | str = False,
 ) -> MonteCarloResult:
     """Run a Monte Carlo speed sweep.
 
@@ -367,7 +404,8 @@ def monte_carlo(
     config : MonteCarloConfig, optional
         The study; default the paper's circle sweep with ns = 195.
     controller_model : RobotParameters, optional
-        Nominal robot of the controller; default ``config.uncertainty.base``.
+        The robot the controller's model is built on; default ``config.controller_model`` (the nominal robot
+        ``config.uncertainty.base`` with the ``[controller.model]`` changes).
     executor : Executor or str, optional
         ``"serial"`` (default), ``"threads"``, ``"processes"``, ``"dask"`` or an executor object.
     out : path, optional
@@ -375,15 +413,15 @@ def monte_carlo(
         and a rerun resumes from them.
     overwrite : bool
         Discard checkpoints of a different configuration in ``out``.
-    progress : bool
-        Progress bar on stderr.
+    progress : bool or str
+        Progress bar on stderr (a string is its label; default "monte carlo").
 
     Returns
     -------
     MonteCarloResult
     """
     cfg = MonteCarloConfig() if config is None else config
-    nominal = cfg.uncertainty.base if controller_model is None else controller_model
+    nominal = cfg.controller_model if controller_model is None else controller_model
     smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")  # type: ignore[arg-type]
     ranges = chunk_ranges(cfg.n_samples, cfg.chunk_size)
     si = cfg.series_index
@@ -396,6 +434,7 @@ def monte_carlo(
                     "speed_index": k, "chunk_index": c,
                     "trajectory": cfg.trajectory, "speed": speed, "uncertainty": cfg.uncertainty,
                     "values": np.asarray(smp.values[a:b]), "simulation": cfg.simulation, "nominal": nominal,
+                    "controller": cfg.controller,
                     "series": k == si, "keep_series": cfg.keep_series,
                     "n_paths": max(0, min(cfg.n_paths, b) - a),
                 },
@@ -403,7 +442,8 @@ def monte_carlo(
     acc = _Accumulator(cfg, smp, ranges)
     stats, ex_name = run_study(_mc_chunk, tasks, acc.add, executor=executor, out=out, overwrite=overwrite,
                                config={"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)},
-                               progress="monte carlo" if progress else False)
+                               progress=(progress if isinstance(progress, str) else "monte carlo") if progress
+                               else False)
     ds = acc.dataset()
     ds.attrs.update(_study_attrs(cfg, "monte_carlo"))
     ds.attrs["series_speed_value"] = cfg.speeds[si]
@@ -491,9 +531,8 @@ class _Accumulator:
         import xarray as xr
 
         cfg, smp = self.cfg, self.smp
-        units = {"rmse": "m", "rmse_literal": "m", "peak_error": "m", "peak_force": "N",
-                 "peak_position_error": "m", "peak_orientation_error": "rad"}
-        data: dict[str, Any] = {name: (("speed", "sample"), v, {"units": units[name]})
+        data: dict[str, Any] = {name: (("speed", "sample"), v, {"units": OUTPUTS[name].unit,
+                                                                "long_name": OUTPUTS[name].description})
                                 for name, v in self.scal.items()}
         data["status"] = (("speed", "sample"), self.status,
                           {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters"})
@@ -619,7 +658,7 @@ def convergence_study(
     executor: Any = None,
     out: str | Path | None = None,
     overwrite: bool = False,
-    progress: bool = False,
+    progress: bool | str = False,
 ) -> ConvergenceResult:
     """Convergence of the RMSE statistics with the number of Monte Carlo samples.
 
@@ -661,3 +700,19 @@ def convergence_study(
         n=np.arange(1, y.size + 1), mean=mean, std=std, rmse=y, tol=float(tol), n_mean=n_mean, n_std=n_std,
         n_required=max(n_mean, n_std), speed=spd, attrs=attrs,
     )
+
+
+def convergence_args(study: Study) -> dict[str, Any]:
+    """Keyword arguments of :func:`convergence_study` for a specification's ``[convergence]`` table.
+
+    ``seed``, ``sampling`` and ``chunk_size`` default to those of ``[montecarlo]``; the speed to the series speed.
+    """
+    t = study.convergence
+    mc = study.montecarlo
+    over: dict[str, Any] = {"seed": mc.seed if t.seed is None else t.seed,
+                            "sampling": mc.sampling if t.sampling is None else t.sampling}
+    chunk = t.chunk_size or mc.chunk_size or study.run.chunk_size
+    if chunk is not None:
+        over["chunk_size"] = chunk
+    return {"config": MonteCarloConfig.from_study(study, **over), "n_max": t.n_max, "speed": study.convergence_speed,
+            "tol": t.tol}

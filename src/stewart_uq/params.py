@@ -6,9 +6,8 @@ instance ``n`` Monte Carlo samples).  All functions of the package broadcast
 over that batch.  Units are SI and angles are radians; the constructors
 with a ``_deg`` suffix accept degrees at the edge.
 
-References
-----------
-.. [1] Table 1 of the seed paper (``shared/seed``): parameters of the robot.
+The defaults are the paper's robot (Table 1, :mod:`stewart_uq.paper`); every study can use another robot
+(the ``[robot]`` table of a study file, :mod:`stewart_uq.study`).
 """
 
 from __future__ import annotations
@@ -20,6 +19,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from . import paper as _paper
 
 __all__ = ["FIELD_RANGES", "Gains", "ParameterError", "RobotParameters"]
 
@@ -126,21 +127,21 @@ class RobotParameters:
     shared by the whole batch.
     """
 
-    rp: Any = 0.24
-    phi_p: Any = math.radians(110.0)
-    rb: Any = 0.29
-    phi_b: Any = math.radians(32.0)
-    s: Any = 0.5
-    r_leg_u: Any = 0.03
-    r_leg_d: Any = 0.03
-    rho_p: Any = 2697.0
-    rho_l: Any = 7874.0
-    hp: Any = 0.01
-    cu: Any = 0.1
-    cp: Any = 0.1
-    cs: Any = 0.2
-    z0: Any = 0.5
-    g: Any = 9.81
+    rp: Any = _paper.ROBOT["rp"]
+    phi_p: Any = _paper.ROBOT["phi_p"]
+    rb: Any = _paper.ROBOT["rb"]
+    phi_b: Any = _paper.ROBOT["phi_b"]
+    s: Any = _paper.ROBOT["s"]
+    r_leg_u: Any = _paper.ROBOT["r_leg_u"]
+    r_leg_d: Any = _paper.ROBOT["r_leg_d"]
+    rho_p: Any = _paper.ROBOT["rho_p"]
+    rho_l: Any = _paper.ROBOT["rho_l"]
+    hp: Any = _paper.ROBOT["hp"]
+    cu: Any = _paper.ROBOT["cu"]
+    cp: Any = _paper.ROBOT["cp"]
+    cs: Any = _paper.ROBOT["cs"]
+    z0: Any = _paper.ROBOT["z0"]
+    g: Any = _paper.ROBOT["g"]
     mp: Any = None
     _n: int | None = field(default=None, init=False, repr=False)
     _pack_cache: Any = field(default=None, init=False, repr=False)
@@ -167,7 +168,7 @@ class RobotParameters:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def paper(cls) -> RobotParameters:
-        """Table 1 of the seed paper, with the project defaults of MODEL.md.
+        """The paper's robot: its Table 1, with the project's home height and gravity.
 
         Returns
         -------
@@ -350,5 +351,5 @@ class Gains:
 
     @classmethod
     def paper(cls) -> Gains:
-        """Table 1: ``wr = 80 rad/s``, ``xi = 1``, i.e. kp = 19200, kd = 240, ki = 512000."""
-        return cls.from_poles(80.0, 1.0)
+        """The paper's Table 1: ``wr = 80 rad/s``, ``xi = 1``, i.e. kp = 19200, kd = 240, ki = 512000."""
+        return cls.from_poles(_paper.WR, _paper.XI)

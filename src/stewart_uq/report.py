@@ -98,7 +98,7 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
     fr_c = {k: tc[k] for k in FRICTION if k in tc}
     add("5.2 (Fig. 8)", "Circle: the friction of the joints has a negligible sensitivity.",
         _fmt_idx(_idx(sc, FRICTION)), max(fr_c.values(), default=0.0) < 0.05,
-        "Criterion: every friction S_T < 0.05. cu and cp are negligible; cs is not: MODEL.md makes cs a "
+        "Criterion: every friction S_T < 0.05. cu and cp are negligible; cs is not: the project's conventions make cs a "
         "rotational damping of 0.2 N m s/rad per spherical joint acting on the relative angular velocity of "
         "platform and leg, a torque comparable to the platform's inertial torque, whereas Table 1 prints N s/m.")
     top3 = sorted(tr, key=tr.__getitem__, reverse=True)[:3]
@@ -113,11 +113,11 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
     add("5.2 (Fig. 9)", "Rotation: the friction coefficients are little sensitive.",
         _fmt_idx(_idx(sr, FRICTION)), max(fr_r.values(), default=0.0) < 0.05,
         "Criterion: every friction S_T < 0.05. In the rotation the platform turns at up to 4 rad/s against "
-        "the spherical joints: with cs = 0.2 N m s/rad (MODEL.md's reading of Table 1) that torque and its "
+        "the spherical joints: with cs = 0.2 N m s/rad (the conventions' reading of Table 1, docs/conventions.md) that torque and its "
         "10 % uncertainty dominate the joint-space RMSE.")
     add("5.2 (Fig. 9)", "Rotation: the platform mass has a small sensitivity.",
         f"mp {tr.get('mp', float('nan')):.3f}", tr.get("mp", 1.0) < 0.05,
-        "Criterion: S_T(mp) < 0.05. mp also scales the platform inertia (MODEL.md), which the rotation drives.")
+        "Criterion: S_T(mp) < 0.05. mp also scales the platform inertia (docs/conventions.md), which the rotation drives.")
     for name in ("circle", "rotation"):
         ws = results.get(f"sens_ws_{name}")
         if ws is not None:
@@ -129,23 +129,46 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
     return claims
 
 
-def _config_lines(cfg: Any, results: dict[str, Any]) -> list[str]:
+def _robot_text(study: Any) -> str:
+    from .study import _robot_dict
+
+    robot, paper_robot = study.robot, type(study.robot)()
+    diff = _robot_dict(robot, paper_robot)
+    if not diff and (robot.mp is None) == (paper_robot.mp is None):
+        return "Table 1 of the paper"
+    return "Table 1 of the paper except " + ", ".join(f"{k} = {v:.6g}" for k, v in diff.items())
+
+
+def _controller_lines(study: Any) -> list[str]:
+    c = study.controller
+    g = c.gains
+    poles = (f"wr = {c.wr if c.wr is not None else 80.0:g} rad/s, xi = {c.xi if c.xi is not None else 1.0:g}, "
+             if c.kp is None else "")
+    model = ("the controller's model is the nominal robot" if not c.model else
+             "the controller's model differs from the nominal robot in " + ", ".join(f"{k} = {v:.6g}" for k, v in c.model))
+    return [
+        f"- Controller: PID computed torque in joint space with feed-forward = {c.feedforward}, {poles}"
+        f"kP, kD, kI = {g.kp:g}, {g.kd:g}, {g.ki:g}; model evaluated at the pose {c.pose} "
+        + ("(forward kinematics of the measured legs with the model's geometry)" if c.pose == "estimated" else
+           "(the plant's true pose)") + "; " + model + "; "
+        + (f"zero-order hold {c.control_period} s." if c.control_period else "continuous time."),
+    ]
+
+
+def _config_lines(cfg: Any, study: Any, results: dict[str, Any]) -> list[str]:
     from .geometry import inertial_properties
 
-    study = cfg.study
-    ip = inertial_properties(study.uncertainty.base)
+    ip = inertial_properties(study.robot)
     sim = study.simulation
     mc = results["mc_circle"]
     tr = study.trajectory
+    z0 = tr.z0 if tr.z0 is not None else float(study.robot.z0)
     return [
-        f"- Robot: Table 1 of the paper; home height z0 = {tr.z0} m, home leg length l0 = {ip.l0:.5f} m; "
+        f"- Robot: {_robot_text(study)}; home height z0 = {z0} m, home leg length l0 = {ip.l0:.5f} m; "
         f"members split by s from l0 (lower {float(ip.len_lower):.4f} m, upper {float(ip.len_upper):.4f} m), solid "
-        f"cylinders; platform mass {float(ip.mp):.4f} kg from its cylinder (MODEL.md).",
-        "- Friction: cu and cs act as rotational damping [N m s/rad], cp as linear [N s/m] (MODEL.md).",
-        f"- Controller: PID computed torque in joint space with feed-forward = {sim.feedforward}, "
-        f"wr = {sim.wr} rad/s, xi = {sim.xi} (kP, kD, kI = {sim.gains.kp:g}, {sim.gains.kd:g}, {sim.gains.ki:g}); "
-        f"model evaluated at the pose {sim.controller_pose} by nominal forward kinematics; continuous time"
-        + (f", zero-order hold {sim.control_period} s" if sim.control_period else "") + ".",
+        f"cylinders; platform mass {float(ip.mp):.4f} kg from its cylinder (docs/conventions.md).",
+        "- Friction: cu and cs act as rotational damping [N m s/rad], cp as linear [N s/m] (docs/conventions.md).",
+        *_controller_lines(study),
         f"- Integrator: classical RK4, dt = {sim.dt * 1e3:g} ms (convergence study in docs/validation.md), "
         f"outputs every {sim.output_dt * 1e3:g} ms.",
         f"- Trajectories: circle of radius {tr.radius} m tilted {np.degrees(tr.tilt):g} deg about x, R = I; "
@@ -155,14 +178,26 @@ def _config_lines(cfg: Any, results: dict[str, Any]) -> list[str]:
         f"- Circle speeds Vmax [m/s]: {', '.join(f'{s:.4g}' for s in mc.speeds)}; rotation speeds wmax [rad/s]: "
         f"{', '.join(f'{s:.4g}' for s in results['mc_rotation'].speeds)}.",
         "- RMSE: the true RMS over time of each joint error, averaged over the six legs, "
-        "(1/6) sum_i sqrt(mean_t e_i(t)^2), sampled every 1 ms from t = 0 to the end (MODEL.md; "
+        "(1/6) sum_i sqrt(mean_t e_i(t)^2), sampled every 1 ms from t = 0 to the end (docs/conventions.md; "
         "the printed eq. (14) has no time normalisation and is kept as rmse_literal).",
-        f"- Uncertainty: Table 2 ({', '.join(f'{n} {100 * d:g} %' for n, d in zip(study.uncertainty.names, study.uncertainty.dispersions, strict=True))}), "
-        f"normal, eq. (8); Latin hypercube; seed {cfg.seed}.",
+        f"- Uncertainty: {_uncertainty_text(study.uncertain)}; Latin hypercube; seed {cfg.seed}.",
         f"- Sizes: ns = {cfg.samples} per speed, convergence design of {cfg.convergence_n_max}, Sobol ns = "
         f"{cfg.sensitivity_samples} with N = ns (k + 1) = {results['sens_circle'].config.n_runs} runs per "
         f"trajectory, {cfg.bootstrap} bootstrap resamples.",
     ]
+
+
+def _uncertainty_text(um: Any) -> str:
+    parts = []
+    for p in um.parameters:
+        if p.dispersion is not None:
+            spread = f"{100 * p.dispersion:g} %"
+        elif p.low is not None:
+            spread = f"[{p.low:.6g}, {p.high:.6g}] {p.unit}"
+        else:
+            spread = f"std {p.std:.3g} {p.unit}"
+        parts.append(f"{p.name} {spread}" + ("" if p.distribution == "normal" else f" {p.distribution}"))
+    return ", ".join(parts) + " (normal unless stated; eq. (8) for the relative spreads)"
 
 
 def _versions() -> str:
@@ -186,9 +221,13 @@ def _indices_md(res: Any, title: str) -> list[str]:
     return [*lines, ""]
 
 
-def write_report(out: Path, cfg: Any, results: dict[str, Any], figures: dict[str, Path],
+def write_report(out: Path, cfg: Any, study: Any, results: dict[str, Any], figures: dict[str, Path],
                  claims: list[dict[str, Any]], timings: dict[str, float], executor: str = "") -> tuple[Path, Path]:
-    """Write ``report.md`` and a self-contained ``report.html`` into ``out``; ``executor`` describes the run."""
+    """Write ``report.md`` and a self-contained ``report.html`` of the reproduction into ``out``.
+
+    ``cfg`` is the resolved :class:`~stewart_uq.study.ReproduceSpec`, ``study`` the specification, ``executor``
+    describes the run.
+    """
     conv = results["convergence"]
     md: list[str] = [
         "# stewart-uq: reproduction of the uncertainty and sensitivity analysis of a 6-UPS robot",
@@ -201,7 +240,7 @@ def write_report(out: Path, cfg: Any, results: dict[str, Any], figures: dict[str
         "",
         "## Configuration and the defaults the paper does not state",
         "",
-        *_config_lines(cfg, results),
+        *_config_lines(cfg, study, results),
         "",
         "## Claims of the paper and what this run measured",
         "",
@@ -290,3 +329,100 @@ def _to_html(md_text: str, folder: Path) -> str:
              "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:4px;vertical-align:top}")
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>stewart-uq reproduction</title>"
             f"<style>{style}</style></head><body>" + "\n".join(body) + "</body></html>\n")
+
+
+# ----------------------------------------------------------------------------- a user's study
+def _study_config_lines(study: Any) -> list[str]:
+    from .geometry import inertial_properties
+    from .study import _robot_dict
+
+    ip = inertial_properties(study.robot)
+    tr = study.trajectory
+    sim = study.simulation
+    robot = ", ".join(f"{k} = {v:.6g}" for k, v in _robot_dict(study.robot).items())
+    if tr.kind == "csv":
+        traj = (f"CSV motion {tr.file} ({tr.csv.duration:.4g} s as recorded), speeds as {tr.speed_name} "
+                "(the time axis scaled)")
+    elif tr.kind == "circle":
+        traj = f"circle of radius {tr.radius:g} m tilted {np.degrees(tr.tilt):g} deg about x, speeds Vmax [m/s]"
+    else:
+        traj = f"rotation about x-y-z of amplitude {tr.amplitude:g} rad, speeds wmax [rad/s]"
+    return [
+        f"- Robot (SI units, rad): {robot}; platform mass {float(ip.mp):.4g} kg, home leg length {ip.l0:.5f} m, "
+        f"member masses {float(ip.m_lower):.4g} kg (lower) and {float(ip.m_upper):.4g} kg (upper).",
+        *_controller_lines(study),
+        f"- Trajectory: {traj}; {tr.settle:g} s of settling simulated after the motion.",
+        f"- Integrator: classical RK4, dt = {sim.dt * 1e3:g} ms, outputs every {sim.output_dt * 1e3:g} ms.",
+        f"- Uncertainty: {_uncertainty_text(study.uncertain)}.",
+        "- The complete specification is `study.toml` in this folder: `stewart-uq run study.toml --out DIR` "
+        "reruns it.",
+    ]
+
+
+def write_study_report(out: Path, study: Any, results: dict[str, Any], figures: dict[str, Path],
+                       timings: dict[str, float], executor: str = "") -> Path:
+    """Write ``report.md`` and a self-contained ``report.html`` of a user's study (``stewart-uq run``).
+
+    Parameters
+    ----------
+    out : Path
+        The output folder (the figures are there).
+    study : Study
+    results : dict
+        ``montecarlo``, ``convergence``, ``sensitivity`` results, for the studies that ran.
+    figures : dict of str to Path
+        PNG of each figure, by file stem.
+    timings : dict of str to float
+        Wall time of each stage [s].
+    executor : str
+        Description of the executor.
+
+    Returns
+    -------
+    Path
+        ``report.md``.
+    """
+    kind = study.trajectory.kind
+    title = Path(study.source).stem if study.source else "study"
+    md: list[str] = [
+        f"# stewart-uq: {title}",
+        "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} on {platform.node()} ({platform.machine()}, "
+        f"{os.cpu_count()} CPUs), {_versions()}.",
+        f"Total run time {timings.get('total', float('nan')):.1f} s (" + ", ".join(
+            f"{k} {v:.1f} s" for k, v in timings.items() if k != "total") + ")"
+        + (f"; executor {executor}." if executor else "."),
+        "",
+        "## Configuration",
+        "",
+        *_study_config_lines(study),
+        "",
+    ]
+    if "convergence" in results:
+        conv = results["convergence"]
+        md += ["## Convergence of the Monte Carlo statistics", "", conv.summary(), "",
+               f"![convergence](convergence_{kind}.png)", ""]
+    if "montecarlo" in results:
+        mc = results["montecarlo"]
+        md += ["## Monte Carlo", "", "```", mc.summary(), "```", "",
+               f"![platform paths](paths_{kind}.png)", "", f"![RMSE envelope](rmse_envelope_{kind}.png)", "",
+               f"![leg force envelopes](force_envelope_{kind}.png)", ""]
+    if "sensitivity" in results:
+        s = results["sensitivity"]
+        c = s.config
+        md += ["## Sensitivity", "",
+               f"{c.n_runs} runs at {c.trajectory.speed_name} = {c.speed:.4g}, {s.attrs['n_failed_runs']} failed; "
+               f"output {c.output}.", "",
+               *_indices_md(s, f"Sobol indices of {c.output}"),
+               f"![Sobol indices](sobol_{kind}.png)", "", f"![index convergence](sobol_convergence_{kind}.png)", ""]
+        for other in study.outputs.names:
+            if other != c.output:
+                md += _indices_md(s.indices_for(other), f"Sobol indices of {other} (same runs)")
+    md += ["## Files", "", "study.toml (the resolved specification), "
+           + ", ".join(f for f in ("montecarlo.nc", "convergence.nc", f"sensitivity_{kind}.nc") if (out / f).exists())
+           + ", the figures as PNG and SVG, timings.json; each study's checkpoints in its sub-folder.", ""]
+    md_text = "\n".join(md)
+    md_path = out / "report.md"
+    md_path.write_text(md_text)
+    (out / "report.html").write_text(_to_html(md_text, out))
+    return md_path

@@ -5,7 +5,7 @@
 1. the convergence study of the RMSE statistics (circle, fastest speed);
 2. the Monte Carlo speed sweeps of the circle and the rotation (Figs. 4-7),
    the rotation's speeds matched to the circle's through the same duration T
-   (equal peak leg speeds, MODEL.md);
+   (equal peak leg speeds, ``docs/conventions.md``);
 3. the Sobol total-effect indices for both trajectories at their fastest
    speed (Figs. 8-9), N = ns (k + 1) runs each;
 
@@ -21,66 +21,52 @@ import functools
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .config import StudyFile, load_study, parse_speeds
+from . import paper
 from .runner import write_netcdf_atomic
-from .study import TrajectorySpec
-from .trajectory import Rotation
+from .study import ReproduceSpec, Study
+from .workflow import output_folder, save_figure, write_indices_csv
 
-__all__ = ["ReproduceConfig", "reproduce"]
-
-
-def rotation_speed_for(circle_speed: float, circle: TrajectorySpec, rotation: TrajectorySpec) -> float:
-    """wmax of the rotation with the same duration T as the circle at Vmax = ``circle_speed``."""
-    T = circle.at_speed(circle_speed).duration
-    wmax = Rotation(duration=T, amplitude=rotation.amplitude, settle=rotation.settle, z0=rotation.z0).wmax
-    assert wmax is not None
-    return float(wmax)
+__all__ = ["ReproduceResult", "reproduce"]
 
 
-@dataclass(frozen=True)
-class ReproduceConfig:
-    """Sizes and seeds of the reproduction (paper sizes by default; :meth:`quick` for tests)."""
+@dataclass(frozen=True, eq=False)
+class ReproduceResult:
+    """What :func:`reproduce` computed and wrote.
 
-    circle_speeds: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
-    rotation_speeds: tuple[float, ...] | None = None
-    samples: int = 195
-    convergence_n_max: int = 1000
-    sensitivity_samples: int = 195
-    seed: int = 1
-    paths: int = 20
-    chunk_size: int = 195
-    bootstrap: int = 1000
-    study: StudyFile = field(default_factory=StudyFile)
+    Attributes
+    ----------
+    results : dict
+        ``convergence`` (ConvergenceResult), ``mc_circle``, ``mc_rotation`` (MonteCarloResult),
+        ``sens_circle``, ``sens_rotation`` (SensitivityResult), ``sens_ws_circle``, ``sens_ws_rotation``
+        (SobolResult of the peak workspace position error).
+    claims : list of dict
+        The claim table: section, claim, measured, holds (``"yes"``, ``"no"``, ``"n/a"``), note.
+    timings : dict of str to float
+        Wall time of each stage [s].
+    figures : dict of str to Path
+        The PNG of each figure.
+    sizes : ReproduceSpec
+        The sizes used (every field resolved).
+    out : Path
+        The output folder (``report.md``, ``report.html``, ``claims.json``, ``timings.json``, NetCDF, figures).
+    """
 
-    @classmethod
-    def quick(cls, study: StudyFile | None = None) -> ReproduceConfig:
-        """The same pipeline at small sizes (well under a minute)."""
-        return cls(circle_speeds=(0.5, 1.0), samples=12, convergence_n_max=40, sensitivity_samples=12,
-                   paths=4, chunk_size=48, bootstrap=200, study=study or StudyFile())
+    results: dict[str, Any]
+    claims: list[dict[str, Any]]
+    timings: dict[str, float]
+    figures: dict[str, Path]
+    sizes: ReproduceSpec
+    out: Path
 
-    @classmethod
-    def from_study(cls, study: StudyFile, quick: bool = False) -> ReproduceConfig:
-        """Defaults (or quick sizes) overridden by the ``[reproduce]`` table."""
-        base = cls.quick(study) if quick else cls(study=study)
-        t = dict(study.reproduce)
-        kw: dict[str, Any] = {}
-        if "circle_speeds" in t:
-            kw["circle_speeds"] = parse_speeds(t.pop("circle_speeds"))
-        if "rotation_speeds" in t:
-            kw["rotation_speeds"] = parse_speeds(t.pop("rotation_speeds"))
-        kw.update(t)
-        return dataclasses.replace(base, **kw)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict (recorded in the report)."""
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "study"}
-        d["circle_speeds"] = list(self.circle_speeds)
-        d["rotation_speeds"] = None if self.rotation_speeds is None else list(self.rotation_speeds)
-        return d
+    def __getitem__(self, name: str) -> Any:
+        """A result by name (``res["mc_circle"]``), or ``"claims"``, ``"timings"``, ``"figures"``."""
+        if name in ("claims", "timings", "figures"):
+            return getattr(self, name)
+        return self.results[name]
 
 
 def _titled(make: Callable[[], Any], title: str) -> Any:
@@ -111,8 +97,6 @@ class _FigureThread:
         self._jobs: dict[str, Any] = {}
 
     def _draw(self, make: Callable[[], Any], stem: str) -> Path:
-        from .cli_study import save_figure
-
         return save_figure(make(), self.out, stem)[0]
 
     def submit(self, make: Callable[[], Any], stem: str) -> str:
@@ -134,65 +118,81 @@ class _FigureThread:
 
 def reproduce(
     out: str | Path,
-    config: ReproduceConfig | None = None,
+    study: Study | None = None,
     *,
+    quick: bool = False,
     executor: Any = None,
     overwrite: bool = False,
     progress: bool = False,
-) -> dict[str, Any]:
+) -> ReproduceResult:
     """Run the whole reproduction into ``out`` and write the report.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (checkpoints in ``out/work``: a rerun resumes).
+    study : Study, optional
+        The specification: robot, controller, trajectory geometry, uncertainty and the ``[reproduce]`` sizes;
+        default the paper's study.
+    quick : bool
+        The same pipeline at small sizes (as ``[reproduce] quick = true``).
+    executor : Executor or str, optional
+        Default the ``[run]`` executor (threads).
+    overwrite : bool
+        Discard checkpoints of another configuration.
+    progress : bool
+        Progress bars on stderr.
 
     Returns
     -------
-    dict
-        The results by name (``convergence``, ``mc_circle``, ``mc_rotation``,
-        ``sens_circle``, ``sens_rotation``), the ``claims`` table and the
-        ``timings`` [s].
+    ReproduceResult
     """
-    from .cli_study import mc_config, sens_config, write_indices_csv
-    from .montecarlo import convergence_study, monte_carlo
+    from .montecarlo import MonteCarloConfig, convergence_study, monte_carlo
     from .report import claims_table, write_report
     from .runner import make_executor
-    from .sensitivity import robot_sensitivity
+    from .sensitivity import SensitivityConfig, robot_sensitivity
     from .warmup import warm_up
 
-    cfg = ReproduceConfig() if config is None else config
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    study = Study() if study is None else study
+    spec = study.reproduce.replace(quick=True) if quick else study.reproduce
+    cfg = spec.resolved(study.run.chunk_size)
+    assert cfg.circle_speeds is not None and cfg.samples is not None and cfg.seed is not None
+    out = output_folder(out)
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
-    study = cfg.study
     circle = dataclasses.replace(study.trajectory, kind="circle")
     rotation = dataclasses.replace(study.trajectory, kind="rotation")
     cs = tuple(cfg.circle_speeds)
     rs = tuple(cfg.rotation_speeds) if cfg.rotation_speeds is not None else tuple(
-        rotation_speed_for(v, circle, rotation) for v in cs)
+        paper.matched_rotation_speed(v, radius=circle.radius, amplitude=rotation.amplitude) for v in cs)
     # compile (first run, on two cores) or load the kernels before the executor's workers need them
     t0 = time.perf_counter()
-    warm_up()
+    warm_up(progress=progress)
     timings["compile"] = time.perf_counter() - t0
     own_ex = executor is None or isinstance(executor, str)
-    ex = make_executor(executor or "threads") if own_ex else executor
+    r = study.run
+    ex = make_executor(executor or r.executor, workers=r.workers, scheduler=r.scheduler) if own_ex else executor
+    sizes = {"n_samples": cfg.samples, "seed": cfg.seed, "n_paths": cfg.paths, "chunk_size": cfg.chunk_size}
     results: dict[str, Any] = {}
     stems: dict[str, str] = {}  # figure name -> file stem
     plots = _FigureThread(out)
     try:
         t0 = time.perf_counter()
-        mc_c_cfg = mc_config(dataclasses.replace(study, trajectory=circle), None, speeds=cs, n_samples=cfg.samples,
-                             seed=cfg.seed, n_paths=cfg.paths, chunk_size=cfg.chunk_size)
-        conv = convergence_study(mc_c_cfg, n_max=cfg.convergence_n_max, tol=float(study.convergence.get("tol", 0.01)),
+        on_circle = study.replace(trajectory=circle)
+        mc_c_cfg = MonteCarloConfig.from_study(on_circle, speeds=cs, **sizes)
+        conv = convergence_study(mc_c_cfg, n_max=cfg.convergence_n_max, tol=study.convergence.tol,
                                  executor=ex, out=out / "work" / "convergence", overwrite=overwrite,
-                                 progress=progress)
+                                 progress="convergence" if progress else False)
         write_netcdf_atomic(conv.to_xarray(), out / "convergence.nc")
         stems["convergence"] = plots.submit(conv.plot, "convergence")
         results["convergence"] = conv
         timings["convergence"] = time.perf_counter() - t0
-        for name, spec, speeds in (("circle", circle, cs), ("rotation", rotation, rs)):
+        for name, traj, speeds in (("circle", circle, cs), ("rotation", rotation, rs)):
             t0 = time.perf_counter()
-            mcfg = mc_config(dataclasses.replace(study, trajectory=spec), None, speeds=speeds,
-                             n_samples=cfg.samples, seed=cfg.seed, n_paths=cfg.paths, chunk_size=cfg.chunk_size)
-            mc = monte_carlo(mcfg, executor=ex, out=out / "work" / f"mc_{name}", overwrite=overwrite,
-                             progress=progress)
+            on = study.replace(trajectory=traj)
+            mc = monte_carlo(MonteCarloConfig.from_study(on, speeds=speeds, **sizes), executor=ex,
+                             out=out / "work" / f"mc_{name}", overwrite=overwrite,
+                             progress=f"monte carlo {name}" if progress else False)
             mc.to_netcdf(out / f"montecarlo_{name}.nc")
             results[f"mc_{name}"] = mc
             stems[f"rmse_{name}"] = plots.submit(mc.plot_rmse, f"rmse_envelope_{name}")
@@ -200,11 +200,10 @@ def reproduce(
             stems[f"paths_{name}"] = plots.submit(mc.plot_paths, f"paths_{name}")
             timings[f"montecarlo_{name}"] = time.perf_counter() - t0
             t0 = time.perf_counter()
-            scfg = sens_config(dataclasses.replace(study, trajectory=spec), None, speed=float(speeds[-1]),
-                               n=cfg.sensitivity_samples, seed=cfg.seed, chunk_size=cfg.chunk_size,
-                               bootstrap=cfg.bootstrap)
+            scfg = SensitivityConfig.from_study(on, speed=float(speeds[-1]), n=cfg.sensitivity_samples,
+                                                seed=cfg.seed, chunk_size=cfg.chunk_size, bootstrap=cfg.bootstrap)
             sens = robot_sensitivity(scfg, executor=ex, out=out / "work" / f"sens_{name}", overwrite=overwrite,
-                                     progress=progress)
+                                     progress=f"sensitivity {name}" if progress else False)
             write_netcdf_atomic(sens.to_xarray(), out / f"sensitivity_{name}.nc")
             write_indices_csv(sens, out / f"sensitivity_{name}.csv")
             results[f"sens_{name}"] = sens
@@ -227,14 +226,9 @@ def reproduce(
     timings["total"] = time.perf_counter() - t_start
     claims = claims_table(results)
     workers = getattr(ex, "workers", None)
-    write_report(out, cfg, results, figures, claims, timings,
+    write_report(out, cfg, study, results, figures, claims, timings,
                  executor=getattr(ex, "name", type(ex).__name__) + (f" ({workers} workers)" if workers else ""))
     (out / "claims.json").write_text(json.dumps(claims, indent=1, default=float))
     (out / "timings.json").write_text(json.dumps(timings, indent=1))
-    return {**results, "claims": claims, "timings": timings, "figures": figures}
-
-
-def load_config(path: str | None, quick: bool) -> ReproduceConfig:
-    """ReproduceConfig from an optional study file."""
-    return ReproduceConfig.from_study(load_study(path), quick=quick)
-
+    study.replace(reproduce=cfg).write(out / "study.toml")
+    return ReproduceResult(results, claims, timings, figures, cfg, out)

@@ -28,11 +28,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _kernels as K
+from . import paper
 from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
 from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
-from .study import SimulationOptions, TrajectorySpec
+from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel
 
 __all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
@@ -47,12 +48,13 @@ class SensitivityConfig:
     trajectory : TrajectorySpec
         Trajectory family.
     speed : float
-        Peak speed of the study (the paper: the maximum of the sweep).
+        Speed of the study (the paper: the maximum of the sweep) [m/s, rad/s or -, see
+        ``trajectory.speed_name``].
     n : int
         Base samples ns (the paper: 195, giving N = ns (k + 1) = 1950 runs for k = 9).
     output : str
-        Scalar output: one of ``rmse`` (default), ``rmse_literal``, ``peak_error``,
-        ``peak_force``, ``peak_position_error``, ``peak_orientation_error``.
+        Scalar output analysed, one of :data:`stewart_uq.outputs.OUTPUTS` (default ``rmse``); the indices of
+        the others come from the same runs (:meth:`SensitivityResult.indices_for`).
     scheme : {"total", "first-and-total"}
         ``"total"``: A and A_B^(i), ``n (k + 1)`` runs, Jansen total effects (the paper).
         ``"first-and-total"``: adds B, ``n (k + 2)`` runs, Saltelli (2010) first-order indices.
@@ -63,22 +65,31 @@ class SensitivityConfig:
     confidence : float
         Confidence level of the intervals.
     uncertainty : UncertaintyModel
+        Uncertain parameters around the nominal robot ``uncertainty.base``.
     simulation : SimulationOptions
+    controller : ControllerSpec
+        Gains and options of the controller; its model is ``controller.model_for(uncertainty.base)``.
     chunk_size : int
         Runs per chunk.
+
+    Notes
+    -----
+    ``output``, ``bootstrap`` and ``confidence`` only analyse the runs: they are not part of the checkpoint
+    hash, so changing them on a finished folder re-analyses the stored runs without simulating again.
     """
 
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
     speed: float = 1.0
-    n: int = 195
+    n: int = paper.NS
     output: str = "rmse"
     scheme: str = "total"
     sampling: str = "lhs"
-    seed: int = 1
-    bootstrap: int = 1000
+    seed: int = paper.SEED
+    bootstrap: int = paper.BOOTSTRAP
     confidence: float = 0.95
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
     simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
     chunk_size: int = 195
 
     def __post_init__(self) -> None:
@@ -94,6 +105,16 @@ class SensitivityConfig:
             raise ValueError(f"chunk_size = {self.chunk_size!r} is outside the allowed range [1, inf)")
         if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+        if isinstance(self.bootstrap, bool) or not isinstance(self.bootstrap, (int, np.integer)) \
+                or self.bootstrap < 1:
+            raise ValueError(f"bootstrap = {self.bootstrap!r} must be an integer >= 1")
+        if not (isinstance(self.confidence, (int, float)) and 0.0 < self.confidence < 1.0):
+            raise ValueError(f"confidence = {self.confidence!r} is outside the allowed range (0, 1)")
+
+    @property
+    def controller_model(self) -> RobotParameters:
+        """The robot the controller's model is built on."""
+        return self.controller.model_for(self.uncertainty.base)
 
     @property
     def n_runs(self) -> int:
@@ -101,19 +122,39 @@ class SensitivityConfig:
         k = self.uncertainty.k
         return self.n * (k + 1 if self.scheme == "total" else k + 2)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict (TOML-able, hashed for checkpoints)."""
+    def runs_dict(self) -> dict[str, Any]:
+        """What defines the runs (hashed for checkpoints): everything but the analysis settings."""
         return {
-            "trajectory": self.trajectory.to_dict(), "speed": float(self.speed), "n": int(self.n),
-            "output": self.output, "scheme": self.scheme, "sampling": self.sampling, "seed": int(self.seed),
-            "bootstrap": int(self.bootstrap), "confidence": float(self.confidence),
+            "trajectory": self.trajectory.identity(), "speed": float(self.speed), "n": int(self.n),
+            "scheme": self.scheme, "sampling": self.sampling, "seed": int(self.seed),
             "uncertainty": self.uncertainty.to_dict(), "simulation": self.simulation.to_dict(),
-            "chunk_size": int(self.chunk_size),
+            "controller": self.controller.to_dict(), "chunk_size": int(self.chunk_size),
         }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of the whole configuration (:meth:`runs_dict` and the analysis settings)."""
+        return {**self.runs_dict(), "output": self.output, "bootstrap": int(self.bootstrap),
+                "confidence": float(self.confidence)}
 
     def replace(self, **changes: Any) -> SensitivityConfig:
         """Copy with some fields changed."""
         return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_study(cls, study: Study, **changes: Any) -> SensitivityConfig:
+        """The Sobol study of a specification (``[sensitivity]`` with the tables it uses).
+
+        ``speed`` defaults to the fastest Monte Carlo speed, ``chunk_size`` to ``[run] chunk_size``, else 195.
+        """
+        t = study.sensitivity
+        kw: dict[str, Any] = {
+            "trajectory": study.trajectory, "speed": study.sensitivity_speed, "n": t.samples, "output": t.output,
+            "scheme": t.scheme, "sampling": t.sampling, "seed": t.seed, "bootstrap": t.bootstrap,
+            "confidence": t.confidence, "uncertainty": study.uncertain, "simulation": study.simulation,
+            "controller": study.controller, "chunk_size": t.chunk_size or study.run.chunk_size or 195,
+        }
+        kw.update(changes)
+        return cls(**kw)
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,7 +261,7 @@ def robot_sensitivity(
     config : SensitivityConfig, optional
         Default: the circle at Vmax = 1 m/s, ns = 195, total effects of the RMSE.
     controller_model : RobotParameters, optional
-        Nominal robot; default ``config.uncertainty.base``.
+        The robot the controller's model is built on; default ``config.controller_model``.
     executor : Executor or str, optional
         ``"serial"`` (default), ``"threads"``, ``"processes"``, ``"dask"`` or an executor object.
     out : path, optional
@@ -234,7 +275,7 @@ def robot_sensitivity(
     """
     cfg = SensitivityConfig() if config is None else config
     um = cfg.uncertainty
-    nominal = um.base if controller_model is None else controller_model
+    nominal = cfg.controller_model if controller_model is None else controller_model
     design = sobol_design(um.k, cfg.n, scheme=cfg.scheme, sampling=cfg.sampling, seed=cfg.seed)
     X = design.physical(um)
     n_runs = X.shape[0]
@@ -243,7 +284,7 @@ def robot_sensitivity(
         Task(key=f"sobol-c{c:05d}", payload={
             "chunk_index": c, "trajectory": cfg.trajectory, "speed": float(cfg.speed), "uncertainty": um,
             "values": np.asarray(X[a:b]), "simulation": cfg.simulation, "nominal": nominal,
-            "series": False, "keep_series": False, "n_paths": 0,
+            "controller": cfg.controller, "series": False, "keep_series": False, "n_paths": 0,
         })
         for c, (a, b) in enumerate(ranges)
     ]
@@ -257,7 +298,7 @@ def robot_sensitivity(
                 outputs[name][a:b] = r[name]
 
     stats, ex_name = run_study(_sens_chunk, tasks, consume, executor=executor, out=out, overwrite=overwrite,
-                               config={"sensitivity": cfg.to_dict(), "nominal": _robot_dict(nominal)},
+                               config={"sensitivity": cfg.runs_dict(), "nominal": _robot_dict(nominal)},
                                progress="sensitivity" if progress else False)
     y = outputs[cfg.output]
     import warnings
@@ -281,13 +322,13 @@ def _study_attrs_sens(cfg: SensitivityConfig) -> dict[str, Any]:
 
     base = _study_attrs(MonteCarloConfig(trajectory=cfg.trajectory, speeds=(cfg.speed,), n_samples=max(cfg.n, 2),
                                          seed=cfg.seed, uncertainty=cfg.uncertainty, sampling=cfg.sampling,
-                                         simulation=cfg.simulation), "sensitivity")
+                                         simulation=cfg.simulation, controller=cfg.controller), "sensitivity")
     import json
 
     from .runner import config_hash
 
     base["config"] = json.dumps(cfg.to_dict())
-    base["config_hash"] = config_hash(cfg.to_dict())
+    base["config_hash"] = config_hash(cfg.runs_dict())
     base["scheme"] = cfg.scheme
     base["output"] = cfg.output
     return base

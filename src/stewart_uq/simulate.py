@@ -4,12 +4,15 @@
 :class:`~stewart_uq.params.RobotParameters`, possibly a batch of ``n``
 samples, all integrated in one compiled call (in parallel over samples); the
 controller is the PID computed torque of the paper's eqs. (4)-(7) built on
-``controller_model`` (the nominal robot).
+``controller_model``, the robot the controller believes it drives.  There is no
+silent default for it: a :class:`~stewart_uq.uncertainty.Samples` design brings
+its base robot, a single plant is its own (perfect) model, and a batch of plants
+needs ``controller_model`` explicitly.
 
 References
 ----------
-.. [1] Seed paper, section 2.3, eqs. (4)-(7) and (14).
-.. [2] ``shared/MODEL.md``: controller, trajectories, initial state, metric.
+.. [1] The paper's section 2.3, eqs. (4)-(7) and (14) (``docs/paper.md``).
+.. [2] ``docs/conventions.md``: controller, trajectories, initial state, metric.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from .geometry import pack
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
 from .trajectory import Trajectory, check_workspace, joint_reference
+from .uncertainty import Samples
 
 __all__ = ["DEFAULT_DT", "SimulationResult", "Status", "simulate"]
 
@@ -132,7 +136,7 @@ class SimulationResult:
         Parameters
         ----------
         form : {"rms", "literal"}
-            ``"rms"`` (default, MODEL.md): ``(1/6) sum_i sqrt(mean_t e_i(t)^2)``
+            ``"rms"`` (default; ``docs/conventions.md``): ``(1/6) sum_i sqrt(mean_t e_i(t)^2)``
             over the whole output grid.  ``"literal"``: the paper's printed
             ``(1/6) sum_i sqrt(e_i^T e_i)`` with no time normalisation, which
             depends on the sampling rate.
@@ -332,14 +336,38 @@ def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: 
     return prep
 
 
-_NOMINAL: list[RobotParameters] = []
-
-
-def _nominal() -> RobotParameters:
-    """``RobotParameters.paper()``, built once (it is immutable; its packed row is cached on it)."""
-    if not _NOMINAL:
-        _NOMINAL.append(RobotParameters.paper())
-    return _NOMINAL[0]
+def _plant_and_model(plant: Any, controller_model: RobotParameters | None
+                     ) -> tuple[RobotParameters, RobotParameters, NDArray[np.bool_] | None]:
+    """The plant batch, the controller's model and the valid mask of a design (see :func:`simulate`)."""
+    valid = None
+    if isinstance(plant, Samples):
+        if plant.model is None:
+            raise ValueError("simulate: these Samples carry no UncertaintyModel, so their base robot is unknown; "
+                             "pass controller_model=... (the robot the controller's model is built on)")
+        if controller_model is None:
+            controller_model = plant.model.base
+        valid = np.asarray(plant.valid)
+        plant = plant.params
+    if plant is None:
+        if controller_model is None:
+            raise TypeError("simulate: give the plant (a RobotParameters or Samples), e.g. "
+                            "simulate(trajectory, RobotParameters.paper())")
+        plant = controller_model
+    if not isinstance(plant, RobotParameters):
+        raise TypeError(f"simulate: plant must be a RobotParameters or a Samples design, got {type(plant).__name__}")
+    if controller_model is None:
+        if plant.is_batch:
+            raise ValueError(
+                f"simulate: a batch of {len(plant)} plants needs controller_model=... (the robot the controller's "
+                "model is built on, e.g. the nominal robot the samples were drawn around); pass the Samples "
+                "themselves (simulate(trajectory, samples)) to use their base robot")
+        controller_model = plant
+    if not isinstance(controller_model, RobotParameters):
+        raise TypeError(f"simulate: controller_model must be a RobotParameters, got "
+                        f"{type(controller_model).__name__}")
+    if controller_model.is_batch:
+        raise ValueError("simulate: controller_model must be a single robot (the controller's model)")
+    return plant, controller_model, valid
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -351,7 +379,7 @@ def _check_positive(name: str, value: float) -> float:
 
 def simulate(
     trajectory: Trajectory,
-    plant: RobotParameters | None = None,
+    plant: RobotParameters | Samples | None = None,
     *,
     controller_model: RobotParameters | None = None,
     gains: Gains | None = None,
@@ -377,11 +405,16 @@ def simulate(
     trajectory : Trajectory
         Desired platform motion (:class:`~stewart_uq.trajectory.Circle`,
         :class:`~stewart_uq.trajectory.Rotation`, a CSV trajectory, ...).
-    plant : RobotParameters, optional
-        The simulated ("true") robot; a batch of ``n`` samples is simulated
-        in one call.  Default: the controller model (a perfect model).
+    plant : RobotParameters or Samples
+        The simulated ("true") robot; a batch of ``n`` robots is simulated
+        in one call.  A :class:`~stewart_uq.uncertainty.Samples` design is
+        simulated with its base robot as the controller's model (invalid
+        samples get the status ``invalid parameters``).  ``None``: the
+        controller model itself (a perfect model).
     controller_model : RobotParameters, optional
-        The nominal robot the controller uses; default ``RobotParameters.paper()``.
+        The (single) robot the controller's model is built on.  Default: the
+        base robot of a ``Samples`` plant, or a single plant itself (a perfect
+        model); required for a batch of ``RobotParameters``.
     gains : Gains, optional
         PID gains; default ``Gains.paper()`` (wr = 80 rad/s, xi = 1).
     dt : float
@@ -390,7 +423,7 @@ def simulate(
         End of the simulation [s]; default ``trajectory.t_end`` (T + settle),
         rounded up to a whole number of ``output_dt``.
     output_dt : float
-        Output sampling interval [s] (MODEL.md: 1 ms).
+        Output sampling interval [s] (default 1 ms, the RMSE grid).
     feedforward : bool
         Include ``qddot_d`` in ``w_c`` (default); ``False`` is the paper's literal eq. (7).
     controller_pose : {"estimated", "true"}
@@ -422,10 +455,7 @@ def simulate(
     SimulationResult
     """
     t_wall = _time.perf_counter()
-    ctrl = _nominal() if controller_model is None else controller_model
-    if ctrl.is_batch:
-        raise ValueError("simulate: controller_model must be a single robot (the nominal model)")
-    plant = ctrl if plant is None else plant
+    plant, ctrl, valid = _plant_and_model(plant, controller_model)
     gains = Gains.paper() if gains is None else gains
     dt = _check_positive("dt", dt)
     output_dt = _check_positive("output_dt", output_dt)
@@ -461,6 +491,8 @@ def simulate(
     pos0 = np.asarray(fk.p, dtype=float).reshape(n, 3)
     R0 = np.asarray(fk.R, dtype=float).reshape(n, 3, 3)
     status = np.where(np.asarray(fk.status).reshape(n) == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64)
+    if valid is not None:
+        status[~valid.reshape(n)] = K.INVALID
     y0 = np.zeros((n, 19))
     y0[:, 0:3] = np.nan_to_num(pos0)
     good = status == K.OK

@@ -39,7 +39,7 @@ import functools
 import math
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -784,6 +784,7 @@ class CsvTrajectory(Trajectory):
         *,
         angles: Literal["deg", "rad"] | None = None,
         settle: float = DEFAULT_SETTLE,
+        columns: Mapping[str, str] | None = None,
         **kwargs: Any,
     ) -> CsvTrajectory:
         """Read a trajectory from a CSV file with a header row.
@@ -801,6 +802,9 @@ class CsvTrajectory(Trajectory):
             names is an error).
         settle : float
             Rest time after the last sample [s], >= 0 (default 0.2).
+        columns : mapping, optional
+            The file's names of our columns, ``{"t": "time", "x": "px", ...}`` (those not given keep their
+            names), for files exported by other tools.
         **kwargs
             ``bc``, ``derivative_rtol``, ``on_check_failure``, ``name``: as in
             :class:`CsvTrajectory` (``name`` defaults to the file stem).
@@ -825,6 +829,19 @@ class CsvTrajectory(Trajectory):
             raise CsvFormatError(f"{path}: empty file; expected a header row {','.join(CSV_COLUMNS)}")
         _, header_raw = rows[0]
         header = [h.strip() for h in header_raw]
+        if columns:
+            allowed = set(CSV_COLUMNS) | set(CSV_COLUMNS_DEG)
+            for ours, theirs in columns.items():
+                if ours not in allowed:
+                    close = difflib.get_close_matches(str(ours), sorted(allowed), n=1)
+                    hint = f"; did you mean {close[0]!r}?" if close else ""
+                    raise CsvFormatError(f"columns: {ours!r} is not a column name{hint} (names: "
+                                         f"{', '.join(CSV_COLUMNS)}, or {', '.join(CSV_COLUMNS_DEG[4:])})")
+                if theirs not in header:
+                    raise CsvFormatError(f"{path}: columns maps {ours!r} to {theirs!r}, which is not in the "
+                                         f"header ({', '.join(header)})")
+            rename = {theirs: ours for ours, theirs in columns.items()}
+            header = [rename.get(h, h) for h in header]
         columns, in_degrees = _resolve_columns(header, angles, path)
         data = np.empty((len(rows) - 1, 7))
         for r, (line, row) in enumerate(rows[1:]):
@@ -1011,6 +1028,9 @@ def to_csv(
     Angles are extracted from ``R`` with :func:`euler_xyz_from_matrix` and
     unwrapped over time; values are written with 17 significant digits.
     """
+    if isinstance(path, Trajectory) or not isinstance(trajectory, Trajectory):
+        raise TypeError(f"to_csv(path, trajectory): expected a file path and a Trajectory, got "
+                        f"{type(path).__name__} and {type(trajectory).__name__}")
     if angles not in ("deg", "rad"):
         raise ValueError(f"angles = {angles!r} must be 'deg' or 'rad'")
     t = trajectory.time_grid(1e-3) if times is None else _as_times(times)

@@ -23,8 +23,8 @@ would break the Latin hypercube stratification and make results depend on the ch
 
 References
 ----------
-.. [1] Seed paper (``shared/seed``), section 3, eq. (8), and Table 2 (dispersion levels).
-.. [2] ``shared/MODEL.md``, section "Uncertainty and sensitivity".
+.. [1] The paper's section 3, eq. (8), and Table 2 (dispersion levels); ``docs/paper.md``.
+.. [2] ``docs/conventions.md``, section "Uncertainty and sensitivity".
 .. [3] M. D. McKay, R. J. Beckman, W. J. Conover, "A comparison of three methods for selecting values of
    input variables in the analysis of output from a computer code", Technometrics 21 (1979) 239-245.
 """
@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 from scipy.stats import qmc
 
+from . import paper as _paper
 from .params import FIELD_RANGES, ParameterError, RobotParameters
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -63,7 +64,7 @@ __all__ = [
 ]
 
 #: Distributions of the unit variable xi of eq. (8).
-DISTRIBUTIONS: tuple[str, ...] = ("normal", "uniform", "truncnormal")
+DISTRIBUTIONS: tuple[str, ...] = ("normal", "uniform", "truncnormal", "lognormal")
 #: Designs of the unit hypercube accepted by :func:`sample_unit`.
 SAMPLING_METHODS: tuple[str, ...] = ("lhs", "random", "sobol")
 
@@ -72,7 +73,7 @@ _SQRT3 = math.sqrt(3.0)
 _U_LOW = float(np.nextafter(0.0, 1.0))
 _U_HIGH = float(np.nextafter(1.0, 0.0))
 
-Distribution = Literal["normal", "uniform", "truncnormal"]
+Distribution = Literal["normal", "uniform", "truncnormal", "lognormal"]
 Method = Literal["lhs", "random", "sobol"]
 OnInvalid = Literal["raise", "flag"]
 Seed = int | np.integer | np.random.Generator
@@ -161,7 +162,17 @@ class SupportsPPF(Protocol):
 # ---------------------------------------------------------------------------------------------- parameter
 @dataclass(frozen=True)
 class UncertainParameter:
-    """One uncertain parameter, ``a = a0 (1 + delta xi)`` (paper eq. 8).
+    """One uncertain parameter: a field of the robot with a probability law.
+
+    The law is given by its *scale*, exactly one of
+
+    - ``dispersion`` ``delta``: the paper's eq. (8), ``a = a0 (1 + delta xi)``, a relative spread;
+    - ``std``: an absolute standard deviation ``sigma`` [field unit], ``a = a0 + sigma xi`` (for
+      tolerances around zero, where a relative spread means nothing);
+    - ``low`` and ``high``: bounds [field unit] (``"uniform"``: ``a ~ U[low, high]``; ``"truncnormal"``:
+      the truncation bounds, see below),
+
+    and its ``distribution``.
 
     Parameters
     ----------
@@ -171,30 +182,38 @@ class UncertainParameter:
     mean : float or None, optional
         Mean (nominal) value ``a0`` in the SI unit of the field [field unit; angles in rad].  ``None``
         (default) takes it from the base robot when the parameter is used in an :class:`UncertaintyModel`
-        (for ``mp`` with ``base.mp is None``: the platform-cylinder mass ``base.platform_cylinder_mass()``).
-    dispersion : float
-        Required.  Dispersion level ``delta`` [-] as a fraction (0.1 % is ``0.001``), >= 0.  For every distribution
-        it is the coefficient of variation of ``a`` (standard deviation ``a0 * delta``), except for
-        ``"truncnormal"`` where it is that of the parent normal (see Notes).
-    distribution : {"normal", "uniform", "truncnormal"}, optional
-        Law of the unit variable ``xi``.  ``"normal"`` (default, the paper): ``xi ~ N(0, 1)``.
-        ``"uniform"``: ``xi ~ U[-sqrt(3), sqrt(3)]``, zero mean and unit variance, so ``delta`` is still
-        the coefficient of variation and ``a`` lies in ``a0 (1 +- sqrt(3) delta)``.  ``"truncnormal"``: a
-        standard normal truncated to ``[-truncation, truncation]``.
+        (for ``mp`` with ``base.mp is None``: the platform-cylinder mass ``base.platform_cylinder_mass()``);
+        with ``low``/``high`` and no ``mean``, the middle of the bounds.
+    dispersion : float, optional
+        Dispersion level ``delta`` [-] as a fraction (0.1 % is ``0.001``), >= 0: the coefficient of
+        variation of ``a`` (standard deviation ``a0 * delta``), except for ``"truncnormal"`` where it is
+        that of the parent normal (see Notes).
+    distribution : {"normal", "uniform", "truncnormal", "lognormal"}, optional
+        ``"normal"`` (default, the paper): ``xi ~ N(0, 1)``.  ``"uniform"``: ``xi ~ U[-sqrt(3), sqrt(3)]``
+        (zero mean, unit variance), or ``U[low, high]`` with bounds.  ``"truncnormal"``: a normal truncated to
+        ``[-truncation, truncation]`` standard deviations, or to ``[low, high]`` with bounds (then the parent
+        normal has mean ``mean`` (default the middle) and standard deviation ``std``, or ``dispersion * a0``,
+        or by default ``(high - low) / (2 truncation)``).  ``"lognormal"``: ``a = exp(mu + s z)``, ``z ~ N(0,
+        1)``, with mean ``a0`` and standard deviation ``a0 delta`` (or ``std``): ``s^2 = ln(1 + (sd/a0)^2)``,
+        ``mu = ln a0 - s^2 / 2``; always positive.
     truncation : float, optional
         Truncation half-width of ``"truncnormal"`` in standard deviations of the parent normal [-], > 0;
         default 3.  Ignored by the other distributions.
+    std : float, optional
+        Absolute standard deviation [field unit], >= 0 (instead of ``dispersion``).
+    low, high : float, optional
+        Bounds [field unit], ``low < high`` (``"uniform"`` and ``"truncnormal"`` only).
 
     Raises
     ------
     ValueError
-        Unknown ``name`` or ``distribution`` (with the closest valid spelling), negative or non-finite
-        ``dispersion``, invalid ``truncation``; :class:`~stewart_uq.params.ParameterError` (a
-        ``ValueError``) for a ``mean`` outside the range of the field.
+        Unknown ``name`` or ``distribution`` (with the closest valid spelling), no scale or two scales,
+        negative or non-finite values, bounds for a law that has none; :class:`~stewart_uq.params.ParameterError`
+        (a ``ValueError``) for a ``mean`` outside the range of the field.
 
     Notes
     -----
-    For ``"truncnormal"`` the standard deviation of ``xi`` is not 1 but
+    For ``"truncnormal"`` with ``dispersion`` the standard deviation of ``xi`` is not 1 but
     ``sqrt(1 - 2 c phi(c) / (2 Phi(c) - 1))`` with ``c = truncation`` (0.9866 for ``c = 3``), so the
     coefficient of variation of ``a`` is ``delta`` times that factor; ``delta`` keeps the meaning of the
     paper's normal model, and the tails beyond ``c`` sigma (0.27 % of the mass for ``c = 3``) are cut, which
@@ -203,9 +222,12 @@ class UncertainParameter:
 
     name: str
     mean: float | None = None
-    dispersion: float = None  # type: ignore[assignment]  # required; None only to keep the field order
+    dispersion: float | None = None
     distribution: Distribution = "normal"
     truncation: float = 3.0
+    std: float | None = None
+    low: float | None = None
+    high: float | None = None
 
     def __post_init__(self) -> None:
         owner = "UncertainParameter"
@@ -216,43 +238,78 @@ class UncertainParameter:
                 f"{owner}.name = {self.name!r} is not a field of RobotParameters."
                 f"{_suggest(self.name, FIELD_RANGES)} Valid names: {', '.join(FIELD_RANGES)}"
             )
+        me = f"{owner}({self.name})"
         if self.distribution not in DISTRIBUTIONS:
             raise ValueError(
-                f"{owner}({self.name}).distribution = {self.distribution!r} is not one of "
+                f"{me}.distribution = {self.distribution!r} is not one of "
                 f"{', '.join(DISTRIBUTIONS)}.{_suggest(self.distribution, DISTRIBUTIONS)}"
             )
-        if self.dispersion is None:
-            raise TypeError(f"{owner}({self.name}): the dispersion level is required (0.1 % is 0.001)")
-        disp = _as_float(f"{owner}({self.name})", "dispersion", self.dispersion)
-        if not (math.isfinite(disp) and disp >= 0.0):
-            raise ValueError(
-                f"{owner}({self.name}).dispersion = {self.dispersion!r} is outside the allowed range "
-                "[0, inf) (a fraction: 0.1 % is 0.001)"
-            )
-        object.__setattr__(self, "dispersion", disp)
-        trunc = _as_float(f"{owner}({self.name})", "truncation", self.truncation)
+        for key in ("dispersion", "std", "low", "high", "mean"):
+            value = getattr(self, key)
+            if value is not None:
+                v = _as_float(me, key, value)
+                if not math.isfinite(v):
+                    raise ValueError(f"{me}.{key} = {value!r} is not a finite number")
+                object.__setattr__(self, key, v)
+        for key in ("dispersion", "std"):
+            value = getattr(self, key)
+            if value is not None and value < 0.0:
+                unit = "(a fraction: 0.1 % is 0.001)" if key == "dispersion" else self.unit
+                raise ValueError(f"{me}.{key} = {value!r} is outside the allowed range [0, inf) {unit}")
+        bounds = (self.low is not None, self.high is not None)
+        if any(bounds) and not all(bounds):
+            raise ValueError(f"{me}: give both low and high [{self.unit}], got only "
+                             f"{'low' if bounds[0] else 'high'}")
+        has_bounds = all(bounds)
+        if has_bounds:
+            assert self.low is not None and self.high is not None
+            if not self.low < self.high:
+                raise ValueError(f"{me}: low = {self.low!r} must be below high = {self.high!r} [{self.unit}]")
+            if self.distribution not in ("uniform", "truncnormal"):
+                raise ValueError(
+                    f"{me}: low/high bound the law, but a {self.distribution!r} law is unbounded; use "
+                    "distribution = 'uniform' or 'truncnormal' with low/high, or give dispersion or std")
+        scales = [k for k in ("dispersion", "std") if getattr(self, k) is not None]
+        if len(scales) > 1:
+            raise ValueError(f"{me}: give one of dispersion [-] or std [{self.unit}], got both")
+        if not scales and not has_bounds:
+            raise TypeError(f"{me}: the spread is required: dispersion (a fraction: 0.1 % is 0.001), "
+                            f"std [{self.unit}] or low/high [{self.unit}]")
+        if has_bounds and self.distribution == "uniform":
+            if scales:
+                raise ValueError(f"{me}: a uniform law on [low, high] takes no {scales[0]}")
+            if self.mean is not None:
+                raise ValueError(f"{me}: a uniform law on [low, high] has its mean in the middle; give no mean")
+        trunc = _as_float(me, "truncation", self.truncation)
         if not (math.isfinite(trunc) and trunc > 0.0):
             raise ValueError(
-                f"{owner}({self.name}).truncation = {self.truncation!r} is outside the allowed range "
-                "(0, inf) standard deviations"
+                f"{me}.truncation = {self.truncation!r} is outside the allowed range (0, inf) standard deviations"
             )
         object.__setattr__(self, "truncation", trunc)
-        if self.mean is not None:
-            mean = _as_float(f"{owner}({self.name})", "mean", self.mean)
-            if not _in_range(self.name, np.asarray(mean)):
-                raise ParameterError(
-                    f"{owner}({self.name}).mean = {self.mean!r} is outside the allowed range "
-                    f"{_range_text(self.name)}"
-                )
-            object.__setattr__(self, "mean", mean)
+        if self.mean is not None and not _in_range(self.name, np.asarray(self.mean)):
+            raise ParameterError(
+                f"{me}.mean = {self.mean!r} is outside the allowed range {_range_text(self.name)}"
+            )
+        if has_bounds and self.mean is not None:
+            assert self.low is not None and self.high is not None
+            if not self.low <= self.mean <= self.high:
+                raise ValueError(f"{me}: mean = {self.mean!r} is outside [low, high] = "
+                                 f"[{self.low!r}, {self.high!r}] {self.unit}")
+        if self.distribution == "lognormal" and self.mean is not None and self.mean <= 0.0:
+            raise ValueError(f"{me}: a lognormal law needs a positive mean, got {self.mean!r} {self.unit}")
 
     @property
     def unit(self) -> str:
         """SI unit of the parameter (from ``FIELD_RANGES``)."""
         return FIELD_RANGES[self.name][4]
 
+    @property
+    def bounded(self) -> bool:
+        """Whether the law is given by ``low``/``high``."""
+        return self.low is not None
+
     def resolve_mean(self, base: RobotParameters) -> float:
-        """The mean ``a0`` [field unit]: ``self.mean``, else the value of ``base`` (a single robot).
+        """The mean ``a0`` [field unit]: ``self.mean``, the middle of the bounds, else the value of ``base``.
 
         Parameters
         ----------
@@ -262,11 +319,14 @@ class UncertainParameter:
         Returns
         -------
         float
-            ``self.mean`` if given; otherwise ``getattr(base, name)``, or for ``mp`` with
-            ``base.mp is None`` the platform-cylinder mass ``rho_p pi rp^2 hp`` [kg].
+            ``self.mean`` if given; with bounds the middle ``(low + high) / 2``; otherwise
+            ``getattr(base, name)``, or for ``mp`` with ``base.mp is None`` the platform-cylinder mass
+            ``rho_p pi rp^2 hp`` [kg].
         """
         if self.mean is not None:
             return self.mean
+        if self.low is not None and self.high is not None:
+            return 0.5 * (self.low + self.high)
         if base.is_batch:
             raise ValueError(
                 f"UncertainParameter({self.name}): the base robot must be a single robot, "
@@ -278,9 +338,13 @@ class UncertainParameter:
         return float(value)
 
     def xi(self, u: ArrayLike) -> NDArray[np.float64]:
-        """Inverse CDF of the unit variable ``xi`` [-] at unit-cube values ``u`` in (0, 1)."""
+        """Inverse CDF of the unit variable ``xi`` [-] at unit-cube values ``u`` in (0, 1).
+
+        For ``"lognormal"`` and bounded laws this is the standard normal (resp. the unit interval) variable
+        that :meth:`ppf` maps; ``xi`` has zero mean and unit variance for ``"normal"`` and ``"uniform"``.
+        """
         arr = _check_unit(u, f"UncertainParameter({self.name}).xi")
-        if self.distribution == "normal":
+        if self.distribution in ("normal", "lognormal"):
             return np.asarray(stats.norm.ppf(arr), dtype=float)
         if self.distribution == "uniform":
             return _SQRT3 * (2.0 * arr - 1.0)
@@ -288,46 +352,99 @@ class UncertainParameter:
         return np.asarray(stats.truncnorm.ppf(arr, -c, c), dtype=float)
 
     def ppf(self, u: ArrayLike, mean: float | None = None) -> NDArray[np.float64]:
-        """Physical values ``a0 (1 + delta xi(u))`` at unit-cube values ``u`` [field unit].
+        """Physical values at unit-cube values ``u`` [field unit].
 
         Parameters
         ----------
         u : array_like
             Values in the open interval (0, 1), any shape.
         mean : float, optional
-            Mean ``a0`` [field unit]; defaults to ``self.mean`` and is required when that is ``None``.
+            Mean ``a0`` [field unit]; defaults to ``self.mean`` (or the middle of the bounds) and is required
+            when that is ``None``.
 
         Returns
         -------
         ndarray
-            Same shape as ``u``.  No clipping: an extreme ``u`` with a wide dispersion can give a
-            non-physical value, which :meth:`UncertaintyModel.to_parameters` reports.
+            Same shape as ``u``: ``a0 (1 + delta xi(u))`` for a dispersion (eq. 8), ``a0 + std xi(u)`` for an
+            absolute spread, the bounded or lognormal law otherwise.  No clipping: an extreme ``u`` with a
+            wide spread can give a non-physical value, which :meth:`UncertaintyModel.to_parameters` reports.
         """
         a0 = self.mean if mean is None else float(mean)
+        if a0 is None and self.low is not None and self.high is not None:
+            a0 = 0.5 * (self.low + self.high)
         if a0 is None:
             raise ValueError(
                 f"UncertainParameter({self.name}).ppf: the mean is taken from the base robot; "
                 "pass mean=... or use UncertaintyModel.ppf"
             )
-        return a0 * (1.0 + self.dispersion * self.xi(u))
+        if self.low is not None and self.high is not None:
+            lo, hi = self.low, self.high
+            arr = _check_unit(u, f"UncertainParameter({self.name}).ppf")
+            if self.distribution == "uniform":
+                return lo + (hi - lo) * arr
+            sd = (self.std if self.std is not None else
+                  a0 * self.dispersion if self.dispersion is not None else (hi - lo) / (2.0 * self.truncation))
+            if not sd > 0.0:
+                return np.full(arr.shape, a0)
+            return a0 + sd * np.asarray(stats.truncnorm.ppf(arr, (lo - a0) / sd, (hi - a0) / sd), dtype=float)
+        if self.distribution == "lognormal":
+            if not a0 > 0.0:
+                raise ValueError(f"UncertainParameter({self.name}): a lognormal law needs a positive mean, "
+                                 f"got {a0!r} {self.unit}")
+            cv = self.dispersion if self.dispersion is not None else float(self.std) / a0  # type: ignore[arg-type]
+            s2 = math.log1p(cv * cv)
+            return np.exp(math.log(a0) - 0.5 * s2 + math.sqrt(s2) * self.xi(u))
+        if self.dispersion is not None:
+            return a0 * (1.0 + self.dispersion * self.xi(u))
+        return a0 + float(self.std) * self.xi(u)  # type: ignore[arg-type]
 
     def with_dispersion(self, dispersion: float) -> UncertainParameter:
-        """A copy with another dispersion level [-]."""
-        return dataclasses.replace(self, dispersion=dispersion)
+        """A copy with another dispersion level [-] (replacing an absolute ``std``)."""
+        return dataclasses.replace(self, dispersion=dispersion, std=None)
+
+    def scaled(self, factor: float) -> UncertainParameter:
+        """A copy with the spread multiplied by ``factor`` [-] (bounds about their middle)."""
+        if self.low is not None and self.high is not None:
+            mid, half = 0.5 * (self.low + self.high), 0.5 * (self.high - self.low) * factor
+            changes: dict[str, Any] = {"low": mid - half, "high": mid + half}
+            if self.std is not None:
+                changes["std"] = self.std * factor
+            return dataclasses.replace(self, **changes)
+        if self.dispersion is not None:
+            return dataclasses.replace(self, dispersion=self.dispersion * factor)
+        return dataclasses.replace(self, std=float(self.std) * factor)  # type: ignore[arg-type]
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, TOML-ready dict (no ``None``; ``truncation`` only for ``"truncnormal"``), without the name."""
         out: dict[str, Any] = {}
-        if self.mean is not None:
-            out["mean"] = float(self.mean)
-        out["dispersion"] = float(self.dispersion)
+        for key in ("mean", "dispersion", "std", "low", "high"):
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = float(value)
         out["distribution"] = self.distribution
         if self.distribution == "truncnormal":
             out["truncation"] = float(self.truncation)
         return out
 
+    @classmethod
+    def from_dict(cls, name: str, data: Mapping[str, Any], where: str | None = None) -> UncertainParameter:
+        """Build from a table ``{dispersion | std | low, high, distribution, mean, truncation}``.
 
-_PARAM_KEYS = ("mean", "dispersion", "distribution", "truncation")
+        Parameters
+        ----------
+        name : str
+            The field name.
+        data : mapping
+            The keys of :meth:`to_dict`; unknown keys are errors with the closest valid spelling.
+        where : str, optional
+            How the table is named in error messages (default ``parameters.<name>``).
+        """
+        where = where or f"parameters.{name}"
+        _check_keys(where, data, _PARAM_KEYS)
+        return cls(name, **dict(data))
+
+
+_PARAM_KEYS = ("mean", "dispersion", "std", "low", "high", "distribution", "truncation")
 _MODEL_KEYS = ("parameters", "base")
 
 
@@ -406,11 +523,7 @@ class UncertaintyModel:
             ``rp, phi_p, rb, phi_b, s`` at 0.1 % (0.001), ``mp`` at 2 % (0.02; mean 4.880 kg, the platform
             cylinder), ``cu, cp, cs`` at 10 % (0.1), in that order.
         """
-        table2 = (
-            ("rp", 0.001), ("phi_p", 0.001), ("rb", 0.001), ("phi_b", 0.001), ("s", 0.001),
-            ("mp", 0.02), ("cu", 0.1), ("cp", 0.1), ("cs", 0.1),
-        )  # fmt: skip
-        params = tuple(UncertainParameter(name, dispersion=d) for name, d in table2)
+        params = tuple(UncertainParameter(name, dispersion=d) for name, d in _paper.TABLE2)
         return cls(params, RobotParameters.paper() if base is None else base)
 
     @classmethod
@@ -435,12 +548,8 @@ class UncertaintyModel:
         table = data["parameters"]
         if not isinstance(table, Mapping):
             raise TypeError("UncertaintyModel.from_dict: 'parameters' must be a table {name: {...}}")
-        params = []
-        for name, spec in table.items():
-            _check_keys(f"UncertaintyModel.from_dict: parameters.{name}", spec, _PARAM_KEYS)
-            if "dispersion" not in spec:
-                raise ValueError(f"UncertaintyModel.from_dict: parameters.{name} is missing 'dispersion'")
-            params.append(UncertainParameter(name, **dict(spec)))
+        params = [UncertainParameter.from_dict(name, spec, f"UncertaintyModel.from_dict: parameters.{name}")
+                  for name, spec in table.items()]
         base_spec = data.get("base", {})
         _check_keys("UncertaintyModel.from_dict: base", base_spec, RobotParameters.field_names())
         return cls(tuple(params), RobotParameters(**dict(base_spec)))
@@ -477,7 +586,7 @@ class UncertaintyModel:
 
     @property
     def dispersions(self) -> NDArray[np.float64]:
-        """Dispersion levels ``delta``, shape ``(k,)`` [-]."""
+        """Dispersion levels ``delta``, shape ``(k,)`` [-] (NaN for a parameter given by ``std`` or bounds)."""
         out = np.array([p.dispersion for p in self.parameters], dtype=float)
         out.setflags(write=False)
         return out
@@ -513,7 +622,7 @@ class UncertaintyModel:
         if not (math.isfinite(f) and f >= 0.0):
             raise ValueError(f"UncertaintyModel.scaled: factor = {factor!r} is outside the allowed range [0, inf)")
         return dataclasses.replace(
-            self, parameters=tuple(p.with_dispersion(p.dispersion * f) for p in self.parameters)
+            self, parameters=tuple(p.scaled(f) for p in self.parameters)
         )
 
     # ------------------------------------------------------------------ mapping

@@ -92,8 +92,11 @@ def _plants(n: int) -> Any:
 def compile_group(name: str) -> None:
     """Compile (or load) one group of kernels: ``"fk"``, ``"dynamics"`` or ``"loop"``."""
     from .kinematics import forward_kinematics, home_pose, leg_lengths
-    from .simulate import DEFAULT_DT, _nominal, _prepare, simulate
+    from .params import RobotParameters
+    from .simulate import DEFAULT_DT, _prepare, simulate
     from .trajectory import Circle
+
+    nominal = RobotParameters.paper()
 
     if name == "fk":
         # SIMD forward kinematics (the plants' initial poses): Newton solver and LU factorisation
@@ -102,21 +105,22 @@ def compile_group(name: str) -> None:
         forward_kinematics(plants, np.asarray(leg_lengths(plants, p, R)))
     elif name == "dynamics":
         # reference and workspace check (leg lengths, Jacobian, leg motion), the dynamics terms
-        _prepare(Circle(vmax=1.0), _nominal(), DEFAULT_DT, 4, 2, True)
+        _prepare(Circle(vmax=1.0), nominal, DEFAULT_DT, 4, 2, True)
         wk = np.zeros((256, LANES))
         wk[0] = wk[4] = wk[8] = 1.0  # R = I
         _dynamics_terms(np.zeros((PACK_SIZE, LANES)), wk)
     elif name == "loop":
         # the batched closed loop itself
-        simulate(Circle(vmax=1.0), _plants(LANES), t_end=2 * DEFAULT_DT, workspace_check=False)
+        simulate(Circle(vmax=1.0), _plants(LANES), controller_model=nominal, t_end=2 * DEFAULT_DT,
+                 workspace_check=False)
     elif name == "single":
         # the one-sample path (fewer than _closedloop.LANES_MIN plants): its own 1-D kernels
-        simulate(Circle(vmax=1.0), _nominal(), t_end=2 * DEFAULT_DT, workspace_check=False)
+        simulate(Circle(vmax=1.0), nominal, t_end=2 * DEFAULT_DT, workspace_check=False)
     else:
         raise ValueError(f"warm-up group = {name!r} is not one of 'fk', 'dynamics', 'loop', 'single'")
 
 
-def warm_up(*, helper: bool | None = None, single: bool = False) -> WarmUp:
+def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool = False) -> WarmUp:
     """Compile, or load from numba's cache, the kernels of a batched study.
 
     Parameters
@@ -128,6 +132,8 @@ def warm_up(*, helper: bool | None = None, single: bool = False) -> WarmUp:
         Also the one-sample path (a simulation of fewer than 6 plants, e.g.
         ``stewart-uq simulate``): ~25 s more work on a cold cache, in a second
         helper process when ``helper``.
+    progress : bool
+        On a cold cache, say on stderr that the kernels are being compiled (and how long it took).
 
     Returns
     -------
@@ -135,6 +141,9 @@ def warm_up(*, helper: bool | None = None, single: bool = False) -> WarmUp:
     """
     t0 = time.perf_counter()
     cold = cache_is_cold()
+    if cold and progress:
+        print(f"stewart-uq: compiling the numba kernels (once per machine and install, about "
+              f"{40 if single else 30} s on two cores) ...", file=sys.stderr, flush=True)
     if helper is None:
         helper = cold and (os.cpu_count() or 1) > 1
     procs = [_spawn(g) for g in (["fk", "single"] if single else ["fk"])] if helper else []
@@ -146,7 +155,10 @@ def warm_up(*, helper: bool | None = None, single: bool = False) -> WarmUp:
     if single:
         helper_ok = (_wait(procs[1]) and helper_ok) if procs else helper_ok
         compile_group("single")  # loads it (or compiles it if the helper failed)
-    return WarmUp(cold=cold, helper=bool(procs), helper_ok=helper_ok, wall_time=time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    if cold and progress:
+        print(f"stewart-uq: kernels compiled in {wall:.1f} s (cached for the next runs)", file=sys.stderr, flush=True)
+    return WarmUp(cold=cold, helper=bool(procs), helper_ok=helper_ok, wall_time=wall)
 
 
 def _spawn(group: str) -> subprocess.Popen[bytes]:
