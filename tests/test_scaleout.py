@@ -282,9 +282,10 @@ class _Captured(Exception):
 def _capture(monkeypatch):  # type: ignore[no-untyped-def]
     """Stand-ins for make_executor and the study functions that record what the CLI passes on."""
     import stewart_uq.montecarlo as mc
-    import stewart_uq.reproduce as rp
+    import stewart_uq.reproduction as rp
     import stewart_uq.runner as runner
     import stewart_uq.sensitivity as se
+    import stewart_uq.workflow as wf
 
     seen: dict[str, object] = {}
 
@@ -297,8 +298,10 @@ def _capture(monkeypatch):  # type: ignore[no-untyped-def]
         raise _Captured
 
     monkeypatch.setattr(runner, "make_executor", make_executor)
+    monkeypatch.setattr(wf, "make_executor", make_executor)
     for module, name in ((mc, "monte_carlo"), (mc, "convergence_study"), (se, "robot_sensitivity"),
-                         (rp, "reproduce")):
+                         (rp, "reproduce"), (wf, "_monte_carlo"), (wf, "convergence_study"),
+                         (wf, "robot_sensitivity")):
         monkeypatch.setattr(module, name, study)
     return seen
 
@@ -315,21 +318,31 @@ def test_every_study_command_takes_the_scale_out_options(tmp_path, monkeypatch, 
     with pytest.raises(_Captured):
         main([*base, "--executor", "dask", "--scheduler", "tcp://10.0.0.1:8786", "--workers", "3",
               "--chunk-size", "7", "--seed", "5", "--dt", "0.0005"])
-    assert seen["executor"] == ("dask", 3, "tcp://10.0.0.1:8786")
-    cfg = seen["args"][1] if command == "reproduce" else seen["args"][0]  # type: ignore[index]
-    assert (cfg.chunk_size, cfg.seed) == (7, 5)
-    assert (cfg.study.simulation if command == "reproduce" else cfg.simulation).dt == 0.0005
+    if command == "reproduce":  # reproduce(out, study): the sizes are in [reproduce], the executor in [run]
+        study = seen["args"][1]  # type: ignore[index]
+        assert (study.run.executor, study.run.workers, study.run.scheduler) == ("dask", 3, "tcp://10.0.0.1:8786")
+        assert (study.reproduce.chunk_size, study.reproduce.seed, study.simulation.dt) == (7, 5, 0.0005)
+    else:
+        assert seen["executor"] == ("dask", 3, "tcp://10.0.0.1:8786")
+        cfg = seen["kwargs"]["config"] if command == "convergence" else seen["args"][0]  # type: ignore[index]
+        assert (cfg.chunk_size, cfg.seed) == (7, 5)
+        assert cfg.simulation.dt == 0.0005
     toml = tmp_path / "study.toml"
     toml.write_text('[run]\nexecutor = "processes"\nworkers = 2\nchunk_size = 9\n')
     with pytest.raises(_Captured):
         main([*base, "--config", str(toml)])
-    assert seen["executor"] == ("processes", 2, None)
-    cfg = seen["args"][1] if command == "reproduce" else seen["args"][0]  # type: ignore[index]
-    assert cfg.chunk_size == 9
+    if command == "reproduce":
+        study = seen["args"][1]  # type: ignore[index]
+        assert (study.run.executor, study.run.workers) == ("processes", 2)
+        assert study.reproduce.resolved(study.run.chunk_size).chunk_size == 9
+    else:
+        assert seen["executor"] == ("processes", 2, None)
+        cfg = seen["kwargs"]["config"] if command == "convergence" else seen["args"][0]  # type: ignore[index]
+        assert cfg.chunk_size == 9
 
 
 def test_convergence_table_keys_are_used(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    # The [convergence] table accepts seed, sampling and chunk_size (stewart_uq.config.CONV_KEYS):
+    # The [convergence] table accepts seed, sampling and chunk_size (stewart_uq.study.ConvergenceSpec):
     # they must reach the study, below the command line and above [montecarlo].
     from stewart_uq.cli import main
 
@@ -339,10 +352,10 @@ def test_convergence_table_keys_are_used(tmp_path, monkeypatch) -> None:  # type
                     '[convergence]\nseed = 3\nsampling = "random"\nchunk_size = 13\nn_max = 40\n')
     with pytest.raises(_Captured):
         main(["convergence", "--config", str(toml), "--out", str(tmp_path / "o"), "--quiet"])
-    cfg = seen["args"][0]  # type: ignore[index]
+    cfg = seen["kwargs"]["config"]  # type: ignore[index]
     assert (cfg.seed, cfg.sampling, cfg.chunk_size, seen["kwargs"]["n_max"]) == (3, "random", 13, 40)  # type: ignore[index]
     with pytest.raises(_Captured):
         main(["convergence", "--config", str(toml), "--out", str(tmp_path / "o"), "--quiet", "--seed", "4",
               "--chunk-size", "5"])
-    cfg = seen["args"][0]  # type: ignore[index]
+    cfg = seen["kwargs"]["config"]  # type: ignore[index]
     assert (cfg.seed, cfg.chunk_size) == (4, 5)

@@ -30,12 +30,6 @@ import stewart_uq as su
 from stewart_uq import Gains, RobotParameters
 from stewart_uq import simulate as _simulate
 
-
-def simulate(trajectory, plant=None, **kwargs):  # type: ignore[no-untyped-def]
-    # These tests study the closed loop of the paper's robot: its controller's model is always the paper's
-    # robot (given explicitly; simulate() has no silent default), the plant by default that robot too.
-    kwargs.setdefault("controller_model", RobotParameters.paper())
-    return _simulate(trajectory, kwargs["controller_model"] if plant is None else plant, **kwargs)
 from stewart_uq.trajectory import (
     Circle,
     Rotation,
@@ -44,6 +38,14 @@ from stewart_uq.trajectory import (
     WorkspaceError,
     joint_reference,
 )
+
+
+def simulate(trajectory, plant=None, **kwargs):  # type: ignore[no-untyped-def]
+    # These tests study the closed loop of the paper's robot: its controller's model is always the paper's
+    # robot (given explicitly; simulate() has no silent default), the plant by default that robot too.
+    kwargs.setdefault("controller_model", RobotParameters.paper())
+    return _simulate(trajectory, kwargs["controller_model"] if plant is None else plant, **kwargs)
+
 
 P0 = RobotParameters.paper()
 MP0 = 4.880  # nominal platform mass [kg] (MODEL.md)

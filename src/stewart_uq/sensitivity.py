@@ -248,7 +248,7 @@ def robot_sensitivity(
     executor: Any = None,
     out: str | Path | None = None,
     overwrite: bool = False,
-    progress: bool = False,
+    progress: bool | str = False,
 ) -> SensitivityResult:
     """Sobol indices of a scalar closed-loop output to the uncertain parameters.
 
@@ -299,7 +299,8 @@ def robot_sensitivity(
 
     stats, ex_name = run_study(_sens_chunk, tasks, consume, executor=executor, out=out, overwrite=overwrite,
                                config={"sensitivity": cfg.runs_dict(), "nominal": _robot_dict(nominal)},
-                               progress="sensitivity" if progress else False)
+                               progress=(progress if isinstance(progress, str) else "sensitivity") if progress
+                               else False)
     y = outputs[cfg.output]
     import warnings
 

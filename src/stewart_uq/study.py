@@ -274,11 +274,11 @@ def _coerce(table: str, key: str, value: Any, tp: Any, m: _Meta) -> Any:
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
             raise SpecError("must be a number" + (f" [{m.unit}]" if m.unit and m.unit != "-" else ""),
                             table=table, key=key, value=value)
-        v = float(value)
-        if not math.isfinite(v):
+        fv = float(value)
+        if not math.isfinite(fv):
             raise SpecError(f"must be finite, in {_range_text(m)}", table=table, key=key, value=value)
-        _check_range(table, key, v, m)
-        return v
+        _check_range(table, key, fv, m)
+        return fv
     if tp is str:
         if not isinstance(value, str):
             raise SpecError("must be a string" + (f": one of {', '.join(map(repr, m.choices))}" if m.choices
@@ -511,7 +511,7 @@ class ControllerSpec(_Table):
                 "control_period": self.control_period}
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> ControllerSpec:
+    def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> ControllerSpec:
         """Build from a parsed ``[controller]`` table (with an optional ``[controller.model]`` sub-table)."""
         data = dict(data)
         model = data.pop("model", {})
@@ -684,7 +684,8 @@ class TrajectorySpec(_Table):
         return {"scale": 1.0, "vmax": base.peak_speed, "wmax": base.peak_angular_speed}[self.speed_measure]
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], base_dir: str | Path | None = None) -> TrajectorySpec:
+    def from_dict(cls, data: Mapping[str, Any], base_dir: str | Path | None = None,  # type: ignore[override]
+                  **extra: Any) -> TrajectorySpec:
         """Build from a parsed ``[trajectory]`` table; ``file`` is relative to ``base_dir`` (the study file's)."""
         data = dict(data)
         columns = data.pop("columns", {})
@@ -1267,10 +1268,14 @@ def _field_rows(cls: Any) -> list[tuple[str, str, str, str]]:
                           else "")
         if meta.lo is not None or meta.hi is not None:
             doc += f"; range {_range_text(meta)}"
-        rows.append((f.name, default, meta.unit or "", doc))
+        rows.append((f.name, default, meta.unit or "", doc) if f.default is not None else
+                    (f.name, default, meta.unit or "", doc + _DERIVED))
     for deg, name in getattr(cls, "DEG", {}).items():
         rows.append((deg, "", "deg", f"{name} in degrees"))
     return rows
+
+
+_DERIVED = " (derived when not given)"
 
 
 def _robot_rows() -> list[tuple[str, str, str, str]]:
@@ -1332,9 +1337,17 @@ def reference_markdown() -> str:
         rows = src() if callable(src) and not isinstance(src, type) else _field_rows(src) if src else []
         if rows:
             lines += ["| key | default | unit | meaning |", "|---|---|---|---|"]
-            lines += [f"| `{k}` | {d} | {u} | {m} |" for k, d, u, m in rows]
+            lines += [f"| `{k}` | {d} | {u} | {m.removesuffix(_DERIVED)} |" for k, d, u, m in rows]
             lines.append("")
     return "\n".join(lines)
+
+
+def _is_toml_value(text: str) -> bool:
+    try:
+        tomllib.loads(f"x = {text}")
+    except tomllib.TOMLDecodeError:
+        return False
+    return True
 
 
 def template_toml() -> str:
@@ -1356,7 +1369,9 @@ def template_toml() -> str:
             if name == "robot" and k.endswith("_deg"):
                 out.append(f"{k} = {d:<12} # {m}{unit}")
                 continue
-            literal = d not in ("(none)", "cylinder") and not any(c in d for c in " ([")
+            derived = m.endswith(_DERIVED)
+            m = m.removesuffix(_DERIVED)
+            literal = _is_toml_value(d) and not derived
             line = f"{k} = {d}" if literal else f"# {k} = ..."
             out.append(f"{line:<34} # {m}{unit}" + ("" if literal else f" (default: {d})"))
         if name == "uncertainty.parameters":

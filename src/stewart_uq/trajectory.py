@@ -842,12 +842,12 @@ class CsvTrajectory(Trajectory):
                                          f"header ({', '.join(header)})")
             rename = {theirs: ours for ours, theirs in columns.items()}
             header = [rename.get(h, h) for h in header]
-        columns, in_degrees = _resolve_columns(header, angles, path)
+        names, in_degrees = _resolve_columns(header, angles, path)
         data = np.empty((len(rows) - 1, 7))
         for r, (line, row) in enumerate(rows[1:]):
             if len(row) != len(header):
                 raise CsvFormatError(f"{path}, line {line}: expected {len(header)} values, got {len(row)}")
-            for j, col in enumerate(columns):
+            for j, col in enumerate(names):
                 cell = row[header.index(col)].strip()
                 try:
                     value = float(cell)

@@ -182,7 +182,7 @@ def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "n
     traj = study.trajectory.at_speed(speed, study.robot)
     ctrl = study.controller_model
     if study.plant.changes:
-        plants, labels = study.plant_robot.broadcast(1), ("plant",)
+        plants, labels = study.plant_robot.broadcast(1), ("plant",)  # type: tuple[RobotParameters, tuple[str, ...]]
     else:
         perturbed = sample(study.uncertain, 1, seed=study.simulate.seed).params
         plants, labels = RobotParameters.stack([study.robot, perturbed]), ("nominal", "perturbed")

@@ -3,7 +3,7 @@
 Nothing in the library imports this package.  Each command reads ``--config`` (a study file, see
 ``docs/study-file.md``) with :func:`stewart_uq.study.load_study`, its flags given as overrides (a flag beats the
 file, which beats the default), and calls one function of :mod:`stewart_uq.workflow` or
-:func:`stewart_uq.reproduce.reproduce`.
+:func:`stewart_uq.reproduction.reproduce`.
 """
 
 from __future__ import annotations

@@ -247,7 +247,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from ..reproduce import reproduce
+    from ..reproduction import reproduce
     from ..workflow import output_folder
 
     study = study_from(args)

@@ -157,6 +157,7 @@ def reproduce(
     spec = study.reproduce.replace(quick=True) if quick else study.reproduce
     cfg = spec.resolved(study.run.chunk_size)
     assert cfg.circle_speeds is not None and cfg.samples is not None and cfg.seed is not None
+    assert cfg.convergence_n_max is not None and cfg.sensitivity_samples is not None
     out = output_folder(out)
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
