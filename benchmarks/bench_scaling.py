@@ -3,7 +3,7 @@
     python benchmarks/bench_scaling.py [--samples 195] [--chunks 16,65,195] [--repeat 3] [--dask]
                                        [--memory 500,2000,8000] [--md benchmarks/_scaling_section.md]
 
-Throughput: the circle at Vmax = 1 m/s (MODEL.md defaults, 0.79 s simulated per sample), ``--samples``
+Throughput: the circle at Vmax = 1 m/s (default trajectory settings, 0.79 s simulated per sample), ``--samples``
 samples, run serially (one chunk at a time on the drivers' threads), on a pool of 2 threads (one chunk
 and one driver thread each) and on a local process pool of 1 and 2 workers (one driver thread each),
 for each chunk size; the pool is

@@ -12,7 +12,7 @@ spread cannot change the uncertainty or sensitivity results.
 
 Two RMSE grids are reported:
 
-* ``metric``: the RMSE of MODEL.md (output every 1 ms over ``[0, T + settle]``).  It needs
+* ``metric``: the RMSE of docs/conventions.md (output every 1 ms over ``[0, T + settle]``).  It needs
   ``output_dt = 1 ms`` to be a multiple of ``dt``, so it exists only for ``dt <= 1 ms`` (dt dividing 1 ms).
 * ``common``: the RMSE on a 4 ms grid shared by every step (default ``--common-dt``; each run records
   every 1 ms, or every step when dt does not divide 1 ms, and is subsampled), which isolates the integration error for the coarse steps
@@ -45,11 +45,11 @@ import numpy as np
 import stewart_uq as su
 from stewart_uq.trajectory import Circle, Rotation
 
-METRIC_DT = 1e-3  # output interval of the metric (MODEL.md) [s]
+METRIC_DT = 1e-3  # output interval of the metric (docs/conventions.md) [s]
 
 
 def rmse_rows(error: np.ndarray) -> np.ndarray:
-    """RMSE of MODEL.md, (1/6) sum_i sqrt(mean_t e_i^2), of errors (n, n_t, 6) -> (n,)."""
+    """RMSE of docs/conventions.md, (1/6) sum_i sqrt(mean_t e_i^2), of errors (n, n_t, 6) -> (n,)."""
     return np.sqrt(np.mean(error * error, axis=-2)).mean(axis=-1)
 
 
@@ -130,7 +130,7 @@ def print_table(rows: list[dict], args: argparse.Namespace) -> None:
     print(f"dt convergence of the RMSE: {args.n} LHS samples of UncertaintyModel.paper() (seed {args.seed}), "
           f"circle Vmax = {args.vmax} m/s and rotation wmax = {Rotation(duration=circle.duration).wmax:.4g} "
           f"rad/s (T = {circle.duration:.4f} s), reference dt = {args.ref_dt * 1e3:g} ms")
-    print("grid 'metric': 1 ms output (MODEL.md), dt <= 1 ms only; grid 'common': "
+    print("grid 'metric': 1 ms output (docs/conventions.md), dt <= 1 ms only; grid 'common': "
           f"{args.common_dt * 1e3:g} ms output shared by all dt")
     head = (f"{'trajectory':<9} {'grid':<6} {'dt[ms]':>7} {'max rel err':>11} {'mean rel':>9} "
             f"{'max abs [m]':>11} {'mean RMSE [m]':>13} {'std RMSE [m]':>12} {'std/mean':>8} "

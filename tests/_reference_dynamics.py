@@ -2,8 +2,8 @@
 
 Nothing here uses :mod:`stewart_uq`'s kinematics or dynamics: the robot is
 rebuilt from the *raw* fields of a ``RobotParameters`` (Table 1 of the seed
-paper plus the MODEL.md defaults) and from the modelling description of
-MODEL.md only (paper eq. 1 for the attachment points; solid cylinders; member
+paper plus the docs/conventions.md defaults) and from the modelling description of
+docs/conventions.md only (paper eq. 1 for the attachment points; solid cylinders; member
 lengths fixed by the robot's own home leg length; no spin of the legs about
 their axes; viscous joint friction).  The package's analytic Newton-Euler
 assembly (``_kernels.py``) is validated against it.
@@ -206,7 +206,7 @@ def body_velocities(rob: RefRobot, path, t):
 
     First derivatives by complex step of the explicit configuration; the
     platform's angular velocity is vee(dR/dt R^T), each member's s x ds/dt
-    (no spin about the leg axis, MODEL.md).
+    (no spin about the leg axis, docs/conventions.md).
     """
     pc, Rc = path(t + 1j * CS_STEP)
     com, Rz, s, l = body_configuration(rob, pc, Rc)

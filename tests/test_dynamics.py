@@ -1,11 +1,11 @@
-"""Validation of stewart_uq.dynamics (closed-form Newton-Euler, MODEL.md) by independent means.
+"""Validation of stewart_uq.dynamics (closed-form Newton-Euler, docs/conventions.md) by independent means.
 
 References
 ----------
-* shared/MODEL.md: conventions, bodies (solid cylinders, members from the home leg length, no leg spin),
+* docs/conventions.md: conventions, bodies (solid cylinders, members from the home leg length, no leg spin),
   viscous friction, "J f = M [a; dw] + eta", joint space "A = J^-1 M J^-T, h = J^-1 [eta - M J^-T u]",
   static check 70.419 N per leg at home.
-* Seed paper (shared/seed) eqs. (3)-(4) and Table 1.
+* The paper (docs/paper.md) eqs. (3)-(4) and Table 1.
 * tests/_reference_dynamics.py: an independent rebuild of the robot (no stewart_uq kinematics or
   dynamics) with Kane's equations (principle of virtual power), explicit energies and a Pinocchio tree.
 * Pinocchio (optional, PyPI ``pin``): Carpentier et al., "The Pinocchio C++ library", SII 2019.
@@ -66,7 +66,7 @@ def rel_err(x, ref):
 # ================================================================================== internal consistency
 @pytest.mark.parametrize("prm", [PAPER, PERTURBED], ids=["paper", "perturbed"])
 def test_forward_and_inverse_dynamics_are_inverses(prm):
-    # forward_dynamics(inverse_dynamics(x, xdot, acc)) == acc and back, on 200 random states (MODEL.md:
+    # forward_dynamics(inverse_dynamics(x, xdot, acc)) == acc and back, on 200 random states (docs/conventions.md:
     # [a; dw] = M^-1 (J f - eta)); random forces of +-300 N for the f -> acc -> f direction.
     rng = np.random.default_rng(10)
     p, R, v, w, a, dw = random_states(rng, 200, z0=float(prm.z0))
@@ -79,7 +79,7 @@ def test_forward_and_inverse_dynamics_are_inverses(prm):
 
 
 def test_mass_matrix_spd_and_affine_structure():
-    # MODEL.md: J f = M(x) [a; dw] + eta(x, xdot) with M symmetric positive definite and depending on the
+    # docs/conventions.md: J f = M(x) [a; dw] + eta(x, xdot) with M symmetric positive definite and depending on the
     # pose only; eta = J f at zero acceleration; column k of M = J f(e_k) - eta.
     rng = np.random.default_rng(11)
     p, R, v, w, a, dw = random_states(rng, 50)
@@ -114,7 +114,7 @@ def test_singular_pose_gives_nan_forces():
 
 # ================================================================================== statics
 def test_statics_at_home_by_virtual_work():
-    # MODEL.md static check: every actuator force is 70.419 N at home (Table 1).  Derived independently:
+    # docs/conventions.md static check: every actuator force is 70.419 N at home (Table 1).  Derived independently:
     # (1) virtual work: J f = dV/dx with V the gravity potential of the 13 bodies (independent rebuild)
     #     differentiated by complex step w.r.t. translation and base-frame rotation, J by complex step;
     # (2) by hand: a virtual heave dz with all f_i equal (symmetry) gives 6 f s_z = dV/dz,
@@ -239,7 +239,7 @@ def test_inverse_dynamics_against_pinocchio(axial):
 
 # ================================================================================== joint space
 def test_joint_space_dynamics():
-    # Paper eq. (4) / MODEL.md: A = J^-1 M J^-T symmetric positive definite; h = J^-1 [eta - M J^-T u];
+    # Paper eq. (4) / docs/conventions.md: A = J^-1 M J^-T symmetric positive definite; h = J^-1 [eta - M J^-T u];
     # f = A qddot + h equals inverse_dynamics when qddot = J^T [a; dw] + u (leg_accelerations,
     # validated against FD in test_kinematics).  The pose comes from forward kinematics of q and the
     # twist from J^-T qdot.

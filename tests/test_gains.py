@@ -1,9 +1,9 @@
 """Tests of stewart_uq.Gains (PID gains of the computed-torque controller).
 
-References: seed paper, section 2.3 (eq. 7 and the pole placement
+References: the paper (docs/paper.md), section 2.3 (eq. 7 and the pole placement
 ``(s + wr)(s^2 + 2 xi wr s + wr^2) = 0`` with ``kP = (1 + 2 xi) wr^2``,
 ``kD = (1 + 2 xi) wr``, ``kI = wr^3``) and Table 1 (kP = 19200, kD = 240,
-kI = 512000); MODEL.md "Controller".  With the loop linearised to
+kI = 512000); docs/conventions.md "Controller".  With the loop linearised to
 ``qddot = w_c`` the joint error obeys ``e''' + kd e'' + kp e' + ki e = 0``,
 whose stability is decided by the Routh-Hurwitz criterion for a cubic
 ``s^3 + a2 s^2 + a1 s + a0``: ``a2, a0 > 0`` and ``a2 a1 > a0``.
@@ -58,7 +58,7 @@ def test_from_poles_critically_damped_triple_pole():
 
 def test_paper_gains_table1():
     # Checks Gains.paper() = Table 1 of the paper: kP = 19200, kD = 240, kI = 512000 (i.e. wr = 80 rad/s,
-    # xi = 1 in the sec. 2.3 formulas; MODEL.md "Controller").
+    # xi = 1 in the sec. 2.3 formulas; docs/conventions.md "Controller").
     g = Gains.paper()
     assert (g.kp, g.kd, g.ki) == (19200.0, 240.0, 512000.0)
     assert g == Gains.from_poles(80.0, 1.0)

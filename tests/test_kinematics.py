@@ -1,7 +1,7 @@
 """Tests of stewart_uq.geometry and stewart_uq.kinematics.
 
-References: seed paper (shared/seed) eq. (1) (attachment points), eq. (3) (Jacobian), Table 1
-(parameters); shared/MODEL.md "Geometry", "Settings the paper leaves out" (home pose, l0 = 0.53247 m,
+References: the paper (docs/paper.md) eq. (1) (attachment points), eq. (3) (Jacobian), Table 1
+(parameters); docs/conventions.md "Geometry", "Bodies" (home pose, l0 = 0.53247 m,
 mp = 4.880 kg, solid cylinders, members from the robot's own l0) and "Per-leg kinematics".
 Derivatives are checked against 8th-order central finite differences (FD) of the package's own
 position-level outputs, or of the independent leg vectors of tests/_reference_dynamics.py.
@@ -42,7 +42,7 @@ def random_poses(rng, n, dp=0.04, dphi=0.15):
 
 # ================================================================================== geometry
 def test_attachment_angles_table1():
-    # Paper eq. (1) with Table 1 (phi_b = 32 deg, phi_p = 110 deg); the angle lists are MODEL.md "Geometry".
+    # Paper eq. (1) with Table 1 (phi_b = 32 deg, phi_p = 110 deg); the angle lists are docs/conventions.md "Geometry".
     b = geometry.base_points(PAPER)
     pp = geometry.platform_points(PAPER)
     psi = np.degrees(np.arctan2(b[:, 1], b[:, 0])) % 360
@@ -55,7 +55,7 @@ def test_attachment_angles_table1():
 
 
 def test_home_leg_length():
-    # MODEL.md: at p0 = [0, 0, 0.5], R = I all legs are l0 = 0.53247 m.  Independent closed form: the
+    # docs/conventions.md: at p0 = [0, 0, 0.5], R = I all legs are l0 = 0.53247 m.  Independent closed form: the
     # in-plane distance of B_1 (44 deg, r 0.29) and P_1 (5 deg, r 0.24) by the law of cosines.
     l0 = math.sqrt(0.5**2 + 0.24**2 + 0.29**2 - 2 * 0.24 * 0.29 * math.cos(math.radians(39.0)))
     assert round(l0, 5) == 0.53247
@@ -67,9 +67,9 @@ def test_home_leg_length():
 
 
 def test_platform_mass_and_cylinder_inertias():
-    # MODEL.md "Platform": solid cylinder radius rp = 0.24, thickness hp = 0.01, rho_p = 2697 (Table 1):
+    # docs/conventions.md "Bodies": solid cylinder radius rp = 0.24, thickness hp = 0.01, rho_p = 2697 (Table 1):
     # mp = rho_p pi rp^2 hp = 4.880 kg, Ixx = Iyy = mp (3 rp^2 + hp^2) / 12, Izz = mp rp^2 / 2.
-    # Members (MODEL.md "Leg members"): lengths s l0 and (1 - s) l0, radii 0.03, rho_l = 7874, centre
+    # Members (docs/conventions.md "Formulation of the dynamics"): lengths s l0 and (1 - s) l0, radii 0.03, rho_l = 7874, centre
     # of mass at mid-length, transverse inertia m (3 r^2 + L^2) / 12 about it.
     ip = geometry.inertial_properties(PAPER)
     mp = 2697 * math.pi * 0.24**2 * 0.01
@@ -89,7 +89,7 @@ def test_platform_mass_and_cylinder_inertias():
 
 
 def test_inertia_follows_each_robots_own_geometry_and_mp_scaling():
-    # MODEL.md: a perturbed robot's members come from its own home leg length; a given mp scales the
+    # docs/conventions.md: a perturbed robot's members come from its own home leg length; a given mp scales the
     # platform inertia by mp / (rho_p pi rp^2 hp).  Reference: the independent RefRobot rebuild.
     batch = RobotParameters(rb=[0.28, 0.29, 0.30], s=[0.4, 0.5, 0.6], phi_p=np.radians([100, 110, 118]),
                             mp=[4.0, 6.0, 8.0])
@@ -107,7 +107,7 @@ def test_inertia_follows_each_robots_own_geometry_and_mp_scaling():
 
 # ================================================================================== inverse kinematics
 def test_leg_lengths_against_independent_rebuild():
-    # q_i = |p + R p_i - b_i| (MODEL.md) against tests/_reference_dynamics.legs built from eq. (1) anew,
+    # q_i = |p + R p_i - b_i| (docs/conventions.md) against tests/_reference_dynamics.legs built from eq. (1) anew,
     # for a perturbed robot and random poses.
     prm = PAPER.replace(rb=0.3, phi_b=math.radians(30), rp=0.25, phi_p=math.radians(100))
     rob = RefRobot.from_params(prm)
@@ -117,7 +117,7 @@ def test_leg_lengths_against_independent_rebuild():
 
 
 def test_jacobian_against_finite_differences():
-    # qdot = J^T [v; w] (paper eq. 3, MODEL.md): column i of J is the gradient of l_i with respect to a
+    # qdot = J^T [v; w] (paper eq. 3, docs/conventions.md): column i of J is the gradient of l_i with respect to a
     # translation of p and a base-frame rotation R -> exp([dphi]x) R; 8th-order central FD, h = 1e-3.
     rng = np.random.default_rng(1)
     p, R = random_poses(rng, 10)
@@ -146,7 +146,7 @@ def test_jacobian_against_finite_differences():
 )
 def test_forward_kinematics_roundtrip(dp, phi):
     # Property: forward_kinematics(leg_lengths(x)) == x for workspace poses within 4 cm and ~0.15 rad
-    # of home, from the default home guess (Newton-Raphson, MODEL.md controller section).
+    # of home, from the default home guess (Newton-Raphson, docs/conventions.md "Controller").
     p = P0 + np.array(dp)
     R = expso3(np.array(phi))
     fk = kinematics.forward_kinematics(PAPER, kinematics.leg_lengths(PAPER, p, R))
@@ -230,8 +230,8 @@ def test_forward_kinematics_argument_validation():
 def test_leg_rates_and_accelerations_against_finite_differences(seed):
     # Along a smooth motion (sums of sines, analytic twist; tests/_reference_dynamics.SinesMotion):
     # ldot = d q/dt and lddot = d^2 q/dt^2 (8th-order FD of leg_lengths, h = 1e-3 s); the leg angular
-    # velocity w_i = s_i x ds_i/dt (no spin, MODEL.md) and dw_i = s_i x d^2 s_i/dt^2, with s_i(t) from
-    # the independent rebuild.  Also ldot = J^T [v; w] and lddot = J^T [a; dw] + u (MODEL.md).
+    # velocity w_i = s_i x ds_i/dt (no spin, docs/conventions.md) and dw_i = s_i x d^2 s_i/dt^2, with s_i(t) from
+    # the independent rebuild.  Also ldot = J^T [v; w] and lddot = J^T [a; dw] + u (docs/conventions.md).
     prm = PAPER.replace(rb=0.3, phi_p=math.radians(105))
     rob = RefRobot.from_params(prm)
     mo = SinesMotion(np.random.default_rng(seed), P0, amp_p=0.04, amp_r=0.15)

@@ -1,6 +1,6 @@
 """Tests of stewart_uq.trajectory.
 
-References: MODEL.md sections "Conventions" (frames, dR/dt = [w]x R, XYZ
+References: docs/conventions.md sections "Frames, units and signs" (frames, dR/dt = [w]x R, XYZ
 angles R = Rz(g) Ry(b) Rx(a)) and "Trajectories" (time law, circle, rotation,
 Vmax = Rc 15 pi / (4T), wmax = 2.41577 / T, A = 0.11831 rad, home legs
 0.53247 m).  Derivatives are checked against central finite differences
@@ -53,7 +53,7 @@ def smooth_times(traj, n: int = 301) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- time law
 def test_time_law_boundary_values():
-    # MODEL.md time law: theta(0) = 0, theta(T) = 2 pi, at rest (rate and acceleration 0) at 0 and T.
+    # docs/conventions.md time law: theta(0) = 0, theta(T) = 2 pi, at rest (rate and acceleration 0) at 0 and T.
     T = 1.7
     th, thd, thdd = quintic_time_law(np.array([0.0, T]), T)
     np.testing.assert_allclose(th, [0.0, 2 * math.pi], atol=1e-15)
@@ -66,7 +66,7 @@ def test_time_law_boundary_values():
 
 
 def test_time_law_held_outside_and_derivatives():
-    # held at the end values outside [0, T] (MODEL.md "held at its end value after T"); rates are the
+    # held at the end values outside [0, T] (docs/conventions.md "held at its end value after T"); rates are the
     # analytic derivatives (checked by central FD inside the motion).
     T = 0.8
     th, thd, thdd = quintic_time_law(np.array([-1.0, -1e-9, T + 1e-9, 5.0]), T)
@@ -96,7 +96,7 @@ def random_angles(rng, shape):
 
 
 def test_euler_matrix_matches_scipy_fixed_axis_xyz():
-    # MODEL.md: R = Rz(g) Ry(b) Rx(a), i.e. scipy's extrinsic "xyz" sequence; vectorised over (4, 5).
+    # docs/conventions.md: R = Rz(g) Ry(b) Rx(a), i.e. scipy's extrinsic "xyz" sequence; vectorised over (4, 5).
     rng = np.random.default_rng(1)
     ang, _, _ = random_angles(rng, (4, 5))
     R, w, dw = euler_xyz_kinematics(ang)
@@ -108,7 +108,7 @@ def test_euler_matrix_matches_scipy_fixed_axis_xyz():
 
 
 def test_euler_w_and_dw_against_finite_differences():
-    # w = vee(dR/dt R^T) with central FD of R along a path angles(t) = a0 + r t + c t^2 / 2 (MODEL.md
+    # w = vee(dR/dt R^T) with central FD of R along a path angles(t) = a0 + r t + c t^2 / 2 (docs/conventions.md
     # dR/dt = [w]x R), and dw against central FD of w.
     rng = np.random.default_rng(2)
     a0, r, c = random_angles(rng, (20,))
@@ -131,7 +131,7 @@ def test_euler_w_and_dw_against_finite_differences():
 
 # ---------------------------------------------------------------------------- circle
 def test_circle_twist_and_acceleration_against_finite_differences():
-    # v = FD of p, a = FD of v; R = I so w = dw = 0 (MODEL.md circle).
+    # v = FD of p, a = FD of v; R = I so w = dw = 0 (docs/conventions.md circle).
     c = Circle(duration=0.9)
     t = smooth_times(c)
     s = c.evaluate(t)
@@ -143,7 +143,7 @@ def test_circle_twist_and_acceleration_against_finite_differences():
 
 
 def test_circle_geometry_and_rest_at_home():
-    # MODEL.md: p_d = p0 + Rc [cos th - 1, sin th cos beta, sin th sin beta]: on a circle of radius Rc
+    # docs/conventions.md: p_d = p0 + Rc [cos th - 1, sin th cos beta, sin th sin beta]: on a circle of radius Rc
     # through p0, in the plane tilted by beta about x; starts and ends at home p0 = [0,0,z0] at rest.
     c = Circle(duration=1.0)
     assert c.center == (0.0, 0.0, 0.5) and c.tilt == pytest.approx(math.pi / 4)
@@ -161,7 +161,7 @@ def test_circle_geometry_and_rest_at_home():
 
 
 def test_circle_peak_speed_matches_model():
-    # MODEL.md: Vmax = Rc 15 pi / (4T) = 0.589 m/s at T = 1 s, checked against max |v| on a fine grid.
+    # docs/conventions.md: Vmax = Rc 15 pi / (4T) = 0.589 m/s at T = 1 s, checked against max |v| on a fine grid.
     c = Circle(duration=1.0)
     assert c.vmax == pytest.approx(0.05 * 15 * math.pi / 4, rel=1e-15) and round(c.vmax, 3) == 0.589
     t = np.linspace(0.0, 1.0, 100_001)
@@ -176,7 +176,7 @@ def test_circle_peak_speed_matches_model():
 
 # ---------------------------------------------------------------------------- rotation
 def test_rotation_twist_and_acceleration_against_finite_differences():
-    # w = vee(dR/dt R^T) from central FD of R; dw = FD of w; p fixed at home, v = a = 0 (MODEL.md rotation).
+    # w = vee(dR/dt R^T) from central FD of R; dw = FD of w; p fixed at home, v = a = 0 (docs/conventions.md rotation).
     r = Rotation(duration=0.7)
     t = smooth_times(r)
     s = r.evaluate(t)
@@ -189,7 +189,7 @@ def test_rotation_twist_and_acceleration_against_finite_differences():
 
 
 def test_rotation_angles_and_rest():
-    # MODEL.md: XYZ angles all equal A sin theta(t); R = I at 0 and T and after; at rest there.
+    # docs/conventions.md: XYZ angles all equal A sin theta(t); R = I at 0 and T and after; at rest there.
     r = Rotation(duration=1.0)
     t = np.linspace(0.0, 1.0, 41)
     ang = euler_xyz_from_matrix(r.evaluate(t).R)
@@ -202,9 +202,9 @@ def test_rotation_angles_and_rest():
 
 
 def test_rotation_peak_rate_constant_matches_model():
-    # MODEL.md: wmax = 2.41577 / T, the peak norm of w in {B}.  Computed here independently as the max of
+    # docs/conventions.md: wmax = 2.41577 / T, the peak norm of w in {B}.  Computed here independently as the max of
     # |w| over a fine grid of evaluate(); the library computes the same constant by 1-D maximisation.
-    # With A = 0.11831 exactly the constant is 2.415822: it equals MODEL.md to 5 significant digits
+    # With A = 0.11831 exactly the constant is 2.415822: it equals docs/conventions.md to 5 significant digits
     # (2.4158); the 6th printed digit corresponds to the unrounded A (about 0.1183076).
     T = 2.0
     r = Rotation(duration=T)
@@ -433,7 +433,7 @@ def kinematics():
 
 
 def test_joint_reference_home_and_derivatives():
-    # MODEL.md: every leg is 0.53247 m long at home with RobotParameters.paper(); qdot and qddot of
+    # docs/conventions.md: every leg is 0.53247 m long at home with RobotParameters.paper(); qdot and qddot of
     # joint_reference agree with central FD of q and qdot (IK, qdot = J^T [v; w], leg accelerations).
     kinematics()
     params = RobotParameters.paper()
@@ -453,7 +453,7 @@ def test_joint_reference_home_and_derivatives():
 
 
 def test_rotation_amplitude_gives_circle_peak_leg_speed():
-    # MODEL.md: A = 0.11831 rad makes the rotation's peak leg speed (max over legs and time of |qdot_i|,
+    # docs/conventions.md: A = 0.11831 rad makes the rotation's peak leg speed (max over legs and time of |qdot_i|,
     # nominal geometry) equal to the circle's at the same T (to the rounding of A, 1e-4 relative).
     kinematics()
     params = RobotParameters.paper()

@@ -8,7 +8,7 @@ PID integral of the joint error (6).  The quaternion obeys
 normalising after each step keeps fourth order (the normalisation is a
 projection onto the manifold, an O(h^5) change per step).
 
-The controller (MODEL.md "Controller"):
+The controller (docs/conventions.md "Controller"):
     w_c = qddot_d + KP (q_d - q) + KD (qdot_d - qdot) + KI z,   z' = q_d - q
     f_c = J_hat^-1 [M_hat J_hat^-T (w_c - u_hat) + eta_hat]  (= A_hat w_c + h_hat)
 with the hatted terms from the nominal robot at the pose it estimates by

@@ -5,7 +5,7 @@ compiled by numba; :mod:`stewart_uq.kinematics`, :mod:`stewart_uq.dynamics`
 and the closed-loop simulator call these functions from batched drivers that
 loop over samples in compiled code (in parallel for large batches).
 
-Formulation (MODEL.md, "Per-leg kinematics" .. "Platform and assembly"),
+Formulation (docs/conventions.md "Formulation of the dynamics"),
 assembled analytically.  With ``G_i = [E, -[P_i]x]`` (so that the
 acceleration of the platform point is ``a_i = G_i [a; dw] + w x (w x P_i)``)
 and ``j_i = G_i^T s_i`` the i-th column of ``J``, the leg equations give the
@@ -757,7 +757,7 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ig
     """Newton-Raphson forward kinematics of the leg lengths at ``oq``, in place on the pose (``opos``, ``oR``).
 
     Iterates ``J^T dx = q - l(x)``, ``p += dx[:3]``, ``R = exp([dx[3:]]x) R``
-    (MODEL.md: ``qdot = J^T [v; w]`` with ``w`` in the base frame), halving a
+    (docs/conventions.md: ``qdot = J^T [v; w]`` with ``w`` in the base frame), halving a
     step that does not reduce the residual.  ``wk[ow:ow + FK_SIZE]`` is the
     work area (layout ``FK_*``); on return it holds the leg block at the
     returned pose (``ow + FK_LEG``) and the LU factors of its Jacobian

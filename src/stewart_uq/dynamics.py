@@ -2,7 +2,7 @@
 
 ``J f = M(x) [a; dw] + eta(x, xdot)`` with the mass matrix ``M`` (symmetric
 positive definite) assembled analytically and the bias ``eta`` holding
-gravity, Coriolis/centrifugal terms and viscous joint friction (MODEL.md).
+gravity, Coriolis/centrifugal terms and viscous joint friction (docs/conventions.md).
 The joint-space form of the paper's eq. (4) is ``f = A(q) qddot + h(q, qdot)``
 with ``A = J^-1 M J^-T`` and ``h = J^-1 [eta - M J^-T u]``.
 
@@ -12,7 +12,7 @@ forces, ``f_i > 0`` extends leg i.
 References
 ----------
 .. [1] Dasgupta and Mruthyunjaya, Mech. Mach. Theory 33(8), 1998.
-.. [2] Seed paper, eqs. (3)-(4).
+.. [2] The paper, eqs. (3)-(4).
 """
 
 from __future__ import annotations

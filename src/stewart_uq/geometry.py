@@ -1,4 +1,4 @@
-"""Attachment points, home leg length and cylinder inertia (paper eq. 1, MODEL.md).
+"""Attachment points, home leg length and cylinder inertia (paper eq. 1, docs/conventions.md).
 
 All functions are vectorised over a batch of robots: a field of
 :class:`~stewart_uq.params.RobotParameters` that is an array of shape ``(n,)``
@@ -7,8 +7,8 @@ outputs without it.
 
 References
 ----------
-.. [1] Seed paper, eq. (1) and section 2.2.
-.. [2] ``shared/MODEL.md``: member lengths fixed by the home leg length.
+.. [1] The paper, eq. (1) and section 2.2.
+.. [2] ``docs/conventions.md``: member lengths fixed by the home leg length.
 """
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any]:
 
 
 def inertial_properties(params: RobotParameters) -> InertialProperties:
-    """Inertial properties of platform and legs from geometry and density (MODEL.md).
+    """Inertial properties of platform and legs from geometry and density (docs/conventions.md).
 
     The platform is a solid cylinder of radius ``rp`` and thickness ``hp``
     (``Ixx = Iyy = mp (3 rp^2 + hp^2) / 12``, ``Izz = mp rp^2 / 2``), scaled by

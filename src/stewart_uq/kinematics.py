@@ -1,6 +1,6 @@
 """Inverse and forward kinematics, Jacobian and leg rates, batched.
 
-Conventions (MODEL.md): ``p`` [m] is the platform-frame origin in the base
+Conventions (docs/conventions.md): ``p`` [m] is the platform-frame origin in the base
 frame {B}; ``R`` maps {P} vectors to {B}; ``v`` [m/s] and ``w`` [rad/s] are the
 platform's velocity and angular velocity in {B}; ``a`` [m/s^2] and ``dw``
 [rad/s^2] their time derivatives.  Leg i joins ``b_i`` to ``p + R p_i``.
@@ -10,7 +10,7 @@ batch of ``params`` (which acts as a leading axis of length ``n``).
 
 References
 ----------
-.. [1] Seed paper, eq. (3): ``J = [[s_1 .. s_6], [p_1 x s_1 .. p_6 x s_6]]``.
+.. [1] The paper, eq. (3): ``J = [[s_1 .. s_6], [p_1 x s_1 .. p_6 x s_6]]``.
 .. [2] B. Dasgupta, T. S. Mruthyunjaya, "A Newton-Euler formulation for the
    inverse dynamics of the Stewart platform manipulator", Mech. Mach. Theory
    33(8), 1998.
@@ -157,7 +157,7 @@ def leg_motion(
     LegMotion
         ``ldot_i = s_i . v_i``, ``w_i = s_i x v_i / l_i``,
         ``lddot_i = s_i . a_i + l_i |w_i|^2``,
-        ``dw_i = (s_i x a_i - 2 ldot_i w_i) / l_i`` (MODEL.md).
+        ``dw_i = (s_i x a_i - 2 ldot_i w_i) / l_i`` (docs/conventions.md).
     """
     with_acc = a is not None or dw is not None
     zero = np.zeros(3)

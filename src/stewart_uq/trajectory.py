@@ -2,7 +2,7 @@
 
 A trajectory gives, at any time, the desired pose ``(p, R)``, twist
 ``(v, w)`` and acceleration ``(a, dw)`` of the platform, all analytic (no
-finite differences).  The conventions are those of ``MODEL.md``: base frame
+finite differences).  The conventions are those of ``docs/conventions.md``: base frame
 z up, ``R`` maps platform vectors to base vectors, ``w`` and ``dw`` are in the
 base frame with ``dR/dt = [w]x R``, and angles written as fixed-axis XYZ
 angles mean ``R = Rz(g) Ry(b) Rx(a)``.  Units are SI, angles radians; the
@@ -25,8 +25,8 @@ space with :mod:`stewart_uq.kinematics`.
 
 References
 ----------
-.. [1] ``MODEL.md``, sections "Conventions" and "Trajectories" (project
-   defaults; the seed paper does not print its trajectories).
+.. [1] ``docs/conventions.md``, sections "Frames, units and signs" and "Trajectories" (project
+   defaults; the paper does not print its trajectories).
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Default settling time after the motion [s] (MODEL.md: simulate [0, T + 0.2 s]).
+#: Default settling time after the motion [s] (docs/conventions.md: simulate [0, T + 0.2 s]).
 DEFAULT_SETTLE = 0.2
 #: Default home height of the platform frame [m].
 DEFAULT_Z0 = 0.5
@@ -82,7 +82,7 @@ DEFAULT_Z0 = 0.5
 DEFAULT_RADIUS = 0.05
 #: Default circle tilt beta [rad] (45 deg).
 DEFAULT_TILT = math.pi / 4.0
-#: Default rotation amplitude A [rad] (MODEL.md: equal peak leg speeds with the circle).
+#: Default rotation amplitude A [rad] (docs/conventions.md: equal peak leg speeds with the circle).
 DEFAULT_AMPLITUDE = 0.11831
 
 #: Columns of a trajectory CSV file with angles in radians (or in degrees with ``angles="deg"``).
@@ -399,7 +399,7 @@ class Circle(Trajectory):
 
     ``p(t) = p0 + Rc [cos theta - 1, sin theta cos beta, sin theta sin beta]``
     with the quintic time law, so the platform starts and ends at rest at
-    ``p0`` (MODEL.md, "Trajectories").
+    ``p0`` (docs/conventions.md "Trajectories").
 
     Parameters
     ----------
@@ -541,7 +541,7 @@ class Rotation(Trajectory):
     """Pure rotation at fixed position: all XYZ angles equal ``A sin theta(t)``.
 
     ``p = p0``, ``R = Rz(phi) Ry(phi) Rx(phi)`` with ``phi = A sin theta`` and
-    the quintic time law (MODEL.md, "Trajectories").
+    the quintic time law (docs/conventions.md "Trajectories").
 
     Parameters
     ----------
@@ -552,7 +552,7 @@ class Rotation(Trajectory):
         Motion time ``T`` [s].
     amplitude : float
         Angle amplitude ``A`` [rad], in ``(0, pi/2)`` (default 0.11831, chosen
-        in MODEL.md so the peak leg speed equals the circle's at the same T).
+        in docs/conventions.md so the peak leg speed equals the circle's at the same T).
     center : array_like of 3 floats, optional
         Fixed position ``p0`` [m]; ``None`` is home ``[0, 0, z0]``.
     z0 : float
@@ -565,7 +565,7 @@ class Rotation(Trajectory):
     ``wmax = c(A) / T`` where ``c(A)`` is the maximum over ``tau`` of
     ``A |cos theta| 60 pi tau^2 (1 - tau)^2 sqrt(3 - 2 sin(A sin theta))``,
     computed numerically (grid and Brent refinement, relative accuracy about
-    1e-12); ``c(0.11831) = 2.41577`` to the digits of MODEL.md.
+    1e-12); ``c(0.11831) = 2.41577`` to the digits of docs/conventions.md.
     """
 
     wmax: float | None = None
