@@ -836,43 +836,25 @@ class SobolResult:
             data, coords={"parameter": list(self.names), "bound": ["lower", "upper"]}, attrs=self._attrs()
         )
 
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: Any = None, *, title: str | None = None) -> Any:
         """Bar chart of the total (and first-order) indices with ``+- conf`` error bars.
 
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
             Axes to draw in; a new figure is created if omitted.
+        title : str, optional
+            Title of the axes (say which model and output).
 
         Returns
         -------
         matplotlib.figure.Figure
-            The figure containing the axes (``plt.show`` is never called).
+            The figure containing the axes, a plain
+            :class:`~matplotlib.figure.Figure` (no pyplot, never shown).
         """
-        if ax is None:
-            import matplotlib.pyplot as plt
+        from .plots import plot_sobol_indices
 
-            fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * self.k + 2.0), 3.5), layout="constrained")
-        else:
-            fig = ax.figure
-        x = np.arange(self.k)
-
-        def err(c: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
-            return None if c is None or not np.any(np.isfinite(c)) else c
-
-        if self.first is not None:
-            w = 0.38
-            ax.bar(x - w / 2, self.first, w, yerr=err(self.first_conf), capsize=3, label="first order $S_i$")
-            ax.bar(
-                x + w / 2, self.total, w, yerr=err(self.total_conf), capsize=3, label="total effect $S_{Ti}$"
-            )
-        else:
-            ax.bar(x, self.total, 0.6, yerr=err(self.total_conf), capsize=3, label="total effect $S_{Ti}$")
-        ax.axhline(0.0, color="black", linewidth=0.8)
-        ax.set_xticks(x, list(self.names))
-        ax.set_ylabel("Sobol' index [-]")
-        ax.legend(title=f"n = {self.n_valid}, {self.confidence:.0%} CI", fontsize="small")
-        return fig
+        return plot_sobol_indices(self, ax=ax, title=title)
 
 
 @dataclass(frozen=True, eq=False)
@@ -951,45 +933,29 @@ class SobolConvergence:
             attrs["seed"] = self.seed
         return xr.Dataset(data, coords={"n": self.sizes, "parameter": list(self.names)}, attrs=attrs)
 
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: Any = None, *, title: str | None = None) -> Any:
         """Indices versus base sample size, with ``+- conf`` bands.
 
-        Total effects are solid lines, first-order indices dashed.
+        Total effects are solid lines, first-order indices dashed; the x axis
+        has a tick at every size (the last included).
 
         Parameters
         ----------
         ax : matplotlib.axes.Axes, optional
             Axes to draw in; a new figure is created if omitted.
+        title : str, optional
+            Title of the axes; name the model and output (the default names
+            the scheme and the sizes only).
 
         Returns
         -------
         matplotlib.figure.Figure
-            The figure containing the axes (``plt.show`` is never called).
+            The figure containing the axes, a plain
+            :class:`~matplotlib.figure.Figure` (no pyplot, never shown).
         """
-        if ax is None:
-            import matplotlib.pyplot as plt
+        from .plots import plot_sobol_convergence
 
-            fig, ax = plt.subplots(figsize=(6.0, 4.0), layout="constrained")
-        else:
-            fig = ax.figure
-        for j, name in enumerate(self.names):
-            (line,) = ax.plot(self.sizes, self.total[:, j], marker="o", markersize=3, label=f"$S_T$ {name}")
-            color = line.get_color()
-            ax.fill_between(
-                self.sizes,
-                self.total[:, j] - self.total_conf[:, j],
-                self.total[:, j] + self.total_conf[:, j],
-                color=color,
-                alpha=0.2,
-                linewidth=0,
-            )
-            if self.first is not None:
-                ax.plot(self.sizes, self.first[:, j], linestyle="--", color=color, label=f"$S$ {name}")
-        ax.set_xscale("log", base=2)
-        ax.set_xlabel("base sample size n [-]")
-        ax.set_ylabel("Sobol' index [-]")
-        ax.legend(fontsize="small", ncol=2 if self.first is not None else 1)
-        return fig
+        return plot_sobol_convergence(self, ax=ax, title=title)
 
 
 # ====================================================================== estimation
