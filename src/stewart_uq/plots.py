@@ -279,7 +279,8 @@ def plot_force_envelope(result: Any, ax: Any = None) -> Any:
         a.grid(alpha=0.3)
         if leg >= 4:
             a.set_xlabel("time [s]")
-    _legend_outside(flat[1])
+    handles, labels = flat[0].get_legend_handles_labels()  # the band, +- 2 std and (circle) the paper's instant
+    _legend_outside(flat[1], handles=handles, labels=labels)
     n = ds.sizes.get("sample", "?")
     fig.suptitle(f"{kind}: commanded leg forces at {_speed_text(ds.attrs, float(ds.attrs.get('series_speed_value', np.nan)))}, "
                  f"n = {n} samples")
