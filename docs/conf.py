@@ -24,7 +24,7 @@ import stewart_uq  # noqa: E402
 
 project = "stewart-uq"
 author = "stewart-uq developers"
-copyright = "stewart-uq developers"  # noqa: A001
+copyright = "stewart-uq developers"
 release = stewart_uq.__version__
 version = release
 
