@@ -425,8 +425,8 @@ def plot_convergence(result: Any, ax: Any = None) -> Any:
     attrs = dict(getattr(result, "attrs", {}) or {})
     kind = attrs.get("trajectory_kind", "")
     speed = _speed_text(attrs, float(result.speed)) if "speed_name" in attrs else f"speed {result.speed:.3g}"
-    axes[0].set_title(f"{kind + ': ' if kind else ''}convergence of the RMSE statistics at {speed}, "
-                      f"one design of n = {int(n[-1])} samples", fontsize="medium")
+    axes[0].set_title(f"{kind + ': ' if kind else ''}convergence of the RMSE statistics at {speed}\n"
+                      f"(one design of n = {int(n[-1])} samples)", fontsize="medium")
     return fig
 
 
@@ -511,6 +511,7 @@ def plot_sobol_convergence(result: Any, ax: Any = None, title: str | None = None
                     title=f"{result.confidence:.0%} CI bands")
     ax.grid(alpha=0.3)
     ax.set_title(title if title is not None else
-                 f"convergence of the Sobol' indices ({result.scheme}), n = {ticks[0]} .. {int(sizes[-1])}",
+                 f"convergence of the Sobol' indices ({result.scheme}), n = "
+                 + (f"{int(sizes[0])} .. {int(sizes[-1])}" if len(sizes) > 1 else f"{int(sizes[-1])}"),
                  fontsize="medium")
     return fig

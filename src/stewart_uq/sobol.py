@@ -24,7 +24,7 @@ Two ``(n, k)`` matrices ``A`` and ``B`` of independent unit-cube samples are
 drawn (the two halves of one ``2k``-dimensional sample), and ``A_B^(i)`` is
 ``A`` with its column ``i`` replaced by column ``i`` of ``B`` [1]_.  The model
 is evaluated on the stacked matrix ``[A; A_B^(1); ...; A_B^(k)]`` (scheme
-``"total"``, ``N = n (k + 1)`` evaluations, as in the seed paper), with ``B``
+``"total"``, ``N = n (k + 1)`` evaluations, as in the paper), with ``B``
 appended for the scheme ``"first-and-total"`` (``N = n (k + 2)``).
 
 Estimators
