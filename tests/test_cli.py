@@ -11,7 +11,7 @@ from stewart_uq.cli import main
 
 
 def test_info_prints_nominal_robot(capsys) -> None:  # type: ignore[no-untyped-def]
-    # MODEL.md: static actuator force 70.419 N per leg and home leg length 0.53247 m.
+    # docs/conventions.md: static actuator force 70.419 N per leg and home leg length 0.53247 m.
     assert main(["info"]) == 0
     out = capsys.readouterr().out
     assert "70.4192" in out and "0.532467" in out and "4.8804 kg" in out

@@ -14,7 +14,7 @@ def test_quickstart_runs(tmp_path, monkeypatch, capsys) -> None:  # type: ignore
     monkeypatch.setattr(sys, "argv", ["quickstart.py", str(tmp_path)])
     runpy.run_path(str(EXAMPLES / "quickstart.py"), run_name="__main__")
     out = capsys.readouterr().out
-    assert "70.4192" in out  # MODEL.md static check
+    assert "70.4192" in out  # docs/conventions.md static check
     assert (tmp_path / "quickstart_rmse.png").stat().st_size > 0
     assert (tmp_path / "quickstart_simulation.png").stat().st_size > 0
 

@@ -1,7 +1,7 @@
 """Tests of stewart_uq.params.RobotParameters: Table 1 values, validation, batching.
 
-References: seed paper (shared/seed) Table 1 (robot parameters and gains) and eq. (1) (the spacing
-angles: at phi = 2 pi / 3 attachment points coincide, psi_2 = psi_3); shared/MODEL.md "Settings the
+References: paper (docs/paper.md) Table 1 (robot parameters and gains) and eq. (1) (the spacing
+angles: at phi = 2 pi / 3 attachment points coincide, psi_2 = psi_3); docs/conventions.md "Settings the
 paper leaves out" (z0 = 0.5 m, g = 9.81, mp = rho_p pi rp^2 hp, friction units) and the field ranges of
 params.FIELD_RANGES (documented in the RobotParameters docstring).
 """
@@ -22,7 +22,7 @@ TWO_THIRDS_PI = 2 * math.pi / 3
 
 # ================================================================================== Table 1
 def test_paper_values_are_table1():
-    # Table 1 of the seed paper (angles printed in degrees) and the MODEL.md defaults (z0, g, mp).
+    # Table 1 of the paper (angles printed in degrees) and the docs/conventions.md defaults (z0, g, mp).
     prm = RobotParameters.paper()
     table1 = {"rp": 0.24, "phi_p": math.radians(110), "rb": 0.29, "phi_b": math.radians(32), "s": 0.5,
               "r_leg_u": 0.03, "r_leg_d": 0.03, "rho_p": 2697.0, "rho_l": 7874.0, "hp": 0.01,
@@ -33,7 +33,7 @@ def test_paper_values_are_table1():
     assert prm.z0 == 0.5 and prm.g == 9.81 and prm.mp is None
     assert prm == RobotParameters()  # the defaults are Table 1
     assert not prm.is_batch and prm.batch_size is None
-    assert round(float(prm.platform_cylinder_mass()), 3) == 4.880  # MODEL.md "Platform"
+    assert round(float(prm.platform_cylinder_mass()), 3) == 4.880  # docs/conventions.md "Platform"
     # Table 1 gains kP = 19200, kD = 240, kI = 512000 (wr = 80 rad/s, xi = 1, paper sec. 2.3)
     g = Gains.paper()
     assert (g.kp, g.kd, g.ki) == (19200.0, 240.0, 512000.0)
@@ -75,7 +75,7 @@ def test_member_split_outside_open_unit_interval(value):
 
 @pytest.mark.parametrize(("name", "unit"), [("cu", "N m s/rad"), ("cp", "N s/m"), ("cs", "N m s/rad")])
 def test_negative_friction(name, unit):
-    # Viscous friction coefficients are >= 0 (zero allowed: friction off); units as in MODEL.md.
+    # Viscous friction coefficients are >= 0 (zero allowed: friction off); units as in docs/conventions.md.
     with pytest.raises(ParameterError, match=_msg(name, "-0.1", f"[0, inf) {unit}")):
         RobotParameters(**{name: -0.1})
     assert getattr(RobotParameters(**{name: 0.0}), name) == 0.0

@@ -2,12 +2,12 @@
 
 References
 ----------
-* Seed paper, section 2.3, eqs. (4)-(7): with a perfect model (A_hat = A, h_hat = h) the feedback
-  linearisation reduces every leg to ``qddot = w_c``; with the feed-forward of MODEL.md
+* The paper (docs/paper.md), section 2.3, eqs. (4)-(7): with a perfect model (A_hat = A, h_hat = h) the feedback
+  linearisation reduces every leg to ``qddot = w_c``; with the feed-forward of docs/conventions.md
   (``w_c = qddot_d + KP e + KD e' + KI int e``) the joint error obeys
   ``e''' + kd e'' + kp e' + ki e = 0`` with poles ``(s + wr)(s^2 + 2 xi wr s + wr^2)``; without it (the
   paper's literal eq. 7) the same operator is driven by the desired jerk.
-* MODEL.md "Controller", "Trajectories" (plant starts at rest with q = q_d(0), PID integral 0; time law
+* docs/conventions.md "Controller", "Trajectories" (plant starts at rest with q = q_d(0), PID integral 0; time law
   whose jerk jumps at 0 and T) and "Metric" (RMS and literal forms of eq. 14).
 * Classical RK4 is fourth order: halving dt divides a smooth problem's error by ~16.
 
@@ -47,7 +47,7 @@ def simulate(trajectory, plant=None, **kwargs):  # type: ignore[no-untyped-def]
 
 
 P0 = RobotParameters.paper()
-MP0 = 4.880  # nominal platform mass [kg] (MODEL.md)
+MP0 = 4.880  # nominal platform mass [kg] (docs/conventions.md)
 WR = 80.0  # Table 1 gains: wr = 80 rad/s, xi = 1
 
 
@@ -59,7 +59,7 @@ class ConstantTwist(Trajectory):
     """Desired motion at a constant twist from home: p = p0 + v0 t, R = exp([w0] t), zero acceleration.
 
     Smooth (analytic) for all t, but with a non-zero desired velocity at t = 0.  The simulated plant
-    starts *at rest* at q = q_d(0) (MODEL.md), so the joint error starts at e(0) = 0 with the rate
+    starts *at rest* at q = q_d(0) (docs/conventions.md), so the joint error starts at e(0) = 0 with the rate
     e'(0) = qdot_d(0): an initial-error response without any discontinuity for RK4 to trip on.
     """
 
@@ -140,7 +140,7 @@ def test_perfect_model_error_is_the_integrator_floor(which, fast_circle, fast_ro
 @pytest.mark.parametrize("kind", ["circle", "rotation"])
 def test_perfect_model_floor_is_fourth_order(kind):
     # Checks that the floor shrinks at RK4's order 4 (error ratio ~16 per halving of dt).  T = 0.6 s puts
-    # the jerk jumps of the quintic time law (t = 0 and T, MODEL.md) on grid nodes of every dt tested, so no
+    # the jerk jumps of the quintic time law (t = 0 and T, docs/conventions.md) on grid nodes of every dt tested, so no
     # step straddles a kink; measured ratios 17.6 (2 -> 1 ms) and 16.8 (1 -> 0.5 ms).  With T off the grid
     # (e.g. Vmax = 1 m/s, T = 0.58905 s) the step across T loses two orders (Simpson's rule on a kinked
     # integrand, local error ~ jerk jump * dt^2); measured floor ratios then drop to 12 and 4.8 below
@@ -279,7 +279,7 @@ def test_controller_pose_true_vs_estimated(fast_circle, fast_rotation):
     # Checks controller_pose: with a perfect model the controller's forward kinematics recovers the true pose
     # (to fk_tol = 1e-12 m), so "true" and "estimated" agree to rounding; with a perturbed geometry
     # (+0.1 % rb and phi_p) the nominal forward kinematics of the measured legs is a different pose from the
-    # true one, and the two options give different, same-sized errors (MODEL.md "Controller": the default
+    # true one, and the two options give different, same-sized errors (docs/conventions.md "Controller": the default
     # evaluates the model at the pose it believes).  Measured circle RMSE: estimated 9.3e-7 m, true
     # 9.1e-7 m, max difference of the errors 2.4e-7 m; perfect model: max difference 4e-16 m.
     for traj in (fast_circle, fast_rotation):
@@ -312,7 +312,7 @@ def test_zero_order_hold_control_period(fast_circle):
 
 def test_rmse_forms_and_result_shapes(fast_circle):
     # Checks eq. (14): the literal form (1/6) sum_i sqrt(e_i^T e_i) equals the RMS form
-    # (1/6) sum_i sqrt(mean_t e_i^2) times sqrt(n_t) (MODEL.md "Metric"), both recomputed here from the
+    # (1/6) sum_i sqrt(mean_t e_i^2) times sqrt(n_t) (docs/conventions.md "Metric"), both recomputed here from the
     # error array; and the shapes of single vs batch results (SimulationResult docstring).
     single = simulate(fast_circle, mp_plant(1.02), t_end=0.2)
     batch = simulate(fast_circle, RobotParameters.stack([mp_plant(1.02), P0]), t_end=0.2)

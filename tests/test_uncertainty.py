@@ -1,6 +1,6 @@
 """Tests of stewart_uq.uncertainty: eq. (8) parameters, Table 2, sampling, invalid samples.
 
-References: seed paper (shared/seed) section 3 eq. (8) and Table 2; shared/MODEL.md "Uncertainty and
+References: paper (docs/paper.md) section 3 eq. (8) and Table 2; docs/conventions.md "Uncertainty and
 sensitivity" and "Platform" (mp = 4.880 kg); McKay et al. (1979) for the Latin hypercube property.
 """
 
@@ -122,7 +122,7 @@ def test_uniform_and_truncnormal_moments_and_support():
 
 # ------------------------------------------------------------------------------------------ Table 2
 def test_table2_values():
-    # Table 2 of the seed paper: rp, phi_p, rb, phi_b, s 0.1 %; mp 2 %; cu, cp, cs 10 %; all normal.
+    # Table 2 of the paper: rp, phi_p, rb, phi_b, s 0.1 %; mp 2 %; cu, cp, cs 10 %; all normal.
     m = UncertaintyModel.paper()
     assert m.names == ("rp", "phi_p", "rb", "phi_b", "s", "mp", "cu", "cp", "cs")
     assert m.k == 9
@@ -139,7 +139,7 @@ def test_table2_values():
 
 
 def test_mp_nominal_is_platform_cylinder():
-    # MODEL.md "Platform": mp = rho_p pi rp^2 hp = 4.880 kg with Table 1 values.
+    # docs/conventions.md "Platform": mp = rho_p pi rp^2 hp = 4.880 kg with Table 1 values.
     m = UncertaintyModel.paper()
     mp = m.means[m.names.index("mp")]
     assert mp == pytest.approx(2697.0 * math.pi * 0.24**2 * 0.01, rel=1e-15)

@@ -10,7 +10,7 @@ running mean and standard deviation of the RMSE settle.
 
 References
 ----------
-.. [1] Seed paper, sections 3 and 5.1.
+.. [1] The paper (docs/paper.md), sections 3 and 5.1.
 .. [2] M. D. McKay, R. J. Beckman, W. J. Conover, Technometrics 21 (1979).
 """
 

@@ -83,7 +83,7 @@ def _speed_parts(attrs: dict[str, Any]) -> tuple[str, str]:
 def _speed_text(attrs: dict[str, Any], value: float) -> str:
     """``"Vmax = 1.2 m/s"``."""
     name, unit = _speed_parts(attrs)
-    return f"{name} = {value:.3g} {unit}".rstrip()
+    return f"{name} = {value:.3g} {unit if unit != '-' else ''}".rstrip()
 
 
 def _magnification_text(mag: float) -> str:

@@ -79,21 +79,15 @@ class _FigureThread:
     """Draws and writes the figures on one background thread while the next stage simulates.
 
     Drawing is single-threaded Python (matplotlib), the simulations run in compiled code that releases
-    the GIL, so the two overlap.  Only this thread touches pyplot while it runs.
+    the GIL, so the two overlap.  The figures are plain ``Figure`` objects (no pyplot state, no backend),
+    so drawing them on another thread is safe whatever backend the caller uses.
     """
 
     def __init__(self, out: Path) -> None:
         from concurrent.futures import ThreadPoolExecutor
 
-        import matplotlib
-
-        from .plots import _pyplot
-
-        _pyplot()  # selects Agg unless an interactive backend is already running
         self.out = out
-        # an interactive (GUI) backend must stay on its own thread: then draw in the caller's
-        headless = matplotlib.get_backend().lower() in ("agg", "svg", "pdf", "cairo")
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stewart-uq-figures") if headless else None
+        self._pool: Any = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stewart-uq-figures")
         self._jobs: dict[str, Any] = {}
 
     def _draw(self, make: Callable[[], Any], stem: str) -> Path:
@@ -101,19 +95,15 @@ class _FigureThread:
 
     def submit(self, make: Callable[[], Any], stem: str) -> str:
         """Queue ``make()`` (returns a figure) to be written as ``stem``.png/.svg; returns ``stem``."""
-        if self._pool is None:
-            self._jobs[stem] = self._draw(make, stem)
-        else:
-            self._jobs[stem] = self._pool.submit(self._draw, make, stem)
+        self._jobs[stem] = self._pool.submit(self._draw, make, stem)
         return stem
 
     def wait(self) -> dict[str, Path]:
         """The PNG path of every figure, once all are written (re-raises a drawing error)."""
-        return {stem: job if isinstance(job, Path) else job.result() for stem, job in self._jobs.items()}
+        return {stem: job.result() for stem, job in self._jobs.items()}
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def reproduce(
@@ -209,7 +199,7 @@ def reproduce(
             write_indices_csv(sens, out / f"sensitivity_{name}.csv")
             results[f"sens_{name}"] = sens
             stems[f"sobol_{name}"] = plots.submit(sens.plot, f"sobol_{name}")
-            stems[f"sobol_conv_{name}"] = plots.submit(sens.convergence.plot, f"sobol_convergence_{name}")
+            stems[f"sobol_conv_{name}"] = plots.submit(sens.plot_convergence, f"sobol_convergence_{name}")
             ws = sens.indices_for("peak_position_error")
             stems[f"sobol_ws_{name}"] = plots.submit(
                 functools.partial(_titled, ws.plot, f"{name}: Sobol indices of the peak workspace position error"),

@@ -9,7 +9,7 @@ execution in :mod:`stewart_uq.runner`.
 
 References
 ----------
-.. [1] Seed paper, section 4 and eq. (13).
+.. [1] The paper (docs/paper.md), section 4 and eq. (13).
 .. [2] A. Saltelli et al., "Variance based sensitivity analysis of model output.
    Design and estimator for the total sensitivity index", Comput. Phys. Commun.
    181 (2010) 259-270.
@@ -226,15 +226,25 @@ class SensitivityResult:
             lines.append(line)
         return "\n".join(lines)
 
+    def _where(self) -> str:
+        from .plots import _speed_text
+
+        c = self.config
+        return f"{c.trajectory.kind} at {_speed_text({'speed_name': c.trajectory.speed_name}, c.speed)}"
+
     def plot(self, ax: Any = None) -> Any:
         """Bar chart of the indices with intervals (Figs. 8 and 9)."""
         fig = self.indices.plot(ax=ax)
         axes = fig.axes
         if axes:
             c = self.config
-            axes[0].set_title(f"{c.trajectory.kind}: Sobol indices of {c.output} at "
-                              f"{c.trajectory.speed_name} = {c.speed:.3g} (n = {c.n}, N = {c.n_runs})")
+            axes[0].set_title(f"{self._where()}: Sobol indices of {c.output} (n = {c.n}, N = {c.n_runs} runs)")
         return fig
+
+    def plot_convergence(self, ax: Any = None) -> Any:
+        """The indices on nested prefixes of the design against the base sample size."""
+        c = self.config
+        return self.convergence.plot(ax=ax, title=f"{self._where()}: Sobol indices of {c.output} against n")
 
 
 def _sens_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:

@@ -228,7 +228,7 @@ class SimulationResult:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def plot(self, sample: int | None = None, ax: Any = None) -> Any:
-        """Desired vs actual leg lengths and commanded forces; returns the figure."""
+        """Platform position, joint errors and commanded forces of one robot (a batch needs ``sample=i``)."""
         from .plots import plot_simulation
 
         return plot_simulation(self, sample=sample, ax=ax)

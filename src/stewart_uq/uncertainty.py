@@ -1,6 +1,6 @@
 """Uncertain parameters (paper eq. 8) and sampling of the unit hypercube.
 
-An uncertain parameter follows the multiplicative model of eq. (8) of the seed paper,
+An uncertain parameter follows the multiplicative model of eq. (8) of the paper,
 
 .. math:: a(\\theta) = a_0 \\, (1 + \\delta_a \\, \\xi(\\theta)),
 
@@ -510,7 +510,7 @@ class UncertaintyModel:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def paper(cls, base: RobotParameters | None = None) -> UncertaintyModel:
-        """Table 2 of the seed paper: normal laws, k = 9.
+        """Table 2 of the paper: normal laws, k = 9.
 
         Parameters
         ----------

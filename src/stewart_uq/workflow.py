@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -78,9 +77,6 @@ def save_figure(fig: Any, out: Path, stem: str) -> list[Path]:
     paths = [out / f"{stem}.png", out / f"{stem}.svg"]
     fig.savefig(paths[0], dpi=130)
     fig.savefig(paths[1])
-    plt = sys.modules.get("matplotlib.pyplot")
-    if plt is not None:  # a figure made through pyplot is registered there: release it
-        plt.close(fig)
     return paths
 
 
@@ -261,7 +257,7 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
     write_netcdf_atomic(res.to_xarray(), folder / f"sensitivity_{kind}.nc")
     write_indices_csv(res, folder / f"sensitivity_{kind}.csv")
     save_figure(res.plot(), folder, f"sobol_{kind}")
-    save_figure(res.convergence.plot(), folder, f"sobol_convergence_{kind}")
+    save_figure(res.plot_convergence(), folder, f"sobol_convergence_{kind}")
     (folder / "summary.txt").write_text(sensitivity_summary(res) + "\n")
     study.write(folder / "study.toml")
     return res
