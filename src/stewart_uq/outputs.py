@@ -4,18 +4,18 @@ Every Monte Carlo and Sobol run computes all of them (they are cheap next to the
 table of a study says which are reported, and ``[sensitivity] output`` which is analysed.  Failed samples
 (any status but ``ok``) give NaN.
 
-=========================  ======  ==================================================================
-name                       unit    definition
-=========================  ======  ==================================================================
-``rmse``                   m       eq. (14) as a true RMS: ``(1/6) sum_i sqrt(mean_t e_i(t)^2)``
-``rmse_literal``           m       eq. (14) as printed: ``(1/6) sum_i sqrt(sum_t e_i(t)^2)``
-``peak_error``             m       ``max_{i,t} |e_i(t)|``, the largest joint error
-``peak_force``             N       ``max_{i,t} |f_i(t)|``, the largest commanded leg force
-``peak_position_error``    m       ``max_t |p(t) - p_d(t)|``, workspace position error
-``rms_position_error``     m       ``sqrt(mean_t |p(t) - p_d(t)|^2)``
-``peak_orientation_error`` rad     ``max_t angle(R_d(t)^T R(t))``
-``rms_orientation_error``  rad     ``sqrt(mean_t angle(R_d(t)^T R(t))^2)``
-=========================  ======  ==================================================================
+==========================  ======  ==================================================================
+name                        unit    definition
+==========================  ======  ==================================================================
+``rmse``                    m       eq. (14) as a true RMS: ``(1/6) sum_i sqrt(mean_t e_i(t)^2)``
+``rmse_literal``            m       eq. (14) as printed: ``(1/6) sum_i sqrt(sum_t e_i(t)^2)``
+``peak_error``              m       ``max_{i,t} |e_i(t)|``, the largest joint error
+``peak_force``              N       ``max_{i,t} |f_i(t)|``, the largest commanded leg force
+``peak_position_error``     m       ``max_t |p(t) - p_d(t)|``, workspace position error
+``rms_position_error``      m       ``sqrt(mean_t |p(t) - p_d(t)|^2)``
+``peak_orientation_error``  rad     ``max_t angle(R_d(t)^T R(t))``
+``rms_orientation_error``   rad     ``sqrt(mean_t angle(R_d(t)^T R(t))^2)``
+==========================  ======  ==================================================================
 
 ``e_i = q_d,i - q_i`` is the joint (leg length) error of leg i, ``t`` runs over the output grid.
 """
