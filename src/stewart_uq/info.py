@@ -22,7 +22,7 @@ def robot_summary(study: Any = None) -> str:
     str
         Lines with units; the static actuator forces hold the platform at home against gravity [N].
     """
-    from . import __version__
+    from . import __version__, paper
     from .dynamics import inverse_dynamics
     from .geometry import attachment_angles, inertial_properties
     from .kinematics import home_pose, jacobian
@@ -39,7 +39,8 @@ def robot_summary(study: Any = None) -> str:
     c = study.controller
     which = f"from {study.source}" if study.source else "the paper's Table 1 with the project's defaults"
     gains = (f"kP = {g.kp:g} 1/s^2, kD = {g.kd:g} 1/s, kI = {g.ki:g} 1/s^3"
-             + (f" (wr = {c.wr or 80.0:g} rad/s, xi = {c.xi or 1.0:g})" if c.kp is None else ""))
+             + (f" (wr = {paper.WR if c.wr is None else c.wr:g} rad/s, xi = {paper.XI if c.xi is None else c.xi:g})"
+                if c.kp is None else ""))
     lines = [
         f"stewart-uq {__version__}: nominal robot ({which})",
         f"  rp = {p.rp:.4g} m, phi_p = {np.degrees(p.phi_p):.4g} deg, rb = {p.rb:.4g} m, "

@@ -276,7 +276,7 @@ class MonteCarloResult:
         out["upper"] = out["mean"] + 2 * out["std"]
         return out
 
-    def force_variation(self, t: float = 0.47, leg: int = 1) -> dict[str, float]:
+    def force_variation(self, t: float = paper.FORCE_CLAIM_TIME, leg: int = 1) -> dict[str, float]:
         """Spread of one leg's force across samples at one instant, in % of its mean.
 
         Definitions (the paper reports "a percentage variation of 31 %" for
@@ -334,7 +334,7 @@ class MonteCarloResult:
                 lines.append(f"  {name} [{OUTPUTS[name].unit}]: " + ", ".join(
                     f"{a:.4g} +- {b:.2g}" for a, b in zip(m, sd, strict=True)))
         if "force_mean" in ds:
-            fv = self.force_variation(min(0.47, float(ds["time"][-1])), 1)
+            fv = self.force_variation(min(paper.FORCE_CLAIM_TIME, float(ds["time"][-1])), 1)
             lines.append(f"leg 1 force at t = {fv['time']:.3f} s (speed {float(ds.attrs['series_speed_value']):.4g}): "
                          f"mean {fv['mean']:.3f} N, range {fv['range_pct']:.3f} %, 2 sigma {fv['two_sigma_pct']:.3f} %")
         return "\n".join(lines)
@@ -638,7 +638,7 @@ class ConvergenceResult:
         """One-paragraph summary."""
         return (f"convergence at {self.attrs.get('speed_name', 'speed')} = {self.speed:.4g}: running mean within "
                 f"{100 * self.tol:g} % from n = {self.n_mean}, std from n = {self.n_std}; both: "
-                f"n = {self.n_required} (of {self.n[-1]}; the paper found ns = 195). Final mean "
+                f"n = {self.n_required} (of {self.n[-1]}; the paper found ns = {paper.NS}). Final mean "
                 f"{self.mean[-1]:.4e} m, std {self.std[-1]:.3e} m.")
 
     def plot(self, ax: Any = None) -> Any:

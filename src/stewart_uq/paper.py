@@ -21,6 +21,8 @@ __all__ = [
     "CIRCLE_SPEEDS",
     "CONVERGENCE_N_MAX",
     "CONVERGENCE_TOL",
+    "FORCE_CLAIM_PCT",
+    "FORCE_CLAIM_TIME",
     "NS",
     "N_PATHS",
     "ROBOT",
@@ -72,6 +74,9 @@ CONVERGENCE_TOL = 0.01
 BOOTSTRAP = 1000
 N_PATHS = 20
 SEED = 1
+#: Section 5.1, Fig. 6: the leg-force claim, "a percentage variation of 31 %" of leg 1 at t = 0.47 s.
+FORCE_CLAIM_TIME = 0.47
+FORCE_CLAIM_PCT = 31.0
 #: Peak speed of the circle in a single ``stewart-uq simulate`` [m/s] (the middle of the sweep).
 SIMULATE_CIRCLE_SPEED = 0.6
 

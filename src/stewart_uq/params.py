@@ -275,6 +275,21 @@ class RobotParameters:
 
     __hash__ = None  # type: ignore[assignment]
 
+    def __repr__(self) -> str:
+        def show(v: Any) -> str:
+            if isinstance(v, np.ndarray):
+                return f"array(n={v.size}, mean={float(np.mean(v)):.6g})"
+            return f"{v!r}"
+
+        parts = [f"{name}={show(getattr(self, name))}" for name in self.field_names() if name != "mp"]
+        if self.mp is None:
+            mass = self.platform_cylinder_mass()
+            parts.append(f"mp={show(mass)} (the platform cylinder)")
+        else:
+            parts.append(f"mp={show(self.mp)}")
+        head = "RobotParameters" + (f"[batch of {self._n}]" if self._n is not None else "")
+        return f"{head}({', '.join(parts)})"
+
     def __getstate__(self) -> dict[str, Any]:
         # the packed-kernel cache is derived data: rebuilt (read-only) after unpickling, so that
         # worker processes see the same array types as the main process (one numba specialisation)

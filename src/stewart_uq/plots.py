@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from . import paper as _paper
+
 __all__ = [
     "plot_convergence",
     "plot_force_envelope",
@@ -30,9 +32,9 @@ __all__ = [
 ]
 
 #: Instant at which the paper reports the spread of the force of leg 1 on the circle [s].
-PAPER_FORCE_TIME = 0.47
+PAPER_FORCE_TIME = _paper.FORCE_CLAIM_TIME
 #: Number of Monte Carlo samples the paper's convergence analysis settles on.
-PAPER_NS = 195
+PAPER_NS = _paper.NS
 
 
 def _pyplot() -> Any:

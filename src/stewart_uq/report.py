@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, paper
 
 STRUCTURAL = ("rp", "phi_p", "rb", "phi_b", "s")
 FRICTION = ("cu", "cp", "cs")
@@ -45,10 +45,10 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
                        "holds": "yes" if holds else ("no" if holds is not None else "n/a"), "note": note})
 
     conv = results["convergence"]
-    add("5.1", "The RMSE statistics converge; ns = 195 samples suffice.",
+    add("5.1", f"The RMSE statistics converge; ns = {paper.NS} samples suffice.",
         f"running mean within {100 * conv.tol:g} % of its final value from n = {conv.n_mean}, "
         f"std from n = {conv.n_std} (design of {conv.n[-1]})",
-        conv.n_required <= 195,
+        conv.n_required <= paper.NS,
         "The settling point depends on the tolerance and on the design size; a 1 % tolerance on the standard "
         "deviation needs thousands of samples (its relative standard error is about 1/sqrt(2n)).")
     mc_c, mc_r = results["mc_circle"], results["mc_rotation"]
@@ -65,8 +65,9 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         "(same joint-space speeds).",
         f"std at the fastest speed: circle {float(ec['std'][-1]):.3e} m, rotation {float(er['std'][-1]):.3e} m",
         float(er["std"][-1]) < float(ec["std"][-1]))
-    fv = mc_c.force_variation(0.47, 1)
-    add("5.1 (Fig. 6)", "The leg forces vary considerably: leg 1 varies by 31 % of its mean at t = 0.47 s.",
+    fv = mc_c.force_variation(paper.FORCE_CLAIM_TIME, 1)
+    add("5.1 (Fig. 6)", f"The leg forces vary considerably: leg 1 varies by {paper.FORCE_CLAIM_PCT:g} % of its "
+        f"mean at t = {paper.FORCE_CLAIM_TIME:g} s.",
         f"leg 1 at t = {fv['time']:.3f} s: mean {fv['mean']:.2f} N, range (max - min) {fv['range_pct']:.2f} %, "
         f"2 sigma {fv['two_sigma_pct']:.2f} % of the mean",
         fv["range_pct"] >= 10.0,
@@ -142,7 +143,7 @@ def _robot_text(study: Any) -> str:
 def _controller_lines(study: Any) -> list[str]:
     c = study.controller
     g = c.gains
-    poles = (f"wr = {c.wr if c.wr is not None else 80.0:g} rad/s, xi = {c.xi if c.xi is not None else 1.0:g}, "
+    poles = (f"wr = {paper.WR if c.wr is None else c.wr:g} rad/s, xi = {paper.XI if c.xi is None else c.xi:g}, "
              if c.kp is None else "")
     model = ("the controller's model is the nominal robot" if not c.model else
              "the controller's model differs from the nominal robot in " + ", ".join(f"{k} = {v:.6g}" for k, v in c.model))
