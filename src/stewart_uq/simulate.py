@@ -15,6 +15,7 @@ References
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time as _time
 from collections import OrderedDict
@@ -29,12 +30,17 @@ from . import _kernels as K
 from .geometry import pack
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
+from .resolution import check_resolution, motion_rate
 from .trajectory import Trajectory, check_workspace, joint_reference
 
 __all__ = ["DEFAULT_DT", "SimulationResult", "Status", "simulate"]
 
 #: Default RK4 step [s], from the convergence study in docs/validation.md.
 DEFAULT_DT = 1e-3
+
+
+#: Status code of a sample whose time step does not resolve the motion (not a kernel code).
+UNRESOLVED = 5
 
 
 class Status:
@@ -45,12 +51,16 @@ class Status:
     SINGULAR = K.SINGULAR
     DIVERGED = K.DIVERGED
     INVALID_PARAMETERS = K.INVALID
+    #: The RK4 step does not resolve the motion or the loop (:mod:`stewart_uq.resolution`): the
+    #: integration finished, but its numbers are not trusted (metrics NaN; series kept for inspection).
+    UNRESOLVED = UNRESOLVED
     names = {
         K.OK: "ok",
         K.NOT_CONVERGED: "kinematics failure",
         K.SINGULAR: "singular",
         K.DIVERGED: "diverged",
         K.INVALID: "invalid parameters",
+        UNRESOLVED: "time step does not resolve the motion",
     }
 
 
@@ -276,6 +286,7 @@ class _Prepared:
     ctrl_p0: NDArray[np.float64]  # desired pose at t = 0: the controller's first estimate
     ctrl_R0: NDArray[np.float64]
     checked: list[bool]  # [workspace check passed]
+    motion_rate: float = 0.0  # max |qddot_d| / max |qdot_d| [1/s] (resolution rule)
 
 
 _PREP_CACHE: OrderedDict[Any, _Prepared] = OrderedDict()
@@ -319,7 +330,7 @@ def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: 
         ref = joint_reference(trajectory, ctrl, t_half)
         d0 = trajectory.evaluate(np.array([0.0]))
         prep = _Prepared(_readonly(ref.q), _readonly(ref.qdot), _readonly(ref.qddot),
-                         _readonly(d0.p[0]), _readonly(d0.R[0]), [False])
+                         _readonly(d0.p[0]), _readonly(d0.R[0]), [False], motion_rate(ref.qdot, ref.qddot))
     if workspace_check and not prep.checked[0]:
         check_workspace(trajectory, ctrl, np.linspace(0.0, n_steps * dt, 2 * n_out - 1))
         prep.checked[0] = True
@@ -347,6 +358,42 @@ def _check_positive(name: str, value: float) -> float:
     if not (math.isfinite(value) and value > 0):
         raise ValueError(f"simulate: {name} = {value!r} is outside the allowed range (0, inf)")
     return value
+
+
+#: Largest memory one :func:`simulate` call may need [bytes]; ``None``: the smaller of 8 GiB and half
+#: the physical memory.
+MAX_MEMORY: int | None = None
+# floats held per point of the half-step reference grid while it is built (poses, rotations, twists,
+# accelerations and the three leg arrays, with temporaries): a generous upper estimate
+_REF_FLOATS = 64
+
+
+def _memory_limit() -> int:
+    if MAX_MEMORY is not None:
+        return int(MAX_MEMORY)
+    limit = 8 * 2**30
+    try:
+        phys = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not POSIX
+        return limit
+    return min(limit, phys // 2) if phys > 0 else limit
+
+
+def _check_memory(n: int, n_out: int, n_steps: int, record_pose: bool, dt: float, t_end: float,
+                  output_dt: float) -> None:
+    """Refuse a call whose arrays would not fit in memory, with the estimate, before allocating them."""
+    out_bytes = 8 * n * n_out * (6 + 6 + (7 if record_pose else 0))
+    ref_bytes = 8 * _REF_FLOATS * (2 * n_steps + 1)
+    total = out_bytes + ref_bytes
+    limit = _memory_limit()
+    if total > limit:
+        raise ValueError(
+            f"simulate: this call needs about {total / 2**30:.3g} GiB (outputs: {n} samples x {n_out} output "
+            f"times, {out_bytes / 2**30:.3g} GiB; reference: {2 * n_steps + 1} half steps, {ref_bytes / 2**30:.3g} "
+            f"GiB; {n * n_steps:.3g} sample-steps), above the limit of {limit / 2**30:.3g} GiB: dt = {dt!r} s, "
+            f"t_end = {t_end!r} s, output_dt = {output_dt!r} s; use fewer samples per call, a shorter "
+            "window or a larger dt / output_dt"
+        )
 
 
 def simulate(
@@ -448,6 +495,7 @@ def simulate(
             raise ValueError(f"simulate: control_period = {cp!r} s must be a whole multiple of dt = {dt!r} s")
         if method == "scipy":
             raise ValueError("simulate: control_period (zero-order hold) needs method='rk4'")
+    _check_memory(len(plant) if plant.is_batch else 1, n_out, n_steps, record_pose, dt, t_end, output_dt)
     prep = _prepare(trajectory, ctrl, dt, n_steps, n_out, workspace_check)
 
     single = not plant.is_batch
@@ -504,6 +552,11 @@ def simulate(
         out_f[i, o:] = np.nan
         out_pose[i, o:] = np.nan
         fail_time[i] = fs * (dt if method == "rk4" else output_dt)
+    # a step that does not resolve the motion or the loop: flag the samples that finished (one verdict per call)
+    resolution = check_resolution(dt, gains, prep.motion_rate, warn=method == "rk4")
+    resolved = method != "rk4" or resolution.resolved
+    if not resolved:
+        status[status == K.OK] = UNRESOLVED
     stats = {
         "method": method,
         "dt": dt if method == "rk4" else float("nan"),
@@ -511,6 +564,9 @@ def simulate(
         "output_dt": output_dt,
         "n_samples": n,
         "n_failed": int(np.count_nonzero(status != K.OK)),
+        "resolved": bool(resolved),
+        "dt_loop": resolution.z_loop,  # dt * fastest closed-loop pole [-]
+        "dt_motion": resolution.z_motion,  # dt * rate of the desired leg motion [-]
         "wall_time": _time.perf_counter() - t_wall,
         "simulated_seconds": float(n * n_steps * dt),
         "feedforward": bool(feedforward),

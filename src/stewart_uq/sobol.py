@@ -106,6 +106,8 @@ from scipy.stats import qmc
 __all__ = [
     "SAMPLINGS",
     "SCHEMES",
+    "MIN_BOOTSTRAP_ROWS",
+    "DegenerateBootstrapWarning",
     "FailedEvaluationWarning",
     "SobolConvergence",
     "SobolDesign",
@@ -130,6 +132,18 @@ _DESIGN_STREAM = 0
 _BOOTSTRAP_STREAM = 1
 # Largest number of (resample, row) weights held in memory at once by the bootstrap.
 _BOOTSTRAP_BLOCK = 2**22
+
+
+#: Fewest valid pick-freeze rows for which :func:`analyze` reports bootstrap intervals.  With 2 rows the
+#: only resample with two distinct rows is the design itself (the others have no variance and are
+#: dropped), so every interval would have zero width by construction; from 3 rows on the resamples
+#: differ (Ishigami S_T at n = 3, 100 random designs: coverage of the 95 % intervals 0.88-0.98, no
+#: zero-width interval; docs/validation.md, "Reliability").
+MIN_BOOTSTRAP_ROWS = 3
+
+
+class DegenerateBootstrapWarning(UserWarning):
+    """The design is too small for its bootstrap: the confidence intervals are NaN, not zero-width."""
 
 
 class FailedEvaluationWarning(UserWarning):
@@ -1061,6 +1075,11 @@ def _estimate(
             return nan_k.copy(), nan_k2.copy()
         conf = z * np.std(est, axis=0, ddof=1)
         interval = np.quantile(est, [q_lo, q_hi], axis=0).T
+        # a zero-width interval is certainty only if no resample can change the estimate (an input with
+        # exactly no effect: every numerator row 0); otherwise the bootstrap is degenerate: NaN
+        flat = ~(np.ptp(est, axis=0) > 0) & np.any(num != 0, axis=0)
+        conf[flat] = np.nan
+        interval[flat] = np.nan
         return conf, interval
 
     out["total_conf"], out["total_interval"] = summarise(means[:, off : off + k])
@@ -1113,6 +1132,23 @@ def _analyze(
         confidence,
         _stream(seed, _BOOTSTRAP_STREAM),
     )
+    if bootstrap > 0 and n_valid < MIN_BOOTSTRAP_ROWS:
+        # too small for its bootstrap: every resample is the design or has no variance
+        for key in ("total_conf", "total_interval", "first_conf", "first_interval"):
+            if est.get(key) is not None:
+                est[key] = np.full_like(est[key], np.nan)
+    degenerate = [key for key in ("total_conf", "first_conf")
+                  if est.get(key) is not None and not np.all(np.isfinite(est[key]))]
+    if bootstrap > 0 and warn and degenerate:
+        why = (f"n = {n_valid} valid pick-freeze rows (of n = {design.n}) is below the minimum {MIN_BOOTSTRAP_ROWS}"
+               if n_valid < MIN_BOOTSTRAP_ROWS else
+               f"the resamples of the n = {n_valid} valid rows all give the same estimate")
+        warnings.warn(
+            f"the design is too small for its bootstrap: {why}; the confidence intervals are NaN (unknown), "
+            "not zero-width",
+            DegenerateBootstrapWarning,
+            stacklevel=3,
+        )
     return SobolResult(
         names=names,
         total=est["total"],
