@@ -31,7 +31,7 @@ from . import __version__
 from . import _kernels as K
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
-from .simulate import simulate
+from .simulate import Status, simulate
 from .study import SimulationOptions, TrajectorySpec
 from .uncertainty import UncertaintyModel, sample
 
@@ -496,7 +496,8 @@ class _Accumulator:
         data: dict[str, Any] = {name: (("speed", "sample"), v, {"units": units[name]})
                                 for name, v in self.scal.items()}
         data["status"] = (("speed", "sample"), self.status,
-                          {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters"})
+                          {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters, "
+                                      "5 time step does not resolve the motion"})
         data["values"] = (("sample", "parameter"), np.asarray(smp.values))
         data["unit"] = (("sample", "parameter"), np.asarray(smp.unit))
         coords: dict[str, Any] = {"speed": np.asarray(cfg.speeds), "sample": np.arange(cfg.n_samples),
@@ -564,13 +565,18 @@ class ConvergenceResult:
         The RMSE of each sample, in design order [m].
     tol : float
         Relative tolerance.
-    n_mean, n_std, n_required : int
+    n_mean, n_std, n_required : int or None
         Smallest n at which the mean, the std, and both, stay within ``tol`` of
-        their final values for the rest of the run.
+        their final values for the rest of the run; ``None`` (not converged)
+        when the final value is undefined (NaN: every run failed, or fewer than
+        two runs succeeded for the std).
     speed : float
         Peak speed of the study.
     attrs : dict
-        Configuration, seed, versions.
+        Configuration, seed, versions; ``n_failed`` and ``failures`` (counts by
+        status).
+    n_failed : int
+        Runs that failed (NaN RMSE, excluded from the statistics).
     """
 
     n: NDArray[np.int64]
@@ -578,29 +584,53 @@ class ConvergenceResult:
     std: NDArray[np.float64]
     rmse: NDArray[np.float64]
     tol: float
-    n_mean: int
-    n_std: int
-    n_required: int
+    n_mean: int | None
+    n_std: int | None
+    n_required: int | None
     speed: float
     attrs: dict[str, Any]
+    n_failed: int = 0
+
+    @property
+    def converged(self) -> bool:
+        """Whether both the running mean and std have a convergence verdict (``n_required`` is not None)."""
+        return self.n_required is not None
 
     def to_xarray(self) -> Any:
         """As an :class:`xarray.Dataset` (dim ``n``)."""
         import xarray as xr
 
         attrs = dict(self.attrs)
-        attrs.update({"tol": self.tol, "n_mean": self.n_mean, "n_std": self.n_std,
-                      "n_required": self.n_required, "speed": self.speed})
+        # NetCDF attributes cannot be None: -1 stands for "not converged" (see ``converged``)
+        def num(v: int | None) -> int:
+            return -1 if v is None else int(v)
+
+        attrs.update({"tol": self.tol, "n_mean": num(self.n_mean), "n_std": num(self.n_std),
+                      "n_required": num(self.n_required), "speed": self.speed, "converged": int(self.converged),
+                      "n_failed": int(self.n_failed)})
         return xr.Dataset({"running_mean": ("n", self.mean, {"units": "m"}),
                            "running_std": ("n", self.std, {"units": "m"}),
                            "rmse": ("n", self.rmse, {"units": "m"})}, coords={"n": self.n}, attrs=attrs)
 
     def summary(self) -> str:
-        """One-paragraph summary."""
-        return (f"convergence at {self.attrs.get('speed_name', 'speed')} = {self.speed:.4g}: running mean within "
-                f"{100 * self.tol:g} % from n = {self.n_mean}, std from n = {self.n_std}; both: "
-                f"n = {self.n_required} (of {self.n[-1]}; the paper found ns = 195). Final mean "
-                f"{self.mean[-1]:.4e} m, std {self.std[-1]:.3e} m.")
+        """One-paragraph summary (failures counted; no verdict on undefined statistics)."""
+        n_total = int(self.n[-1]) if self.n.size else 0
+        head = f"convergence at {self.attrs.get('speed_name', 'speed')} = {self.speed:.4g}: "
+        failed = ""
+        if self.n_failed:
+            kinds = self.attrs.get("failures", "")
+            failed = (f"{self.n_failed} of {n_total} runs failed{f' ({kinds})' if kinds else ''} and are excluded. ")
+        if self.n_failed >= n_total:
+            return head + failed + "not converged: no run succeeded, the mean and std are undefined."
+
+        def at(v: int | None) -> str:
+            return "not converged" if v is None else f"n = {v}"
+
+        end = " (only at the end of the design: not settled)" if self.n_required == n_total and n_total > 1 else ""
+        std = f"{self.std[-1]:.3e} m" if np.isfinite(self.std[-1]) else "undefined (fewer than 2 valid runs)"
+        return (head + failed + f"running mean within {100 * self.tol:g} % from {at(self.n_mean)}, std from "
+                f"{at(self.n_std)}; both: {at(self.n_required)}{end} (of {n_total}; the paper found ns = 195). "
+                f"Final mean {self.mean[-1]:.4e} m, std {std}.")
 
     def plot(self, ax: Any = None) -> Any:
         """Running mean and std against n."""
@@ -653,11 +683,22 @@ def convergence_study(
                       progress=progress)
     y = np.asarray(res.dataset["rmse"].values[0])
     mean, std = running_statistics(y)
-    n_mean = settled_size(mean, tol)
-    n_std = settled_size(std, tol)
+
+    def verdict(v: NDArray[np.float64]) -> int | None:
+        # no verdict on an undefined final value (NaN: all runs failed, or < 2 valid runs for the std)
+        return settled_size(v, tol) if v.size and np.isfinite(v[-1]) else None
+
+    n_mean = verdict(mean)
+    n_std = verdict(std)
     attrs = {k: v for k, v in res.dataset.attrs.items()}
-    attrs["n_failed"] = int(np.count_nonzero(~np.isfinite(y)))
+    n_failed = int(np.count_nonzero(~np.isfinite(y)))
+    attrs["n_failed"] = n_failed
+    status = np.asarray(res.dataset["status"].values[0])
+    codes, counts = np.unique(status[status != K.OK], return_counts=True)
+    attrs["failures"] = ", ".join(f"{c} {Status.names.get(int(k), f'status {int(k)}')}"
+                                  for k, c in zip(codes, counts, strict=True))
     return ConvergenceResult(
         n=np.arange(1, y.size + 1), mean=mean, std=std, rmse=y, tol=float(tol), n_mean=n_mean, n_std=n_std,
-        n_required=max(n_mean, n_std), speed=spd, attrs=attrs,
+        n_required=None if n_mean is None or n_std is None else max(n_mean, n_std), speed=spd, attrs=attrs,
+        n_failed=n_failed,
     )

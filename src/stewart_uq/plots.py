@@ -165,7 +165,8 @@ def plot_convergence(result: Any, ax: Any = None) -> Any:
         final = y[-1]
         a.axhspan(1e6 * final * (1 - result.tol), 1e6 * final * (1 + result.tol), color="C2", alpha=0.2,
                   label=f"final +- {100 * result.tol:g} %")
-        a.axvline(nreq, color="C3", ls="--", lw=1, label=f"settled at n = {nreq}")
+        if nreq is not None:  # None: not converged (undefined final value)
+            a.axvline(nreq, color="C3", ls="--", lw=1, label=f"settled at n = {nreq}")
         a.axvline(195, color="0.5", ls=":", lw=1, label="paper: ns = 195")
         a.set_ylabel(f"{name} of RMSE [um]")
         a.legend(fontsize=7)

@@ -387,10 +387,17 @@ def _check_memory(n: int, n_out: int, n_steps: int, record_pose: bool, dt: float
     total = out_bytes + ref_bytes
     limit = _memory_limit()
     if total > limit:
+        def size(b: float) -> str:
+            for unit in ("KiB", "MiB", "GiB"):
+                b /= 1024.0
+                if b < 1024.0:
+                    return f"{b:.3g} {unit}"
+            return f"{b / 1024.0:.3g} TiB"
+
         raise ValueError(
-            f"simulate: this call needs about {total / 2**30:.3g} GiB (outputs: {n} samples x {n_out} output "
-            f"times, {out_bytes / 2**30:.3g} GiB; reference: {2 * n_steps + 1} half steps, {ref_bytes / 2**30:.3g} "
-            f"GiB; {n * n_steps:.3g} sample-steps), above the limit of {limit / 2**30:.3g} GiB: dt = {dt!r} s, "
+            f"simulate: this call needs about {size(total)} (outputs: {n} samples x {n_out} output times, "
+            f"{size(out_bytes)}; reference: {2 * n_steps + 1} half steps, {size(ref_bytes)}; "
+            f"{n * n_steps:.3g} sample-steps), above the limit of {size(limit)}: dt = {dt!r} s, "
             f"t_end = {t_end!r} s, output_dt = {output_dt!r} s; use fewer samples per call, a shorter "
             "window or a larger dt / output_dt"
         )

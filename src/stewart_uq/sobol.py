@@ -104,9 +104,9 @@ from scipy import stats
 from scipy.stats import qmc
 
 __all__ = [
+    "MIN_BOOTSTRAP_ROWS",
     "SAMPLINGS",
     "SCHEMES",
-    "MIN_BOOTSTRAP_ROWS",
     "DegenerateBootstrapWarning",
     "FailedEvaluationWarning",
     "SobolConvergence",
