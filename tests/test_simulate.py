@@ -137,7 +137,11 @@ def test_perfect_model_floor_is_fourth_order(kind):
     # integrand, local error ~ jerk jump * dt^2); measured floor ratios then drop to 12 and 4.8 below
     # 1 ms, see docs/validation.md.
     traj = Circle(duration=0.6, settle=0.1) if kind == "circle" else Rotation(duration=0.6, settle=0.1)
-    rms = [simulate(traj, dt=dt, output_dt=2e-3).rmse() for dt in (2e-3, 1e-3, 5e-4)]
+    # dt = 2 ms is flagged 'unresolved' (dt * wr = 0.16 plus the motion: stewart_uq.resolution), so its
+    # metric is NaN; the order study reads the RMS of the kept series instead
+    with pytest.warns(su.resolution.UnresolvedStepWarning):
+        runs = [simulate(traj, dt=dt, output_dt=2e-3) for dt in (2e-3, 1e-3, 5e-4)]
+    rms = [float(np.sqrt(np.mean(r.error**2, axis=0)).mean()) for r in runs]
     r1, r2 = rms[0] / rms[1], rms[1] / rms[2]
     assert 14.0 < r1 < 20.0 and 14.0 < r2 < 20.0, (rms, r1, r2)
 

@@ -17,24 +17,40 @@ Executors (all with the same small interface, :class:`Executor`):
   one given by its scheduler address.
 
 Checkpoints (:class:`ChunkStore`): every finished chunk is written at once to
-its own NetCDF file in the output folder (written to a temporary name, then
-renamed atomically), stamped with the hash of the study configuration and a
-checksum of its content.  Running the same study on the same folder again
-skips the finished chunks; a killed run loses only the chunks in flight.  A
-different configuration on the same folder is refused unless ``overwrite``.
+its own NetCDF file in the output folder (serialised in memory, written with
+plain file I/O to a temporary name, then renamed atomically), stamped with
+the hash of the study configuration and a checksum of its content.  Running
+the same study on the same folder again skips the finished chunks; a killed
+run loses only the chunks in flight.  A different configuration on the same
+folder is refused unless ``overwrite``.  One process at a time writes to a
+folder: it holds an advisory lock (``.stewart-uq.lock``, with its PID).
+
+Faults are library errors that say what is kept: :class:`CheckpointError`
+(and its subclasses :class:`FolderLocked`, :class:`WorkerLost`),
+:class:`StudyInterrupted` (a :class:`KeyboardInterrupt` with the number of
+chunks saved) and :class:`SchedulerUnreachable`.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
 import shutil
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    BrokenExecutor,
+    Future,
+    ProcessPoolExecutor,
+    ThreadPoolExecutor,
+    wait,
+)
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -46,10 +62,14 @@ __all__ = [
     "ChunkStore",
     "DaskExecutor",
     "Executor",
+    "FolderLocked",
     "ProcessExecutor",
+    "SchedulerUnreachable",
     "SerialExecutor",
+    "StudyInterrupted",
     "Task",
     "ThreadExecutor",
+    "WorkerLost",
     "config_hash",
     "make_executor",
     "run_tasks",
@@ -59,7 +79,68 @@ ChunkResult = dict[str, np.ndarray]
 
 
 class CheckpointError(RuntimeError):
-    """A checkpoint folder that belongs to another study, or a corrupt chunk file."""
+    """A checkpoint folder that belongs to another study, a corrupt chunk file, or a failed write."""
+
+
+class FolderLocked(CheckpointError):
+    """The output folder is in use by another running study (another process holds its lock).
+
+    Attributes
+    ----------
+    folder : Path
+        The output folder.
+    pid : int or None
+        PID of the process holding the lock (``None`` if it could not be read).
+    """
+
+    def __init__(self, message: str, *, folder: Path, pid: int | None) -> None:
+        super().__init__(message)
+        self.folder = folder
+        self.pid = pid
+
+
+class WorkerLost(CheckpointError):
+    """A worker process died (killed, out of memory, crashed) while computing chunks.
+
+    Attributes
+    ----------
+    lost : list of str
+        Keys of the chunks that were in flight and are lost.
+    saved : int
+        Chunks of the study saved in the output folder (0 without one).
+    total : int
+        Chunks of the study.
+    """
+
+    def __init__(self, message: str, *, lost: list[str], saved: int = 0, total: int = 0) -> None:
+        super().__init__(message)
+        self.lost = list(lost)
+        self.saved = saved
+        self.total = total
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C (SIGINT) during :func:`run_tasks`; every chunk finished before it is saved.
+
+    Attributes
+    ----------
+    saved : int
+        Chunks of the study saved in the output folder (0 without one).
+    total : int
+        Chunks of the study.
+    folder : Path or None
+        The checkpoint folder (``None`` without one).
+    """
+
+    def __init__(self, message: str, *, saved: int, total: int, folder: Path | None) -> None:
+        super().__init__(message)
+        self.saved = saved
+        self.total = total
+        self.folder = folder
+
+
+class SchedulerUnreachable(ConnectionError):
+    """No Dask scheduler answered at the given address within the timeout."""
 
 
 @dataclass(frozen=True)
@@ -113,29 +194,82 @@ def _worker_init() -> None:
     _threads.set_threads(1, this_thread=True)
 
 
+#: Seconds between two checks of a pool worker that the process that started the study is alive.
+PARENT_POLL = 0.5
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except (OSError, IndexError):  # no /proc (macOS): existence is all we know
+        return True
+
+
+def _watch_parent(main_pid: int, ppid: int) -> None:
+    while True:
+        time.sleep(PARENT_POLL)
+        if os.getppid() != ppid or not _pid_alive(main_pid):
+            os._exit(70)  # the study's process is gone: nobody will collect this worker's results
+
+
+def _process_worker_init(main_pid: int) -> None:
+    """Initializer of :class:`ProcessExecutor` workers: one driver thread, and exit when the study dies.
+
+    A worker blocks on its task queue, whose pipe stays open while any worker lives, so a kill -9 of
+    the study's process would leave the workers (and the forkserver and resource tracker they keep
+    alive) behind.  A daemon thread polls every :data:`PARENT_POLL` s that the study's process (and the
+    worker's own parent, the forkserver) are alive and ends the worker otherwise.
+    """
+    _worker_init()
+    threading.Thread(target=_watch_parent, args=(main_pid, os.getppid()), name="stewart-uq-parent-watch",
+                     daemon=True).start()
+
+
 def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
     fn, payload = fn_payload
     _worker_init()
     return fn(payload)
 
 
-def _run_on_pool(pool: Any, workers: int, fn: Callable[[Any], ChunkResult],
-                 tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
-    """Submit tasks to a ``concurrent.futures`` pool, at most 2 per worker in flight (bounded memory)."""
-    pending: dict[Future[ChunkResult], Task] = {}
+def _run_on_pool(pool: Any, workers: int, fn: Callable[[Any], ChunkResult], tasks: list[Task],
+                 pending: dict[Future[ChunkResult], Task] | None = None) -> Iterator[tuple[Task, ChunkResult]]:
+    """Submit tasks to a ``concurrent.futures`` pool, at most 2 per worker in flight (bounded memory).
+
+    ``pending`` (filled here) lets the caller see the futures in flight.  A broken pool (a worker
+    died) raises :class:`WorkerLost` naming the chunks in flight.
+    """
+    pending = {} if pending is None else pending
     it = iter(tasks)
-    for task in it:
-        pending[pool.submit(fn, task.payload)] = task
-        if len(pending) >= 2 * workers:
-            break
-    while pending:
-        done, _ = wait(pending, return_when=FIRST_COMPLETED)
-        for fut in done:
-            task = pending.pop(fut)
-            yield task, fut.result()
-            nxt = next(it, None)
-            if nxt is not None:
-                pending[pool.submit(fn, nxt.payload)] = nxt
+    try:
+        for task in it:
+            pending[pool.submit(fn, task.payload)] = task
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                task = pending.pop(fut)
+                try:
+                    res = fut.result()
+                except BrokenExecutor:
+                    pending[fut] = task
+                    raise
+                yield task, res
+                nxt = next(it, None)
+                if nxt is not None:
+                    pending[pool.submit(fn, nxt.payload)] = nxt
+    except BrokenExecutor as exc:
+        lost = sorted(t.key for t in pending.values())
+        raise WorkerLost(f"a worker process died (killed, out of memory or crashed: {exc}) while computing "
+                         f"chunk(s) {', '.join(lost)}", lost=lost) from exc
 
 
 class _PoolExecutor:
@@ -146,6 +280,7 @@ class _PoolExecutor:
     def __init__(self, workers: int | None = None) -> None:
         self.workers = _check_workers(workers)
         self._pool: Any = None
+        self._pending: dict[Future[ChunkResult], Task] = {}
 
     def _make_pool(self) -> Any:
         raise NotImplementedError
@@ -153,7 +288,24 @@ class _PoolExecutor:
     def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
         if self._pool is None:
             self._pool = self._make_pool()
-        yield from _run_on_pool(self._pool, self.workers, fn, tasks)
+        self._pending = {}
+        yield from _run_on_pool(self._pool, self.workers, fn, tasks, self._pending)
+
+    def drain(self) -> list[tuple[Task, ChunkResult]]:
+        """Results of the chunks in flight that have already finished (after an interrupt)."""
+        out = []
+        for fut, task in list(self._pending.items()):
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
+                out.append((task, fut.result()))
+        return out
+
+    def abort(self) -> None:
+        """Stop at once: cancel the chunks not started, do not wait for those running."""
+        if self._pool is not None:
+            for fut in self._pending:
+                fut.cancel()
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
     def close(self) -> None:
         if self._pool is not None:
@@ -187,7 +339,23 @@ class ProcessExecutor(_PoolExecutor):
         import multiprocessing as mp
 
         ctx = mp.get_context("spawn" if sys.platform == "darwin" else "forkserver")
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_worker_init)
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=_process_worker_init,
+                                   initargs=(os.getpid(),))
+
+    def abort(self) -> None:
+        """Stop at once: cancel the chunks not started and end the workers (their chunks are lost)."""
+        pool = self._pool
+        procs = list(getattr(pool, "_processes", {}).values()) if pool is not None else []
+        super().abort()
+        for proc in procs:
+            try:
+                proc.terminate()
+            except (OSError, AttributeError):  # already gone
+                pass
+
+
+#: Seconds :class:`DaskExecutor` waits for a scheduler given by its address.
+DASK_CONNECT_TIMEOUT = 15.0
 
 
 class DaskExecutor:
@@ -201,11 +369,15 @@ class DaskExecutor:
         worker processes is started (and closed by :meth:`close`).
     workers : int, optional
         Workers of the local cluster (default: the number of cores).
+    timeout : float
+        Seconds to wait for the scheduler at ``scheduler`` to answer before
+        raising :class:`SchedulerUnreachable`.
     """
 
     name = "dask"
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None) -> None:
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, *,
+                 timeout: float = DASK_CONNECT_TIMEOUT) -> None:
         try:
             from distributed import Client, LocalCluster
         except ImportError as exc:  # pragma: no cover - optional dependency
@@ -220,7 +392,13 @@ class DaskExecutor:
                                          dashboard_address=None)
             self.client = Client(self._cluster)
         else:
-            self.client = Client(scheduler)
+            try:
+                self.client = Client(scheduler, timeout=timeout)
+            except (OSError, TimeoutError, ValueError) as exc:  # refused, timed out, malformed address
+                raise SchedulerUnreachable(
+                    f"no Dask scheduler answered at scheduler = {scheduler!r} within {timeout:g} s ({exc}); "
+                    "check the address (tcp://host:port) and that the scheduler is running"
+                ) from exc
         self.client.run(_worker_init)
 
     def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
@@ -263,7 +441,13 @@ def _check_workers(workers: int | None) -> int:
 
 
 def make_executor(kind: str = "serial", *, workers: int | None = None, scheduler: str | None = None) -> Any:
-    """Build an executor by name: ``"serial"``, ``"threads"``, ``"processes"`` or ``"dask"``."""
+    """Build an executor by name: ``"serial"``, ``"threads"``, ``"processes"`` or ``"dask"``.
+
+    A ``scheduler`` address is a Dask setting: with any other ``kind`` it is an error (never ignored).
+    """
+    if scheduler is not None and kind != "dask":
+        raise ValueError(f"scheduler = {scheduler!r} is a Dask scheduler address, but executor = {kind!r}: "
+                         "use executor 'dask' with a scheduler, or drop the scheduler")
     if kind == "serial":
         return SerialExecutor()
     if kind == "threads":
@@ -308,6 +492,128 @@ def _content_checksum(arrays: Mapping[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+def _write_file(path: Path, data: bytes | memoryview) -> None:
+    """Write ``data`` to a new file ``path`` with plain file I/O, fsync'd (raises OSError, e.g. ENOSPC)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        view = memoryview(data).cast("B")
+        while view:
+            n = os.write(fd, view)
+            view = view[n:]
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _netcdf_bytes(ds: Any) -> memoryview:
+    """A Dataset serialised to NetCDF-4 in memory (HDF5 never touches the disk, so a full disk is an
+    ordinary ``OSError`` of the plain write that follows, not a crash inside HDF5)."""
+    return memoryview(ds.to_netcdf(engine="h5netcdf"))
+
+
+def _write_atomic(path: Path, data: bytes | memoryview) -> None:
+    """Write through a hidden temporary file in the same folder and an atomic rename; no partial file
+    is left under either name if the write fails."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        _write_file(tmp, data)
+    except OSError:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise
+    os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------- folder lock
+_LOCK_NAME = ".stewart-uq.lock"
+_HELD: dict[str, list[Any]] = {}  # lock path -> [open file, reference count] held by this process
+_HELD_LOCK = threading.Lock()
+
+
+def _read_pid(path: Path) -> int | None:
+    try:
+        return int(path.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _acquire_folder_lock(folder: Path) -> str:
+    """Take the advisory lock of an output folder for this process (re-entrant within a process).
+
+    With ``fcntl`` (POSIX) the lock is an ``flock`` on ``folder/.stewart-uq.lock``, released by the
+    kernel when the process ends however it ends, so the lock of a dead process is free; without it,
+    the file is created exclusively and a file naming a dead PID is taken over.  The file holds the
+    owner's PID for the message of :class:`FolderLocked`.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / _LOCK_NAME
+    key = str(path.resolve())
+    with _HELD_LOCK:
+        if key in _HELD:
+            _HELD[key][1] += 1
+            return key
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - Windows
+            _HELD[key] = [_exclusive_lock_file(path), 1, True]
+            return key
+        else:
+            fh = open(path, "a+")  # held open for the life of the lock
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                fh.close()
+                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    raise
+                pid = _read_pid(path)
+                raise FolderLocked(
+                    f"{folder} is in use by another stewart-uq run (PID {pid if pid is not None else 'unknown'}); "
+                    "wait for it to finish or stop it, or use another output folder", folder=folder, pid=pid,
+                ) from None
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"{os.getpid()}\n")
+            fh.flush()
+        _HELD[key] = [fh, 1, False]
+    return key
+
+
+def _exclusive_lock_file(path: Path) -> Any:  # pragma: no cover - platforms without fcntl
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            pid = _read_pid(path)
+            if pid is not None and pid != os.getpid() and _pid_alive(pid):
+                raise FolderLocked(f"{path.parent} is in use by another stewart-uq run (PID {pid}); wait for it "
+                                   "to finish or stop it, or use another output folder",
+                                   folder=path.parent, pid=pid) from None
+            path.unlink(missing_ok=True)  # stale: its owner is dead
+            continue
+        os.write(fd, f"{os.getpid()}\n".encode())
+        return os.fdopen(fd, "w")
+    raise FolderLocked(f"could not take the lock {path}", folder=path.parent, pid=_read_pid(path))
+
+
+def _release_folder_lock(key: str) -> None:
+    with _HELD_LOCK:
+        held = _HELD.get(key)
+        if held is None:
+            return
+        held[1] -= 1
+        if held[1] > 0:
+            return
+        del _HELD[key]
+        fh, _, remove = held
+        try:
+            if remove:  # pragma: no cover - exclusive-file lock: remove it (an flock needs no cleanup)
+                Path(key).unlink(missing_ok=True)
+        finally:
+            fh.close()
+
+
 class ChunkStore:
     """One folder of per-chunk NetCDF checkpoints of one study.
 
@@ -320,11 +626,47 @@ class ChunkStore:
         The study configuration (JSON-able; hashed with :func:`config_hash`).
     overwrite : bool
         Discard checkpoints of a different configuration instead of refusing.
+
+    Raises
+    ------
+    FolderLocked
+        Another process is writing to ``folder`` (it holds its lock).
+
+    Notes
+    -----
+    The store holds the folder's lock (``folder/.stewart-uq.lock``) until
+    :meth:`close` (also as a context manager, and when the process ends).
     """
 
     def __init__(self, folder: str | Path, config: Mapping[str, Any], *, overwrite: bool = False) -> None:
         self.folder = Path(folder) / "chunks"
         self.hash = config_hash(config)
+        self._lock: str | None = _acquire_folder_lock(Path(folder))
+        try:
+            self._open(config, overwrite)
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Release the folder's lock (the checkpoints stay)."""
+        if self._lock is not None:
+            _release_folder_lock(self._lock)
+            self._lock = None
+
+    def __enter__(self) -> ChunkStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass
+
+    def _open(self, config: Mapping[str, Any], overwrite: bool) -> None:
         manifest = self.folder / "study.json"
         if manifest.exists():
             try:
@@ -344,16 +686,25 @@ class ChunkStore:
                 shutil.rmtree(self.folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         if not manifest.exists():
-            tmp = manifest.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps({"config_hash": self.hash, "config": _canonical(config)}, indent=1))
-            os.replace(tmp, manifest)
+            text = json.dumps({"config_hash": self.hash, "config": _canonical(config)}, indent=1)
+            try:
+                _write_atomic(manifest, text.encode())
+            except OSError as exc:
+                raise CheckpointError(f"cannot write {manifest}: {exc}") from exc
 
     def path(self, key: str) -> Path:
         """File of a chunk."""
         return self.folder / f"{key}.nc"
 
     def write(self, key: str, arrays: Mapping[str, np.ndarray]) -> None:
-        """Write a finished chunk atomically (temporary file, fsync, rename)."""
+        """Write a finished chunk atomically (serialised in memory; temporary file, fsync, rename).
+
+        Raises
+        ------
+        CheckpointError
+            The file could not be written (disk full, read-only, ...); the
+            message says that the chunks already written are kept.
+        """
         import xarray as xr
 
         ds = xr.Dataset({name: (tuple(f"{name}_d{i}" for i in range(np.ndim(a))), np.asarray(a))
@@ -361,11 +712,17 @@ class ChunkStore:
         ds.attrs["config_hash"] = self.hash
         ds.attrs["checksum"] = _content_checksum({k: np.asarray(v) for k, v in arrays.items()})
         ds.attrs["key"] = key
-        tmp = self.folder / f".{key}.{os.getpid()}.tmp"
-        ds.to_netcdf(tmp, engine="h5netcdf")
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path(key))
+        data = _netcdf_bytes(ds)
+        try:
+            _write_atomic(self.path(key), data)
+        except OSError as exc:
+            n = len(self.finished())
+            full = " (disk full)" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
+            raise CheckpointError(
+                f"cannot write checkpoint {self.path(key)}{full}: {exc.strerror or exc}; the {n} chunk(s) already "
+                f"written in {self.folder} are kept: free space (or fix the folder) and rerun the same command "
+                "to resume"
+            ) from exc
 
     def read(self, key: str) -> ChunkResult:
         """Read and verify a chunk; raises :class:`CheckpointError` if foreign or corrupt."""
@@ -438,6 +795,18 @@ def run_tasks(
     Returns
     -------
     RunStats
+
+    Raises
+    ------
+    StudyInterrupted
+        On Ctrl-C (``KeyboardInterrupt``): the chunks finished before it
+        (including those finished in the pool but not yet collected) are
+        saved first; ``.saved`` and ``.total`` count them.
+    WorkerLost
+        A pool worker died; names the chunks lost and counts those saved.
+    CheckpointError
+        A checkpoint could not be written (e.g. disk full); the chunks
+        already written are kept.
     """
     t0 = time.perf_counter()
     tasks = list(tasks)
@@ -469,15 +838,47 @@ def run_tasks(
 
         bar = tqdm(total=len(tasks), initial=len(tasks) - len(todo), unit="chunk",
                    desc=progress if isinstance(progress, str) else None, file=sys.stderr, leave=False)
+    written: set[str] = set()
+
+    def saved() -> int:
+        return 0 if store is None else stats.resumed + len(written)
+
     try:
         for task, res in executor.run(fn, todo):
             res = {k: np.asarray(v) for k, v in res.items()}
             if store is not None:
                 store.write(task.key, res)
+                written.add(task.key)
             consume(task, res)
             stats.computed += 1
             if bar is not None:
                 bar.update(1)
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, StudyInterrupted):
+            raise
+        # keep what is finished: chunks done in the pool but not yet collected are written too
+        if store is not None:
+            drain = getattr(executor, "drain", None)
+            for task, res in (drain() if drain is not None else []):
+                if task.key not in written:
+                    store.write(task.key, {k: np.asarray(v) for k, v in res.items()})
+                    written.add(task.key)
+        abort = getattr(executor, "abort", None)
+        if abort is not None:
+            abort()
+        where = "" if store is None else f" in {store.folder}"
+        raise StudyInterrupted(
+            f"interrupted; {saved()} of {len(tasks)} chunks saved{where}"
+            + ("; rerun the same command to resume" if store is not None else " (no output folder: nothing kept)"),
+            saved=saved(), total=len(tasks), folder=None if store is None else store.folder,
+        ) from exc
+    except WorkerLost as exc:
+        abort = getattr(executor, "abort", None)
+        if abort is not None:
+            abort()
+        where = (f"{saved()} of {len(tasks)} chunks are saved in {store.folder}; rerun the same command to resume"
+                 if store is not None else "no output folder: nothing is saved")
+        raise WorkerLost(f"{exc}; {where}", lost=exc.lost, saved=saved(), total=len(tasks)) from exc
     finally:
         if bar is not None:
             bar.close()
@@ -503,13 +904,17 @@ def run_study(
     Returns the run statistics and the executor's name.
     """
     store = ChunkStore(out, config, overwrite=overwrite) if out is not None else None
-    own = executor is None or isinstance(executor, str)
-    ex = make_executor(executor or "serial") if own else executor
     try:
-        stats = run_tasks(fn, tasks, consume, executor=ex, store=store, progress=progress)
+        own = executor is None or isinstance(executor, str)
+        ex = make_executor(executor or "serial") if own else executor
+        try:
+            stats = run_tasks(fn, tasks, consume, executor=ex, store=store, progress=progress)
+        finally:
+            if own:
+                ex.close()
     finally:
-        if own:
-            ex.close()
+        if store is not None:
+            store.close()
     return stats, getattr(ex, "name", type(ex).__name__)
 
 
@@ -537,9 +942,7 @@ class OrderedFeed:
 def write_netcdf_atomic(ds: Any, path: str | Path) -> Path:
     """Write an xarray Dataset to ``path`` through a temporary file and an atomic rename."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    ds.to_netcdf(tmp, engine="h5netcdf")
-    os.replace(tmp, path)
+    _write_atomic(path, _netcdf_bytes(ds))  # in memory first: a full disk is an OSError, not a crash in HDF5
     return path
 
 
