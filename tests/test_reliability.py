@@ -9,16 +9,36 @@ parents).  The numbers in the comments come from ``scripts/dt_resolution.py`` an
 
 from __future__ import annotations
 
+import errno
 import importlib
+import os
+import re
+import subprocess
+import sys
+import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import stewart_uq as su
-from stewart_uq import Gains, Status, simulate
+from stewart_uq import Gains, Status, runner, simulate
 from stewart_uq.montecarlo import MonteCarloConfig, convergence_study, monte_carlo
 from stewart_uq.resolution import LOOP_MAX, MOTION_MAX, UnresolvedStepWarning, check_resolution, loop_rate
+from stewart_uq.runner import (
+    CheckpointError,
+    ChunkStore,
+    DaskExecutor,
+    FolderLocked,
+    ProcessExecutor,
+    SchedulerUnreachable,
+    StudyInterrupted,
+    Task,
+    WorkerLost,
+    make_executor,
+    run_tasks,
+)
 from stewart_uq.sobol import MIN_BOOTSTRAP_ROWS, DegenerateBootstrapWarning, analyze, sobol, sobol_design
 from stewart_uq.testing import ishigami, ishigami_distributions
 from stewart_uq.trajectory import Circle, Rotation
@@ -191,3 +211,160 @@ def test_sobol_input_without_effect_keeps_exact_zero() -> None:
         r = sobol(lambda x: x[:, 0] + x[:, 1] ** 2, ishigami_distributions(), 16, seed=0)
     assert r.total[2] == 0.0 and r.total_conf[2] == 0.0
     assert np.all(r.total_conf[:2] > 0)
+
+
+# ====================================================================== executors and runner faults
+CFG = {"study": "reliability", "n": 5}
+
+
+def _chunk(payload: dict) -> dict[str, np.ndarray]:
+    """A cheap pure task function (module level: picklable)."""
+    return {"x": np.arange(4.0) + payload["i"]}
+
+
+def _chunk_or_die(payload: dict) -> dict[str, np.ndarray]:
+    """Like _chunk, but the worker process dies (as from kill -9 or the OOM killer) on payload 'die'."""
+    if payload.get("die"):
+        time.sleep(0.3)  # let the other chunks finish first
+        os._exit(9)
+    return _chunk(payload)
+
+
+def _tasks(n: int = 5) -> list[Task]:
+    return [Task(key=f"r-c{i:03d}", payload={"i": i}) for i in range(n)]
+
+
+def test_scheduler_without_dask_is_an_error() -> None:
+    # A scheduler address with another executor was ignored (the study ran locally): now an error naming both.
+    for kind in ("serial", "threads", "processes"):
+        with pytest.raises(ValueError, match=rf"scheduler = 'tcp://10.0.0.1:8786'.*executor = '{kind}'"):
+            make_executor(kind, scheduler="tcp://10.0.0.1:8786")
+
+
+def test_unreachable_scheduler_is_a_clear_error_after_the_timeout() -> None:
+    pytest.importorskip("distributed")
+    t0 = time.perf_counter()
+    with pytest.raises(SchedulerUnreachable, match=r"no Dask scheduler answered at scheduler = 'tcp://127.0.0.1:9'"):
+        DaskExecutor("tcp://127.0.0.1:9", timeout=2.0)  # port 9 (discard): nothing listens
+    assert time.perf_counter() - t0 < 15.0
+
+
+def test_full_disk_is_an_ordinary_error_and_keeps_the_chunks(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # A real ENOSPC from the plain write (/dev/full): an OSError, no crash in HDF5.
+    if os.path.exists("/dev/full"):
+        with pytest.raises(OSError) as err:
+            runner._write_file(Path("/dev/full"), b"x" * 4096)
+        assert err.value.errno == errno.ENOSPC
+    # The store: chunk 0 written; chunk 1 hits a full disk -> CheckpointError saying what is kept.
+    store = ChunkStore(tmp_path, CFG)
+    store.write("r-c000", _chunk({"i": 0}))
+
+    def full(path, data):  # type: ignore[no-untyped-def]
+        with open(path, "wb") as fh:
+            fh.write(bytes(data)[:100])  # a partial file, as a disk filling up leaves
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(runner, "_write_file", full)
+    with pytest.raises(CheckpointError, match=r"\(disk full\).*the 1 chunk\(s\) already written .* are kept"):
+        run_tasks(_chunk, _tasks(), lambda t, r: None, store=store)
+    monkeypatch.undo()
+    assert store.finished() == {"r-c000"}
+    assert not [p for p in store.folder.iterdir() if p.name.endswith(".tmp")]  # no partial file left
+    store.close()
+    # rerunning resumes: chunk 0 read back, the rest computed
+    with ChunkStore(tmp_path, CFG) as again:
+        stats = run_tasks(_chunk, _tasks(), lambda t, r: None, store=again)
+    assert (stats.resumed, stats.computed) == (1, 4)
+
+
+def test_second_writer_is_refused_and_a_dead_owner_is_taken_over(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # Another process holds the folder: a FolderLocked naming the folder and its PID.  When it is
+    # killed (-9) its lock is free (the kernel drops an flock with its owner) and the folder is taken.
+    code = ("import sys, time; from stewart_uq.runner import ChunkStore; "
+            f"s = ChunkStore(sys.argv[1], {CFG!r}); print('locked', flush=True); time.sleep(60)")
+    owner = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert owner.stdout is not None and owner.stdout.readline().strip() == "locked"
+        with pytest.raises(FolderLocked, match=rf"{re.escape(str(tmp_path))} is in use .*PID {owner.pid}") as err:
+            ChunkStore(tmp_path, CFG)
+        assert err.value.pid == owner.pid
+    finally:
+        owner.kill()
+        owner.wait()
+    with ChunkStore(tmp_path, CFG) as store:  # stale lock of a dead process: taken over
+        assert (tmp_path / ".stewart-uq.lock").read_text().strip() == str(os.getpid())
+        with ChunkStore(tmp_path, CFG):  # the same process may open it again (re-entrant)
+            pass
+        assert store.finished() == set()
+
+
+def test_ctrl_c_saves_finished_chunks_and_says_how_many(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    calls = []
+
+    def interrupted(payload: dict) -> dict[str, np.ndarray]:
+        calls.append(payload["i"])
+        if payload["i"] == 2:
+            raise KeyboardInterrupt
+        return _chunk(payload)
+
+    with ChunkStore(tmp_path, CFG) as store:
+        with pytest.raises(StudyInterrupted, match=r"interrupted; 2 of 5 chunks saved .*rerun the same command") as e:
+            run_tasks(interrupted, _tasks(), lambda t, r: None, store=store)
+        assert isinstance(e.value, KeyboardInterrupt)  # still an interrupt for code that catches those
+        assert (e.value.saved, e.value.total) == (2, 5)
+        stats = run_tasks(_chunk, _tasks(), lambda t, r: None, store=store)
+    assert (stats.resumed, stats.computed) == (2, 3)
+
+
+def test_killed_pool_worker_names_the_lost_chunk(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    tasks = [*_tasks(3), Task(key="r-c003", payload={"i": 3, "die": True})]
+    ex = ProcessExecutor(2)
+    try:
+        with ChunkStore(tmp_path, CFG) as store:
+            with pytest.raises(WorkerLost, match=r"chunk\(s\) [^;]*r-c003.*chunks are saved in .*rerun the same") as e:
+                run_tasks(_chunk_or_die, tasks, lambda t, r: None, executor=ex, store=store)
+            assert "r-c003" in e.value.lost and e.value.total == 4
+            assert e.value.saved == len(store.finished()) and e.value.saved >= 1
+    finally:
+        ex.close()
+    assert isinstance(e.value, CheckpointError)
+
+
+_ORPHAN = """
+import os, sys, time
+import multiprocessing.forkserver as fs
+from stewart_uq.runner import ProcessExecutor, Task
+sys.path.insert(0, sys.argv[1])
+from test_reliability import _pid_chunk
+ex = ProcessExecutor(2)
+pids = set()
+for _, r in ex.run(_pid_chunk, [Task(f"k{i}", i) for i in range(4)]):
+    pids.add(int(r["pid"][0]))
+print(" ".join(map(str, sorted(pids))), fs._forkserver._forkserver_pid, flush=True)
+time.sleep(60)
+"""
+
+
+def _pid_chunk(payload: int) -> dict[str, np.ndarray]:
+    time.sleep(0.2)
+    return {"pid": np.array([os.getpid()])}
+
+
+def test_pool_workers_exit_when_the_study_process_is_killed() -> None:
+    # kill -9 of the study's process: its pool workers (and the forkserver) must not linger.
+    proc = subprocess.Popen([sys.executable, "-c", _ORPHAN, str(Path(__file__).parent)], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline().split()
+        pids = [int(p) for p in line]
+        assert len(pids) >= 2, line
+    finally:
+        proc.kill()
+        proc.wait()
+    deadline = time.monotonic() + 5.0  # the watchdog polls every 0.5 s
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in pids if runner._pid_alive(p)]
+    assert not alive, f"processes {alive} outlived the study's process"
