@@ -508,6 +508,13 @@ def _write_file(path: Path, data: bytes | memoryview) -> None:
 def _netcdf_bytes(ds: Any) -> memoryview:
     """A Dataset serialised to NetCDF-4 in memory (HDF5 never touches the disk, so a full disk is an
     ordinary ``OSError`` of the plain write that follows, not a crash inside HDF5)."""
+    if "distributed" in sys.modules:
+        # with a Dask client in this process xarray would take a distributed lock named after the
+        # in-memory target, which the scheduler does not know: serialise with dask's local scheduler
+        import dask
+
+        with dask.config.set(scheduler="synchronous"):
+            return memoryview(ds.to_netcdf(engine="h5netcdf"))
     return memoryview(ds.to_netcdf(engine="h5netcdf"))
 
 
