@@ -368,3 +368,12 @@ def test_pool_workers_exit_when_the_study_process_is_killed() -> None:
         time.sleep(0.1)
         alive = [p for p in pids if runner._pid_alive(p)]
     assert not alive, f"processes {alive} outlived the study's process"
+
+
+def test_output_folder_that_is_a_file_is_a_checkpoint_error(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # --out naming a file, or a folder below a file: a CheckpointError naming the folder, not an OSError.
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    for out in (f, f / "below"):
+        with pytest.raises(CheckpointError, match=rf"cannot use the output folder {re.escape(str(out))}"):
+            ChunkStore(out, CFG)

@@ -411,9 +411,18 @@ class DaskExecutor:
         token = uuid.uuid4().hex
         futures = {self.client.submit(_call, (fn, t.payload), key=f"stewart-uq-{t.key}-{token}", pure=False): t
                    for t in tasks}
+        from distributed import KilledWorker
+
         for fut in as_completed(futures):
             task = futures[fut]
-            result = fut.result()
+            try:
+                result = fut.result()
+            except KilledWorker as exc:
+                lost = sorted(t.key for f, t in futures.items() if not f.done() or f is fut)
+                for f in futures:
+                    f.cancel()
+                raise WorkerLost(f"Dask workers died computing chunk {task.key} ({exc}); chunk(s) lost: "
+                                 f"{', '.join(lost)}", lost=lost) from exc
             fut.release()
             yield task, result
 
@@ -554,9 +563,16 @@ def _acquire_folder_lock(folder: Path) -> str:
     the file is created exclusively and a file naming a dead PID is taken over.  The file holds the
     owner's PID for the message of :class:`FolderLocked`.
     """
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / _LOCK_NAME
-    key = str(path.resolve())
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / _LOCK_NAME
+        key = str(path.resolve())
+        return _lock(folder, path, key)
+    except OSError as exc:  # a file, below a file, read-only, ...
+        raise CheckpointError(f"cannot use the output folder {folder}: {exc.strerror or exc}") from exc
+
+
+def _lock(folder: Path, path: Path, key: str) -> str:
     with _HELD_LOCK:
         if key in _HELD:
             _HELD[key][1] += 1
