@@ -76,7 +76,9 @@ class SimulationResult:
 
     Arrays carry a leading sample axis of length ``n`` for a batch of plants
     and none for a single plant.  Outputs of a failed sample are NaN from its
-    failure on; its ``status`` says why.
+    failure on; its ``status`` says why.  A sample flagged ``unresolved`` (the
+    time step does not resolve the motion or the loop) keeps its series for
+    inspection, but its metrics are NaN like those of any failure.
 
     Attributes
     ----------
@@ -439,7 +441,11 @@ def simulate(
     gains : Gains, optional
         PID gains; default ``Gains.paper()`` (wr = 80 rad/s, xi = 1).
     dt : float
-        RK4 step [s]; ``output_dt`` must be a whole multiple of it.
+        RK4 step [s]; ``output_dt`` must be a whole multiple of it.  A step
+        that does not resolve the loop or the desired motion
+        (:func:`stewart_uq.resolution.check_resolution`) flags every sample
+        that finished with status ``unresolved`` and issues an
+        :class:`~stewart_uq.resolution.UnresolvedStepWarning`.
     t_end : float, optional
         End of the simulation [s]; default ``trajectory.t_end`` (T + settle),
         rounded up to a whole number of ``output_dt``.
@@ -474,6 +480,12 @@ def simulate(
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    ValueError
+        Invalid settings, or arrays that would need more memory than
+        :data:`MAX_MEMORY` (the message gives the estimate).
     """
     t_wall = _time.perf_counter()
     ctrl = _nominal() if controller_model is None else controller_model
