@@ -35,6 +35,7 @@ from stewart_uq.runner import (
     SchedulerUnreachable,
     StudyInterrupted,
     Task,
+    ThreadExecutor,
     WorkerLost,
     make_executor,
     run_tasks,
@@ -377,3 +378,30 @@ def test_output_folder_that_is_a_file_is_a_checkpoint_error(tmp_path) -> None:  
     for out in (f, f / "below"):
         with pytest.raises(CheckpointError, match=rf"cannot use the output folder {re.escape(str(out))}"):
             ChunkStore(out, CFG)
+
+
+def _slow_chunk(payload: dict) -> dict[str, np.ndarray]:
+    time.sleep(0.5 if payload["i"] % 2 else 0.05)
+    return _chunk(payload)
+
+
+def test_ctrl_c_with_threads_saves_the_running_chunks(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # Ctrl-C arrives while the main thread handles the first result (simulated by consume raising): the
+    # chunks still running on the 2 threads finish and are saved too; those not started are cancelled.
+    def consume(task: Task, res: dict) -> None:
+        raise KeyboardInterrupt
+
+    ex = ThreadExecutor(2)
+    list(ex.run(_chunk, _tasks(4)))  # start (and initialise) both threads first: the timings below hold
+    with ChunkStore(tmp_path / "warm-up", CFG) as warm:  # first write imports xarray and h5netcdf (~0.5 s)
+        warm.write("w", _chunk({"i": 0}))
+    with ChunkStore(tmp_path, CFG) as store:
+        with pytest.raises(StudyInterrupted) as e:
+            run_tasks(_slow_chunk, _tasks(8), consume, executor=ex, store=store)
+        # chunk 0 (0.05 s) triggers the interrupt while chunk 1 (0.5 s) still runs: it is waited for and saved
+        assert "r-c001" in store.finished()
+        assert e.value.saved == len(store.finished()) >= 2
+        assert e.value.saved < 8 and e.value.total == 8
+        for key in store.finished():
+            store.read(key)  # every saved chunk verifies
+    ex.close()

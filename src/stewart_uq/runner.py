@@ -329,6 +329,21 @@ class ThreadExecutor(_PoolExecutor):
         return ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="stewart-uq-task",
                                   initializer=_worker_init)
 
+    def drain(self) -> list[tuple[Task, ChunkResult]]:
+        """After an interrupt: cancel the chunks not started and wait for the running ones.
+
+        Threads cannot be stopped and the interpreter waits for them at exit anyway, so their chunks
+        are collected (and saved by :func:`run_tasks`); a second Ctrl-C stops the wait.
+        """
+        for fut in self._pending:
+            fut.cancel()
+        running = [f for f in self._pending if not f.cancelled()]
+        try:
+            wait(running)
+        except KeyboardInterrupt:
+            pass
+        return super().drain()
+
 
 class ProcessExecutor(_PoolExecutor):
     """A local pool of ``workers`` processes (``concurrent.futures``)."""
