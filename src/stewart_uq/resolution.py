@@ -149,7 +149,11 @@ class Resolution:
         """Why the step is not resolved (empty when it is)."""
         if self.resolved:
             return ""
-        return (f"the time step dt = {self.dt:.4g} s does not resolve the motion and the loop: "
+        loop_term = (self.z_loop / LOOP_MAX) ** 4
+        motion_term = (self.z_motion / MOTION_MAX) ** 4
+        what = ("the motion and the loop" if (loop_term >= 1) == (motion_term >= 1)
+                else "the loop" if loop_term >= 1 else "the motion")
+        return (f"the time step dt = {self.dt:.4g} s does not resolve {what}: "
                 f"dt * (fastest closed-loop pole {self.loop_rate:.4g} rad/s) = {self.z_loop:.3g} (bound {LOOP_MAX:g}), "
                 f"dt * (rate of the desired leg motion {self.motion_rate:.4g} 1/s) = {self.z_motion:.3g} (bound "
                 f"{MOTION_MAX:g}), (z_loop/{LOOP_MAX:g})^4 + (z_motion/{MOTION_MAX:g})^4 = {self.measure:.3g} > 1: the "
