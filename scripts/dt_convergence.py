@@ -38,11 +38,13 @@ import csv
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 import stewart_uq as su
+from stewart_uq.resolution import UnresolvedStepWarning
 from stewart_uq.trajectory import Circle, Rotation
 
 METRIC_DT = 1e-3  # output interval of the metric (MODEL.md) [s]
@@ -59,9 +61,11 @@ def run(traj, plants, dt: float, t_end: float, common_dt: float, n_metric: int) 
     # record every 1 ms when dt divides 1 ms, else every step (dt = 2, 4 ms)
     out_dt = METRIC_DT if k_out >= 1 and abs(k_out * dt - METRIC_DT) <= 1e-9 * METRIC_DT else dt
     t0 = time.perf_counter()
-    res = su.simulate(traj, plants, dt=dt, output_dt=out_dt, t_end=t_end)
+    with warnings.catch_warnings():  # the coarse steps are flagged 'unresolved' on purpose: measured here
+        warnings.simplefilter("ignore", UnresolvedStepWarning)
+        res = su.simulate(traj, plants, dt=dt, output_dt=out_dt, t_end=t_end)
     wall = time.perf_counter() - t0
-    if not np.all(res.ok):
+    if not np.all((res.status == su.Status.OK) | (res.status == su.Status.UNRESOLVED)):
         raise RuntimeError(f"{traj.name}: dt = {dt} s: samples failed: {res.status_names}")
     err = np.asarray(res.error)
     if err.ndim == 2:
