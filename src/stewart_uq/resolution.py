@@ -10,20 +10,21 @@ driver, and both are known before any plant is integrated:
   ``wr (xi + sqrt(xi^2 - 1))`` for ``xi >= 1``, else ``wr``), a rate
   ``lambda`` [rad/s];
 * the **motion**: the rate ``omega = max |qddot_d| / max |qdot_d|`` [1/s] of
-  the desired leg motion (maxima over legs and time): ``10.4 / T`` for the
-  circle and ``9.9 / T`` for the rotation of duration ``T`` (measured).
+  the desired leg motion (maxima over legs and the motion time ``[0, T]``):
+  ``10.4 / T`` for the circle and ``9.9 / T`` for the rotation of duration
+  ``T`` (measured).
 
 The step is *resolved* when
 
     ``(dt * lambda / LOOP_MAX)^4 + (dt * omega / MOTION_MAX)^4 <= 1``
 
 (RK4's error grows as the fourth power of the step per time scale, and the
-contributions add: with both numbers at their bounds the error is 3-4 %,
-with one alone about 1 %).  The bounds are calibrated by a dt-halving
+contributions add: with both numbers at their bounds the error is 2-5 %,
+with one alone at most 0.8 %).  The bounds are calibrated by a dt-halving
 study across speeds and gains (``scripts/dt_resolution.py``;
 docs/validation.md, "Time-step resolution rule"): inside them the
 worst-sample RMSE of the paper's uncertainty model is within about 1 % of
-its converged value (at most about 2 %, on the boundary between the two);
+its converged value (0.8 % at most in the calibration);
 at the paper's settings (dt = 1 ms, wr = 80 rad/s: ``dt * lambda = 0.08``;
 circle Vmax <= 1 m/s or rotation wmax <= 4.1 rad/s: ``dt * omega <= 0.018``)
 the measure is 0.063 (the step could be 2x coarser).
@@ -37,6 +38,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -44,15 +46,15 @@ from numpy.typing import NDArray
 from .params import Gains
 
 __all__ = ["LOOP_MAX", "MOTION_MAX", "Resolution", "UnresolvedStepWarning", "check_resolution", "loop_rate",
-           "motion_rate"]
+           "motion_rate", "trajectory_motion_rate"]
 
 #: Largest ``dt * lambda`` (fastest closed-loop pole) that counts as resolved [-].  Measured worst-sample
-#: RMSE error: 0.04 % at 0.08 (the paper: dt = 1 ms, wr = 80 rad/s), 0.2 % at 0.12, 0.6-1.1 % at 0.16,
-#: 9-22 % at 0.24, 93 % at 0.32.
+#: RMSE error (circle 0.5 m/s, scripts/dt_resolution.py): 0.05 % at 0.08 (the paper: dt = 1 ms,
+#: wr = 80 rad/s), 0.17 % at 0.12, 0.76 % at 0.16, 11-33 % at 0.24, 144 % at 0.32.
 LOOP_MAX = 0.16
-#: Largest ``dt * omega`` (rate of the desired leg motion) that counts as resolved [-].  Measured: 0.1 %
-#: at 0.018 (circle Vmax = 1 m/s, rotation wmax = 4.1 rad/s at dt = 1 ms), 0.02-0.5 % at 0.084-0.088,
-#: 0.2-3 % at 0.17, 15-70 % at 0.34.
+#: Largest ``dt * omega`` (rate of the desired leg motion) that counts as resolved [-].  Measured: 0.16 %
+#: at 0.018 (circle Vmax = 1 m/s, rotation wmax = 4.1 rad/s at dt = 1 ms), 0.08-0.33 % at 0.084-0.088,
+#: 0.2-1.7 % at 0.17, 20-74 % at 0.34.
 MOTION_MAX = 0.1
 # relative slack of the comparison: numpy.roots finds a triple pole (xi = 1) only to ~eps^(1/3)
 _SLACK = 1e-4
@@ -99,6 +101,38 @@ def motion_rate(qdot: NDArray[np.float64], qddot: NDArray[np.float64]) -> float:
     if not vmax > 1e-12:
         return 0.0
     return amax / vmax
+
+
+def trajectory_motion_rate(trajectory: Any, controller_model: Any, dt: float) -> float:
+    """Rate :func:`motion_rate` of a trajectory's desired leg motion over its whole motion ``[0, T]`` [1/s].
+
+    The maxima are taken over the motion time ``T = trajectory.duration``,
+    not over the simulated window: a window that stops early (``t_end < T``)
+    would see only the start from rest, where ``qdot ~ t^2`` and
+    ``qddot ~ t`` make the ratio meaningless.  The grid spacing is
+    ``min(dt / 2, T / 2000)`` (at most 200 001 points).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    controller_model : RobotParameters
+        The nominal robot (its inverse kinematics gives the leg motion).
+    dt : float
+        RK4 step [s].
+
+    Returns
+    -------
+    float
+        0 for a trajectory at rest or without a positive finite ``duration``.
+    """
+    from .trajectory import joint_reference
+
+    T = float(getattr(trajectory, "duration", 0.0) or 0.0)
+    if not (math.isfinite(T) and T > 0):
+        return 0.0
+    n = min(200_001, max(2001, math.ceil(2.0 * T / dt) + 1))
+    ref = joint_reference(trajectory, controller_model, np.linspace(0.0, T, n))
+    return motion_rate(ref.qdot, ref.qddot)
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ from . import _kernels as K
 from .geometry import pack
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
-from .resolution import check_resolution, motion_rate
+from .resolution import check_resolution, trajectory_motion_rate
 from .trajectory import Trajectory, check_workspace, joint_reference
 
 __all__ = ["DEFAULT_DT", "SimulationResult", "Status", "simulate"]
@@ -332,7 +332,8 @@ def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: 
         ref = joint_reference(trajectory, ctrl, t_half)
         d0 = trajectory.evaluate(np.array([0.0]))
         prep = _Prepared(_readonly(ref.q), _readonly(ref.qdot), _readonly(ref.qddot),
-                         _readonly(d0.p[0]), _readonly(d0.R[0]), [False], motion_rate(ref.qdot, ref.qddot))
+                         _readonly(d0.p[0]), _readonly(d0.R[0]), [False],
+                         trajectory_motion_rate(trajectory, ctrl, dt))
     if workspace_check and not prep.checked[0]:
         check_workspace(trajectory, ctrl, np.linspace(0.0, n_steps * dt, 2 * n_out - 1))
         prep.checked[0] = True
