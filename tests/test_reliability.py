@@ -77,9 +77,10 @@ def test_paper_settings_are_resolved_and_unchanged() -> None:
 
 
 @pytest.mark.parametrize(("traj", "gains"), [
-    (Circle(vmax=100.0), None),          # the issue's case: 6 RK4 steps per motion, RMSE 92x too large
-    (Rotation(wmax=205.0), None),        # dt*omega = 0.84: RMSE off by 21x (scripts/dt_resolution.py)
-    (Circle(vmax=0.5), Gains.from_poles(320.0, 1.0)),  # dt*lambda = 0.32: RMSE off by 93 %
+    # numbers: worst of 8 paper samples, scripts/dt_resolution.py (issue 15 quotes 92x for the first case)
+    (Circle(vmax=100.0), None),          # 6 RK4 steps per motion (dt*omega = 1.76): RMSE off by 172x
+    (Rotation(wmax=205.0), None),        # dt*omega = 0.84: RMSE off by 28x
+    (Circle(vmax=0.5), Gains.from_poles(320.0, 1.0)),  # dt*lambda = 0.32: RMSE off by 144 %
 ])
 def test_unresolved_step_is_flagged_as_a_failure(traj, gains) -> None:  # type: ignore[no-untyped-def]
     with pytest.warns(UnresolvedStepWarning, match="does not resolve"):
@@ -97,8 +98,8 @@ def test_unresolved_step_is_flagged_as_a_failure(traj, gains) -> None:  # type: 
 
 def test_rule_agrees_with_dt_halving() -> None:
     # The class check: the rule's verdict matches the RMSE error measured against a 10x finer step.
-    # Resolved near the bound (circle 5 m/s: dt*omega = 0.088, error 2e-4) must be accurate to 3 %;
-    # unresolved (circle 30 m/s: dt*omega = 0.53, error 43 %) must be off by more than 3 %.
+    # Resolved near the bound (circle 5 m/s: dt*omega = 0.088, error 7.7e-4 in scripts/dt_resolution.py)
+    # must be accurate to 3 %; unresolved (circle 30 m/s: dt*omega = 0.53, error 37 %) must be off by more.
     for vmax, expect_resolved in ((5.0, True), (30.0, False)):
         traj = Circle(vmax=vmax, settle=0.05)
         with warnings.catch_warnings():
