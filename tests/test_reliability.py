@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 
 import stewart_uq as su
 from stewart_uq import Gains, Status, runner, simulate
@@ -273,6 +274,12 @@ def test_full_disk_is_an_ordinary_error_and_keeps_the_chunks(tmp_path, monkeypat
     assert store.finished() == {"r-c000"}
     assert not [p for p in store.folder.iterdir() if p.name.endswith(".tmp")]  # no partial file left
     store.close()
+    # a result file on a full disk: the same kind of error, naming the file, no partial file left
+    monkeypatch.setattr(runner, "_write_file", full)
+    with pytest.raises(CheckpointError, match=r"cannot write .*result\.nc \(disk full\)"):
+        runner.write_netcdf_atomic(xr.Dataset({"a": ("x", np.arange(3.0))}), tmp_path / "result.nc")
+    monkeypatch.undo()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".stewart-uq.lock", "chunks"]
     # rerunning resumes: chunk 0 read back, the rest computed
     with ChunkStore(tmp_path, CFG) as again:
         stats = run_tasks(_chunk, _tasks(), lambda t, r: None, store=again)

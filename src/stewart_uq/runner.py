@@ -978,9 +978,23 @@ class OrderedFeed:
 
 
 def write_netcdf_atomic(ds: Any, path: str | Path) -> Path:
-    """Write an xarray Dataset to ``path`` through a temporary file and an atomic rename."""
+    """Write an xarray Dataset to ``path`` through a temporary file and an atomic rename.
+
+    Raises
+    ------
+    CheckpointError
+        The file could not be written (disk full, read-only folder, ...).
+    """
     path = Path(path)
-    _write_atomic(path, _netcdf_bytes(ds))  # in memory first: a full disk is an OSError, not a crash in HDF5
+    data = _netcdf_bytes(ds)  # in memory first: a full disk is an OSError of the plain write, not a crash in HDF5
+    try:
+        _write_atomic(path, data)
+    except OSError as exc:
+        full = " (disk full)" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
+        raise CheckpointError(
+            f"cannot write {path}{full}: {exc.strerror or exc}; no partial file is left, and the checkpoints of "
+            "a study are kept: free space (or fix the folder) and rerun the same command"
+        ) from exc
     return path
 
 
