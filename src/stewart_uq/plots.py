@@ -417,7 +417,8 @@ def plot_convergence(result: Any, ax: Any = None) -> Any:
         final = float(np.asarray(y)[-1])
         a.axhspan(1e6 * final * (1 - result.tol), 1e6 * final * (1 + result.tol), color="C2", alpha=0.2,
                   label=f"final value +- {100 * result.tol:g} %")
-        a.axvline(nreq, color="C3", ls="--", lw=1, label=f"stays in the band from n = {nreq}")
+        if nreq is not None:  # None: not converged (undefined final value)
+            a.axvline(nreq, color="C3", ls="--", lw=1, label=f"stays in the band from n = {nreq}")
         if n[0] <= PAPER_NS <= n[-1]:
             a.axvline(PAPER_NS, color="0.5", ls=":", lw=1, label=f"paper: ns = {PAPER_NS}")
         a.set_ylabel(f"{name} of RMSE [um]")

@@ -48,7 +48,7 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
     add("5.1", f"The RMSE statistics converge; ns = {paper.NS} samples suffice.",
         f"running mean within {100 * conv.tol:g} % of its final value from n = {conv.n_mean}, "
         f"std from n = {conv.n_std} (design of {conv.n[-1]})",
-        conv.n_required <= paper.NS,
+        conv.n_required is not None and conv.n_required <= paper.NS,
         "The settling point depends on the tolerance and on the design size; a 1 % tolerance on the standard "
         "deviation needs thousands of samples (its relative standard error is about 1/sqrt(2n)).")
     mc_c, mc_r = results["mc_circle"], results["mc_rotation"]

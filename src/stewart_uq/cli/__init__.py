@@ -9,7 +9,9 @@ file, which beats the default), and calls one function of :mod:`stewart_uq.workf
 from __future__ import annotations
 
 import sys
+import warnings
 from collections.abc import Sequence
+from typing import Any
 
 from .commands import build_parser, join_negative_values
 
@@ -28,11 +30,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(args_in)
     name = f"stewart-uq {args.command}"
+
+    def one_line(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+        print(f"{name}: warning: {message}", file=sys.stderr)
+
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line  # a warning is one line for a CLI user, not a source location
+            return int(args.func(args))
     except KeyboardInterrupt as exc:
-        saved = getattr(exc, "saved", None)
-        what = f"{saved} chunks saved; " if saved is not None else "finished chunks are saved; "
+        saved, total = getattr(exc, "saved", None), getattr(exc, "total", None)
+        what = (f"{saved} of {total} chunks saved; " if saved is not None and total is not None else
+                f"{saved} chunks saved; " if saved is not None else "finished chunks are saved; ")
         print(f"{name}: interrupted; {what}rerun the same command to resume", file=sys.stderr)
         return 130
     except (ValueError, TypeError, FileNotFoundError, CheckpointError) as exc:
@@ -43,8 +52,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{name}: error: {text}", file=sys.stderr)
         return 2
     except MemoryError:
-        print(f"{name}: error: out of memory; use fewer samples, a larger --chunk-size divisor or a coarser "
-              "output grid", file=sys.stderr)
+        print(f"{name}: error: out of memory; use fewer samples per chunk (--chunk-size) or fewer samples",
+              file=sys.stderr)
         return 2
 
 
