@@ -56,7 +56,7 @@ def cases(quick: bool) -> list[tuple[str, object, su.Gains]]:
 def rmse_of(traj, plants, gains, dt):  # type: ignore[no-untyped-def]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = su.simulate(traj, plants, gains=gains, dt=dt, record_pose=False)
+        res = su.simulate(traj, plants, controller_model=su.RobotParameters.paper(), gains=gains, dt=dt, record_pose=False)
     st = np.asarray(res.status)
     e = np.asarray(res.error)
     # the raw RMSE (also of flagged samples): the rule's verdict is what is being calibrated

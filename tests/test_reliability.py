@@ -46,6 +46,7 @@ from stewart_uq.testing import ishigami, ishigami_distributions
 from stewart_uq.trajectory import Circle, Rotation
 
 simulate_module = importlib.import_module("stewart_uq.simulate")  # the package exports the function
+NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
 PLANTS = su.sample(su.UncertaintyModel.paper(), 3, seed=1).params
 
 
@@ -70,7 +71,7 @@ def test_paper_settings_are_resolved_and_unchanged() -> None:
     for traj in (Circle(vmax=1.0), Rotation(wmax=4.1)):
         with warnings.catch_warnings():
             warnings.simplefilter("error", UnresolvedStepWarning)
-            res = simulate(traj, PLANTS, record_pose=False)
+            res = simulate(traj, PLANTS, controller_model=NOMINAL, record_pose=False)
         assert np.all(res.status == Status.OK)
         assert res.stats["resolved"] is True
         assert res.stats["dt_loop"] == pytest.approx(0.08, rel=1e-4)
@@ -85,7 +86,7 @@ def test_paper_settings_are_resolved_and_unchanged() -> None:
 ])
 def test_unresolved_step_is_flagged_as_a_failure(traj, gains) -> None:  # type: ignore[no-untyped-def]
     with pytest.warns(UnresolvedStepWarning, match="does not resolve"):
-        res = simulate(traj, PLANTS, gains=gains, record_pose=False)
+        res = simulate(traj, PLANTS, controller_model=NOMINAL, gains=gains, record_pose=False)
     assert np.all(res.status == Status.UNRESOLVED)
     assert Status.names[Status.UNRESOLVED] == "time step does not resolve the motion"
     assert not np.any(res.ok)
@@ -93,7 +94,7 @@ def test_unresolved_step_is_flagged_as_a_failure(traj, gains) -> None:  # type: 
     assert res.stats["resolved"] is False and res.stats["n_failed"] == 3
     # a single plant too
     with pytest.warns(UnresolvedStepWarning):
-        one = simulate(traj, PLANTS.sample(0), gains=gains, record_pose=False)
+        one = simulate(traj, PLANTS.sample(0), controller_model=NOMINAL, gains=gains, record_pose=False)
     assert one.ok is False and one.status_names == "time step does not resolve the motion"
 
 
@@ -105,8 +106,8 @@ def test_rule_agrees_with_dt_halving() -> None:
         traj = Circle(vmax=vmax, settle=0.05)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UnresolvedStepWarning)
-            coarse = simulate(traj, PLANTS, record_pose=False)
-            fine = simulate(traj, PLANTS, dt=1e-4, record_pose=False)
+            coarse = simulate(traj, PLANTS, controller_model=NOMINAL, record_pose=False)
+            fine = simulate(traj, PLANTS, controller_model=NOMINAL, dt=1e-4, record_pose=False)
         assert bool(coarse.stats["resolved"]) is expect_resolved
         assert bool(fine.stats["resolved"])
         err = np.max(np.abs(_raw_rmse(coarse) - fine.rmse()) / fine.rmse())
@@ -167,7 +168,7 @@ def test_convergence_with_some_failures_counts_them() -> None:
 ])
 def test_absurd_sizes_are_refused_with_the_estimate(kwargs) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match=r"needs about [0-9.e+]+ [KMGTP]iB .*above the limit"):
-        simulate(Circle(vmax=1.0), PLANTS, **kwargs)
+        simulate(Circle(vmax=1.0), PLANTS, controller_model=NOMINAL, **kwargs)
 
 
 def test_memory_limit_counts_samples(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -175,8 +176,8 @@ def test_memory_limit_counts_samples(monkeypatch: pytest.MonkeyPatch) -> None:
     # = 0.81 MB of reference: 1.17 MB > 1 MB.  At t_end = 0.3 s without the pose: 0.09 + 0.31 MB, fits.
     monkeypatch.setattr(simulate_module, "MAX_MEMORY", 1_000_000)
     with pytest.raises(ValueError, match="3 samples x 791 output times"):
-        simulate(Circle(vmax=1.0), PLANTS)
-    simulate(Circle(vmax=1.0), PLANTS, record_pose=False, t_end=0.3)
+        simulate(Circle(vmax=1.0), PLANTS, controller_model=NOMINAL)
+    simulate(Circle(vmax=1.0), PLANTS, controller_model=NOMINAL, record_pose=False, t_end=0.3)
 
 
 # ====================================================================== Sobol bootstrap

@@ -667,9 +667,59 @@ class ConvergenceResult:
 
         end = " (only at the end of the design: not settled)" if self.n_required == n_total and n_total > 1 else ""
         std = f"{self.std[-1]:.3e} m" if np.isfinite(self.std[-1]) else "undefined (fewer than 2 valid runs)"
-        return (head + failed + f"running mean within {100 * self.tol:g} % from {at(self.n_mean)}, std from "
-                f"{at(self.n_std)}; both: {at(self.n_required)}{end} (of {n_total}; the paper found ns = {paper.NS}). "
-                f"Final mean {self.mean[-1]:.4e} m, std {std}.")
+        pr = self.precision()
+        ci = ""
+        if np.isfinite(pr["mean_halfwidth"]):
+            ci = (f" With ns = {paper.NS} samples the 95 % intervals are +-{100 * pr['mean_halfwidth']:.2g} % of the "
+                  f"mean and +-{100 * pr['std_halfwidth']:.2g} % of the std; +-{100 * self.tol:g} % needs about "
+                  f"n = {pr['n_mean_ci']:.0f} (mean) and n = {pr['n_std_ci']:.0f} (std), whatever the design size.")
+        return (head + failed + f"running mean within {100 * self.tol:g} % of its final value from "
+                f"{at(self.n_mean)}, std from {at(self.n_std)}; both: {at(self.n_required)}{end} (of {n_total}; "
+                f"the paper found ns = {paper.NS}). Final mean {self.mean[-1]:.4e} m, std {std}." + ci)
+
+    def precision(self, n: int | None = None, confidence: float = 0.95) -> dict[str, float]:
+        """Relative half-widths of the confidence intervals of the mean and the std of the RMSE at ``n`` samples.
+
+        A criterion that does not depend on the size of the design: the half-widths follow from the spread of the
+        RMSE, estimated from every valid run, and from ``n`` alone,
+
+        - mean: ``z sigma / (sqrt(n) |mu|)``;
+        - std: ``z sqrt((kappa - 1) / (4 n))`` (the delta method on the sample variance, with the kurtosis
+          ``kappa`` of the RMSE; ``z / sqrt(2 n)`` for a normal law),
+
+        and the sizes at which they reach ``tol``, ``n_mean_ci = (z sigma / (tol mu))^2`` and ``n_std_ci = z^2
+        (kappa - 1) / (4 tol^2)``.
+
+        Parameters
+        ----------
+        n : int, optional
+            Number of samples (default: the paper's ns).
+        confidence : float
+            Confidence level of the intervals [-].
+
+        Returns
+        -------
+        dict
+            ``n``, ``confidence``, ``mean_halfwidth``, ``std_halfwidth`` (relative [-]), ``n_mean_ci``,
+            ``n_std_ci`` (samples needed for ``tol``), ``kurtosis``; NaN when fewer than 4 runs succeeded.
+        """
+        from scipy import stats
+
+        n = paper.NS if n is None else int(n)
+        y = self.rmse[np.isfinite(self.rmse)]
+        z = float(stats.norm.ppf(0.5 + confidence / 2))
+        out = {"n": float(n), "confidence": confidence}
+        if y.size < 4 or not np.std(y) > 0:
+            nan = float("nan")
+            return {**out, "mean_halfwidth": nan, "std_halfwidth": nan, "n_mean_ci": nan, "n_std_ci": nan,
+                    "kurtosis": nan}
+        mu, sigma = float(np.mean(y)), float(np.std(y, ddof=1))
+        kappa = float(stats.kurtosis(y, fisher=False, bias=False))
+        k1 = max(kappa - 1.0, 0.0)
+        return {**out, "mean_halfwidth": z * sigma / (np.sqrt(n) * abs(mu)),
+                "std_halfwidth": z * np.sqrt(k1 / (4.0 * n)),
+                "n_mean_ci": (z * sigma / (self.tol * abs(mu))) ** 2, "n_std_ci": z * z * k1 / (4.0 * self.tol**2),
+                "kurtosis": kappa}
 
     def plot(self, ax: Any = None) -> Any:
         """Running mean and std against n."""

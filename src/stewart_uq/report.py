@@ -45,12 +45,17 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
                        "holds": "yes" if holds else ("no" if holds is not None else "n/a"), "note": note})
 
     conv = results["convergence"]
+    pr = conv.precision(paper.NS)
     add("5.1", f"The RMSE statistics converge; ns = {paper.NS} samples suffice.",
-        f"running mean within {100 * conv.tol:g} % of its final value from n = {conv.n_mean}, "
-        f"std from n = {conv.n_std} (design of {conv.n[-1]})",
-        conv.n_required is not None and conv.n_required <= paper.NS,
-        "The settling point depends on the tolerance and on the design size; a 1 % tolerance on the standard "
-        "deviation needs thousands of samples (its relative standard error is about 1/sqrt(2n)).")
+        f"with ns = {paper.NS} the 95 % confidence intervals are +-{100 * pr['mean_halfwidth']:.2g} % of the mean RMSE "
+        f"and +-{100 * pr['std_halfwidth']:.2g} % of its std; +-{100 * conv.tol:g} % needs n = {pr['n_mean_ci']:.0f} "
+        f"(mean) and n = {pr['n_std_ci']:.0f} (std), estimated from the {conv.n[-1]} runs of the design. "
+        f"(The running mean stays within {100 * conv.tol:g} % of its final value from n = {conv.n_mean}, the std "
+        f"from n = {conv.n_std}: a verdict that depends on the design size.)",
+        bool(pr["mean_halfwidth"] <= conv.tol and pr["std_halfwidth"] <= conv.tol),
+        f"Criterion: both 95 % half-widths at ns = {paper.NS} within {100 * conv.tol:g} % of the statistic. They follow "
+        "from the spread of the RMSE and the sample count alone, not from the size of the convergence design; the "
+        "standard deviation's relative standard error is about sqrt((kurtosis - 1) / (4 n)).")
     mc_c, mc_r = results["mc_circle"], results["mc_rotation"]
     for name, mc, sec in (("circle", mc_c, "5.1 (Fig. 5)"), ("rotation", mc_r, "5.1 (Fig. 7)")):
         env = mc.rmse_envelope()
