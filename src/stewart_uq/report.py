@@ -227,26 +227,98 @@ def _indices_md(res: Any, title: str) -> list[str]:
     return [*lines, ""]
 
 
+class _Figures:
+    """Numbered figures with captions: Markdown lines ``![Figure N: ...](file)`` and an italic caption."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, file: str, title: str, caption: str) -> list[str]:
+        self.count += 1
+        return [f"![Figure {self.count}: {title}]({file})", "", f"*Figure {self.count}. {title}.* {caption}", ""]
+
+
+def _index_notes(res: Any) -> list[str]:
+    """A note for numbers a reader will question: indices above 1, totals summing above 1, negative indices."""
+    r = res.indices if hasattr(res, "indices") else res
+    notes = []
+    total = np.asarray(r.total, dtype=float)
+    conf = np.asarray(r.total_conf, dtype=float)
+    above = [f"{n} {t:.3f} +- {c:.3f}" for n, t, c in zip(r.names, total, conf, strict=True) if t > 1.0]
+    if above:
+        notes.append(f"S_T above 1 ({', '.join(above)}): an index lies in [0, 1]; the estimate exceeds it by its "
+                     "sampling error, which the interval shows. A larger n narrows the interval.")
+    if np.nansum(total) > 1.05:
+        first = "" if r.first is None else (f" The first-order indices sum to {np.nansum(r.first):.2f}: that much of "
+                                            "the variance is additive.")
+        notes.append(f"The total indices sum to {np.nansum(total):.2f} > 1: interactions are counted in the total of "
+                     f"every parameter they involve.{first}")
+    if r.first is not None and np.nanmin(np.asarray(r.first, dtype=float)) < -0.02:
+        notes.append("Negative first-order indices are sampling error around a small index (their intervals "
+                     "cover 0).")
+    return [f"> Note: {n}" for n in notes] + ([""] if notes else [])
+
+
+#: Captions of the figures: what is shown and what to look for.
+_CAPTIONS = {
+    "convergence": ("Convergence of the RMSE statistics",
+                    "Running mean (top) and standard deviation (bottom) of the RMSE over the first n samples of one "
+                    "design at the fastest circle speed, with a band of the tolerance around the final value. Look for "
+                    "the spread of the curves shrinking like 1/sqrt(n); where they enter the band depends on the "
+                    "design size, the confidence half-widths in the text do not."),
+    "paths": ("Platform paths",
+              "The reference path of the platform centre and the uncertain paths (the paper's Fig. 4); the deviations "
+              "are micrometres, so they are drawn magnified (the factor is in the title) or against time. Look for "
+              "the size of the deviation: the joint-space controller does not see the structural errors."),
+    "rmse": ("RMSE envelope against the speed",
+             "Mean, mean +- 2 std (the lower line clipped at 0), 5-95 % percentiles and min-max of the joint-space "
+             "RMSE of the samples at each speed (the paper's Figs. 5 and 7). Look for the mean and the spread growing "
+             "with the speed."),
+    "forces": ("Leg force envelopes",
+               "Commanded leg forces over time at the fastest speed: the full scale, then the spread over the samples "
+               "(min and max minus the mean, +- 2 std) zoomed for each leg, with the paper's instant t = 0.47 s marked "
+               "(the paper's Fig. 6). Look for the size of the spread against the force itself."),
+    "sobol": ("Sobol indices",
+              "Total-effect (and first-order) indices with 95 % bootstrap intervals (the paper's Figs. 8 and 9). Look "
+              "for the largest indices; an interval that covers 0 is indistinguishable from no effect."),
+    "sobol_conv": ("Convergence of the Sobol indices",
+                   "The indices estimated on nested prefixes of the design against the base sample size n. Look for "
+                   "the ranking settling and the intervals narrowing."),
+    "sobol_ws": ("Sobol indices of the workspace error",
+                 "Total-effect indices of the peak workspace position error of the same runs. Look for the structural "
+                 "parameters, which the joint-space RMSE hardly sees."),
+}
+
+
+def _paper_lines() -> list[str]:
+    return ["The paper studies a 6-UPS Stewart-Gough robot under a joint-space PID computed-torque controller "
+            "whose model is the nominal robot, propagates parameter uncertainty with Monte Carlo simulations (its "
+            "section 5.1: Figs. 4-7) and ranks the parameters with Sobol total-effect indices (section 5.2: Figs. 8 "
+            "and 9); Table 1 gives the robot and the controller, Table 2 the uncertainties. `docs/paper.md` says "
+            "more; `docs/conventions.md` gives the choices the paper leaves open, which this run makes.", ""]
+
+
 def write_report(out: Path, cfg: Any, study: Any, results: dict[str, Any], figures: dict[str, Path],
                  claims: list[dict[str, Any]], timings: dict[str, float], executor: str = "") -> tuple[Path, Path]:
     """Write ``report.md`` and a self-contained ``report.html`` of the reproduction into ``out``.
 
-    ``cfg`` is the resolved :class:`~stewart_uq.study.ReproduceSpec`, ``study`` the specification, ``executor``
-    describes the run.
+    The claim table comes first, then the configuration, the convergence study, the Monte Carlo sweeps and the
+    Sobol studies, with numbered figures and captions.  ``cfg`` is the resolved
+    :class:`~stewart_uq.study.ReproduceSpec`, ``study`` the specification, ``executor`` describes the run.
     """
     conv = results["convergence"]
+    fig = _Figures()
     md: list[str] = [
         "# stewart-uq: reproduction of the uncertainty and sensitivity analysis of a 6-UPS robot",
         "",
+        *_paper_lines(),
         f"Generated {time.strftime('%Y-%m-%d %H:%M:%S %Z')} on {platform.node()} ({platform.machine()}, "
         f"{platform.processor() or 'cpu'}, {os.cpu_count()} CPUs), {_versions()}.",
         f"Total run time {timings['total']:.1f} s (" + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()
                                                            if k != "total") + ")"
         + (f"; executor {executor}." if executor else "."),
         "",
-        "## Configuration and the defaults the paper does not state",
-        "",
-        *_config_lines(cfg, study, results),
+        "[[TOC]]",
         "",
         "## Claims of the paper and what this run measured",
         "",
@@ -254,87 +326,93 @@ def write_report(out: Path, cfg: Any, study: Any, results: dict[str, Any], figur
         "|---|---|---|---|---|",
         *[f"| {c['section']} | {c['claim']} | {c['measured']} | {c['holds']} | {c['note']} |" for c in claims],
         "",
+        "## Configuration and the defaults the paper does not state",
+        "",
+        *_config_lines(cfg, study, results),
+        "",
         "## Convergence of the Monte Carlo statistics",
         "",
         conv.summary(),
         "",
-        "![convergence](convergence.png)",
-        "",
+        *fig("convergence.png", *_CAPTIONS["convergence"]),
     ]
-    for name, fig_no in (("circle", "5"), ("rotation", "7")):
+    for name in ("circle", "rotation"):
         mc = results[f"mc_{name}"]
-        md += [f"## Monte Carlo: {name}", "", "```", mc.summary(), "```", "",
-               f"![paths {name}](paths_{name}.png)", "", f"![RMSE envelope {name} (Fig. {fig_no})](rmse_envelope_{name}.png)",
-               "", f"![force envelopes {name}](force_envelope_{name}.png)", ""]
+        md += [f"## Monte Carlo: {name}", "", "```", mc.summary(), "```", ""]
+        for key, stem in (("paths", "paths"), ("rmse", "rmse_envelope"), ("forces", "force_envelope")):
+            title, caption = _CAPTIONS[key]
+            md += fig(f"{stem}_{name}.png", f"{title}, {name}", caption)
     for name, fig_no in (("circle", "8"), ("rotation", "9")):
         s = results[f"sens_{name}"]
-        md += [f"## Sensitivity: {name} (Fig. {fig_no})", "",
+        md += [f"## Sensitivity: {name} (the paper's Fig. {fig_no})", "",
                f"{s.config.n_runs} runs at {s.config.trajectory.speed_name} = {s.config.speed:.4g}, "
                f"{s.attrs['n_failed_runs']} failed; output {s.config.output}.", "",
-               *_indices_md(s, f"Total-effect indices of the RMSE ({name})"),
-               f"![Sobol {name}](sobol_{name}.png)", "", f"![Sobol convergence {name}](sobol_convergence_{name}.png)",
-               "", *_indices_md(results[f"sens_ws_{name}"], f"Indices of the peak workspace position error ({name})"),
-               f"![Sobol workspace {name}](sobol_workspace_{name}.png)", ""]
+               *_indices_md(s, f"Total-effect indices of the RMSE ({name})"), *_index_notes(s)]
+        for key, stem in (("sobol", "sobol"), ("sobol_conv", "sobol_convergence")):
+            title, caption = _CAPTIONS[key]
+            md += fig(f"{stem}_{name}.png", f"{title}, {name}", caption)
+        ws = results[f"sens_ws_{name}"]
+        md += [*_indices_md(ws, f"Indices of the peak workspace position error ({name})"), *_index_notes(ws)]
+        title, caption = _CAPTIONS["sobol_ws"]
+        md += fig(f"sobol_workspace_{name}.png", f"{title}, {name}", caption)
     md += ["## Files", "", "convergence.nc, montecarlo_circle.nc, montecarlo_rotation.nc, sensitivity_circle.nc, "
-           "sensitivity_rotation.nc (and .csv), the figures as PNG and SVG, claims.json, timings.json (stage wall times [s]); checkpoints in work/.", ""]
-    md_text = "\n".join(md)
+           "sensitivity_rotation.nc (and .csv), the figures as PNG and SVG, claims.json, timings.json (stage wall "
+           "times [s]), study.toml (the resolved specification); checkpoints in work/.", ""]
+    return _write(out, md, "stewart-uq reproduction")
+
+
+def _write(out: Path, md: list[str], title: str) -> tuple[Path, Path]:
+    """``report.md`` (the table of contents as a list of links) and ``report.html`` from the Markdown lines."""
+    heads = [line[3:] for line in md if line.startswith("## ")]
+    toc = ["**Contents**", "", *[f"- [{h}](#{_slug(h)})" for h in heads]]
+    lines: list[str] = []
+    for line in md:
+        lines += toc if line == "[[TOC]]" else [line]
+    md_text = "\n".join(lines)
     md_path = out / "report.md"
     md_path.write_text(md_text)
     html_path = out / "report.html"
-    html_path.write_text(_to_html(md_text, out))
+    html_path.write_text(_to_html(md_text, out, title))
     return md_path, html_path
 
 
-def _to_html(md_text: str, folder: Path) -> str:
-    """A minimal Markdown-to-HTML conversion with embedded images (no external dependency)."""
-    body: list[str] = []
-    in_table = False
-    in_code = False
-    for line in md_text.splitlines():
-        if line.startswith("```"):
-            body.append("</pre>" if in_code else "<pre>")
-            in_code = not in_code
-            continue
-        if in_code:
-            body.append(html.escape(line))
-            continue
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip().strip("|").split("|")]
-            if all(set(c) <= {"-"} for c in cells):
-                continue
-            if not in_table:
-                body.append("<table>")
-                in_table = True
-                body.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cells) + "</tr>")
-            else:
-                body.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
-            continue
-        if in_table:
-            body.append("</table>")
-            in_table = False
-        if line.startswith("!["):
-            alt = line[2:line.index("]")]
-            src = line[line.index("(") + 1:line.rindex(")")]
-            p = folder / src
-            data = base64.b64encode(p.read_bytes()).decode() if p.exists() else ""
-            body.append(f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}" '
-                        f'style="max-width:100%"><figcaption>{html.escape(alt)}</figcaption></figure>')
-        elif line.startswith("# "):
-            body.append(f"<h1>{html.escape(line[2:])}</h1>")
-        elif line.startswith("## "):
-            body.append(f"<h2>{html.escape(line[3:])}</h2>")
-        elif line.startswith("- "):
-            body.append(f"<li>{html.escape(line[2:])}</li>")
-        elif line.startswith("**") and line.endswith("**"):
-            body.append(f"<p><b>{html.escape(line.strip('*'))}</b></p>")
-        elif line.strip():
-            body.append(f"<p>{html.escape(line)}</p>")
-    if in_table:
-        body.append("</table>")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-             "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:4px;vertical-align:top}")
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>stewart-uq reproduction</title>"
-            f"<style>{style}</style></head><body>" + "\n".join(body) + "</body></html>\n")
+def _slug(text: str) -> str:
+    """The anchor of a heading: lower case, runs of other characters as one hyphen."""
+    import re
+
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+
+
+def _to_html(md_text: str, folder: Path, title: str = "stewart-uq report") -> str:
+    """Markdown to a self-contained HTML page (markdown-it-py, CommonMark with tables; images embedded)."""
+    import re
+
+    from markdown_it import MarkdownIt
+
+    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(md_text)
+
+    def heading(m: re.Match[str]) -> str:
+        inner = m.group(2)
+        plain = html.unescape(re.sub(r"<[^>]+>", "", inner))
+        return f'<h{m.group(1)} id="{_slug(plain)}">{inner}</h{m.group(1)}>'
+
+    body = re.sub(r"<h([1-3])>(.*?)</h\1>", heading, body)
+
+    def image(m: re.Match[str]) -> str:
+        src, alt = html.unescape(m.group(1)), m.group(2)
+        p = folder / src
+        if not p.is_file():
+            return f'<p class="missing">[missing figure {html.escape(src)}]</p>'
+        data = base64.b64encode(p.read_bytes()).decode()
+        return f'<img src="data:image/png;base64,{data}" alt="{alt}">'
+
+    body = re.sub(r'<img src="([^"]+)" alt="([^"]*)"\s*/?>', image, body)
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em;line-height:1.4}"
+             "table{border-collapse:collapse;font-size:90%;margin:1em 0}td,th{border:1px solid #ccc;padding:4px;"
+             "vertical-align:top}img{max-width:100%}blockquote{border-left:4px solid #e0b000;margin:0;padding:0 1em;"
+             "background:#fff8e0}pre{background:#f6f6f6;padding:0.5em;overflow-x:auto}")
+    return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+            f"<style>{style}</style></head><body>\n{body}</body></html>\n")
 
 
 # ----------------------------------------------------------------------------- a user's study
@@ -399,36 +477,37 @@ def write_study_report(out: Path, study: Any, results: dict[str, Any], figures: 
             f"{k} {v:.1f} s" for k, v in timings.items() if k != "total") + ")"
         + (f"; executor {executor}." if executor else "."),
         "",
+        "[[TOC]]",
+        "",
         "## Configuration",
         "",
         *_study_config_lines(study),
         "",
     ]
+    fig = _Figures()
     if "convergence" in results:
         conv = results["convergence"]
         md += ["## Convergence of the Monte Carlo statistics", "", conv.summary(), "",
-               f"![convergence](convergence_{kind}.png)", ""]
+               *fig(f"convergence_{kind}.png", *_CAPTIONS["convergence"])]
     if "montecarlo" in results:
         mc = results["montecarlo"]
-        md += ["## Monte Carlo", "", "```", mc.summary(), "```", "",
-               f"![platform paths](paths_{kind}.png)", "", f"![RMSE envelope](rmse_envelope_{kind}.png)", "",
-               f"![leg force envelopes](force_envelope_{kind}.png)", ""]
+        md += ["## Monte Carlo", "", "```", mc.summary(), "```", ""]
+        for key, stem in (("paths", "paths"), ("rmse", "rmse_envelope"), ("forces", "force_envelope")):
+            md += fig(f"{stem}_{kind}.png", *_CAPTIONS[key])
     if "sensitivity" in results:
         s = results["sensitivity"]
         c = s.config
         md += ["## Sensitivity", "",
                f"{c.n_runs} runs at {c.trajectory.speed_name} = {c.speed:.4g}, {s.attrs['n_failed_runs']} failed; "
                f"output {c.output}.", "",
-               *_indices_md(s, f"Sobol indices of {c.output}"),
-               f"![Sobol indices](sobol_{kind}.png)", "", f"![index convergence](sobol_convergence_{kind}.png)", ""]
+               *_indices_md(s, f"Sobol indices of {c.output}"), *_index_notes(s),
+               *fig(f"sobol_{kind}.png", *_CAPTIONS["sobol"]),
+               *fig(f"sobol_convergence_{kind}.png", *_CAPTIONS["sobol_conv"])]
         for other in study.outputs.names:
             if other != c.output:
-                md += _indices_md(s.indices_for(other), f"Sobol indices of {other} (same runs)")
+                other_idx = s.indices_for(other)
+                md += [*_indices_md(other_idx, f"Sobol indices of {other} (same runs)"), *_index_notes(other_idx)]
     md += ["## Files", "", "study.toml (the resolved specification), "
            + ", ".join(f for f in ("montecarlo.nc", "convergence.nc", f"sensitivity_{kind}.nc") if (out / f).exists())
            + ", the figures as PNG and SVG, timings.json; each study's checkpoints in its sub-folder.", ""]
-    md_text = "\n".join(md)
-    md_path = out / "report.md"
-    md_path.write_text(md_text)
-    (out / "report.html").write_text(_to_html(md_text, out))
-    return md_path
+    return _write(out, md, f"stewart-uq: {title}")[0]
