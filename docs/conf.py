@@ -66,20 +66,6 @@ add_module_names = False
 # citing them in its text ("[1]_") is still a useful reference list, so this one check is off
 suppress_warnings = ["ref.citation"]
 
-#: User-guide pages listed in user-guide.md only once they exist (added by other work in progress); the
-#: line OPTIONAL_USER_GUIDE_PAGES of its toctree is replaced by those found.
-OPTIONAL_USER_GUIDE_PAGES = ("your-robot", "study-file")
-
-
-def _optional_pages(app, docname, source):  # type: ignore[no-untyped-def]
-    if docname == "user-guide":
-        found = [p for p in OPTIONAL_USER_GUIDE_PAGES if (HERE / f"{p}.md").exists() or (HERE / f"{p}.rst").exists()]
-        source[0] = source[0].replace("OPTIONAL_USER_GUIDE_PAGES", "\n".join(found))
-
-
-def setup(app):  # type: ignore[no-untyped-def]
-    app.connect("source-read", _optional_pages)
-
 # ---------------------------------------------------------------------------------------------- gallery
 # the scraper is named by its import path (a function object here would make the configuration
 # unpicklable, which Sphinx warns about)

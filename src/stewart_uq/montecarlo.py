@@ -108,20 +108,29 @@ class MonteCarloConfig:
         if not speeds or not all(math.isfinite(s) and s > 0 for s in speeds):
             raise ValueError(f"speeds = {self.speeds!r} must be positive finite numbers")
         object.__setattr__(self, "speeds", speeds)
-        if int(self.n_samples) < 2:
-            raise ValueError(f"n_samples = {self.n_samples!r} is outside the allowed range [2, inf)")
-        object.__setattr__(self, "n_samples", int(self.n_samples))
-        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+        for name, low in (("n_samples", 2), ("seed", 0), ("series_speed", None), ("n_paths", 0), ("chunk_size", 1)):
+            _check_int(name, getattr(self, name), low)
         if not -len(speeds) <= self.series_speed < len(speeds):
             raise ValueError(f"series_speed = {self.series_speed!r} is outside the allowed range "
                              f"[{-len(speeds)}, {len(speeds) - 1}]")
-        if int(self.chunk_size) < 1:
-            raise ValueError(f"chunk_size = {self.chunk_size!r} is outside the allowed range [1, inf)")
-        if int(self.n_paths) < 0:
-            raise ValueError(f"n_paths = {self.n_paths!r} is outside the allowed range [0, inf)")
+        if not isinstance(self.keep_series, (bool, np.bool_)):
+            raise ValueError(f"keep_series = {self.keep_series!r} must be True or False")
         if self.sampling not in ("lhs", "random", "sobol"):
             raise ValueError(f"sampling = {self.sampling!r} is not one of 'lhs', 'random', 'sobol'")
+        for name in self.outputs:
+            if name not in OUTPUTS:
+                raise ValueError(f"outputs: {name!r} is not one of {', '.join(OUTPUTS)}")
+
+    def memory_estimate(self) -> int:
+        """Bytes the study keeps in memory (design, outputs, series) [B], whatever the chunking."""
+        k, n, nspd = self.uncertainty.k, self.n_samples, len(self.speeds)
+        n_t = math.ceil(self.trajectory_end(self.speeds[self.series_index]) / self.simulation.output_dt) + 1
+        series = 2 * n * n_t * 6 * 8 if self.keep_series else 4 * n_t * 6 * 8
+        return 8 * n * (2 * k + 1) + 8 * nspd * n * (len(OUTPUTS) + 1) + series + 8 * self.n_paths * n_t * 3
+
+    def trajectory_end(self, speed: float) -> float:
+        """End of the simulated window at ``speed`` [s]."""
+        return float(self.trajectory.at_speed(speed, self.uncertainty.base).t_end)
 
     @property
     def series_index(self) -> int:
@@ -175,6 +184,24 @@ class MonteCarloConfig:
         }
         kw.update(changes)
         return cls(**kw)
+
+
+def _check_int(name: str, value: Any, low: int | None) -> None:
+    """An integer (not a bool, not a float with an integral value) of at least ``low``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} = {value!r} must be an integer" + (f" >= {low}" if low is not None else ""))
+    if low is not None and value < low:
+        raise ValueError(f"{name} = {value!r} is outside the allowed range [{low}, inf)")
+
+
+def check_study_memory(what: str, nbytes: float) -> None:
+    """Refuse a study whose arrays would not fit in memory, with the estimate, before any work."""
+    from .simulate import _memory_limit
+
+    limit = _memory_limit()
+    if nbytes > limit:
+        raise ValueError(f"{what}: the study needs about {nbytes / 2**30:.3g} GiB in memory, above the limit of "
+                         f"{limit / 2**30:.3g} GiB; use fewer samples (or no keep_series)")
 
 
 # ----------------------------------------------------------------------------- one chunk
@@ -421,6 +448,7 @@ def monte_carlo(
     MonteCarloResult
     """
     cfg = MonteCarloConfig() if config is None else config
+    check_study_memory("monte_carlo", cfg.memory_estimate())
     nominal = cfg.controller_model if controller_model is None else controller_model
     smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")  # type: ignore[arg-type]
     ranges = chunk_ranges(cfg.n_samples, cfg.chunk_size)
@@ -767,7 +795,7 @@ def convergence_study(
     if not (0 < tol < 1):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
     spd = cfg.speeds[cfg.series_index] if speed is None else float(speed)
-    sub = cfg.replace(speeds=(spd,), n_samples=int(n_max), series_speed=0, keep_series=False, n_paths=0)
+    sub = cfg.replace(speeds=(spd,), n_samples=n_max, series_speed=0, keep_series=False, n_paths=0)
     res = monte_carlo(sub, controller_model=controller_model, executor=executor, out=out, overwrite=overwrite,
                       progress=progress)
     y = np.asarray(res.dataset["rmse"].values[0])

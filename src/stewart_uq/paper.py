@@ -9,7 +9,8 @@ constants are only the *defaults* of :class:`~stewart_uq.params.RobotParameters`
 specification (:mod:`stewart_uq.study`).  See ``docs/paper.md`` for what the paper is and which of its results
 the reproduction compares with.
 
-This module imports nothing of the package, so that every layer may use it.
+This module imports nothing of the package, so that every layer may use it.  (The rotation speeds matched to the
+circle's are computed by :func:`stewart_uq.trajectory.matched_rotation_speed`.)
 """
 
 from __future__ import annotations
@@ -79,31 +80,3 @@ FORCE_CLAIM_TIME = 0.47
 FORCE_CLAIM_PCT = 31.0
 #: Peak speed of the circle in a single ``stewart-uq simulate`` [m/s] (the middle of the sweep).
 SIMULATE_CIRCLE_SPEED = 0.6
-
-
-def matched_rotation_speed(circle_speed: float, *, radius: float, amplitude: float) -> float:
-    """wmax [rad/s] of the rotation with the same duration T as the circle at ``circle_speed`` [m/s].
-
-    The paper compares the circle and the rotation at the same joint-space speeds; with the project's
-    rotation amplitude the peak leg speeds are equal when the durations are (``docs/conventions.md``).
-
-    Parameters
-    ----------
-    circle_speed : float
-        Peak speed Vmax of the circle [m/s].
-    radius : float
-        Circle radius [m].
-    amplitude : float
-        Rotation amplitude [rad].
-
-    Returns
-    -------
-    float
-        ``wmax = c(A) / T`` with ``T = 15 pi radius / (4 Vmax)`` [rad/s].
-    """
-    from .trajectory import Circle, Rotation
-
-    T = Circle(vmax=circle_speed, radius=radius).duration
-    wmax = Rotation(duration=T, amplitude=amplitude).wmax
-    assert wmax is not None
-    return float(wmax)

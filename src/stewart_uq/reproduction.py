@@ -25,9 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import paper
 from .runner import write_netcdf_atomic
 from .study import ReproduceSpec, Study
+from .trajectory import matched_rotation_speed
 from .workflow import output_folder, save_figure, write_indices_csv
 
 __all__ = ["ReproduceResult", "reproduce"]
@@ -155,7 +155,7 @@ def reproduce(
     rotation = dataclasses.replace(study.trajectory, kind="rotation")
     cs = tuple(cfg.circle_speeds)
     rs = tuple(cfg.rotation_speeds) if cfg.rotation_speeds is not None else tuple(
-        paper.matched_rotation_speed(v, radius=circle.radius, amplitude=rotation.amplitude) for v in cs)
+        matched_rotation_speed(v, radius=circle.radius, amplitude=rotation.amplitude) for v in cs)
     # compile (first run, on two cores) or load the kernels before the executor's workers need them
     t0 = time.perf_counter()
     warm_up(progress=progress)

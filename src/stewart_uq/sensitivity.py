@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from . import _kernels as K
 from . import paper
-from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
+from .montecarlo import SCALAR_OUTPUTS, _check_int, _mc_chunk, _robot_dict, _study_attrs, check_study_memory
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
 from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
@@ -99,12 +99,8 @@ class SensitivityConfig:
             raise ValueError(f"scheme = {self.scheme!r} is not one of 'total', 'first-and-total'")
         if not (float(self.speed) > 0 and np.isfinite(self.speed)):
             raise ValueError(f"speed = {self.speed!r} is outside the allowed range (0, inf)")
-        if int(self.n) < 2:
-            raise ValueError(f"n = {self.n!r} is outside the allowed range [2, inf)")
-        if int(self.chunk_size) < 1:
-            raise ValueError(f"chunk_size = {self.chunk_size!r} is outside the allowed range [1, inf)")
-        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+        for name, low in (("n", 2), ("chunk_size", 1), ("seed", 0)):
+            _check_int(name, getattr(self, name), low)
         if isinstance(self.bootstrap, bool) or not isinstance(self.bootstrap, (int, np.integer)) \
                 or self.bootstrap < 1:
             raise ValueError(f"bootstrap = {self.bootstrap!r} must be an integer >= 1")
@@ -284,6 +280,7 @@ def robot_sensitivity(
     SensitivityResult
     """
     cfg = SensitivityConfig() if config is None else config
+    check_study_memory("robot_sensitivity", 8.0 * cfg.n_runs * (cfg.uncertainty.k + len(SCALAR_OUTPUTS) + 2))
     um = cfg.uncertainty
     nominal = cfg.controller_model if controller_model is None else controller_model
     design = sobol_design(um.k, cfg.n, scheme=cfg.scheme, sampling=cfg.sampling, seed=cfg.seed)

@@ -64,6 +64,7 @@ from .trajectory import (
     Rotation,
     Trajectory,
     TrajectoryWarning,
+    matched_rotation_speed,
 )
 from .uncertainty import _PARAM_KEYS, SAMPLING_METHODS, UncertainParameter, UncertaintyModel
 
@@ -665,7 +666,7 @@ class TrajectorySpec(_Table):
         if self.kind == "circle":
             return paper.CIRCLE_SPEEDS
         if self.kind == "rotation":
-            return tuple(paper.matched_rotation_speed(v, radius=DEFAULT_RADIUS, amplitude=self.amplitude)
+            return tuple(matched_rotation_speed(v, radius=DEFAULT_RADIUS, amplitude=self.amplitude)
                          for v in paper.CIRCLE_SPEEDS)
         return (self._recorded_speed(),)
 
@@ -674,7 +675,7 @@ class TrajectorySpec(_Table):
         if self.kind == "circle":
             return paper.SIMULATE_CIRCLE_SPEED
         if self.kind == "rotation":
-            return paper.matched_rotation_speed(paper.SIMULATE_CIRCLE_SPEED, radius=DEFAULT_RADIUS,
+            return matched_rotation_speed(paper.SIMULATE_CIRCLE_SPEED, radius=DEFAULT_RADIUS,
                                                 amplitude=self.amplitude)
         return self._recorded_speed()
 

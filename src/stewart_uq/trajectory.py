@@ -68,6 +68,7 @@ __all__ = [
     "euler_xyz_from_matrix",
     "euler_xyz_kinematics",
     "joint_reference",
+    "matched_rotation_speed",
     "quintic_time_law",
     "to_csv",
 ]
@@ -654,6 +655,33 @@ def _fd_derivatives(t: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArra
     d1 = -h2 / (h1 * (h1 + h2)) * y0 + (h2 - h1) / (h1 * h2) * y1 + h1 / (h2 * (h1 + h2)) * y2
     d2 = 2.0 * (y0 / (h1 * (h1 + h2)) - y1 / (h1 * h2) + y2 / (h2 * (h1 + h2)))
     return d1, d2
+
+
+def matched_rotation_speed(circle_speed: float, *, radius: float = DEFAULT_RADIUS,
+                           amplitude: float = DEFAULT_AMPLITUDE) -> float:
+    """wmax [rad/s] of the rotation with the same duration T as the circle at ``circle_speed`` [m/s].
+
+    The paper compares the circle and the rotation at the same joint-space speeds; with the default rotation
+    amplitude the peak leg speeds are equal when the durations are (``docs/conventions.md``).
+
+    Parameters
+    ----------
+    circle_speed : float
+        Peak speed Vmax of the circle [m/s].
+    radius : float
+        Circle radius [m].
+    amplitude : float
+        Rotation amplitude [rad].
+
+    Returns
+    -------
+    float
+        ``wmax = c(A) / T`` with ``T = 15 pi radius / (4 Vmax)`` [rad/s].
+    """
+    T = Circle(vmax=circle_speed, radius=radius).duration
+    wmax = Rotation(duration=T, amplitude=amplitude).wmax
+    assert wmax is not None
+    return float(wmax)
 
 
 class CsvTrajectory(Trajectory):
