@@ -199,37 +199,25 @@ def _progress(args: argparse.Namespace) -> bool:
     return not args.quiet
 
 
-def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from ..workflow import output_folder, run_montecarlo
+def _study_command(runner: str, summary: str | None = None) -> Any:
+    """A command that runs one study of :mod:`stewart_uq.workflow` into ``--out`` and prints its summary."""
 
-    study = study_from(args)
-    out = output_folder(args.out)
-    res = run_montecarlo(study, out, overwrite=args.overwrite, progress=_progress(args))
-    print(res.summary())
-    print(f"wrote {out}")
-    return 0
+    def command(args: argparse.Namespace) -> int:
+        from .. import workflow
 
+        study = study_from(args)
+        out = workflow.output_folder(args.out)
+        res = getattr(workflow, runner)(study, out, overwrite=args.overwrite, progress=_progress(args))
+        print(getattr(workflow, summary)(res) if summary else res.summary())
+        print(f"wrote {out}")
+        return 0
 
-def _cmd_convergence(args: argparse.Namespace) -> int:
-    from ..workflow import output_folder, run_convergence
-
-    study = study_from(args)
-    out = output_folder(args.out)
-    res = run_convergence(study, out, overwrite=args.overwrite, progress=_progress(args))
-    print(res.summary())
-    print(f"wrote {out}")
-    return 0
+    return command
 
 
-def _cmd_sensitivity(args: argparse.Namespace) -> int:
-    from ..workflow import output_folder, run_sensitivity, sensitivity_summary
-
-    study = study_from(args)
-    out = output_folder(args.out)
-    res = run_sensitivity(study, out, overwrite=args.overwrite, progress=_progress(args))
-    print(sensitivity_summary(res))
-    print(f"wrote {out}")
-    return 0
+_cmd_montecarlo = _study_command("run_montecarlo")
+_cmd_convergence = _study_command("run_convergence")
+_cmd_sensitivity = _study_command("run_sensitivity", "sensitivity_summary")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
