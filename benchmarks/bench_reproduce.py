@@ -48,8 +48,7 @@ def scipy_baseline_rate(n_runs: int = 2) -> float:
     """Simulated seconds per wall second of the per-sample SciPy loop (circle at 1 m/s, Table 2 samples)."""
     import stewart_uq as su
 
-NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
-
+    NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
     traj = su.Circle(vmax=1.0)
     plants = su.sample(su.UncertaintyModel.paper(), n_runs, seed=1).params
     su.simulate(traj, plants[0:1], controller_model=NOMINAL, method="scipy", t_end=0.01)  # compile

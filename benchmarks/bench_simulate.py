@@ -46,8 +46,6 @@ t4 = time.perf_counter()
 print(t1 - t0, t3 - t2, t4 - t3)
 """
 
-NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
-
 
 def compile_times() -> tuple[list[float], list[float]]:
     """(import, first batch simulate, first single simulate) seconds: cold cache, then warm."""
@@ -74,6 +72,8 @@ def main() -> None:
 
     import stewart_uq as su
     from stewart_uq.trajectory import Circle
+
+    NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
 
     print(f"load average (1, 5, 15 min) at start: {os.getloadavg()}")
     traj = Circle(vmax=0.6)

@@ -18,7 +18,7 @@ print("home leg length [m]:", round(float(su.home_leg_length(robot)), 5))
 print("static actuator forces at home [N]:", np.round(su.inverse_dynamics(robot, p, R, z, z, z, z), 4))
 
 # %%
-# The closed loop.  ``simulate`` returns a :class:`~stewart_uq.simulate.SimulationResult`; its ``plot``
+# The closed loop.  ``simulate`` returns a :class:`~stewart_uq.simulation.SimulationResult`; its ``plot``
 # returns a matplotlib figure (never shown, the backend is left alone).
 
 heavy = robot.replace(mp=1.02 * robot.platform_cylinder_mass())

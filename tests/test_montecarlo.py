@@ -1,6 +1,6 @@
 """Monte Carlo study (issue 4): assembly, statistics, failures, NetCDF round trip, convergence.
 
-References are independent computations: direct calls of :func:`stewart_uq.simulate`
+References are independent computations: direct calls of :func:`stewart_uq.simulation`
 on the same samples, and numpy statistics over the kept time series.
 """
 
@@ -30,7 +30,7 @@ def small_result() -> MonteCarloResult:
 
 def test_rmse_matches_direct_simulation(small_result: MonteCarloResult) -> None:
     # The chunked study must give the same RMSE as one direct batched simulation of the same
-    # LHS samples (reference: stewart_uq.simulate on sample(..., seed=3)).
+    # LHS samples (reference: stewart_uq.simulation on sample(..., seed=3)).
     smp = sample(SMALL.uncertainty, SMALL.n_samples, seed=SMALL.seed)
     for k, speed in enumerate(SMALL.speeds):
         direct = simulate(SMALL.trajectory.at_speed(speed), smp)

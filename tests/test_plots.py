@@ -21,8 +21,8 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from stewart_uq import plots  # noqa: E402
 from stewart_uq.montecarlo import ConvergenceResult, MonteCarloResult  # noqa: E402
-from stewart_uq.simulate import SimulationResult  # noqa: E402
-from stewart_uq.sobol import analyze, index_convergence, sobol_design  # noqa: E402
+from stewart_uq.simulation import SimulationResult  # noqa: E402
+from stewart_uq.sobol_indices import analyze, index_convergence, sobol_design  # noqa: E402
 from stewart_uq.trajectory import Circle, Rotation  # noqa: E402
 
 RNG = np.random.default_rng(0)

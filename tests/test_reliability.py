@@ -41,11 +41,17 @@ from stewart_uq.runner import (
     make_executor,
     run_tasks,
 )
-from stewart_uq.sobol import MIN_BOOTSTRAP_ROWS, DegenerateBootstrapWarning, analyze, sobol, sobol_design
+from stewart_uq.sobol_indices import (
+    MIN_BOOTSTRAP_ROWS,
+    DegenerateBootstrapWarning,
+    analyze,
+    sobol,
+    sobol_design,
+)
 from stewart_uq.testing import ishigami, ishigami_distributions
 from stewart_uq.trajectory import Circle, Rotation
 
-simulate_module = importlib.import_module("stewart_uq.simulate")  # the package exports the function
+simulate_module = importlib.import_module("stewart_uq.simulation")  # the package exports the function
 NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
 PLANTS = su.sample(su.UncertaintyModel.paper(), 3, seed=1).params
 

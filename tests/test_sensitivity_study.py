@@ -7,7 +7,7 @@ import pytest
 
 from stewart_uq import UncertainParameter, UncertaintyModel
 from stewart_uq.sensitivity import SensitivityConfig, robot_sensitivity
-from stewart_uq.sobol import analyze, sobol_design
+from stewart_uq.sobol_indices import analyze, sobol_design
 
 UM = UncertaintyModel.paper().subset(["phi_p", "mp", "cs"])
 
@@ -18,7 +18,7 @@ def small() -> object:
 
 
 def test_design_size_and_indices_match_estimator(small) -> None:  # type: ignore[no-untyped-def]
-    # N = n (k + 1) runs (paper sec. 4); the indices equal stewart_uq.sobol.analyze on the same outputs
+    # N = n (k + 1) runs (paper sec. 4); the indices equal stewart_uq.sobol_indices.analyze on the same outputs
     # (reference: the general estimator, itself validated against SALib and Ishigami).
     assert small.outputs["rmse"].shape == (8 * (3 + 1),)
     design = sobol_design(3, 8, scheme="total", sampling="lhs", seed=1)
@@ -47,7 +47,7 @@ def test_first_and_total_scheme() -> None:
 
 def test_failed_runs_drop_rows_and_are_reported() -> None:
     # Invalid robots (negative cp from a 150 % dispersion) give NaN outputs; the estimator drops their
-    # pick-freeze rows and the result reports the count (policy of stewart_uq.sobol.analyze).
+    # pick-freeze rows and the result reports the count (policy of stewart_uq.sobol_indices.analyze).
     um = UncertaintyModel((UncertainParameter("cp", dispersion=1.5), UncertainParameter("mp", dispersion=0.02)))
     res = robot_sensitivity(SensitivityConfig(speed=1.0, n=10, uncertainty=um, bootstrap=50, seed=4))
     n_bad = int(np.count_nonzero(res.outputs["status"] != 0))

@@ -1,4 +1,4 @@
-"""Validation of the closed-loop simulator stewart_uq.simulate (PID computed torque, RK4).
+"""Validation of the closed-loop simulator stewart_uq.simulation (PID computed torque, RK4).
 
 References
 ----------

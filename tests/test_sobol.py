@@ -1,4 +1,4 @@
-"""Tests of the general Sobol' sensitivity estimator :mod:`stewart_uq.sobol`.
+"""Tests of the general Sobol' sensitivity estimator :mod:`stewart_uq.sobol_indices`.
 
 References used below:
 
@@ -22,7 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from stewart_uq.sobol import (
+from stewart_uq.sobol_indices import (
     SAMPLINGS,
     SCHEMES,
     FailedEvaluationWarning,

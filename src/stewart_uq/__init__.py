@@ -3,7 +3,7 @@
 The public API is re-exported here; the submodules hold the details, from the numerics up:
 :mod:`~stewart_uq.params`, :mod:`~stewart_uq.uncertainty`, :mod:`~stewart_uq.geometry`,
 :mod:`~stewart_uq.kinematics`, :mod:`~stewart_uq.dynamics`, :mod:`~stewart_uq.trajectory`,
-:mod:`~stewart_uq.simulate`, :mod:`~stewart_uq.outputs`, :mod:`~stewart_uq.sobol`, the study specification
+:mod:`~stewart_uq.simulation`, :mod:`~stewart_uq.outputs`, :mod:`~stewart_uq.sobol_indices`, the study specification
 :mod:`~stewart_uq.study`, the studies :mod:`~stewart_uq.montecarlo` and :mod:`~stewart_uq.sensitivity`,
 :mod:`~stewart_uq.workflow` (a study run into a folder), :mod:`~stewart_uq.reproduction` and
 :mod:`~stewart_uq.report`; the paper's numbers are in :mod:`~stewart_uq.paper`.
@@ -43,8 +43,16 @@ from .montecarlo import (
 from .params import Gains, ParameterError, RobotParameters
 from .reproduction import ReproduceResult, reproduce
 from .sensitivity import SensitivityConfig, SensitivityResult, robot_sensitivity
-from .simulate import DEFAULT_DT, SimulationResult, Status, simulate
-from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol, sobol_design
+from .simulation import DEFAULT_DT, SimulationResult, Status, simulate
+from .sobol_indices import (
+    SobolConvergence,
+    SobolDesign,
+    SobolResult,
+    analyze,
+    index_convergence,
+    sobol,
+    sobol_design,
+)
 from .study import (
     ControllerSpec,
     SimulationOptions,

@@ -33,7 +33,7 @@ from . import _kernels as K
 from .outputs import OUTPUTS, evaluate
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
-from .simulate import Status, simulate
+from .simulation import Status, simulate
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel, sample
 
@@ -196,7 +196,7 @@ def _check_int(name: str, value: Any, low: int | None) -> None:
 
 def check_study_memory(what: str, nbytes: float) -> None:
     """Refuse a study whose arrays would not fit in memory, with the estimate, before any work."""
-    from .simulate import _memory_limit
+    from .simulation import _memory_limit
 
     limit = _memory_limit()
     if nbytes > limit:

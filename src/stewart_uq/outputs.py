@@ -65,7 +65,7 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
 
 
 def evaluate(result: Any, names: Iterable[str] | None = None) -> dict[str, NDArray[np.float64]]:
-    """The outputs ``names`` (default all) of a batched :class:`~stewart_uq.simulate.SimulationResult`.
+    """The outputs ``names`` (default all) of a batched :class:`~stewart_uq.simulation.SimulationResult`.
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 A fixed-step integrator gives a wrong number without any sign of trouble
 when its step is too coarse for the fastest time scale of the problem.  Two
-time scales set the error of :func:`~stewart_uq.simulate.simulate`'s RK4
+time scales set the error of :func:`~stewart_uq.simulation.simulate`'s RK4
 driver, and both are known before any plant is integrated:
 
 * the **loop**: the fastest pole of the error dynamics

@@ -4,7 +4,7 @@
 uncertain parameters with closed-loop simulations at one speed and returns
 total-effect (and optionally first-order) Sobol indices with bootstrap
 intervals, plus their convergence on nested prefixes of the design.  The
-general estimator lives in :mod:`stewart_uq.sobol`; the chunked, checkpointed
+general estimator lives in :mod:`stewart_uq.sobol_indices`; the chunked, checkpointed
 execution in :mod:`stewart_uq.runner`.
 
 References
@@ -32,7 +32,14 @@ from . import paper
 from .montecarlo import SCALAR_OUTPUTS, _check_int, _mc_chunk, _robot_dict, _study_attrs, check_study_memory
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
-from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
+from .sobol_indices import (
+    SobolConvergence,
+    SobolDesign,
+    SobolResult,
+    analyze,
+    index_convergence,
+    sobol_design,
+)
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel
 
@@ -259,7 +266,7 @@ def robot_sensitivity(
     """Sobol indices of a scalar closed-loop output to the uncertain parameters.
 
     Failed runs (diverged, kinematics failure, invalid sample) give NaN
-    outputs; :func:`stewart_uq.sobol.analyze` then drops the whole
+    outputs; :func:`stewart_uq.sobol_indices.analyze` then drops the whole
     pick-freeze row of each (for every index) and reports the count.
 
     Parameters

@@ -52,7 +52,7 @@ import numpy as np
 from . import paper
 from .outputs import OUTPUTS
 from .params import FIELD_RANGES, Gains, ParameterError, RobotParameters, _check_field
-from .simulate import DEFAULT_DT
+from .simulation import DEFAULT_DT
 from .trajectory import (
     DEFAULT_AMPLITUDE,
     DEFAULT_RADIUS,
@@ -507,7 +507,7 @@ class ControllerSpec(_Table):
         return robot.replace(**dict(self.model)) if self.model else robot
 
     def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`~stewart_uq.simulate.simulate` (gains, feedforward, pose, period)."""
+        """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (gains, feedforward, pose, period)."""
         return {"gains": self.gains, "feedforward": self.feedforward, "controller_pose": self.pose,
                 "control_period": self.control_period}
 
@@ -732,7 +732,7 @@ class TrajectorySpec(_Table):
 # ============================================================================================== simulation
 @dataclass(frozen=True)
 class SimulationOptions(_Table):
-    """``[simulation]``: integrator settings of every closed-loop simulation (see :func:`~stewart_uq.simulate`)."""
+    """``[simulation]``: integrator settings of every closed-loop simulation (see :func:`~stewart_uq.simulation`)."""
 
     TABLE: ClassVar[str] = "simulation"
     dt: float = opt(DEFAULT_DT, unit="s", lo=0.0, lo_open=True, doc="RK4 step")
@@ -748,7 +748,7 @@ class SimulationOptions(_Table):
                             value=self.output_dt)
 
     def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`~stewart_uq.simulate.simulate` (dt, output_dt, divergence_threshold)."""
+        """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (dt, output_dt, divergence_threshold)."""
         return {"dt": self.dt, "output_dt": self.output_dt, "divergence_threshold": self.divergence_threshold}
 
 

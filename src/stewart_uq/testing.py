@@ -1,7 +1,7 @@
 """Analytic test functions with exactly known Sobol' indices.
 
 These functions are used to verify the general variance-based sensitivity
-estimator of :mod:`stewart_uq.sobol` independently of the robot model.  All
+estimator of :mod:`stewart_uq.sobol_indices` independently of the robot model.  All
 functions are vectorised over the leading axes of ``x``: an input of shape
 ``(..., k)`` gives an output of shape ``(...)``; typically ``x`` is an
 ``(N, k)`` array of ``N`` input samples.

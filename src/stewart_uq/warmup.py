@@ -93,7 +93,7 @@ def compile_group(name: str) -> None:
     """Compile (or load) one group of kernels: ``"fk"``, ``"dynamics"`` or ``"loop"``."""
     from .kinematics import forward_kinematics, home_pose, leg_lengths
     from .params import RobotParameters
-    from .simulate import DEFAULT_DT, _prepare, simulate
+    from .simulation import DEFAULT_DT, _prepare, simulate
     from .trajectory import Circle
 
     nominal = RobotParameters.paper()

@@ -28,7 +28,7 @@ from .montecarlo import (
 from .montecarlo import monte_carlo as _monte_carlo
 from .runner import make_executor, write_netcdf_atomic
 from .sensitivity import SensitivityConfig, SensitivityResult, robot_sensitivity
-from .simulate import SimulationResult
+from .simulation import SimulationResult
 from .study import Study
 from .uncertainty import sample
 
@@ -169,7 +169,7 @@ def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "n
     """
     from .params import RobotParameters
     from .plots import plot_simulation
-    from .simulate import simulate
+    from .simulation import simulate
 
     if fmt not in ("netcdf", "csv"):
         raise ValueError(f"--format {fmt!r} is not one of 'netcdf', 'csv'")

@@ -1185,7 +1185,7 @@ def analyze(
     Notes
     -----
     The estimators, the centring of the outputs and the bootstrap are
-    described in the module documentation (:mod:`stewart_uq.sobol`).
+    described in the module documentation (:mod:`stewart_uq.sobol_indices`).
     """
     if not isinstance(design, SobolDesign):
         raise TypeError(f"analyze: design must be a SobolDesign, got {type(design).__name__}")
