@@ -356,3 +356,22 @@ def test_dask_keys_are_unique_per_run_and_single_threaded() -> None:
             assert [int(r["n"][0]) for _, r in ex.run(_threads, _tasks(2))] == [1, 1]
         finally:
             ex.close()
+
+
+def test_cpu_count_respects_the_cgroup_quota(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # cgroup v2 "cpu.max" = quota period: 150000 / 100000 = 1.5 CPUs -> 2 workers at most; "max" = no quota;
+    # cgroup v1 cpu.cfs_quota_us / cpu.cfs_period_us = 100000 / 100000 = 1 CPU.  Reference: the kernel's
+    # documentation of the two interfaces.
+    from stewart_uq.runner import _cgroup_cpus
+
+    (tmp_path / "cpu.max").write_text("150000 100000\n")
+    assert _cgroup_cpus(str(tmp_path)) == 1.5
+    (tmp_path / "cpu.max").write_text("max 100000\n")
+    assert _cgroup_cpus(str(tmp_path)) is None
+    (tmp_path / "cpu.max").unlink()
+    (tmp_path / "cpu").mkdir()
+    (tmp_path / "cpu" / "cpu.cfs_quota_us").write_text("100000\n")
+    (tmp_path / "cpu" / "cpu.cfs_period_us").write_text("100000\n")
+    assert _cgroup_cpus(str(tmp_path)) == 1.0
+    (tmp_path / "cpu" / "cpu.cfs_quota_us").write_text("-1\n")
+    assert _cgroup_cpus(str(tmp_path)) is None

@@ -35,7 +35,9 @@ from __future__ import annotations
 
 import errno
 import hashlib
+import itertools
 import json
+import math
 import os
 import shutil
 import sys
@@ -424,22 +426,42 @@ class DaskExecutor:
         # of a live future with the same key, whatever the payload).  _call sets numba to one
         # thread in the thread that runs the task (client.run only reaches the worker's main thread).
         token = uuid.uuid4().hex
-        futures = {self.client.submit(_call, (fn, t.payload), key=f"stewart-uq-{t.key}-{token}", pure=False): t
-                   for t in tasks}
         from distributed import KilledWorker
 
-        for fut in as_completed(futures):
-            task = futures[fut]
+        # back-pressure, as the pool executors: at most a few tasks per worker in flight, the next one submitted
+        # as one finishes, so that a large study neither floods the scheduler nor holds every payload at once
+        pending = iter(tasks)
+        futures: dict[Any, Task] = {}
+        ac = as_completed()
+
+        def submit(n: int) -> None:
+            for task in itertools.islice(pending, n):
+                fut = self.client.submit(_call, (fn, task.payload), key=f"stewart-uq-{task.key}-{token}", pure=False)
+                futures[fut] = task
+                ac.add(fut)
+
+        submit(self.in_flight())
+        for fut in ac:
+            task = futures.pop(fut)
             try:
                 result = fut.result()
             except KilledWorker as exc:
-                lost = sorted(t.key for f, t in futures.items() if not f.done() or f is fut)
+                lost = sorted([task.key, *(t.key for t in futures.values())])
                 for f in futures:
                     f.cancel()
                 raise WorkerLost(f"Dask workers died computing chunk {task.key} ({exc}); chunk(s) lost: "
                                  f"{', '.join(lost)}", lost=lost) from exc
             fut.release()
+            submit(1)
             yield task, result
+
+    def in_flight(self) -> int:
+        """Tasks submitted at once: two per worker thread of the cluster (at least 2)."""
+        try:
+            threads = sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
+        except Exception:  # pragma: no cover - a scheduler that does not report its workers
+            threads = self.workers
+        return max(2, 2 * int(threads or self.workers))
 
     def close(self) -> None:
         self.client.close()
@@ -447,12 +469,34 @@ class DaskExecutor:
             self._cluster.close()
 
 
-def _available_cpus() -> int:
-    """CPUs this process may run on (its affinity mask where the platform has one)."""
+def _cgroup_cpus(root: str = "/sys/fs/cgroup") -> float | None:
+    """The CPU quota of this process's cgroup (v2 ``cpu.max`` or v1 ``cpu.cfs_quota_us``), or None."""
     try:
-        return max(1, len(os.sched_getaffinity(0)))
+        text = Path(root, "cpu.max").read_text().split()
+        if text and text[0] != "max":
+            return float(text[0]) / float(text[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        quota = float(Path(root, "cpu", "cpu.cfs_quota_us").read_text())
+        period = float(Path(root, "cpu", "cpu.cfs_period_us").read_text())
+        if quota > 0 and period > 0:
+            return quota / period
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def _available_cpus() -> int:
+    """CPUs this process may use: its affinity mask, capped by the cgroup CPU quota (containers)."""
+    try:
+        n = max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # macOS, Windows
-        return max(1, os.cpu_count() or 1)
+        n = max(1, os.cpu_count() or 1)
+    quota = _cgroup_cpus()
+    if quota is not None:
+        n = max(1, min(n, math.ceil(quota)))
+    return n
 
 
 def _check_workers(workers: int | None) -> int:
