@@ -35,6 +35,7 @@ from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
 from .simulation import Status, simulate
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
+from .trajectory import speed_text
 from .uncertainty import UncertaintyModel, sample
 
 __all__ = [
@@ -682,7 +683,7 @@ class ConvergenceResult:
     def summary(self) -> str:
         """One-paragraph summary (failures counted; no verdict on undefined statistics)."""
         n_total = int(self.n[-1]) if self.n.size else 0
-        head = f"convergence at {self.attrs.get('speed_name', 'speed')} = {self.speed:.4g}: "
+        head = f"convergence at {speed_text(str(self.attrs.get('speed_name', 'speed')), self.speed)}: "
         failed = ""
         if self.n_failed:
             kinds = self.attrs.get("failures", "")

@@ -84,8 +84,9 @@ def _speed_parts(attrs: dict[str, Any]) -> tuple[str, str]:
 
 def _speed_text(attrs: dict[str, Any], value: float) -> str:
     """``"Vmax = 1.2 m/s"``."""
-    name, unit = _speed_parts(attrs)
-    return f"{name} = {value:.3g} {unit if unit != '-' else ''}".rstrip()
+    from .trajectory import speed_text
+
+    return speed_text(str(attrs.get("speed_name", "speed")), value)
 
 
 def _magnification_text(mag: float) -> str:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__, paper
+from .trajectory import speed_text
 
 STRUCTURAL = ("rp", "phi_p", "rb", "phi_b", "s")
 FRICTION = ("cu", "cp", "cs")
@@ -345,7 +346,7 @@ def write_report(out: Path, cfg: Any, study: Any, results: dict[str, Any], figur
     for name, fig_no in (("circle", "8"), ("rotation", "9")):
         s = results[f"sens_{name}"]
         md += [f"## Sensitivity: {name} (the paper's Fig. {fig_no})", "",
-               f"{s.config.n_runs} runs at {s.config.trajectory.speed_name} = {s.config.speed:.4g}, "
+               f"{s.config.n_runs} runs at {speed_text(s.config.trajectory.speed_name, s.config.speed)}, "
                f"{s.attrs['n_failed_runs']} failed; output {s.config.output}.", "",
                *_indices_md(s, f"Total-effect indices of the RMSE ({name})"), *_index_notes(s)]
         for key, stem in (("sobol", "sobol"), ("sobol_conv", "sobol_convergence")):
@@ -498,7 +499,7 @@ def write_study_report(out: Path, study: Any, results: dict[str, Any], figures: 
         s = results["sensitivity"]
         c = s.config
         md += ["## Sensitivity", "",
-               f"{c.n_runs} runs at {c.trajectory.speed_name} = {c.speed:.4g}, {s.attrs['n_failed_runs']} failed; "
+               f"{c.n_runs} runs at {speed_text(c.trajectory.speed_name, c.speed)}, {s.attrs['n_failed_runs']} failed; "
                f"output {c.output}.", "",
                *_indices_md(s, f"Sobol indices of {c.output}"), *_index_notes(s),
                *fig(f"sobol_{kind}.png", *_CAPTIONS["sobol"]),

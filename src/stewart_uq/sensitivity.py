@@ -230,10 +230,10 @@ class SensitivityResult:
         return "\n".join(lines)
 
     def _where(self) -> str:
-        from .plots import _speed_text
+        from .trajectory import speed_text
 
         c = self.config
-        return f"{c.trajectory.kind} at {_speed_text({'speed_name': c.trajectory.speed_name}, c.speed)}"
+        return f"{c.trajectory.kind} at {speed_text(c.trajectory.speed_name, c.speed)}"
 
     def plot(self, ax: Any = None) -> Any:
         """Bar chart of the indices with intervals (Figs. 8 and 9)."""

@@ -38,6 +38,7 @@ import difflib
 import functools
 import math
 import os
+import re
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -70,6 +71,7 @@ __all__ = [
     "joint_reference",
     "matched_rotation_speed",
     "quintic_time_law",
+    "speed_text",
     "to_csv",
 ]
 
@@ -655,6 +657,13 @@ def _fd_derivatives(t: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArra
     d1 = -h2 / (h1 * (h1 + h2)) * y0 + (h2 - h1) / (h1 * h2) * y1 + h1 / (h2 * (h1 + h2)) * y2
     d2 = 2.0 * (y0 / (h1 * (h1 + h2)) - y1 / (h1 * h2) + y2 / (h2 * (h1 + h2)))
     return d1, d2
+
+
+def speed_text(speed_name: str, value: float) -> str:
+    """``"Vmax = 1.2 m/s"`` from a speed name ``"Vmax [m/s]"`` and a value (``"time scale = 2"`` for ``[-]``)."""
+    m = re.fullmatch(r"\s*(.*?)\s*\[(.*)\]\s*", str(speed_name))
+    name, unit = (m.group(1), m.group(2)) if m else (str(speed_name), "")
+    return f"{name} = {value:.4g} {unit if unit != '-' else ''}".rstrip()
 
 
 def matched_rotation_speed(circle_speed: float, *, radius: float = DEFAULT_RADIUS,

@@ -142,7 +142,9 @@ class SimulationRun:
         r, traj = self.result, self.result.trajectory
         rm = np.atleast_1d(r.rmse())
         st = r.status_names if isinstance(r.status_names, list) else [r.status_names]
-        lines = [f"{traj.name}: {self.speed_name} = {self.speed:.4g}, duration T = {traj.duration:.4g} s, "
+        from .trajectory import speed_text
+
+        lines = [f"{traj.name}: {speed_text(self.speed_name, self.speed)}, duration T = {traj.duration:.4g} s, "
                  f"dt = {r.stats['dt']:g} s"]
         lines += [f"  RMSE {lab} = {v:.4e} m ({s})" for lab, v, s in zip(self.labels, rm, st, strict=True)]
         return "\n".join(lines)
@@ -266,7 +268,9 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
 def sensitivity_summary(res: SensitivityResult) -> str:
     """The table of indices with its header line."""
     cfg = res.config
-    return (f"{cfg.trajectory.kind} at {cfg.trajectory.speed_name} = {cfg.speed:.4g}: {cfg.n_runs} runs "
+    from .trajectory import speed_text
+
+    return (f"{cfg.trajectory.kind} at {speed_text(cfg.trajectory.speed_name, cfg.speed)}: {cfg.n_runs} runs "
             f"({res.attrs['n_failed_runs']} failed), output {cfg.output}\n" + res.table())
 
 

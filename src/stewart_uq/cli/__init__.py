@@ -47,6 +47,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, TypeError, FileNotFoundError, CheckpointError) as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the output piped into a program that stopped reading (| head)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:  # a folder that is a file, not writable, a full disk, ...
         text = str(exc) if exc.strerror is None or exc.filename is None else f"{exc.filename}: {exc.strerror}"
         print(f"{name}: error: {text}", file=sys.stderr)
