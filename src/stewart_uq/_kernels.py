@@ -79,13 +79,15 @@ from .geometry import (
     PK_MP,
     PK_P,
 )
+from .status import Status
 
 # ----------------------------------------------------------------------------- status codes
-OK = 0
-NOT_CONVERGED = 1
-SINGULAR = 2
-DIVERGED = 3
-INVALID = 4
+# the integer values of stewart_uq.status.Status (compile-time constants of the kernels)
+OK = int(Status.OK)
+NOT_CONVERGED = int(Status.NOT_CONVERGED)
+SINGULAR = int(Status.SINGULAR)
+DIVERGED = int(Status.DIVERGED)
+INVALID = int(Status.INVALID)
 # the same as lane values (kernels return per-sample codes as floats)
 F_OK = 0.0
 F_NOT_CONVERGED = 1.0

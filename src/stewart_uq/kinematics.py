@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _kernels as K
 from ._batch import _ro, driver, flat_inputs
 from .params import RobotParameters
+from .status import Status
 
 __all__ = [
     "FKStatus",
@@ -45,14 +46,8 @@ _M33 = (3, 3)
 _V6 = (6,)
 
 
-class FKStatus:
-    """Status codes of :func:`forward_kinematics` (per sample)."""
-
-    OK = K.OK
-    NOT_CONVERGED = K.NOT_CONVERGED
-    SINGULAR = K.SINGULAR
-    INVALID = K.INVALID
-    names = {K.OK: "ok", K.NOT_CONVERGED: "not converged", K.SINGULAR: "singular", K.INVALID: "invalid input"}
+#: Status codes of :func:`forward_kinematics` (per sample): the package's one vocabulary, :class:`Status`.
+FKStatus = Status
 
 
 def home_pose(params: RobotParameters) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -29,11 +29,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import __version__, paper
-from . import _kernels as K
 from .outputs import OUTPUTS, evaluate
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
-from .simulation import Status, simulate
+from .simulation import simulate
+from .status import Status
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .trajectory import speed_text
 from .uncertainty import UncertaintyModel, sample
@@ -233,7 +233,7 @@ def _mc_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
     series = payload["series"]
     res = simulate(traj, plants, controller_model=payload["nominal"], record_pose=True,
                    **opts.simulate_kwargs(), **ctrl.simulate_kwargs())
-    status = np.where(valid, res.status, K.INVALID)
+    status = np.where(valid, res.status, Status.INVALID)
     res = dataclasses.replace(res, status=status)
     out = _chunk_outputs(res)
     if series:
@@ -270,7 +270,7 @@ class MonteCarloResult:
 
     def n_failed(self) -> NDArray[np.int64]:
         """Failed (diverged, kinematics failure, invalid) samples per speed."""
-        return np.asarray((self.dataset["status"] != K.OK).sum("sample").values)
+        return np.asarray((self.dataset["status"] != Status.OK).sum("sample").values)
 
     def rmse_envelope(self, percentiles: tuple[float, ...] = (5.0, 50.0, 95.0)) -> Any:
         """RMSE statistics against speed over the valid samples (failed ones excluded and counted).
@@ -540,7 +540,7 @@ class _Accumulator:
                 self.forces = np.full((self.cfg.n_samples, *shape), np.nan)
                 self.error = np.full((self.cfg.n_samples, *shape), np.nan)
         assert self.mean is not None and self.m2 is not None and self.fmin is not None and self.fmax is not None
-        ok = r["status"] == K.OK
+        ok = r["status"] == Status.OK
         for i in range(f.shape[0]):  # Welford, sample by sample, in sample order
             if not ok[i]:
                 continue
@@ -564,8 +564,7 @@ class _Accumulator:
                                                                 "long_name": OUTPUTS[name].description})
                                 for name, v in self.scal.items()}
         data["status"] = (("speed", "sample"), self.status,
-                          {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters, "
-                                      "5 time step does not resolve the motion"})
+                          {"meaning": Status.meaning()})
         data["values"] = (("sample", "parameter"), np.asarray(smp.values))
         data["unit"] = (("sample", "parameter"), np.asarray(smp.unit))
         coords: dict[str, Any] = {"speed": np.asarray(cfg.speeds), "sample": np.arange(cfg.n_samples),
@@ -812,8 +811,8 @@ def convergence_study(
     n_failed = int(np.count_nonzero(~np.isfinite(y)))
     attrs["n_failed"] = n_failed
     status = np.asarray(res.dataset["status"].values[0])
-    codes, counts = np.unique(status[status != K.OK], return_counts=True)
-    attrs["failures"] = ", ".join(f"{c} {Status.names.get(int(k), f'status {int(k)}')}"
+    codes, counts = np.unique(status[status != Status.OK], return_counts=True)
+    attrs["failures"] = ", ".join(f"{c} {Status.text(k)}"
                                   for k, c in zip(codes, counts, strict=True))
     return ConvergenceResult(
         n=np.arange(1, y.size + 1), mean=mean, std=std, rmse=y, tol=float(tol), n_mean=n_mean, n_std=n_std,

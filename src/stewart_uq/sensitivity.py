@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _kernels as K
 from . import paper
 from .montecarlo import SCALAR_OUTPUTS, _check_int, _mc_chunk, _robot_dict, _study_attrs, check_study_memory
 from .params import RobotParameters
@@ -40,6 +39,7 @@ from .sobol_indices import (
     index_convergence,
     sobol_design,
 )
+from .status import Status
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel
 
@@ -325,7 +325,7 @@ def robot_sensitivity(
         conv = index_convergence(design, y, names=um.names, bootstrap=min(cfg.bootstrap, 300),
                                  confidence=cfg.confidence, seed=cfg.seed)
     mc_like = _study_attrs_sens(cfg)
-    mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != K.OK)),
+    mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != Status.OK)),
                     "chunks_computed": stats.computed, "chunks_resumed": stats.resumed,
                     "wall_time": stats.wall_time, "executor": ex_name})
     return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like,

@@ -34,6 +34,7 @@ from .geometry import pack
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
 from .resolution import check_resolution, trajectory_motion_rate
+from .status import Status
 from .trajectory import Trajectory, check_workspace, joint_reference
 from .uncertainty import Samples
 
@@ -44,28 +45,7 @@ DEFAULT_DT = 1e-3
 
 
 #: Status code of a sample whose time step does not resolve the motion (not a kernel code).
-UNRESOLVED = 5
-
-
-class Status:
-    """Per-sample status codes of a :class:`SimulationResult`."""
-
-    OK = K.OK
-    KINEMATICS_FAILURE = K.NOT_CONVERGED
-    SINGULAR = K.SINGULAR
-    DIVERGED = K.DIVERGED
-    INVALID_PARAMETERS = K.INVALID
-    #: The RK4 step does not resolve the motion or the loop (:mod:`stewart_uq.resolution`): the
-    #: integration finished, but its numbers are not trusted (metrics NaN; series kept for inspection).
-    UNRESOLVED = UNRESOLVED
-    names = {
-        K.OK: "ok",
-        K.NOT_CONVERGED: "kinematics failure",
-        K.SINGULAR: "singular",
-        K.DIVERGED: "diverged",
-        K.INVALID: "invalid parameters",
-        UNRESOLVED: "time step does not resolve the motion",
-    }
+UNRESOLVED = int(Status.UNRESOLVED)
 
 
 def _drop(a: NDArray[Any] | None, single: bool) -> Any:
@@ -133,8 +113,8 @@ class SimulationResult:
     def status_names(self) -> list[str] | str:
         """Status as text."""
         if self.is_batch:
-            return [Status.names[int(s)] for s in self.status]
-        return Status.names[int(self.status)]
+            return [Status.text(s) for s in self.status]
+        return Status.text(self.status)
 
     @property
     def q(self) -> NDArray[np.float64]:
