@@ -9,7 +9,11 @@ normalising after each step keeps fourth order (the normalisation is a
 projection onto the manifold, an O(h^5) change per step).
 
 The controller (docs/conventions.md "Controller"):
-    w_c = qddot_d + KP (q_d - q) + KD (qdot_d - qdot) + KI z,   z' = q_d - q
+    w_c = qddot_d + KP (q_d - q_m) + KD (qdot_d - qdot) + KI z,   z' = q_d - q_m
+with the measured leg lengths ``q_m = q + dq - dq_hat`` (the plant's encoder
+zero offsets ``dq``, the model's believed offsets ``dq_hat``; both zero by
+default, and then ``q_m = q`` to the bit).  The recorded joint error is the
+true one, ``e = q_d - q``.
     f_c = J_hat^-1 [M_hat J_hat^-T (w_c - u_hat) + eta_hat]  (= A_hat w_c + h_hat)
 with the hatted terms from the nominal robot at the pose it estimates by
 forward kinematics of the measured leg lengths (nominal geometry,
@@ -36,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from . import _kernels as K
+from .geometry import PK_DQ
 from ._lanes import LANES, any_, lane, ld, like, mand, mnot, select, st
 
 # indices into the option vector ``opt``
@@ -76,9 +81,11 @@ W_XH = W_WC + 6  # xddot_hat = J_hat^-T (w_c - u_hat) (6)
 W_CACHE = W_XH + 6  # controller memory (N_CACHE, layout C_*)
 # outputs of a stage
 W_F = W_CACHE + N_CACHE  # actuator forces f (6), held between control instants
-W_ERR = W_F + 6  # joint error q_d - q (6)
+W_ERR = W_F + 6  # joint error q_d - q in the true leg lengths (6): the recorded error
+W_QM = W_ERR + 6  # leg lengths the controller measures, q + dq (plant) - dq (model) (6)
+W_EC = W_QM + 6  # joint error the controller sees, q_d - (q + dq - dq_hat) (6)
 # bookkeeping of a block: 1.0 while the sample runs, 0.0 once it has failed (or is padding)
-W_ALIVE = W_ERR + 6
+W_ALIVE = W_EC + 6
 W_SIZE = W_ALIVE + 1
 
 
@@ -103,7 +110,11 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     K.legs(pkp, 0, wk, oy, W_R, W_LEG)
     K.model_terms(pkp, 0, wk, W_R, oy + 7, oy + 10, W_LEG, W_M, W_ETA, W_U, W_LD)
     for i in range(6):
-        st(wk, W_ERR + i, ref_q[j, i] - ld(wk, W_LEG + K.LEG_L + i))
+        li = ld(wk, W_LEG + K.LEG_L + i)
+        st(wk, W_ERR + i, ref_q[j, i] - li)
+        # the encoder of leg i reads q_i + dq_i; the controller subtracts the offset its model believes in
+        st(wk, W_QM + i, li + ld(pkp, PK_DQ + i) - ld(pkc, PK_DQ + i))
+        st(wk, W_EC + i, ref_q[j, i] - ld(wk, W_QM + i))
     status = like(wk, K.F_OK)
 
     if use_ctrl:
@@ -125,7 +136,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
                 st(wk, W_PH + k, ld(wk, W_CACHE + C_P + k) + tau * ld(wk, W_CACHE + C_V + k))
                 st(wk, W_DPHI + k, tau * ld(wk, W_CACHE + C_W + k))
             K.rotate_left(wk, W_CACHE + C_R, W_DPHI, W_PH + 3)
-            fks, _, _ = K.fk_newton(pkc, 0, wk, W_LEG + K.LEG_L, W_PH, W_PH + 3, W_FK, opt[O_FK_TOL],
+            fks, _, _ = K.fk_newton(pkc, 0, wk, W_QM, W_PH, W_PH + 3, W_FK, opt[O_FK_TOL],
                                     int(opt[O_FK_ITERS]), alive)
             status = select(fks != K.F_OK, select(fks == K.F_NOT_CONVERGED, K.F_NOT_CONVERGED, K.F_SINGULAR),
                             status)
@@ -147,7 +158,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         ff = opt[O_FF]
         for i in range(6):
             # w_c - u_hat
-            st(wk, W_WC + i, (ff * ref_qdd[j, i] + kp * ld(wk, W_ERR + i) + kd * (ref_qd[j, i] - ld(wk, W_LD + i))
+            st(wk, W_WC + i, (ff * ref_qdd[j, i] + kp * ld(wk, W_EC + i) + kd * (ref_qd[j, i] - ld(wk, W_LD + i))
                               + ki * ld(wk, oy + 13 + i)) - ld(wk, W_UH + i))
         # xddot_hat = J_hat^-T (w_c - u_hat)
         K.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_XH)
@@ -175,7 +186,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     st(wk, ody + 6, 0.5 * (w2 * qw + w0 * qy - w1 * qx))
     for k in range(6):
         st(wk, ody + 7 + k, ld(wk, W_ACC + k))
-        st(wk, ody + 13 + k, ld(wk, W_ERR + k))
+        st(wk, ody + 13 + k, ld(wk, W_EC + k))
     return status
 
 
@@ -286,7 +297,7 @@ def simulate_lanes(  # type: ignore[no-untyped-def]
                         st(wk, W_K + 13 + i, 0.0)
                     if ctrl_now:
                         for i in range(6):
-                            st(wk, W_Y + 13 + i, ld(wk, W_Y + 13 + i) + zoh_every * h * ld(wk, W_ERR + i))
+                            st(wk, W_Y + 13 + i, ld(wk, W_Y + 13 + i) + zoh_every * h * ld(wk, W_EC + i))
             elif zoh:
                 for i in range(6):
                     st(wk, ok_s + 13 + i, 0.0)

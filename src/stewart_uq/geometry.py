@@ -24,6 +24,7 @@ from .params import RobotParameters
 
 __all__ = [
     "PACK_SIZE",
+    "PK_DQ",
     "InertialProperties",
     "attachment_angles",
     "base_points",
@@ -62,14 +63,26 @@ def _circle_points(radius: NDArray[np.float64] | float, phi: NDArray[np.float64]
     return np.stack([r * np.cos(ang), r * np.sin(ang), np.zeros_like(ang * r)], axis=-1)
 
 
+def _with_offsets(points: NDArray[np.float64], offsets: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    return points if offsets is None else points + offsets
+
+
 def base_points(params: RobotParameters) -> NDArray[np.float64]:
-    """Base attachment points ``b_i`` in {B} [m], shape ``(..., 6, 3)``."""
-    return _circle_points(params.rb, params.phi_b)
+    """Base joint centres ``b_i`` in {B} [m], shape ``(..., 6, 3)``.
+
+    The nominal points of eq. (1) on the circle of radius ``rb`` plus
+    ``params.base_offsets`` (the per-joint errors, zero by default).
+    """
+    return _with_offsets(_circle_points(params.rb, params.phi_b), params.base_offsets)
 
 
 def platform_points(params: RobotParameters) -> NDArray[np.float64]:
-    """Platform attachment points ``p_i`` in {P} [m], shape ``(..., 6, 3)``."""
-    return _circle_points(params.rp, params.phi_p)
+    """Platform joint centres ``p_i`` in {P} [m], shape ``(..., 6, 3)``.
+
+    The nominal points of eq. (1) on the circle of radius ``rp`` plus
+    ``params.platform_offsets`` (zero by default).
+    """
+    return _with_offsets(_circle_points(params.rp, params.phi_p), params.platform_offsets)
 
 
 def home_leg_length(params: RobotParameters) -> NDArray[np.float64] | float:
@@ -77,6 +90,10 @@ def home_leg_length(params: RobotParameters) -> NDArray[np.float64] | float:
 
     By the symmetry of eq. (1) all six legs have the same home length,
     ``l0^2 = z0^2 + rp^2 + rb^2 - 2 rp rb cos((phi_p - phi_b) / 2)``.
+    This is the *nominal* home length: the per-joint errors
+    (``base_offsets``, ``platform_offsets``) do not enter it, so the member
+    lengths, masses and inertias of a robot with joint errors are those of
+    its nominal design (docs/conventions.md).
     """
     l0 = np.sqrt(
         np.square(params.z0)
@@ -178,8 +195,9 @@ PK_MP = 36
 PK_IP = 37  # 3 values: principal platform inertia in {P}
 PK_M1, PK_C1, PK_I1, PK_M2, PK_C2, PK_I2 = 40, 41, 42, 43, 44, 45
 PK_CU, PK_CP, PK_CS, PK_G = 46, 47, 48, 49
-PK_L0 = 50
-PACK_SIZE = 52
+PK_L0 = 50  # home leg length; z0 at PK_L0 + 1
+PK_DQ = 52  # 6 values: encoder zero offsets dq_i (the sensor of leg i reads q_i + dq_i)
+PACK_SIZE = 58
 
 
 def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
@@ -233,4 +251,5 @@ def _pack(params: RobotParameters) -> NDArray[np.float64]:
     out[:, PK_G] = params.g
     out[:, PK_L0] = ip.l0
     out[:, PK_L0 + 1] = params.z0
+    out[:, PK_DQ : PK_DQ + 6] = 0.0 if params.dq is None else np.broadcast_to(params.dq, (rows, 6))
     return out

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import paper as _paper
 
-__all__ = ["FIELD_RANGES", "Gains", "ParameterError", "RobotParameters"]
+__all__ = ["FIELD_RANGES", "OFFSET_FIELDS", "Gains", "ParameterError", "RobotParameters"]
 
 
 class ParameterError(ValueError):
@@ -50,6 +50,34 @@ FIELD_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
     "g": (0.0, math.inf, False, True, "m/s^2"),
     "mp": (0.0, math.inf, True, True, "kg"),
 }
+
+
+#: The per-joint error fields: name -> (shape for one robot, unit).  ``None`` means zeros.
+OFFSET_FIELDS: dict[str, tuple[tuple[int, ...], str]] = {
+    "base_offsets": ((6, 3), "m"),
+    "platform_offsets": ((6, 3), "m"),
+    "dq": ((6,), "m"),
+}
+
+
+def _check_offsets(name: str, value: Any) -> NDArray[np.float64] | None:
+    """Convert a per-joint error field to a read-only float array of shape ``S`` or ``(n, *S)``."""
+    if value is None:
+        return None
+    shape, _ = OFFSET_FIELDS[name]
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"RobotParameters.{name} = {value!r} is not an array of numbers") from None
+    if arr.shape != shape and not (arr.ndim == len(shape) + 1 and arr.shape[1:] == shape):
+        raise ParameterError(
+            f"RobotParameters.{name}: expected an array of shape {shape} (one robot) or (n, {', '.join(map(str, shape))})"
+            f" (a batch), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"RobotParameters.{name}: every value must be finite, got {arr[~np.isfinite(arr)][0]!r}")
+    arr.setflags(write=False)
+    return arr
 
 
 def _range_text(name: str) -> str:
@@ -143,6 +171,9 @@ class RobotParameters:
     z0: Any = _paper.ROBOT["z0"]
     g: Any = _paper.ROBOT["g"]
     mp: Any = None
+    base_offsets: Any = None
+    platform_offsets: Any = None
+    dq: Any = None
     _n: int | None = field(default=None, init=False, repr=False)
     _pack_cache: Any = field(default=None, init=False, repr=False)
 
@@ -152,6 +183,12 @@ class RobotParameters:
             if f.name.startswith("_"):
                 continue
             value = getattr(self, f.name)
+            if f.name in OFFSET_FIELDS:
+                off = _check_offsets(f.name, value)
+                object.__setattr__(self, f.name, off)
+                if off is not None and off.ndim > len(OFFSET_FIELDS[f.name][0]):
+                    sizes[f.name] = off.shape[0]
+                continue
             if f.name == "mp" and value is None:
                 continue
             checked = _check_field(f.name, value)
@@ -211,7 +248,10 @@ class RobotParameters:
         out: dict[str, Any] = {}
         for name in self.field_names():
             value = getattr(self, name)
-            out[name] = value[index] if isinstance(value, np.ndarray) else value
+            if name in OFFSET_FIELDS and value is not None and value.ndim == len(OFFSET_FIELDS[name][0]):
+                out[name] = value  # shared by the batch
+            else:
+                out[name] = value[index] if isinstance(value, np.ndarray) else value
         return RobotParameters(**out)
 
     def sample(self, i: int) -> RobotParameters:
@@ -220,8 +260,18 @@ class RobotParameters:
 
     @staticmethod
     def field_names() -> tuple[str, ...]:
-        """Names of the public fields, in order."""
+        """Names of the public fields, in order (the scalar fields, then the per-joint error fields)."""
         return tuple(f.name for f in dataclasses.fields(RobotParameters) if not f.name.startswith("_"))
+
+    @staticmethod
+    def scalar_field_names() -> tuple[str, ...]:
+        """Names of the fields that are a number per robot (those of ``FIELD_RANGES``), in order."""
+        return tuple(n for n in RobotParameters.field_names() if n not in OFFSET_FIELDS)
+
+    @property
+    def has_joint_errors(self) -> bool:
+        """Whether any per-joint error field (``base_offsets``, ``platform_offsets``, ``dq``) is given."""
+        return any(getattr(self, n) is not None for n in OFFSET_FIELDS)
 
     def as_dict(self) -> dict[str, Any]:
         """The public fields as a plain dict (arrays are kept)."""
@@ -235,6 +285,8 @@ class RobotParameters:
         for name, value in self.as_dict().items():
             if value is None:
                 out[name] = None
+            elif name in OFFSET_FIELDS:
+                out[name] = np.broadcast_to(value, (n, *OFFSET_FIELDS[name][0])).copy()
             else:
                 out[name] = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
         return RobotParameters(**out)
@@ -251,6 +303,12 @@ class RobotParameters:
         out: dict[str, Any] = {}
         for name in names:
             vals = [getattr(it, name) for it in items]
+            if name in OFFSET_FIELDS:
+                shape = OFFSET_FIELDS[name][0]
+                out[name] = None if all(v is None for v in vals) else np.concatenate(
+                    [np.broadcast_to(np.zeros(shape) if v is None else v, (it.batch_size or 1, *shape))
+                     for v, it in zip(vals, items, strict=True)])
+                continue
             if vals[0] is None:
                 out[name] = None
                 continue
@@ -267,6 +325,13 @@ class RobotParameters:
             return NotImplemented
         for name in self.field_names():
             a, b = getattr(self, name), getattr(other, name)
+            if name in OFFSET_FIELDS:
+                # None means zeros
+                za = np.zeros(OFFSET_FIELDS[name][0]) if a is None else a
+                zb = np.zeros(OFFSET_FIELDS[name][0]) if b is None else b
+                if za.shape != zb.shape or not np.array_equal(za, zb):
+                    return False
+                continue
             if (a is None) != (b is None):
                 return False
             if a is not None and not np.array_equal(np.asarray(a), np.asarray(b)):

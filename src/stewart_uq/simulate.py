@@ -79,7 +79,10 @@ class SimulationResult:
     q_desired : ndarray (n_t, 6)
         Desired leg lengths from the nominal inverse kinematics [m].
     error : ndarray ([n,] n_t, 6)
-        Joint errors ``q_d - q`` [m].
+        Joint errors ``q_d - q`` [m] in the *true* leg lengths ``q``: with encoder
+        zero offsets ``dq`` the controller sees ``q_d - (q + dq)`` instead, and
+        drives that to zero, so a constant ``dq_i`` leaves ``e_i -> +dq_i``
+        (every RMSE and peak output measures this true error).
     forces : ndarray ([n,] n_t, 6)
         Commanded actuator forces [N].
     position : ndarray ([n,] n_t, 3) or None
@@ -485,9 +488,12 @@ def simulate(
     ref_q, ref_qd, ref_qdd = prep.ref_q, prep.ref_qd, prep.ref_qdd
     ctrl_p0, ctrl_R0 = prep.ctrl_p0, prep.ctrl_R0
 
-    # initial plant state: at rest with its own leg lengths equal to q_d(0)
-    fk = forward_kinematics(plant, np.broadcast_to(ref_q[0], (n, 6)) if not single else ref_q[0],
-                            (ctrl_p0, ctrl_R0), tol=1e-13)
+    # initial plant state: at rest with its measured leg lengths equal to q_d(0) (the true lengths
+    # q_d(0) - dq + dq_hat: a homed robot, no start-up transient from encoder offsets)
+    q0 = np.broadcast_to(ref_q[0], (n, 6)) if not single else ref_q[0]
+    if plant.dq is not None or ctrl.dq is not None:
+        q0 = q0 - (0.0 if plant.dq is None else plant.dq) + (0.0 if ctrl.dq is None else ctrl.dq)
+    fk = forward_kinematics(plant, q0, (ctrl_p0, ctrl_R0), tol=1e-13)
     pos0 = np.asarray(fk.p, dtype=float).reshape(n, 3)
     R0 = np.asarray(fk.R, dtype=float).reshape(n, 3, 3)
     status = np.where(np.asarray(fk.status).reshape(n) == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64)
