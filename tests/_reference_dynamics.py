@@ -143,6 +143,11 @@ class RefRobot:
         z0 = float(prm.z0)
         # home leg length: the distance B_1 -> P_1 at p = [0, 0, z0], R = I (all six are equal)
         l0 = float(np.linalg.norm(np.array([0.0, 0.0, z0]) + pp[0] - b[0]))
+        # per-joint errors move the joint centres only; the members keep the nominal home length l0
+        if getattr(prm, "base_offsets", None) is not None:
+            b = b + np.asarray(prm.base_offsets, dtype=float)
+        if getattr(prm, "platform_offsets", None) is not None:
+            pp = pp + np.asarray(prm.platform_offsets, dtype=float)
         m_cyl = float(prm.rho_p) * math.pi * rp**2 * hp
         mp = m_cyl if prm.mp is None else float(prm.mp)
         # solid cylinder (axis z): Ixx = Iyy = m (3 r^2 + h^2) / 12, Izz = m r^2 / 2
