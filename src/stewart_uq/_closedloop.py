@@ -40,8 +40,8 @@ import numpy as np
 from numba import njit
 
 from . import _kernels as K
-from .geometry import PK_DQ
 from ._lanes import LANES, any_, lane, ld, like, mand, mnot, select, st
+from .geometry import PK_DQ
 
 # indices into the option vector ``opt``
 O_KP, O_KD, O_KI, O_FF, O_TRUE_POSE, O_FK_TOL, O_FK_ITERS, O_ERR_MAX = range(8)
