@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import paper as _paper
 
-__all__ = ["FIELD_RANGES", "OFFSET_FIELDS", "Gains", "ParameterError", "RobotParameters"]
+__all__ = ["FIELD_RANGES", "JOINT_ERRORS", "OFFSET_FIELDS", "Gains", "ParameterError", "RobotParameters"]
 
 
 class ParameterError(ValueError):
@@ -57,6 +57,16 @@ OFFSET_FIELDS: dict[str, tuple[tuple[int, ...], str]] = {
     "base_offsets": ((6, 3), "m"),
     "platform_offsets": ((6, 3), "m"),
     "dq": ((6,), "m"),
+}
+
+
+#: Scalar names of the per-joint errors, in order: ``b1_x`` .. ``b6_z`` (base joint centres, {B}),
+#: ``p1_x`` .. ``p6_z`` (platform joint centres, {P}) and ``dq1`` .. ``dq6`` (encoder zero offsets), each
+#: mapped to its field and index: ``"b2_z" -> ("base_offsets", (1, 2))``.  All in metres, nominal zero.
+JOINT_ERRORS: dict[str, tuple[str, tuple[int, ...]]] = {
+    **{f"b{i + 1}_{ax}": ("base_offsets", (i, a)) for i in range(6) for a, ax in enumerate("xyz")},
+    **{f"p{i + 1}_{ax}": ("platform_offsets", (i, a)) for i in range(6) for a, ax in enumerate("xyz")},
+    **{f"dq{i + 1}": ("dq", (i,)) for i in range(6)},
 }
 
 
@@ -272,6 +282,20 @@ class RobotParameters:
     def has_joint_errors(self) -> bool:
         """Whether any per-joint error field (``base_offsets``, ``platform_offsets``, ``dq``) is given."""
         return any(getattr(self, n) is not None for n in OFFSET_FIELDS)
+
+    def joint_error(self, name: str) -> float | NDArray[np.float64]:
+        """The value of one per-joint error by its scalar name (``"b2_z"``, ``"dq4"``, :data:`JOINT_ERRORS`) [m].
+
+        A float for a single robot (or errors shared by a batch), an array ``(n,)`` for a batch.
+        """
+        if name not in JOINT_ERRORS:
+            raise KeyError(f"{name!r} is not a joint-error name (b1_x .. b6_z, p1_x .. p6_z, dq1 .. dq6)")
+        fname, idx = JOINT_ERRORS[name]
+        arr = getattr(self, fname)
+        if arr is None:
+            return 0.0
+        nd = len(OFFSET_FIELDS[fname][0])
+        return float(arr[idx]) if arr.ndim == nd else np.array(arr[(slice(None), *idx)])
 
     def as_dict(self) -> dict[str, Any]:
         """The public fields as a plain dict (arrays are kept)."""

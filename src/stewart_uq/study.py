@@ -14,7 +14,8 @@ work starts, and :meth:`Study.to_toml` writes back a file that :func:`load_study
     [plant]              # for `simulate`: the true robot = [robot] with these fields changed
     [trajectory]         # TrajectorySpec: kind = "circle" | "rotation" | "csv" and its geometry / file
     [simulation]         # SimulationOptions: dt, output_dt, divergence_threshold
-    [uncertainty.parameters]  # any RobotParameters field: {dispersion | std | low, high, distribution, mean}
+    [uncertainty.parameters]  # any RobotParameters field: {dispersion | std | low, high, distribution, mean};
+                              #   joint errors b1_x .. p6_z, dq1 .. dq6 and shorthands "b*_xyz", "dq*"
     [outputs]            # OutputsSpec: names of the scalar outputs reported
     [simulate]           # SimulateSpec: speed and seed of `stewart-uq simulate`
     [montecarlo]         # MonteCarloSpec: speeds, samples, seed, sampling, ...
@@ -65,7 +66,13 @@ from .trajectory import (
     Trajectory,
     TrajectoryWarning,
 )
-from .uncertainty import _PARAM_KEYS, SAMPLING_METHODS, UncertainParameter, UncertaintyModel
+from .uncertainty import (
+    _PARAM_KEYS,
+    SAMPLING_METHODS,
+    UncertainParameter,
+    UncertaintyModel,
+    expand_parameter_table,
+)
 
 __all__ = [
     "ControllerSpec",
@@ -386,7 +393,7 @@ def robot_changes(table: str, data: Mapping[str, Any]) -> dict[str, float]:
     SpecError
         Unknown field (with a suggestion), a value that is not a number, or out of range.
     """
-    names = RobotParameters.field_names()
+    names = RobotParameters.scalar_field_names()
     deg = {"phi_p_deg": "phi_p", "phi_b_deg": "phi_b"}
     check_keys(table, data, [*names, *deg])
     out: dict[str, float] = {}
@@ -917,7 +924,14 @@ def _uncertainty_from_table(data: Mapping[str, Any], robot: RobotParameters) -> 
         raise SpecError("needs a [uncertainty.parameters] table (name = { dispersion = ... })",
                         table="uncertainty", has_value=False)
     table = data["parameters"]
-    check_keys("uncertainty.parameters", table, list(FIELD_RANGES))
+    if not isinstance(table, Mapping):
+        raise SpecError("must be a table {name = { std = ... }}", table="uncertainty", key="parameters",
+                        value=table)
+    try:
+        # patterns of joint errors (b*_xyz, p135_z, dq*) expand to one entry per name
+        table = expand_parameter_table(table, "[uncertainty.parameters]")
+    except ValueError as exc:
+        raise SpecError(str(exc).split(": ", 1)[-1], table="uncertainty.parameters", has_value=False) from None
     if not table:
         raise SpecError("is empty: name at least one uncertain parameter", table="uncertainty.parameters",
                         has_value=False)
@@ -1290,7 +1304,7 @@ def _robot_rows() -> list[tuple[str, str, str, str]]:
         "mp": "platform mass (default: the platform cylinder, rho_p pi rp^2 hp)",
     }  # fmt: skip
     rows = []
-    for name in RobotParameters.field_names():
+    for name in RobotParameters.scalar_field_names():
         default = paper.ROBOT.get(name)
         rows.append((name, "cylinder" if default is None else _toml_value(default), FIELD_RANGES[name][4],
                      docs[name]))
@@ -1313,7 +1327,14 @@ _TABLE_DOCS: list[tuple[str, str, Any]] = [
                                "mp = { dispersion = 0.02 }: dispersion [-] (eq. 8, relative) or std [field unit] "
                                "or low/high [field unit]; distribution = normal | uniform | truncnormal | "
                                "lognormal; mean [field unit] (default: [robot]); truncation [-] (truncnormal, "
-                               "default 3).  Default: the paper's Table 2.", None),
+                               "default 3).  Default: the paper's Table 2.  Per-joint errors [m]: b1_x .. b6_z "
+                               "(base joint centres, in {B}), p1_x .. p6_z (platform joint centres, in {P}), "
+                               "dq1 .. dq6 (encoder zero offsets), with std or low/high only (a relative "
+                               "dispersion is refused around zero).  Shorthand keys name several at once: "
+                               "\"b*_xyz\" (every base joint, every axis; \"b*\" is the same), \"p135_z\" "
+                               "(legs 1, 3, 5, axis z), \"dq*\" (every encoder), e.g. "
+                               "\"b*_xyz\" = { std = 1e-4 }; a plain name (b1_z) overrides a shorthand that "
+                               "covers it, two shorthands covering one name are an error.", None),
     ("outputs", "Scalar outputs reported.", OutputsSpec),
     ("simulate", "`stewart-uq simulate`.", SimulateSpec),
     ("montecarlo", "Monte Carlo speed sweep.", MonteCarloSpec),

@@ -36,6 +36,7 @@ import difflib
 import inspect
 import math
 import numbers
+import re
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -47,7 +48,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from . import paper as _paper
-from .params import FIELD_RANGES, ParameterError, RobotParameters
+from .params import FIELD_RANGES, JOINT_ERRORS, OFFSET_FIELDS, ParameterError, RobotParameters
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
@@ -59,6 +60,8 @@ __all__ = [
     "SupportsPPF",
     "UncertainParameter",
     "UncertaintyModel",
+    "expand_parameter_names",
+    "expand_parameter_table",
     "sample",
     "sample_unit",
 ]
@@ -79,7 +82,84 @@ OnInvalid = Literal["raise", "flag"]
 Seed = int | np.integer | np.random.Generator
 
 
+#: Allowed ranges of every uncertain-parameter name: the robot's scalar fields and the per-joint errors
+#: (unbounded, metres; see :data:`~stewart_uq.params.JOINT_ERRORS`).
+PARAMETER_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
+    **FIELD_RANGES, **{name: (-math.inf, math.inf, True, True, "m") for name in JOINT_ERRORS}}
+_PATTERN = re.compile(r"^(?:([bp])(\*|[1-6]+)(?:_(\*|[xyz]+))?|dq(\*|[1-6]+))$")
+
+
 # ---------------------------------------------------------------------------------------------- helpers
+def expand_parameter_names(key: str) -> tuple[str, ...]:
+    """The uncertain-parameter names a key of ``[uncertainty.parameters]`` stands for.
+
+    Besides every single name (``rp``, ``b2_z``, ``dq4``, ...), a key can name several joint errors at once:
+
+    - ``b<legs>_<axes>`` / ``p<legs>_<axes>``: base / platform joint centres, ``<legs>`` ``*`` (all six) or
+      leg digits (``135``), ``<axes>`` ``*`` or ``xyz`` or a subset (``xy``); ``b*`` alone is ``b*_xyz``;
+    - ``dq<legs>``: encoder zero offsets, ``dq*`` all six.
+
+    Parameters
+    ----------
+    key : str
+
+    Returns
+    -------
+    tuple of str
+        The names, leg by leg then axis by axis (``b*_xy``: b1_x, b1_y, b2_x, ...); ``(key,)`` for a
+        plain name, ``()`` for a key that is neither a name nor a pattern.
+    """
+    if key in PARAMETER_RANGES:
+        return (key,)
+    m = _PATTERN.match(key)
+    if m is None:
+        return ()
+    kind, legs, axes, dq_legs = m.groups()
+    if dq_legs is not None:
+        leg_list = "123456" if dq_legs == "*" else dq_legs
+        return tuple(dict.fromkeys(f"dq{leg}" for leg in leg_list))
+    leg_list = "123456" if legs == "*" else legs
+    ax_list = "xyz" if axes in (None, "*") else axes
+    return tuple(dict.fromkeys(f"{kind}{leg}_{ax}" for leg in leg_list for ax in ax_list))
+
+
+def expand_parameter_table(table: Mapping[str, Any], where: str = "parameters") -> dict[str, Any]:
+    """Expand the pattern keys of a ``{name or pattern: spec}`` table into one entry per name.
+
+    A plain name given besides a pattern that covers it overrides the pattern for that name (a common
+    tolerance for ``b*_xyz`` and a tighter one for ``b1_z``, say); two patterns covering the same name are
+    an error.  See :func:`expand_parameter_names`.
+
+    Raises
+    ------
+    ValueError
+        A key that is neither a parameter name nor a pattern (with the closest name), or two patterns
+        naming the same parameter.
+    """
+    out: dict[str, Any] = {}
+    origin: dict[str, str] = {}
+    explicit: dict[str, Any] = {}
+    for key, spec in table.items():
+        names = expand_parameter_names(str(key))
+        if not names:
+            raise ValueError(
+                f"{where}: unknown parameter {key!r}.{_suggest(key, PARAMETER_RANGES)} Valid names: the robot "
+                f"fields {', '.join(FIELD_RANGES)}, the joint errors b1_x .. b6_z, p1_x .. p6_z, dq1 .. dq6, "
+                "and patterns of them (b*_xyz, p135_z, dq*)")
+        if names == (key,):
+            explicit[key] = spec
+            out.setdefault(key, spec)
+            continue
+        for n in names:
+            if n in origin:
+                raise ValueError(f"{where}: {n} is named by both {origin[n]!r} and {key!r}; give it once "
+                                 "(a plain name may override a pattern)")
+            origin[n] = str(key)
+            out.setdefault(n, spec)
+    out.update(explicit)
+    return out
+
+
 def _suggest(word: str, choices: Iterable[str]) -> str:
     """A ``" Did you mean 'x'?"`` hint, or an empty string."""
     close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
@@ -87,13 +167,13 @@ def _suggest(word: str, choices: Iterable[str]) -> str:
 
 
 def _range_text(name: str) -> str:
-    lo, hi, lo_open, hi_open, unit = FIELD_RANGES[name]
+    lo, hi, lo_open, hi_open, unit = PARAMETER_RANGES[name]
     return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'} {unit}"
 
 
 def _in_range(name: str, arr: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Element-wise: is ``arr`` finite and inside ``FIELD_RANGES[name]``?"""
-    lo, hi, lo_open, hi_open, _ = FIELD_RANGES[name]
+    """Element-wise: is ``arr`` finite and inside ``PARAMETER_RANGES[name]``?"""
+    lo, hi, lo_open, hi_open, _ = PARAMETER_RANGES[name]
     ok = np.isfinite(arr)
     ok &= (arr > lo) if lo_open else (arr >= lo)
     ok &= (arr < hi) if hi_open else (arr <= hi)
@@ -233,10 +313,11 @@ class UncertainParameter:
         owner = "UncertainParameter"
         if not isinstance(self.name, str):
             raise TypeError(f"{owner}.name = {self.name!r} must be a str")
-        if self.name not in FIELD_RANGES:
+        if self.name not in PARAMETER_RANGES:
             raise ValueError(
-                f"{owner}.name = {self.name!r} is not a field of RobotParameters."
-                f"{_suggest(self.name, FIELD_RANGES)} Valid names: {', '.join(FIELD_RANGES)}"
+                f"{owner}.name = {self.name!r} is not a field of RobotParameters nor a joint error."
+                f"{_suggest(self.name, PARAMETER_RANGES)} Valid names: {', '.join(FIELD_RANGES)}, "
+                "b1_x .. b6_z, p1_x .. p6_z, dq1 .. dq6"
             )
         me = f"{owner}({self.name})"
         if self.distribution not in DISTRIBUTIONS:
@@ -295,13 +376,26 @@ class UncertainParameter:
             if not self.low <= self.mean <= self.high:
                 raise ValueError(f"{me}: mean = {self.mean!r} is outside [low, high] = "
                                  f"[{self.low!r}, {self.high!r}] {self.unit}")
+        if self.is_joint_error and self.dispersion is not None:
+            raise ValueError(
+                f"{me}.dispersion = {self.dispersion!r}: a relative dispersion (eq. 8) means nothing for a "
+                f"joint error, whose nominal value is 0 m; give an absolute std [m] or low/high [m] "
+                f"(e.g. std = 1e-4 for 0.1 mm)")
+        if self.is_joint_error and self.distribution == "lognormal":
+            raise ValueError(f"{me}.distribution = 'lognormal' needs a positive mean; a joint error is centred "
+                             "on 0 m: use 'normal', 'uniform' or 'truncnormal'")
         if self.distribution == "lognormal" and self.mean is not None and self.mean <= 0.0:
             raise ValueError(f"{me}: a lognormal law needs a positive mean, got {self.mean!r} {self.unit}")
 
     @property
     def unit(self) -> str:
-        """SI unit of the parameter (from ``FIELD_RANGES``)."""
-        return FIELD_RANGES[self.name][4]
+        """SI unit of the parameter (from ``FIELD_RANGES``; metres for a joint error)."""
+        return PARAMETER_RANGES[self.name][4]
+
+    @property
+    def is_joint_error(self) -> bool:
+        """Whether the parameter is a per-joint error (``b1_x`` .. ``dq6``, :data:`~stewart_uq.params.JOINT_ERRORS`)."""
+        return self.name in JOINT_ERRORS
 
     @property
     def bounded(self) -> bool:
@@ -332,6 +426,8 @@ class UncertainParameter:
                 f"UncertainParameter({self.name}): the base robot must be a single robot, "
                 f"got a batch of {base.batch_size}"
             )
+        if self.is_joint_error:
+            return float(base.joint_error(self.name))
         value = getattr(base, self.name)
         if value is None:  # mp = None: the platform cylinder
             value = base.platform_cylinder_mass()
@@ -548,6 +644,7 @@ class UncertaintyModel:
         table = data["parameters"]
         if not isinstance(table, Mapping):
             raise TypeError("UncertaintyModel.from_dict: 'parameters' must be a table {name: {...}}")
+        table = expand_parameter_table(table, "UncertaintyModel.from_dict: parameters")
         params = [UncertainParameter.from_dict(name, spec, f"UncertaintyModel.from_dict: parameters.{name}")
                   for name, spec in table.items()]
         base_spec = data.get("base", {})
@@ -563,7 +660,8 @@ class UncertaintyModel:
             ``{"parameters": {name: {...}}, "base": {field: value}}``; ``base.mp`` is left out when it is
             ``None`` (the platform cylinder).  Values are SI, angles in rad.
         """
-        base = {k: float(v) for k, v in self.base.as_dict().items() if v is not None}
+        base = {k: (np.asarray(v).tolist() if k in OFFSET_FIELDS else float(v))
+                for k, v in self.base.as_dict().items() if v is not None}
         return {"parameters": {p.name: p.to_dict() for p in self.parameters}, "base": base}
 
     # ------------------------------------------------------------------ properties
@@ -715,7 +813,18 @@ class UncertaintyModel:
             )
         if not valid.all():
             arr[~valid] = self.means
-        params = self.base.replace(**{name: arr[:, j] for j, name in enumerate(self.names)})
+        changes: dict[str, Any] = {name: arr[:, j] for j, name in enumerate(self.names) if name not in JOINT_ERRORS}
+        joint = [(j, name) for j, name in enumerate(self.names) if name in JOINT_ERRORS]
+        if joint:
+            # the joint-error columns fill the offset arrays (n, 6, 3) / (n, 6), the rest from the base robot
+            for fname in {JOINT_ERRORS[name][0] for _, name in joint}:
+                shape = (6, 3) if fname != "dq" else (6,)
+                cur = getattr(self.base, fname)
+                changes[fname] = np.array(np.broadcast_to(np.zeros(shape) if cur is None else cur, (n, *shape)))
+            for j, name in joint:
+                fname, idx = JOINT_ERRORS[name]
+                changes[fname][(slice(None), *idx)] = arr[:, j]
+        params = self.base.replace(**changes)
         if on_invalid == "flag":
             valid.setflags(write=False)
             return params, valid
@@ -854,7 +963,7 @@ class Samples:
         coords: dict[str, Any] = {
             "sample": np.arange(self.n),
             "parameter": list(self.names),
-            "unit_of": ("parameter", [FIELD_RANGES[nm][4] for nm in self.names]),
+            "unit_of": ("parameter", [PARAMETER_RANGES[nm][4] for nm in self.names]),
         }
         if self.model is not None:
             coords["mean"] = ("parameter", np.asarray(self.model.means))
