@@ -140,3 +140,66 @@ def test_joint_geometric_errors_leave_joint_error_but_move_the_platform():
     # the platform is off by about the joint errors (~1e-4 m), far above the tolerance used above
     desired = kinematics.forward_kinematics(PAPER, res.q_desired[-1], tol=1e-14)
     assert np.linalg.norm(res.position[-1] - desired.p) > 2e-5
+
+
+# ------------------------------------------------------------------------------------------ uncertain joint errors
+def test_joint_error_names_map_into_the_offset_arrays():
+    from stewart_uq.params import JOINT_ERRORS
+    from stewart_uq.uncertainty import UncertainParameter, UncertaintyModel
+
+    assert len(JOINT_ERRORS) == 42  # 2 x 6 joints x 3 axes + 6 encoders
+    names = ("b2_z", "p5_x", "dq4", "rp")
+    model = UncertaintyModel(tuple(UncertainParameter(n, std=1e-4) if n != "rp" else
+                                   UncertainParameter(n, dispersion=1e-3) for n in names))
+    values = np.array([[1e-4, -2e-4, 3e-5, 0.241], [5e-5, 6e-5, -7e-5, 0.239]])
+    batch = model.to_parameters(values)
+    np.testing.assert_array_equal(batch.base_offsets[:, 1, 2], values[:, 0])
+    np.testing.assert_array_equal(batch.platform_offsets[:, 4, 0], values[:, 1])
+    np.testing.assert_array_equal(batch.dq[:, 3], values[:, 2])
+    np.testing.assert_array_equal(batch.rp, values[:, 3])
+    # every other entry keeps the base robot's (zero) error
+    assert np.count_nonzero(batch.base_offsets) == 2 and np.count_nonzero(batch.dq) == 2
+    np.testing.assert_array_equal(batch.joint_error("b2_z"), values[:, 0])
+    # the nominal value of a joint error is the base robot's offset
+    base = PAPER.replace(dq=np.full(6, 1e-5))
+    assert model.with_base(base).means[2] == 1e-5
+
+
+def test_relative_dispersion_and_lognormal_are_refused_for_joint_errors():
+    from stewart_uq.uncertainty import UncertainParameter
+
+    with pytest.raises(ValueError, match=r"UncertainParameter\(b1_x\).dispersion = 0.01: a relative dispersion"):
+        UncertainParameter("b1_x", dispersion=0.01)
+    with pytest.raises(ValueError, match="lognormal"):
+        UncertainParameter("dq3", std=1e-5, distribution="lognormal")
+    with pytest.raises(ValueError, match="Did you mean 'b6_x'"):
+        UncertainParameter("b7_x", std=1e-4)
+
+
+def test_shorthand_keys_of_a_study_file(tmp_path):
+    from stewart_uq.study import SpecError, load_study
+
+    path = tmp_path / "s.toml"
+    path.write_text('[uncertainty.parameters]\n"b*_xyz" = { std = 1e-4 }\n"p135_z" = { low = -1e-4, high = 1e-4, '
+                    'distribution = "uniform" }\n"dq*" = { std = 1e-5 }\nb1_z = { std = 5e-5 }\n')
+    um = load_study(path).uncertain
+    assert um.k == 18 + 3 + 6
+    assert um.names[:4] == ("b1_x", "b1_y", "b1_z", "b2_x") and um.names[18:21] == ("p1_z", "p3_z", "p5_z")
+    assert um["b1_z"].std == 5e-5 and um["b2_z"].std == 1e-4  # the plain name overrides the shorthand
+    path.write_text('[uncertainty.parameters]\n"b*" = { std = 1e-4 }\n"b12_z" = { std = 1e-4 }\n')
+    with pytest.raises(SpecError, match=r"\[uncertainty.parameters\] .*: b1_z is named by both 'b\*' and 'b12_z'"):
+        load_study(path)
+    path.write_text('[uncertainty.parameters]\n"b*_xyz" = { dispersion = 0.01 }\n')
+    with pytest.raises(SpecError, match=r"\[uncertainty.parameters.b1_x\] .*dispersion = 0.01: a relative"):
+        load_study(path)
+
+
+def test_a_per_joint_design_draws_the_same_bits_whatever_the_chunking():
+    from stewart_uq.uncertainty import UncertaintyModel, sample
+
+    um = UncertaintyModel.from_dict({"parameters": {"b*": {"std": 1e-4}, "p*": {"std": 1e-4}, "dq*": {"std": 1e-5}}})
+    s = sample(um, 24, seed=5)
+    whole = s.params
+    parts = RobotParameters.stack([whole[0:10], whole[10:24]])
+    np.testing.assert_array_equal(parts.base_offsets, whole.base_offsets)
+    np.testing.assert_array_equal(geometry.pack(parts), geometry.pack(whole))
