@@ -45,6 +45,19 @@ conventions the indices are identical (to rounding) to those of
 ``SALib.analyze.sobol.analyze(..., calc_second_order=False)`` [4]_ on the same
 evaluations.
 
+Groups of inputs
+----------------
+``groups={"name": [parameter names]}`` adds, for each group ``u``, the block
+``A_B^(u)``: ``A`` with the columns of the *whole group* taken from ``B``.
+The same two estimators applied to ``f(A_B^(u))`` give the closed first-order
+index ``S_u^c = V_u^c / V`` (the variance of ``E[y | x_u]``, which includes
+the interactions within the group) and the total index
+``S_Tu = 1 - V_~u^c / V`` of the group.  The cost is ``n`` evaluations per
+group: ``n (k + 2 + g)`` with the single inputs, ``n (g + 2)`` for a design
+of groups only (``individual=False``), whatever the number ``k`` of inputs
+in the groups.  The group indices are in ``result.groups``; a row is dropped
+if any of its evaluations (single-input or group blocks) failed.
+
 Confidence intervals
 --------------------
 The ``n`` rows of the design are resampled with replacement (the same row
@@ -112,6 +125,7 @@ __all__ = [
     "SobolResult",
     "UncertaintyLike",
     "analyze",
+    "check_groups",
     "evaluate_design",
     "index_convergence",
     "sobol",
@@ -128,6 +142,7 @@ SeedLike: TypeAlias = int | np.integer | np.random.Generator
 
 _DESIGN_STREAM = 0
 _BOOTSTRAP_STREAM = 1
+_GROUP_BOOTSTRAP_STREAM = 2
 # Largest number of (resample, row) weights held in memory at once by the bootstrap.
 _BOOTSTRAP_BLOCK = 2**22
 
@@ -347,6 +362,14 @@ class SobolDesign:
     seed : int or None
         Seed the design was drawn with (``None`` if unknown or drawn from a
         caller's Generator); informative only.
+    groups : tuple of (name, tuple of column indices), optional
+        Groups of inputs whose joint indices are wanted: one more block
+        ``A_B^(u)`` per group ``u`` (``A`` with the columns of the whole group
+        from ``B``), after the other blocks.  See :func:`check_groups`.
+    individual : bool
+        Evaluate the per-input blocks ``A_B^(i)`` (default).  ``False`` with
+        groups: only ``A``, the group blocks (and ``B``), ``n (g + 1)`` or
+        ``n (g + 2)`` evaluations for ``g`` groups, whatever ``k``.
 
     Raises
     ------
@@ -358,8 +381,9 @@ class SobolDesign:
     -----
     The stacked evaluation matrix :attr:`X` has the blocks, each of ``n``
     rows, in the order ``A, A_B^(1), ..., A_B^(k)`` (then ``B`` for
-    ``"first-and-total"``).  Row ``r`` of every block forms pick-freeze row
-    ``r``; :meth:`evaluation_indices` gives its positions in :attr:`X`.
+    ``"first-and-total"``, then ``A_B^(u)`` of every group).  Row ``r`` of
+    every block forms pick-freeze row ``r``; :meth:`evaluation_indices` gives
+    its positions in :attr:`X`.
     """
 
     A: NDArray[np.float64]
@@ -367,6 +391,8 @@ class SobolDesign:
     scheme: str = "total"
     sampling: str = "custom"
     seed: int | None = None
+    groups: tuple[tuple[str, tuple[int, ...]], ...] = ()
+    individual: bool = True
 
     def __post_init__(self) -> None:
         _choice(self.scheme, SCHEMES, "SobolDesign.scheme")
@@ -381,6 +407,9 @@ class SobolDesign:
             raise ValueError("SobolDesign: k = 0 parameters; at least one column is needed")
         object.__setattr__(self, "A", a)
         object.__setattr__(self, "B", b)
+        object.__setattr__(self, "groups", check_groups(self.groups, _default_names(k)))
+        if not self.individual and not self.groups:
+            raise ValueError("SobolDesign: individual = False needs groups (there would be no index to estimate)")
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -394,9 +423,19 @@ class SobolDesign:
         return int(self.A.shape[1])
 
     @property
+    def k_blocks(self) -> int:
+        """Number of per-input blocks ``A_B^(i)``: ``k``, or 0 for a design of groups only."""
+        return self.k if self.individual else 0
+
+    @property
+    def g(self) -> int:
+        """Number of groups (blocks ``A_B^(u)``)."""
+        return len(self.groups)
+
+    @property
     def n_blocks(self) -> int:
-        """Number of evaluated blocks: ``k + 1`` (total) or ``k + 2`` (first-and-total)."""
-        return self.k + (2 if self.scheme == "first-and-total" else 1)
+        """Number of evaluated blocks: ``k + 1`` (total) or ``k + 2`` (first-and-total), plus one per group."""
+        return self.k_blocks + (2 if self.scheme == "first-and-total" else 1) + self.g
 
     @property
     def n_evaluations(self) -> int:
@@ -407,12 +446,17 @@ class SobolDesign:
     @cached_property
     def X(self) -> NDArray[np.float64]:
         """Stacked unit-cube evaluation matrix, shape ``(n_evaluations, k)`` (read-only)."""
-        n, k = self.n, self.k
+        n, k = self.n, self.k_blocks
         x = np.tile(self.A, (self.n_blocks, 1))
         for i in range(k):
             x[(i + 1) * n : (i + 2) * n, i] = self.B[:, i]
+        g0 = k + 1
         if self.scheme == "first-and-total":
-            x[(k + 1) * n :] = self.B
+            x[(k + 1) * n : (k + 2) * n] = self.B
+            g0 = k + 2
+        for j, (_, cols) in enumerate(self.groups):
+            c = list(cols)
+            x[(g0 + j) * n : (g0 + j + 1) * n, c] = self.B[:, c]
         x.setflags(write=False)
         return x
 
@@ -483,7 +527,8 @@ class SobolDesign:
         SobolDesign
         """
         r = self._rows(rows)
-        return SobolDesign(self.A[r], self.B[r], scheme=self.scheme, sampling=self.sampling, seed=self.seed)
+        return SobolDesign(self.A[r], self.B[r], scheme=self.scheme, sampling=self.sampling, seed=self.seed,
+                           groups=self.groups, individual=self.individual)
 
     def split(
         self, y: ArrayLike
@@ -511,8 +556,80 @@ class SobolDesign:
                 f"k = {self.k}; got shape {arr.shape}"
             )
         blocks = arr.reshape(self.n_blocks, self.n)
-        f_b = blocks[self.k + 1] if self.scheme == "first-and-total" else None
-        return blocks[0], blocks[1 : self.k + 1].T, f_b
+        k = self.k_blocks
+        f_b = blocks[k + 1] if self.scheme == "first-and-total" else None
+        return blocks[0], blocks[1 : k + 1].T, f_b
+
+    def split_groups(self, y: ArrayLike) -> NDArray[np.float64]:
+        """The outputs of the group blocks ``f(A_B^(u))``, shape ``(n, g)`` (column ``j``: group ``j``)."""
+        self.split(y)  # checks the shape
+        blocks = np.asarray(y, dtype=float).reshape(self.n_blocks, self.n)
+        return blocks[self.n_blocks - self.g :].T
+
+
+def check_groups(groups: Any, names: Sequence[str]) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """Validate groups of inputs: ``{name: [members]}`` or ``((name, members), ...)``.
+
+    Parameters
+    ----------
+    groups : mapping or sequence of pairs, or None
+        Group name -> its members, each a parameter name of ``names`` or a column index.  A group has at
+        least one member and no member twice; groups may overlap (each group's indices are estimated on
+        its own block).
+    names : sequence of str
+        The parameter names, in column order.
+
+    Returns
+    -------
+    tuple of (str, tuple of int)
+        The groups with their members as sorted column indices, in the order given.
+
+    Raises
+    ------
+    ValueError
+        An unknown member (with the closest name), an empty group, a member given twice, or two groups
+        with the same name.
+    """
+    if groups is None:
+        return ()
+    items = list(groups.items()) if isinstance(groups, dict) or hasattr(groups, "items") else list(groups)
+    out: list[tuple[str, tuple[int, ...]]] = []
+    seen: set[str] = set()
+    names = tuple(names)
+    for item in items:
+        try:
+            gname, members = item
+        except (TypeError, ValueError):
+            raise ValueError(f"groups: expected (name, members) pairs or a mapping, got {item!r}") from None
+        gname = str(gname)
+        if gname in seen:
+            raise ValueError(f"groups: the group name {gname!r} is given twice")
+        seen.add(gname)
+        if isinstance(members, str):
+            members = [members]
+        cols: list[int] = []
+        for m in members:
+            if isinstance(m, (int, np.integer)) and not isinstance(m, bool):
+                if not 0 <= int(m) < len(names):
+                    raise ValueError(f"groups.{gname}: column {m!r} is outside the allowed range "
+                                     f"[0, {len(names) - 1}]")
+                cols.append(int(m))
+            elif isinstance(m, str) and m in names:
+                cols.append(names.index(m))
+            else:
+                import difflib
+
+                close = difflib.get_close_matches(str(m), list(names), n=1, cutoff=0.5)
+                hint = f" Did you mean {close[0]!r}?" if close else ""
+                raise ValueError(f"groups.{gname}: {m!r} is not one of the parameters "
+                                 f"({', '.join(names)}).{hint}")
+        if not cols:
+            raise ValueError(f"groups.{gname}: a group needs at least one parameter")
+        if len(set(cols)) != len(cols):
+            dup = sorted({names[c] for c in cols if cols.count(c) > 1})
+            raise ValueError(f"groups.{gname}: {', '.join(dup)} given twice")
+        out.append((gname, tuple(sorted(cols))))
+    return tuple(out)
 
 
 def _lhs(d: int, rng: np.random.Generator) -> qmc.QMCEngine:
@@ -530,7 +647,8 @@ def _sobol_engine(d: int, rng: np.random.Generator) -> qmc.QMCEngine:
 
 
 def sobol_design(
-    k: int, n: int, *, scheme: str = "total", sampling: str = "lhs", seed: SeedLike
+    k: int, n: int, *, scheme: str = "total", sampling: str = "lhs", seed: SeedLike,
+    groups: Any = None, names: Sequence[str] | None = None, individual: bool = True,
 ) -> SobolDesign:
     """Draw a unit-cube pick-freeze design.
 
@@ -552,6 +670,15 @@ def sobol_design(
     seed : int or numpy.random.Generator
         Required.  An integer seed uses its own :class:`numpy.random.SeedSequence`
         child, so the same seed always gives the same design.
+    groups : mapping of str to sequence, optional
+        Groups of inputs ``{name: [parameter names or column indices]}`` whose
+        group indices are wanted (:func:`check_groups`): one more block of
+        ``n`` evaluations per group.  ``A`` and ``B`` do not depend on them.
+    names : sequence of str, optional
+        Parameter names that ``groups`` refers to (default ``x1 .. xk``).
+    individual : bool
+        Also the per-input blocks (default).  ``False``: groups only,
+        ``n (g + 2)`` evaluations for ``"first-and-total"``.
 
     Returns
     -------
@@ -586,7 +713,9 @@ def sobol_design(
         engine = _sobol_engine(2 * k, rng)
         m = n.bit_length() - 1
         u = engine.random_base2(m) if n == 1 << m else engine.random(n)
-    return SobolDesign(u[:, :k], u[:, k:], scheme=scheme, sampling=sampling, seed=_seed_record(seed))
+    nm = _default_names(k) if names is None else _check_names(names, k, "sobol_design")
+    return SobolDesign(u[:, :k], u[:, k:], scheme=scheme, sampling=sampling, seed=_seed_record(seed),
+                       groups=check_groups(groups, nm), individual=individual)
 
 
 def evaluate_design(
@@ -692,6 +821,12 @@ class SobolResult:
         Confidence level of the intervals, in (0, 1).
     bootstrap : int
         Number of bootstrap resamples.
+    groups : dict or None
+        Group indices, ``{group name: {"first", "first_conf", "total", "total_conf", "members"}}``: the
+        closed first-order index ``S_u^c = V_u^c / V`` (NaN for the scheme ``"total"``), the total index
+        ``S_Tu = 1 - V_~u^c / V``, their half-widths (as for the single inputs) and the member names;
+        ``None`` without groups.  For a design of groups only (``individual=False``) ``names``,
+        ``total`` and ``first`` are those of the groups too.
     """
 
     names: tuple[str, ...]
@@ -711,6 +846,7 @@ class SobolResult:
     total_interval: NDArray[np.float64] = field(repr=False)
     first_interval: NDArray[np.float64] | None = field(repr=False)
     variance: float
+    groups: dict[str, dict[str, Any]] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "names", tuple(self.names))
@@ -789,7 +925,19 @@ class SobolResult:
             "seed": self.seed,
             "confidence": self.confidence,
             "bootstrap": self.bootstrap,
+            "groups": None if self.groups is None else {g: dict(v) for g, v in self.groups.items()},
         }
+
+    def group_table(self) -> str:
+        """Text table of the group indices with their interval half-widths (empty without groups)."""
+        if not self.groups:
+            return ""
+        w = max(5, *(len(g) for g in self.groups))
+        lines = [f"{'group':>{w}} {'size':>4} {'S_Tu':>8} {'+-':>7} {'S_u^c':>8} {'+-':>7}"]
+        for g, v in self.groups.items():
+            lines.append(f"{g:>{w}} {len(v['members']):4d} {v['total']:8.4f} {v['total_conf']:7.4f} "
+                         f"{v['first']:8.4f} {v['first_conf']:7.4f}")
+        return "\n".join(lines)
 
     def to_dataframe(self) -> Any:
         """Indices as a :class:`pandas.DataFrame` indexed by parameter name.
@@ -832,9 +980,13 @@ class SobolResult:
         data["total_interval"] = (("parameter", "bound"), self.total_interval)
         if self.first_interval is not None:
             data["first_interval"] = (("parameter", "bound"), self.first_interval)
-        return xr.Dataset(
-            data, coords={"parameter": list(self.names), "bound": ["lower", "upper"]}, attrs=self._attrs()
-        )
+        coords: dict[str, Any] = {"parameter": list(self.names), "bound": ["lower", "upper"]}
+        if self.groups:
+            coords["group"] = list(self.groups)
+            for key in ("first", "first_conf", "total", "total_conf"):
+                data[f"group_{key}"] = ("group", np.array([v[key] for v in self.groups.values()], dtype=float))
+            data["group_members"] = ("group", [" ".join(v["members"]) for v in self.groups.values()])
+        return xr.Dataset(data, coords=coords, attrs=self._attrs())
 
     def plot(self, ax: Any = None, *, title: str | None = None) -> Any:
         """Bar chart of the total (and first-order) indices with ``+- conf`` error bars.
@@ -1039,7 +1191,8 @@ def _valid_rows(
     design: SobolDesign, y: ArrayLike
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.bool_], int]:
     f_a, f_ab, f_b = design.split(y)
-    finite: NDArray[np.bool_] = np.isfinite(np.column_stack([f_a, f_ab] + ([] if f_b is None else [f_b])))
+    f_u = [design.split_groups(y)] if design.groups else []
+    finite: NDArray[np.bool_] = np.isfinite(np.column_stack([f_a, f_ab] + ([] if f_b is None else [f_b]) + f_u))
     return f_a, f_ab, f_b, np.all(finite, axis=1), int(np.count_nonzero(~finite))
 
 
@@ -1071,14 +1224,28 @@ def _analyze(
         )
     if n_failed_rows and warn:
         _warn_failed(n_failed_evaluations, n_failed_rows, design.n)
-    est = _estimate(
-        f_a[valid],
-        f_ab[valid],
-        None if f_b is None else f_b[valid],
-        bootstrap,
-        confidence,
-        _stream(seed, _BOOTSTRAP_STREAM),
-    )
+    groups = None
+    if design.groups:
+        # group indices: the same estimators on the blocks A_B^(u) (own bootstrap stream)
+        est_g = _estimate(f_a[valid], design.split_groups(y)[valid], None if f_b is None else f_b[valid],
+                          bootstrap, confidence, _stream(seed, _GROUP_BOOTSTRAP_STREAM))
+        nan_g = np.full(design.g, np.nan)
+        first_g, first_g_conf = est_g.get("first", nan_g), est_g.get("first_conf", nan_g)
+        groups = {gname: {"first": float(first_g[j]), "first_conf": float(first_g_conf[j]),
+                          "total": float(est_g["total"][j]), "total_conf": float(est_g["total_conf"][j]),
+                          "members": [names[c] for c in cols]}
+                  for j, (gname, cols) in enumerate(design.groups)}
+        if not design.individual:
+            est, names = est_g, tuple(g for g, _ in design.groups)
+    if design.individual:
+        est = _estimate(
+            f_a[valid],
+            f_ab[valid],
+            None if f_b is None else f_b[valid],
+            bootstrap,
+            confidence,
+            _stream(seed, _BOOTSTRAP_STREAM),
+        )
     return SobolResult(
         names=names,
         total=est["total"],
@@ -1097,6 +1264,7 @@ def _analyze(
         total_interval=est["total_interval"],
         first_interval=est.get("first_interval"),
         variance=est["variance"],
+        groups=groups,
     )
 
 
@@ -1172,6 +1340,8 @@ def sobol(
     confidence: float = 0.95,
     names: Sequence[str] | None = None,
     batch_size: int | None = None,
+    groups: Any = None,
+    individual: bool = True,
 ) -> SobolResult:
     """Variance-based sensitivity analysis of a vectorised model.
 
@@ -1205,6 +1375,16 @@ def sobol(
         Parameter names; default: ``uncertainty.names`` or ``x1 .. xk``.
     batch_size : int, optional
         Maximum number of rows per model call.
+    groups : mapping of str to sequence of str, optional
+        Groups of inputs, ``{"base": ["b1_x", ...], ...}``: their closed
+        first-order and total indices are reported in ``result.groups``.  The
+        pick-freeze design adds one block ``A_B^(u)`` per group (``A`` with
+        the columns of the whole group from ``B``): ``n`` more evaluations
+        per group.
+    individual : bool
+        Also the indices of every single input (default).  ``False`` (with
+        groups): only the groups, ``n (g + 2)`` evaluations for ``g`` groups
+        with ``"first-and-total"`` (``n (g + 1)`` with ``"total"``).
 
     Returns
     -------
@@ -1247,7 +1427,8 @@ def sobol(
         design_seed, boot_seed = seed.spawn(2)
     else:
         design_seed = boot_seed = seed
-    design = sobol_design(len(nm), n, scheme=scheme, sampling=sampling, seed=design_seed)
+    design = sobol_design(len(nm), n, scheme=scheme, sampling=sampling, seed=design_seed, groups=groups, names=nm,
+                          individual=individual)
     y = evaluate_design(model, uncertainty, design, batch_size=batch_size)
     return _analyze(design, y, nm, b, c, boot_seed, warn=True)
 
@@ -1344,7 +1525,7 @@ def index_convergence(
     ]
     has_first = design.scheme == "first-and-total"
     return SobolConvergence(
-        names=nm,
+        names=results[-1].names,  # the groups' for a design of groups only
         sizes=np.array(size_list),
         total=np.array([r.total for r in results]),
         total_conf=np.array([r.total_conf for r in results]),

@@ -35,6 +35,8 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import math
 
 import numpy as np
@@ -47,6 +49,7 @@ __all__ = [
     "ishigami_indices",
     "sobol_g",
     "sobol_g_distributions",
+    "sobol_g_group_indices",
     "sobol_g_indices",
 ]
 
@@ -245,6 +248,38 @@ def sobol_g_indices(a: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float
     # prod_{j != i}(1 + V_j) = exp(log_prod - log(1 + V_i))
     total = vi * np.exp(log_prod - np.log1p(vi)) / v
     return first, total
+
+
+def sobol_g_group_indices(a: ArrayLike, group: Sequence[int]) -> tuple[float, float]:
+    """Exact closed first-order and total indices of a group of inputs of :func:`sobol_g`.
+
+    Parameters
+    ----------
+    a : array_like of shape (k,)
+        Non-negative coefficients of the G function [-].
+    group : sequence of int
+        Column indices of the group ``u``.
+
+    Returns
+    -------
+    first : float
+        Closed first-order index ``S_u^c = V_u^c / V`` with ``V_u^c = prod_{i in u} (1 + V_i) - 1`` [-].
+    total : float
+        Total index ``S_Tu = 1 - V_~u^c / V`` [-].
+
+    Notes
+    -----
+    ``E[g | x_u] = prod_{i in u} g_i`` (the other factors have mean 1), whose variance is
+    ``prod_{i in u} (1 + V_i) - 1``; ``V_i`` and ``V`` as in :func:`sobol_g_indices`.
+    """
+    coef = _g_coefficients(a)
+    vi = 1.0 / (3.0 * (1.0 + coef) ** 2)
+    mask = np.zeros(coef.size, dtype=bool)
+    mask[list(group)] = True
+    v = float(np.expm1(np.sum(np.log1p(vi))))
+    v_u = float(np.expm1(np.sum(np.log1p(vi[mask]))))
+    v_not_u = float(np.expm1(np.sum(np.log1p(vi[~mask]))))
+    return v_u / v, 1.0 - v_not_u / v
 
 
 def sobol_g_distributions(k: int) -> list[stats.rv_continuous]:
