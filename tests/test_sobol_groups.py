@@ -94,9 +94,9 @@ def test_group_indices_equal_salib_groups():
 def test_group_errors_name_the_group_and_member():
     with pytest.raises(ValueError, match=r"groups.base: 'b1_q' is not one of the parameters \(b1_x, b1_y\). Did you mean"):
         check_groups({"base": ["b1_x", "b1_q"]}, ["b1_x", "b1_y"])
-    with pytest.raises(ValueError, match="groups.e: a group needs at least one parameter"):
+    with pytest.raises(ValueError, match=r"groups\.e: a group needs at least one parameter"):
         check_groups({"e": []}, ["a"])
-    with pytest.raises(ValueError, match="groups.d: a given twice"):
+    with pytest.raises(ValueError, match=r"groups\.d: a given twice"):
         check_groups({"d": ["a", "a"]}, ["a"])
     with pytest.raises(ValueError, match="individual = False needs groups"):
         sobol_design(2, 4, seed=1, individual=False)
