@@ -100,3 +100,56 @@ def test_group_errors_name_the_group_and_member():
         check_groups({"d": ["a", "a"]}, ["a"])
     with pytest.raises(ValueError, match="individual = False needs groups"):
         sobol_design(2, 4, seed=1, individual=False)
+
+
+# ------------------------------------------------------------------------------------------ robot study
+STUDY = '''
+[trajectory]
+kind = "circle"
+settle = 0.05
+
+[uncertainty.parameters]
+"b*_xyz" = { std = 1e-4 }
+"p*_xyz" = { std = 1e-4 }
+"dq*" = { std = 1e-5 }
+
+[sensitivity]
+speed = 1.0
+samples = 8
+scheme = "first-and-total"
+bootstrap = 50
+
+[sensitivity.groups]
+base = ["b*"]
+platform = ["p*"]
+encoders = ["dq*"]
+'''
+
+
+def test_robot_sensitivity_with_groups_from_a_study_file(tmp_path):
+    from stewart_uq.sensitivity import SensitivityConfig, robot_sensitivity
+    from stewart_uq.study import SpecError, load_study
+
+    path = tmp_path / "s.toml"
+    path.write_text(STUDY)
+    study = load_study(path)
+    assert [g for g, _ in study.sensitivity.groups] == ["base", "platform", "encoders"]
+    cfg = SensitivityConfig.from_study(study, individual=False, output="rmse")
+    assert cfg.n_runs == 8 * (3 + 2)  # groups only: n (g + 2), whatever k = 42
+    res = robot_sensitivity(cfg)
+    g = res.indices.groups
+    assert list(g) == ["base", "platform", "encoders"]
+    # The RMSE measures the true joint error; an encoder offset dq_i leaves e_i = +dq_i while joint-centre errors
+    # are tracked out by the loop (tests/test_joint_errors.py): the encoders carry nearly all the variance.
+    assert g["encoders"]["total"] > 0.9 and g["base"]["total"] < 0.1 and g["platform"]["total"] < 0.1
+    # the same runs analysed for the platform position: there the joint centres matter
+    pos = res.indices_for("peak_position_error").groups
+    assert pos["base"]["total"] + pos["platform"]["total"] > 0.5
+    # with the single inputs too: n (k + 2 + g)
+    assert SensitivityConfig.from_study(study).n_runs == 8 * (42 + 2 + 3)
+    path.write_text(STUDY + 'legs = ["b7"]\n')
+    with pytest.raises(SpecError, match=r"\[sensitivity.groups\] legs.*holds 'b7'"):
+        load_study(path)
+    path.write_text(STUDY.replace('encoders = ["dq*"]', 'encoders = ["dq*", "rp"]'))
+    with pytest.raises(SpecError, match=r"\[sensitivity.groups\] encoders.*names rp, which is not among"):
+        load_study(path)

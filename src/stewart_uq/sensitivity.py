@@ -71,6 +71,11 @@ class SensitivityConfig:
         Gains and options of the controller; its model is ``controller.model_for(uncertainty.base)``.
     chunk_size : int
         Runs per chunk.
+    groups : tuple of (name, tuple of parameter names)
+        Groups of inputs whose group indices are wanted (``indices.groups``): one more block of ``n`` runs
+        per group (:mod:`stewart_uq.sobol`, "Groups of inputs").  A mapping is accepted.
+    individual : bool
+        Also the indices of every single input (default); ``False`` with groups: ``n (g + 2)`` runs.
 
     Notes
     -----
@@ -91,8 +96,18 @@ class SensitivityConfig:
     simulation: SimulationOptions = field(default_factory=SimulationOptions)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     chunk_size: int = 195
+    groups: Any = ()
+    individual: bool = True
 
     def __post_init__(self) -> None:
+        from .sobol import check_groups
+
+        groups = self.groups.items() if hasattr(self.groups, "items") else self.groups
+        groups = tuple((str(g), tuple(str(m) for m in ([ms] if isinstance(ms, str) else ms))) for g, ms in groups)
+        check_groups(groups, self.uncertainty.names)  # names the group and member of an error
+        object.__setattr__(self, "groups", groups)
+        if not self.individual and not groups:
+            raise ValueError("individual = False needs groups (there would be no index to estimate)")
         if self.output not in SCALAR_OUTPUTS:
             raise ValueError(f"output = {self.output!r} is not one of {', '.join(SCALAR_OUTPUTS)}")
         if self.scheme not in ("total", "first-and-total"):
@@ -118,9 +133,9 @@ class SensitivityConfig:
 
     @property
     def n_runs(self) -> int:
-        """Number of simulations: ``n (k + 1)`` or ``n (k + 2)``."""
-        k = self.uncertainty.k
-        return self.n * (k + 1 if self.scheme == "total" else k + 2)
+        """Number of simulations: ``n (k + 1)`` or ``n (k + 2)``, plus ``n`` per group."""
+        k = self.uncertainty.k if self.individual else 0
+        return self.n * ((k + 1 if self.scheme == "total" else k + 2) + len(self.groups))
 
     def runs_dict(self) -> dict[str, Any]:
         """What defines the runs (hashed for checkpoints): everything but the analysis settings."""
@@ -129,6 +144,9 @@ class SensitivityConfig:
             "scheme": self.scheme, "sampling": self.sampling, "seed": int(self.seed),
             "uncertainty": self.uncertainty.to_dict(), "simulation": self.simulation.to_dict(),
             "controller": self.controller.to_dict(), "chunk_size": int(self.chunk_size),
+            # only when used, so that the checkpoints of studies without groups keep their hash
+            **({"groups": [[g, list(m)] for g, m in self.groups]} if self.groups else {}),
+            **({"individual": False} if not self.individual else {}),
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -152,6 +170,7 @@ class SensitivityConfig:
             "scheme": t.scheme, "sampling": t.sampling, "seed": t.seed, "bootstrap": t.bootstrap,
             "confidence": t.confidence, "uncertainty": study.uncertain, "simulation": study.simulation,
             "controller": study.controller, "chunk_size": t.chunk_size or study.run.chunk_size or 195,
+            "groups": t.groups, "individual": t.individual,
         }
         kw.update(changes)
         return cls(**kw)
@@ -224,6 +243,8 @@ class SensitivityResult:
             if r.first is not None and r.first_conf is not None:
                 line += f" {r.first[i]:8.4f} {r.first_conf[i]:7.4f}"
             lines.append(line)
+        if r.groups:
+            lines += ["", r.group_table()]
         return "\n".join(lines)
 
     def _where(self) -> str:
@@ -286,7 +307,8 @@ def robot_sensitivity(
     cfg = SensitivityConfig() if config is None else config
     um = cfg.uncertainty
     nominal = cfg.controller_model if controller_model is None else controller_model
-    design = sobol_design(um.k, cfg.n, scheme=cfg.scheme, sampling=cfg.sampling, seed=cfg.seed)
+    design = sobol_design(um.k, cfg.n, scheme=cfg.scheme, sampling=cfg.sampling, seed=cfg.seed,
+                          groups=cfg.groups or None, names=um.names, individual=cfg.individual)
     X = design.physical(um)
     n_runs = X.shape[0]
     ranges = chunk_ranges(n_runs, cfg.chunk_size)

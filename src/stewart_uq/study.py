@@ -71,6 +71,7 @@ from .uncertainty import (
     SAMPLING_METHODS,
     UncertainParameter,
     UncertaintyModel,
+    expand_parameter_names,
     expand_parameter_table,
 )
 
@@ -841,6 +842,55 @@ class SensitivitySpec(_Table):
     confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
                             doc="confidence level of the intervals")
     chunk_size: int | None = opt(None, lo=1, default_text="[run] chunk_size, else 195", doc="runs per chunk")
+    individual: bool = opt(True, doc="also the indices of every single input; false (with [sensitivity.groups]): "
+                                     "the groups only, n (g + 2) runs for g groups")
+    #: ``[sensitivity.groups]``: group name -> parameter names (shorthands expanded), checked against the
+    #: uncertain parameters by :class:`Study`.
+    groups: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> Any:
+        """Build from a parsed table; ``groups`` is the sub-table ``[sensitivity.groups]``."""
+        kw = dict(data)
+        groups = kw.pop("groups", None)
+        if groups is not None:
+            extra["groups"] = _groups_from_table(groups)
+        return super().from_dict(kw, **extra)
+
+    def _check(self) -> None:
+        if not self.individual and not self.groups:
+            raise SpecError("= false needs groups of inputs in [sensitivity.groups] (there would be no index)",
+                            table=self.TABLE, key="individual", has_value=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, TOML-ready dict (``groups`` as a sub-table of name = [parameters])."""
+        out = super().to_dict()
+        if self.groups:
+            out["groups"] = {g: list(members) for g, members in self.groups}
+        return out
+
+
+def _groups_from_table(table: Any) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """``[sensitivity.groups]``: ``name = ["b*_xyz", "dq1", ...]``, shorthands expanded (uncertainty.py)."""
+    where = "sensitivity.groups"
+    if not isinstance(table, Mapping):
+        raise SpecError("must be a table: name = [parameter names or shorthands]", table="sensitivity",
+                        key="groups", value=table)
+    out = []
+    for gname, members in table.items():
+        items = [members] if isinstance(members, str) else members
+        if not isinstance(items, (list, tuple)) or not items or not all(isinstance(m, str) for m in items):
+            raise SpecError("must be a non-empty list of parameter names (shorthands like \"b*_xyz\" allowed)",
+                            table=where, key=gname, value=members)
+        names: list[str] = []
+        for m in items:
+            expanded = expand_parameter_names(m)
+            if not expanded:
+                raise SpecError(f"holds {m!r}, which is neither a parameter name nor a shorthand (b*_xyz, dq*)",
+                                table=where, key=gname, has_value=False)
+            names += [e for e in expanded if e not in names]
+        out.append((str(gname), tuple(names)))
+    return tuple(out)
 
 
 _QUICK = {"circle_speeds": (0.5, 1.0), "samples": 12, "convergence_n_max": 40, "sensitivity_samples": 12,
@@ -1002,6 +1052,14 @@ class Study:
         object.__setattr__(self, "uncertainty", um)
         object.__setattr__(self, "tables", frozenset(self.tables))
         self.series_speed  # noqa: B018 - validates [montecarlo] series_speed against the speeds
+        uncertain = um.names
+        for gname, members in self.sensitivity.groups:
+            missing = [m for m in members if m not in uncertain]
+            if missing:
+                raise SpecError(f"names {', '.join(missing)}, which {'is' if len(missing) == 1 else 'are'} not "
+                                f"among the uncertain parameters of [uncertainty.parameters]"
+                                f"{_suggest(missing[0], uncertain)}", table="sensitivity.groups", key=gname,
+                                has_value=False)
         if self.sensitivity.output not in self.outputs.names:
             raise SpecError(f"is not among the outputs of [outputs] names ({', '.join(self.outputs.names)})",
                             table="sensitivity", key="output", value=self.sensitivity.output)
@@ -1340,6 +1398,11 @@ _TABLE_DOCS: list[tuple[str, str, Any]] = [
     ("montecarlo", "Monte Carlo speed sweep.", MonteCarloSpec),
     ("convergence", "Convergence study.", ConvergenceSpec),
     ("sensitivity", "Sobol sensitivity study.", SensitivitySpec),
+    ("sensitivity.groups", "Groups of inputs whose group indices are wanted (closed first order and total, with "
+                           "intervals; one more block of n runs per group), name = [parameter names]; the "
+                           "shorthands of [uncertainty.parameters] work, e.g. base = [\"b*_xyz\"], "
+                           "platform = [\"p*\"], encoders = [\"dq*\"], leg1 = [\"b1\", \"p1\", \"dq1\"].  "
+                           "Every member must be an uncertain parameter.", None),
     ("reproduce", "`stewart-uq reproduce`.", ReproduceSpec),
     ("run", "`stewart-uq run` and the executors.", RunSpec),
 ]
