@@ -20,7 +20,9 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "plot_compliance",
     "plot_convergence",
+    "plot_exceedance_curve",
     "plot_force_envelope",
     "plot_paths",
     "plot_rmse_envelope",
@@ -514,4 +516,89 @@ def plot_sobol_convergence(result: Any, ax: Any = None, title: str | None = None
                  f"convergence of the Sobol' indices ({result.scheme}), n = "
                  + (f"{int(sizes[0])} .. {int(sizes[-1])}" if len(sizes) > 1 else f"{int(sizes[-1])}"),
                  fontsize="medium")
+    return fig
+
+
+# ============================================================================ specification compliance
+def _scale(unit: str, values: Any) -> tuple[float, str]:
+    """Display factor and unit: metres as um, radians as mrad, others as given."""
+    if unit == "m":
+        return 1e6, "um"
+    if unit == "rad":
+        return 1e3, "mrad"
+    return 1.0, unit
+
+
+def plot_exceedance_curve(curve: Any, ax: Any = None, *, output: str = "output", unit: str = "",
+                          threshold: float | None = None, title: str | None = None) -> Any:
+    """Exceedance curve ``P(output > t)`` against the threshold ``t``, with its confidence band.
+
+    Parameters
+    ----------
+    curve : xarray.Dataset
+        From :func:`stewart_uq.compliance.exceedance_curve`.
+    ax : matplotlib.axes.Axes, optional
+    output, unit : str
+        Name and SI unit of the output (metres are shown in um).
+    threshold : float, optional
+        A specification to mark [output unit].
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = _fig_axes(ax, figsize=(7.2, 4.2))
+    f, shown = _scale(unit, None)
+    t = f * np.asarray(curve["threshold"], dtype=float)
+    pct = 100.0 * float(curve.attrs.get("confidence", 0.95))
+    ax.fill_between(t, curve["low"], curve["high"], color="C0", alpha=0.25, step="post",
+                    label=f"{pct:g} % {curve.attrs.get('method', '')} interval")
+    ax.step(t, curve["probability"], "C0-", where="post", lw=1.5, label="P(output > t)")
+    if threshold is not None:
+        ax.axvline(f * threshold, color="C3", ls="--", lw=1, label=f"specification {f * threshold:.4g} {shown}")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel(f"threshold t on {output} [{shown}]" if shown else f"threshold t on {output}")
+    ax.set_ylabel("probability of exceeding [-]")
+    n, nf = curve.attrs.get("n", "?"), curve.attrs.get("n_failed", 0)
+    ax.set_title(title or f"exceedance curve of {output}, n = {n} robots"
+                 + (f" ({nf} failed, counted as exceeding)" if nf and curve.attrs.get("failed") == "exceed" else ""))
+    _legend_outside(ax)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_compliance(table: Any, ax: Any = None, title: str | None = None) -> Any:
+    """``P(output > threshold)`` against speed, one line per threshold, with confidence bars.
+
+    Parameters
+    ----------
+    table : xarray.Dataset
+        From :func:`stewart_uq.compliance.compliance`.
+    ax : matplotlib.axes.Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig, ax = _fig_axes(ax, figsize=(7.2, 4.2))
+    s = np.asarray(table["speed"], dtype=float)
+    unit = str(table.attrs.get("unit", ""))
+    f, shown = _scale(unit, None)
+    for j, thr in enumerate(np.asarray(table["threshold"], dtype=float)):
+        p = np.asarray(table["probability"][:, j], dtype=float)
+        lo = np.asarray(table["low"][:, j], dtype=float)
+        hi = np.asarray(table["high"][:, j], dtype=float)
+        ax.errorbar(s, p, yerr=[p - lo, hi - p], fmt="-o", ms=3, capsize=3, color=f"C{j}",
+                    label=f"t = {f * thr:.4g} {shown}")
+    name, sunit = _speed_parts(table.attrs)
+    ax.set_xlabel(f"peak speed {name} [{sunit}]" if sunit else name)
+    ax.set_ylabel(f"P({table.attrs.get('output', 'output')} > t) [-]")
+    ax.set_ylim(-0.02, 1.02)
+    pct = 100.0 * float(table.attrs.get("confidence", 0.95))
+    ax.set_title(title or f"{table.attrs.get('trajectory_kind', '')}: probability of exceeding the specification, "
+                 f"n = {table.attrs.get('n_samples', '?')} robots per speed ({pct:g} % intervals)")
+    _legend_outside(ax)
+    ax.grid(alpha=0.3)
     return fig
