@@ -118,3 +118,19 @@ def test_tolerance_table_ranks_the_encoders_first(encoder_runs):
     assert abs(float(table["gain"].sel(candidate="base joint 1 z"))) < 0.05
     # and relaxing the base joint costs least
     assert int(table["rank_relax"].sel(candidate="base joint 1 z")) == 1
+
+
+def test_log_pdf_equals_scipy():
+    # the closed forms of whatif.log_pdf against scipy.stats (normal, uniform around a mean, bounded laws)
+    from stewart_uq.whatif import log_pdf
+
+    x = np.linspace(-2.97e-4, 2.93e-4, 14)  # no point on a support boundary
+    cases = [
+        (UncertainParameter("b1_x", std=1e-4), stats.norm(0.0, 1e-4)),
+        (UncertainParameter("b1_x", std=1e-4, distribution="uniform"), stats.uniform(-math.sqrt(3) * 1e-4,
+                                                                                      2 * math.sqrt(3) * 1e-4)),
+        (UncertainParameter("b1_x", low=-1e-4, high=2e-4, distribution="uniform"), stats.uniform(-1e-4, 3e-4)),
+        (UncertainParameter("b1_x", std=1e-4, distribution="truncnormal"), stats.truncnorm(-3, 3, 0.0, 1e-4)),
+    ]
+    for p, ref in cases:
+        np.testing.assert_allclose(log_pdf(p, 0.0, x), ref.logpdf(x), rtol=1e-12, atol=1e-9)

@@ -24,6 +24,7 @@ __all__ = [
     "plot_convergence",
     "plot_exceedance_curve",
     "plot_force_envelope",
+    "plot_group_indices",
     "plot_paths",
     "plot_rmse_envelope",
     "plot_simulation",
@@ -597,8 +598,46 @@ def plot_compliance(table: Any, ax: Any = None, title: str | None = None) -> Any
     ax.set_ylabel(f"P({table.attrs.get('output', 'output')} > t) [-]")
     ax.set_ylim(-0.02, 1.02)
     pct = 100.0 * float(table.attrs.get("confidence", 0.95))
-    ax.set_title(title or f"{table.attrs.get('trajectory_kind', '')}: probability of exceeding the specification, "
+    ax.set_title(title or f"{table.attrs.get('trajectory_kind', '')}: probability of exceeding the specification\n"
                  f"n = {table.attrs.get('n_samples', '?')} robots per speed ({pct:g} % intervals)")
     _legend_outside(ax)
     ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_group_indices(result: Any, ax: Any = None, title: str | None = None) -> Any:
+    """Bar chart of the group indices (total and closed first order) with ``+- conf`` error bars.
+
+    Parameters
+    ----------
+    result : SobolResult
+        With ``groups`` (:func:`stewart_uq.sobol.sobol` with ``groups=...``).
+    ax : matplotlib.axes.Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if not result.groups:
+        raise ValueError("plot_group_indices: the result has no group indices (sobol(..., groups=...))")
+    fig, ax = _fig_axes(ax, figsize=(7.6, 4.2))
+    names = list(result.groups)
+    g = result.groups
+    x = np.arange(len(names))
+    has_first = all(np.isfinite(g[n]["first"]) for n in names)
+    w = 0.38 if has_first else 0.6
+    ax.bar(x - (w / 2 if has_first else 0), [g[n]["total"] for n in names], w,
+           yerr=[g[n]["total_conf"] for n in names], capsize=3, color="C0", label="total S_Tu")
+    if has_first:
+        ax.bar(x + w / 2, [g[n]["first"] for n in names], w, yerr=[g[n]["first_conf"] for n in names], capsize=3,
+               color="C1", label="closed first order S_u^c")
+    ax.set_xticks(x, [f"{n}\n({len(g[n]['members'])})" for n in names], fontsize="small")
+    ax.set_ylabel("Sobol index of the group [-]")
+    ax.set_xlabel("group (number of inputs)")
+    pct = 100.0 * float(result.confidence)
+    ax.set_title(title or f"group Sobol indices, n = {result.n} ({pct:g} % bootstrap intervals)")
+    ax.axhline(0.0, color="k", lw=0.6)
+    _legend_outside(ax)
+    ax.grid(alpha=0.3, axis="y")
     return fig

@@ -23,6 +23,7 @@ work starts, and :meth:`Study.to_toml` writes back a file that :func:`load_study
     [sensitivity]        # SensitivitySpec: speed, samples, scheme, output, bootstrap, confidence
     [reproduce]          # ReproduceSpec: the sizes of `stewart-uq reproduce`
     [run]                # RunSpec: studies, executor, workers, scheduler, chunk_size
+    [tolerances]         # TolerancesSpec: output, thresholds, tighten, relax of `stewart-uq tolerances`
 
 Units are SI with angles in radians; keys ending in ``_deg`` take degrees.  ``docs/study-file.md`` lists every
 key with its default and unit (generated from these dataclasses by :func:`reference_markdown`).
@@ -88,6 +89,7 @@ __all__ = [
     "SimulationOptions",
     "SpecError",
     "Study",
+    "TolerancesSpec",
     "TrajectorySpec",
     "check_keys",
     "load_study",
@@ -958,14 +960,38 @@ class RunSpec(_Table):
                             value=self.scheduler)
 
 
+@dataclass(frozen=True)
+class TolerancesSpec(_Table):
+    """``[tolerances]``: ``stewart-uq tolerances``: compliance with a specification and what-if of the tolerances."""
+
+    TABLE: ClassVar[str] = "tolerances"
+    output: str = opt("peak_position_error", choices=tuple(OUTPUTS), doc="the output the specification is on")
+    thresholds: tuple[float, ...] = opt((1e-5,), lo=0.0, lo_open=True, unit="output unit",
+                                        doc="specifications: P(output > threshold) is estimated for each")
+    speed: float | None = opt(None, lo=0.0, lo_open=True, unit="m/s, rad/s or -",
+                              default_text="the fastest speed of [montecarlo]",
+                              doc="speed of the what-if tolerance table (compliance: every [montecarlo] speed)")
+    tighten: float = opt(0.8, lo=0.0, hi=1.0, lo_open=True, hi_open=True, unit="-",
+                         doc="factor on a tolerance to tighten it in the tolerance table")
+    relax: float = opt(1.2, lo=1.0, hi=1.4142, lo_open=True, hi_open=True, unit="-",
+                       doc="factor on a tolerance to relax it (below sqrt 2: reweighting a normal law)")
+    min_ess: float = opt(30.0, lo=1.0, unit="-", doc="smallest effective sample size of a what-if estimate")
+    confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
+                            doc="confidence level of the intervals")
+    interval: str = opt("wilson", choices=("wilson", "clopper-pearson"), doc="binomial interval of P(exceed)")
+    failed: str = opt("exceed", choices=("exceed", "drop"),
+                      doc="failed robots count as exceeding (exceed) or are left out (drop)")
+
+
 # ============================================================================================== the study
 _TABLES: dict[str, Any] = {
     "controller": ControllerSpec, "trajectory": TrajectorySpec, "simulation": SimulationOptions,
     "outputs": OutputsSpec, "simulate": SimulateSpec, "montecarlo": MonteCarloSpec,
     "convergence": ConvergenceSpec, "sensitivity": SensitivitySpec, "reproduce": ReproduceSpec, "run": RunSpec,
+    "tolerances": TolerancesSpec,
 }
 TOP_KEYS = ("robot", "controller", "plant", "trajectory", "simulation", "uncertainty", "outputs", "simulate",
-            "montecarlo", "convergence", "sensitivity", "reproduce", "run")
+            "montecarlo", "convergence", "sensitivity", "reproduce", "run", "tolerances")
 
 
 def _uncertainty_from_table(data: Mapping[str, Any], robot: RobotParameters) -> UncertaintyModel:
@@ -1038,6 +1064,7 @@ class Study:
     sensitivity: SensitivitySpec = field(default_factory=SensitivitySpec)
     reproduce: ReproduceSpec = field(default_factory=ReproduceSpec)
     run: RunSpec = field(default_factory=RunSpec)
+    tolerances: TolerancesSpec = field(default_factory=TolerancesSpec)
     tables: frozenset[str] = frozenset()
     source: str | None = None
 
@@ -1201,6 +1228,8 @@ class Study:
         run = self.run.to_dict()
         run["studies"] = list(self.studies())
         out["run"] = run
+        if "tolerances" in self.tables:
+            out["tolerances"] = self.tolerances.to_dict()
         return out
 
     def to_toml(self) -> str:
@@ -1405,6 +1434,10 @@ _TABLE_DOCS: list[tuple[str, str, Any]] = [
                            "Every member must be an uncertain parameter.", None),
     ("reproduce", "`stewart-uq reproduce`.", ReproduceSpec),
     ("run", "`stewart-uq run` and the executors.", RunSpec),
+    ("tolerances", "`stewart-uq tolerances`: a Monte Carlo study ([montecarlo]), group Sobol indices "
+                   "([sensitivity], [sensitivity.groups]), the probability of exceeding each threshold with an "
+                   "interval at every speed, and the what-if tolerance table (which tolerance or group to tighten, "
+                   "which to relax) by reweighting the Monte Carlo samples.", TolerancesSpec),
 ]
 
 

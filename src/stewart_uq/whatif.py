@@ -47,6 +47,7 @@ __all__ = ["MIN_ESS", "LowEffectiveSampleSize", "WhatIf", "effective_sample_size
 #: Default smallest effective sample size an estimate is given for.
 MIN_ESS = 30.0
 _SQRT3 = math.sqrt(3.0)
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 class LowEffectiveSampleSize(ValueError):
@@ -86,9 +87,11 @@ def log_pdf(param: UncertainParameter, mean: float, x: ArrayLike) -> NDArray[np.
                           dtype=float)
     sd = abs(a0 * param.dispersion) if param.dispersion is not None else abs(float(param.std))  # type: ignore[arg-type]
     if param.distribution == "normal":
-        return np.asarray(stats.norm(a0, sd).logpdf(xa), dtype=float)
+        z = (xa - a0) / sd
+        return -0.5 * z * z - math.log(sd) - _HALF_LOG_2PI  # scipy.stats.norm(a0, sd).logpdf, without its overhead
     if param.distribution == "uniform":
-        return np.asarray(stats.uniform(a0 - _SQRT3 * sd, 2.0 * _SQRT3 * sd).logpdf(xa), dtype=float)
+        inside = np.abs(xa - a0) <= _SQRT3 * sd
+        return np.where(inside, -math.log(2.0 * _SQRT3 * sd), -np.inf)
     c = param.truncation
     return np.asarray(stats.truncnorm(-c, c, loc=a0, scale=sd).logpdf(xa), dtype=float)
 
@@ -330,7 +333,7 @@ def tolerance_table(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, th
     xarray.Dataset
         Along ``candidate``: ``p_tighten``, ``p_tighten_low``, ``p_tighten_high``, ``ess_tighten``, ``std_tighten``,
         ``gain`` (= base - p_tighten), the same for ``relax`` and ``cost`` (= p_relax - base), and ``rank_tighten``
-        (1 = the largest gain) and ``rank_relax`` (1 = the smallest cost); attributes ``base_probability``,
+        (1 = the largest gain) and ``rank_relax`` (1 = the smallest cost), 0 for a refused estimate; attributes ``base_probability``,
         ``base_std``, ``threshold``, ``tighten``, ``relax``, ``n``, ``min_ess``.
     """
     import xarray as xr
@@ -363,11 +366,12 @@ def tolerance_table(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, th
     cost = np.asarray(cols["p_relax"]) - base_p
 
     def rank(v: NDArray[np.float64], descending: bool) -> NDArray[np.int64]:
+        # 1 = best; 0 for a refused (NaN) estimate
         key = np.where(np.isfinite(v), -v if descending else v, np.inf)
         order = np.argsort(key, kind="stable")
         out = np.empty(v.size, dtype=np.int64)
         out[order] = np.arange(1, v.size + 1)
-        return out
+        return np.where(np.isfinite(v), out, 0)
 
     data = {k: ("candidate", np.asarray(v, dtype=float)) for k, v in cols.items()}
     data["gain"] = ("candidate", gain)

@@ -16,6 +16,7 @@ from ..study import (
     SimulateSpec,
     SimulationOptions,
     Study,
+    TolerancesSpec,
     load_study,
 )
 
@@ -232,6 +233,18 @@ def _cmd_sensitivity(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tolerances(args: argparse.Namespace) -> int:
+    from ..tolerances import run_tolerances
+    from ..workflow import output_folder
+
+    study = study_from(args)
+    out = output_folder(args.out)
+    res = run_tolerances(study, out, overwrite=args.overwrite, progress=_progress(args))
+    print(res.summary())
+    print(f"total {res.timings['total']:.1f} s; report: {out}/report.html and report.md")
+    return 0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..workflow import output_folder, run_all
 
@@ -331,6 +344,18 @@ def build_parser() -> argparse.ArgumentParser:
               *_run_flags(SensitivitySpec, SensitivitySpec)]
     _add(p, flags)
     p.set_defaults(func=_cmd_sensitivity)
+
+    p = sub.add_parser("tolerances", help="per-joint tolerances: Monte Carlo, group Sobol indices, the probability "
+                                          "of exceeding the specification and which tolerance to change")
+    _common(p, out="out/tolerances")
+    flags = [_flag("--output", TolerancesSpec, "output", metavar="NAME"),
+             _flag("--thresholds", TolerancesSpec, "thresholds", text="specifications: 'a,b,c' [output unit]"),
+             _flag("--speeds", MonteCarloSpec, "speeds", text="speeds: 'start:stop:count' or 'a,b,c'"),
+             _flag("--samples", MonteCarloSpec, "samples", type=int),
+             _flag("--sensitivity-samples", SensitivitySpec, "samples", type=int),
+             *_run_flags(None, RunSpec)]
+    _add(p, flags)
+    p.set_defaults(func=_cmd_tolerances)
 
     p = sub.add_parser("run", help="run every study a study file defines and write a report")
     p.add_argument("file", metavar="FILE", help="the study file")
