@@ -373,7 +373,7 @@ def tolerance_table(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, th
         out[order] = np.arange(1, v.size + 1)
         return np.where(np.isfinite(v), out, 0)
 
-    data = {k: ("candidate", np.asarray(v, dtype=float)) for k, v in cols.items()}
+    data: dict[str, Any] = {k: ("candidate", np.asarray(v, dtype=float)) for k, v in cols.items()}
     data["gain"] = ("candidate", gain)
     data["cost"] = ("candidate", cost)
     data["rank_tighten"] = ("candidate", rank(gain, True))
