@@ -17,7 +17,9 @@ name                        unit    definition
 ``rms_orientation_error``   rad     ``sqrt(mean_t angle(R_d(t)^T R(t))^2)``
 ==========================  ======  ==================================================================
 
-``e_i = q_d,i - q_i`` is the joint (leg length) error of leg i, ``t`` runs over the output grid.
+``e_i = q_d,i - q_i`` is the joint (leg length) error of leg i in the *true* leg length ``q_i`` (with encoder zero
+offsets ``dq`` the controller sees ``q_d,i - (q_i + dq_i)`` and drives it to zero, leaving ``e_i -> +dq_i``;
+docs/conventions.md "Joint errors"), ``t`` runs over the output grid.
 """
 
 from __future__ import annotations
