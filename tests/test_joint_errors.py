@@ -203,3 +203,19 @@ def test_a_per_joint_design_draws_the_same_bits_whatever_the_chunking():
     parts = RobotParameters.stack([whole[0:10], whole[10:24]])
     np.testing.assert_array_equal(parts.base_offsets, whole.base_offsets)
     np.testing.assert_array_equal(geometry.pack(parts), geometry.pack(whole))
+
+
+def test_monte_carlo_with_joint_errors_is_the_same_whatever_the_chunking():
+    # chunked studies split the design by slicing the batch: the per-joint errors must follow (same bits)
+    from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
+    from stewart_uq.study import TrajectorySpec
+    from stewart_uq.uncertainty import UncertaintyModel
+
+    um = UncertaintyModel.from_dict({"parameters": {"b*": {"std": 1e-4}, "p2_z": {"std": 1e-4}, "dq*": {"std": 1e-5}}})
+    kw = {"trajectory": TrajectorySpec(kind="circle", settle=0.05), "speeds": (1.0,), "n_samples": 12,
+          "uncertainty": um, "n_paths": 0}
+    a = monte_carlo(MonteCarloConfig(**kw, chunk_size=5)).dataset
+    b = monte_carlo(MonteCarloConfig(**kw, chunk_size=12)).dataset
+    for name in ("rmse", "peak_error", "peak_position_error"):
+        np.testing.assert_array_equal(a[name].values, b[name].values)
+    assert float(a["peak_position_error"].min()) > 1e-6  # the joint errors are in the runs
