@@ -14,7 +14,8 @@ work starts, and :meth:`Study.to_toml` writes back a file that :func:`load_study
     [plant]              # for `simulate`: the true robot = [robot] with these fields changed
     [trajectory]         # TrajectorySpec: kind = "circle" | "rotation" | "csv" and its geometry / file
     [simulation]         # SimulationOptions: dt, output_dt, divergence_threshold
-    [uncertainty.parameters]  # any RobotParameters field: {dispersion | std | low, high, distribution, mean}
+    [uncertainty.parameters]  # any RobotParameters field: {dispersion | std | low, high, distribution, mean};
+                              #   joint errors b1_x .. p6_z, dq1 .. dq6 and shorthands "b*_xyz", "dq*"
     [outputs]            # OutputsSpec: names of the scalar outputs reported
     [simulate]           # SimulateSpec: speed and seed of `stewart-uq simulate`
     [montecarlo]         # MonteCarloSpec: speeds, samples, seed, sampling, ...
@@ -22,6 +23,7 @@ work starts, and :meth:`Study.to_toml` writes back a file that :func:`load_study
     [sensitivity]        # SensitivitySpec: speed, samples, scheme, output, bootstrap, confidence
     [reproduce]          # ReproduceSpec: the sizes of `stewart-uq reproduce`
     [run]                # RunSpec: studies, executor, workers, scheduler, chunk_size
+    [tolerances]         # TolerancesSpec: output, thresholds, tighten, relax of `stewart-uq tolerances`
 
 Units are SI with angles in radians; keys ending in ``_deg`` take degrees.  ``docs/study-file.md`` lists every
 key with its default and unit (generated from these dataclasses by :func:`reference_markdown`).
@@ -66,7 +68,14 @@ from .trajectory import (
     TrajectoryWarning,
     matched_rotation_speed,
 )
-from .uncertainty import _PARAM_KEYS, SAMPLING_METHODS, UncertainParameter, UncertaintyModel
+from .uncertainty import (
+    _PARAM_KEYS,
+    SAMPLING_METHODS,
+    UncertainParameter,
+    UncertaintyModel,
+    expand_parameter_names,
+    expand_parameter_table,
+)
 
 __all__ = [
     "ControllerSpec",
@@ -81,6 +90,7 @@ __all__ = [
     "SimulationOptions",
     "SpecError",
     "Study",
+    "TolerancesSpec",
     "TrajectorySpec",
     "check_keys",
     "load_study",
@@ -387,7 +397,7 @@ def robot_changes(table: str, data: Mapping[str, Any]) -> dict[str, float]:
     SpecError
         Unknown field (with a suggestion), a value that is not a number, or out of range.
     """
-    names = RobotParameters.field_names()
+    names = RobotParameters.scalar_field_names()
     deg = {"phi_p_deg": "phi_p", "phi_b_deg": "phi_b"}
     check_keys(table, data, [*names, *deg])
     out: dict[str, float] = {}
@@ -835,6 +845,55 @@ class SensitivitySpec(_Table):
     confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
                             doc="confidence level of the intervals")
     chunk_size: int | None = opt(None, lo=1, default_text="[run] chunk_size, else 195", doc="runs per chunk")
+    individual: bool = opt(True, doc="also the indices of every single input; false (with [sensitivity.groups]): "
+                                     "the groups only, n (g + 2) runs for g groups")
+    #: ``[sensitivity.groups]``: group name -> parameter names (shorthands expanded), checked against the
+    #: uncertain parameters by :class:`Study`.
+    groups: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> Any:
+        """Build from a parsed table; ``groups`` is the sub-table ``[sensitivity.groups]``."""
+        kw = dict(data)
+        groups = kw.pop("groups", None)
+        if groups is not None:
+            extra["groups"] = _groups_from_table(groups)
+        return super().from_dict(kw, **extra)
+
+    def _check(self) -> None:
+        if not self.individual and not self.groups:
+            raise SpecError("= false needs groups of inputs in [sensitivity.groups] (there would be no index)",
+                            table=self.TABLE, key="individual", has_value=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, TOML-ready dict (``groups`` as a sub-table of name = [parameters])."""
+        out = super().to_dict()
+        if self.groups:
+            out["groups"] = {g: list(members) for g, members in self.groups}
+        return out
+
+
+def _groups_from_table(table: Any) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """``[sensitivity.groups]``: ``name = ["b*_xyz", "dq1", ...]``, shorthands expanded (uncertainty.py)."""
+    where = "sensitivity.groups"
+    if not isinstance(table, Mapping):
+        raise SpecError("must be a table: name = [parameter names or shorthands]", table="sensitivity",
+                        key="groups", value=table)
+    out = []
+    for gname, members in table.items():
+        items = [members] if isinstance(members, str) else members
+        if not isinstance(items, (list, tuple)) or not items or not all(isinstance(m, str) for m in items):
+            raise SpecError("must be a non-empty list of parameter names (shorthands like \"b*_xyz\" allowed)",
+                            table=where, key=gname, value=members)
+        names: list[str] = []
+        for m in items:
+            expanded = expand_parameter_names(m)
+            if not expanded:
+                raise SpecError(f"holds {m!r}, which is neither a parameter name nor a shorthand (b*_xyz, dq*)",
+                                table=where, key=gname, has_value=False)
+            names += [e for e in expanded if e not in names]
+        out.append((str(gname), tuple(names)))
+    return tuple(out)
 
 
 _QUICK = {"circle_speeds": (0.5, 1.0), "samples": 12, "convergence_n_max": 40, "sensitivity_samples": 12,
@@ -902,14 +961,38 @@ class RunSpec(_Table):
                             value=self.scheduler)
 
 
+@dataclass(frozen=True)
+class TolerancesSpec(_Table):
+    """``[tolerances]``: ``stewart-uq tolerances``: compliance with a specification and what-if of the tolerances."""
+
+    TABLE: ClassVar[str] = "tolerances"
+    output: str = opt("peak_position_error", choices=tuple(OUTPUTS), doc="the output the specification is on")
+    thresholds: tuple[float, ...] = opt((1e-5,), lo=0.0, lo_open=True, unit="output unit",
+                                        doc="specifications: P(output > threshold) is estimated for each")
+    speed: float | None = opt(None, lo=0.0, lo_open=True, unit="m/s, rad/s or -",
+                              default_text="the fastest speed of [montecarlo]",
+                              doc="speed of the what-if tolerance table (compliance: every [montecarlo] speed)")
+    tighten: float = opt(0.8, lo=0.0, hi=1.0, lo_open=True, hi_open=True, unit="-",
+                         doc="factor on a tolerance to tighten it in the tolerance table")
+    relax: float = opt(1.2, lo=1.0, hi=1.4142, lo_open=True, hi_open=True, unit="-",
+                       doc="factor on a tolerance to relax it (below sqrt 2: reweighting a normal law)")
+    min_ess: float = opt(30.0, lo=1.0, unit="-", doc="smallest effective sample size of a what-if estimate")
+    confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
+                            doc="confidence level of the intervals")
+    interval: str = opt("wilson", choices=("wilson", "clopper-pearson"), doc="binomial interval of P(exceed)")
+    failed: str = opt("exceed", choices=("exceed", "drop"),
+                      doc="failed robots count as exceeding (exceed) or are left out (drop)")
+
+
 # ============================================================================================== the study
 _TABLES: dict[str, Any] = {
     "controller": ControllerSpec, "trajectory": TrajectorySpec, "simulation": SimulationOptions,
     "outputs": OutputsSpec, "simulate": SimulateSpec, "montecarlo": MonteCarloSpec,
     "convergence": ConvergenceSpec, "sensitivity": SensitivitySpec, "reproduce": ReproduceSpec, "run": RunSpec,
+    "tolerances": TolerancesSpec,
 }
 TOP_KEYS = ("robot", "controller", "plant", "trajectory", "simulation", "uncertainty", "outputs", "simulate",
-            "montecarlo", "convergence", "sensitivity", "reproduce", "run")
+            "montecarlo", "convergence", "sensitivity", "reproduce", "run", "tolerances")
 
 
 def _uncertainty_from_table(data: Mapping[str, Any], robot: RobotParameters) -> UncertaintyModel:
@@ -918,7 +1001,14 @@ def _uncertainty_from_table(data: Mapping[str, Any], robot: RobotParameters) -> 
         raise SpecError("needs a [uncertainty.parameters] table (name = { dispersion = ... })",
                         table="uncertainty", has_value=False)
     table = data["parameters"]
-    check_keys("uncertainty.parameters", table, list(FIELD_RANGES))
+    if not isinstance(table, Mapping):
+        raise SpecError("must be a table {name = { std = ... }}", table="uncertainty", key="parameters",
+                        value=table)
+    try:
+        # patterns of joint errors (b*_xyz, p135_z, dq*) expand to one entry per name
+        table = expand_parameter_table(table, "[uncertainty.parameters]")
+    except ValueError as exc:
+        raise SpecError(str(exc).split(": ", 1)[-1], table="uncertainty.parameters", has_value=False) from None
     if not table:
         raise SpecError("is empty: name at least one uncertain parameter", table="uncertainty.parameters",
                         has_value=False)
@@ -975,6 +1065,7 @@ class Study:
     sensitivity: SensitivitySpec = field(default_factory=SensitivitySpec)
     reproduce: ReproduceSpec = field(default_factory=ReproduceSpec)
     run: RunSpec = field(default_factory=RunSpec)
+    tolerances: TolerancesSpec = field(default_factory=TolerancesSpec)
     tables: frozenset[str] = frozenset()
     source: str | None = None
 
@@ -989,6 +1080,14 @@ class Study:
         object.__setattr__(self, "uncertainty", um)
         object.__setattr__(self, "tables", frozenset(self.tables))
         self.series_speed  # noqa: B018 - validates [montecarlo] series_speed against the speeds
+        uncertain = um.names
+        for gname, members in self.sensitivity.groups:
+            missing = [m for m in members if m not in uncertain]
+            if missing:
+                raise SpecError(f"names {', '.join(missing)}, which {'is' if len(missing) == 1 else 'are'} not "
+                                f"among the uncertain parameters of [uncertainty.parameters]"
+                                f"{_suggest(missing[0], uncertain)}", table="sensitivity.groups", key=gname,
+                                has_value=False)
         if self.sensitivity.output not in self.outputs.names:
             raise SpecError(f"is not among the outputs of [outputs] names ({', '.join(self.outputs.names)})",
                             table="sensitivity", key="output", value=self.sensitivity.output)
@@ -1130,6 +1229,8 @@ class Study:
         run = self.run.to_dict()
         run["studies"] = list(self.studies())
         out["run"] = run
+        if "tolerances" in self.tables:
+            out["tolerances"] = self.tolerances.to_dict()
         return out
 
     def to_toml(self) -> str:
@@ -1291,7 +1392,7 @@ def _robot_rows() -> list[tuple[str, str, str, str]]:
         "mp": "platform mass (default: the platform cylinder, rho_p pi rp^2 hp)",
     }  # fmt: skip
     rows = []
-    for name in RobotParameters.field_names():
+    for name in RobotParameters.scalar_field_names():
         default = paper.ROBOT.get(name)
         rows.append((name, "cylinder" if default is None else _toml_value(default), FIELD_RANGES[name][4],
                      docs[name]))
@@ -1314,14 +1415,30 @@ _TABLE_DOCS: list[tuple[str, str, Any]] = [
                                "mp = { dispersion = 0.02 }: dispersion [-] (eq. 8, relative) or std [field unit] "
                                "or low/high [field unit]; distribution = normal | uniform | truncnormal | "
                                "lognormal; mean [field unit] (default: [robot]); truncation [-] (truncnormal, "
-                               "default 3).  Default: the paper's Table 2.", None),
+                               "default 3).  Default: the paper's Table 2.  Per-joint errors [m]: b1_x .. b6_z "
+                               "(base joint centres, in {B}), p1_x .. p6_z (platform joint centres, in {P}), "
+                               "dq1 .. dq6 (encoder zero offsets), with std or low/high only (a relative "
+                               "dispersion is refused around zero).  Shorthand keys name several at once: "
+                               "\"b*_xyz\" (every base joint, every axis; \"b*\" is the same), \"p135_z\" "
+                               "(legs 1, 3, 5, axis z), \"dq*\" (every encoder), e.g. "
+                               "\"b*_xyz\" = { std = 1e-4 }; a plain name (b1_z) overrides a shorthand that "
+                               "covers it, two shorthands covering one name are an error.", None),
     ("outputs", "Scalar outputs reported.", OutputsSpec),
     ("simulate", "`stewart-uq simulate`.", SimulateSpec),
     ("montecarlo", "Monte Carlo speed sweep.", MonteCarloSpec),
     ("convergence", "Convergence study.", ConvergenceSpec),
     ("sensitivity", "Sobol sensitivity study.", SensitivitySpec),
+    ("sensitivity.groups", "Groups of inputs whose group indices are wanted (closed first order and total, with "
+                           "intervals; one more block of n runs per group), name = [parameter names]; the "
+                           "shorthands of [uncertainty.parameters] work, e.g. base = [\"b*_xyz\"], "
+                           "platform = [\"p*\"], encoders = [\"dq*\"], leg1 = [\"b1\", \"p1\", \"dq1\"].  "
+                           "Every member must be an uncertain parameter.", None),
     ("reproduce", "`stewart-uq reproduce`.", ReproduceSpec),
     ("run", "`stewart-uq run` and the executors.", RunSpec),
+    ("tolerances", "`stewart-uq tolerances`: a Monte Carlo study ([montecarlo]), group Sobol indices "
+                   "([sensitivity], [sensitivity.groups]), the probability of exceeding each threshold with an "
+                   "interval at every speed, and the what-if tolerance table (which tolerance or group to tighten, "
+                   "which to relax) by reweighting the Monte Carlo samples.", TolerancesSpec),
 ]
 
 
