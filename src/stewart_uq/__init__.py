@@ -11,67 +11,156 @@ The public API is re-exported here; the submodules hold the details, from the nu
 
 __version__ = "0.1.0"
 
-from ._threads import get_threads, set_threads
-from .dynamics import (
-    JointSpaceDynamics,
-    bias,
-    forward_dynamics,
-    inverse_dynamics,
-    joint_space_dynamics,
-    mass_matrix,
-    model_terms,
-)
-from .geometry import base_points, home_leg_length, inertial_properties, platform_points
-from .kinematics import (
-    ForwardKinematicsResult,
-    LegMotion,
-    forward_kinematics,
-    home_pose,
-    jacobian,
-    leg_accelerations,
-    leg_lengths,
-    leg_motion,
-    leg_rates,
-)
-from .montecarlo import (
-    ConvergenceResult,
-    MonteCarloConfig,
-    MonteCarloResult,
-    convergence_study,
-    monte_carlo,
-)
-from .params import Gains, ParameterError, RobotParameters
-from .reproduction import ReproduceResult, reproduce
-from .sensitivity import SensitivityConfig, SensitivityResult, robot_sensitivity
-from .simulation import DEFAULT_DT, SimulationResult, Status, simulate
-from .sobol_indices import (
-    SobolConvergence,
-    SobolDesign,
-    SobolResult,
-    analyze,
-    index_convergence,
-    sobol,
-    sobol_design,
-)
-from .study import (
-    ControllerSpec,
-    SimulationOptions,
-    SpecError,
-    Study,
-    TrajectorySpec,
-    load_study,
-)
-from .trajectory import (
-    Circle,
-    CsvTrajectory,
-    Rotation,
-    Trajectory,
-    WorkspaceError,
-    check_workspace,
-    joint_reference,
-)
-from .uncertainty import Samples, UncertainParameter, UncertaintyModel, sample, sample_unit
-from .workflow import run_all
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: Public names and the module that defines each.  They are imported on first use (PEP 562), so that
+#: ``import stewart_uq`` (and the command line's start and its Ctrl-C handling) costs nothing until a name is
+#: used; :func:`dir` and ``from stewart_uq import *`` see them all.
+_EXPORTS: dict[str, str] = {
+    "get_threads": "_threads",
+    "set_threads": "_threads",
+    "JointSpaceDynamics": "dynamics",
+    "bias": "dynamics",
+    "forward_dynamics": "dynamics",
+    "inverse_dynamics": "dynamics",
+    "joint_space_dynamics": "dynamics",
+    "mass_matrix": "dynamics",
+    "model_terms": "dynamics",
+    "base_points": "geometry",
+    "home_leg_length": "geometry",
+    "inertial_properties": "geometry",
+    "platform_points": "geometry",
+    "ForwardKinematicsResult": "kinematics",
+    "LegMotion": "kinematics",
+    "forward_kinematics": "kinematics",
+    "home_pose": "kinematics",
+    "jacobian": "kinematics",
+    "leg_accelerations": "kinematics",
+    "leg_lengths": "kinematics",
+    "leg_motion": "kinematics",
+    "leg_rates": "kinematics",
+    "ConvergenceResult": "montecarlo",
+    "MonteCarloConfig": "montecarlo",
+    "MonteCarloResult": "montecarlo",
+    "convergence_study": "montecarlo",
+    "monte_carlo": "montecarlo",
+    "Gains": "params",
+    "ParameterError": "params",
+    "RobotParameters": "params",
+    "ReproduceResult": "reproduction",
+    "reproduce": "reproduction",
+    "SensitivityConfig": "sensitivity",
+    "SensitivityResult": "sensitivity",
+    "robot_sensitivity": "sensitivity",
+    "DEFAULT_DT": "simulation",
+    "SimulationResult": "simulation",
+    "Status": "simulation",
+    "simulate": "simulation",
+    "SobolConvergence": "sobol_indices",
+    "SobolDesign": "sobol_indices",
+    "SobolResult": "sobol_indices",
+    "analyze": "sobol_indices",
+    "index_convergence": "sobol_indices",
+    "sobol": "sobol_indices",
+    "sobol_design": "sobol_indices",
+    "ControllerSpec": "study",
+    "SimulationOptions": "study",
+    "SpecError": "study",
+    "Study": "study",
+    "TrajectorySpec": "study",
+    "load_study": "study",
+    "Circle": "trajectory",
+    "CsvTrajectory": "trajectory",
+    "Rotation": "trajectory",
+    "Trajectory": "trajectory",
+    "WorkspaceError": "trajectory",
+    "check_workspace": "trajectory",
+    "joint_reference": "trajectory",
+    "Samples": "uncertainty",
+    "UncertainParameter": "uncertainty",
+    "UncertaintyModel": "uncertainty",
+    "sample": "uncertainty",
+    "sample_unit": "uncertainty",
+    "run_all": "workflow",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'stewart_uq' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
+    from ._threads import get_threads, set_threads
+    from .dynamics import (
+        JointSpaceDynamics,
+        bias,
+        forward_dynamics,
+        inverse_dynamics,
+        joint_space_dynamics,
+        mass_matrix,
+        model_terms,
+    )
+    from .geometry import base_points, home_leg_length, inertial_properties, platform_points
+    from .kinematics import (
+        ForwardKinematicsResult,
+        LegMotion,
+        forward_kinematics,
+        home_pose,
+        jacobian,
+        leg_accelerations,
+        leg_lengths,
+        leg_motion,
+        leg_rates,
+    )
+    from .montecarlo import (
+        ConvergenceResult,
+        MonteCarloConfig,
+        MonteCarloResult,
+        convergence_study,
+        monte_carlo,
+    )
+    from .params import Gains, ParameterError, RobotParameters
+    from .reproduction import ReproduceResult, reproduce
+    from .sensitivity import SensitivityConfig, SensitivityResult, robot_sensitivity
+    from .simulation import DEFAULT_DT, SimulationResult, Status, simulate
+    from .sobol_indices import (
+        SobolConvergence,
+        SobolDesign,
+        SobolResult,
+        analyze,
+        index_convergence,
+        sobol,
+        sobol_design,
+    )
+    from .study import (
+        ControllerSpec,
+        SimulationOptions,
+        SpecError,
+        Study,
+        TrajectorySpec,
+        load_study,
+    )
+    from .trajectory import (
+        Circle,
+        CsvTrajectory,
+        Rotation,
+        Trajectory,
+        WorkspaceError,
+        check_workspace,
+        joint_reference,
+    )
+    from .uncertainty import Samples, UncertainParameter, UncertaintyModel, sample, sample_unit
+    from .workflow import run_all
 
 __all__ = [
     "DEFAULT_DT",

@@ -218,12 +218,16 @@ def _versions() -> str:
 
 def _indices_md(res: Any, title: str) -> list[str]:
     r = res.indices if hasattr(res, "indices") else res
+
+    def c(v: float) -> str:
+        return f"{v:.4f}" if np.isfinite(v) else "unknown"
+
     lines = [f"**{title}**", "", "| parameter | S_T | +- (95 %) |" + (" S_1 | +- |" if r.first is not None else ""),
              "|---|---|---|" + ("---|---|" if r.first is not None else "")]
     for i, n in enumerate(r.names):
-        row = f"| {n} | {r.total[i]:.4f} | {r.total_conf[i]:.4f} |"
+        row = f"| {n} | {r.total[i]:.4f} | {c(r.total_conf[i])} |"
         if r.first is not None and r.first_conf is not None:
-            row += f" {r.first[i]:.4f} | {r.first_conf[i]:.4f} |"
+            row += f" {r.first[i]:.4f} | {c(r.first_conf[i])} |"
         lines.append(row)
     return [*lines, ""]
 
@@ -239,7 +243,7 @@ class _Figures:
         return [f"![Figure {self.count}: {title}]({file})", "", f"*Figure {self.count}. {title}.* {caption}", ""]
 
 
-def _index_notes(res: Any) -> list[str]:
+def index_notes(res: Any) -> list[str]:
     """A note for numbers a reader will question: indices above 1, totals summing above 1, negative indices."""
     r = res.indices if hasattr(res, "indices") else res
     notes = []
@@ -254,10 +258,20 @@ def _index_notes(res: Any) -> list[str]:
                                             "the variance is additive.")
         notes.append(f"The total indices sum to {np.nansum(total):.2f} > 1: interactions are counted in the total of "
                      f"every parameter they involve.{first}")
+    if r.n_valid < 32:
+        notes.append(f"n = {r.n_valid} base samples is far too few for reliable indices: the intervals show how "
+                     "little is known (a larger n narrows them).")
+    if not np.all(np.isfinite(conf)):
+        notes.append("Some intervals are unknown: the design is too small for its bootstrap.")
     if r.first is not None and np.nanmin(np.asarray(r.first, dtype=float)) < -0.02:
         notes.append("Negative first-order indices are sampling error around a small index (their intervals "
                      "cover 0).")
     return [f"> Note: {n}" for n in notes] + ([""] if notes else [])
+
+
+def notes_text(res: Any) -> str:
+    """The notes of :func:`index_notes` as plain lines (for a terminal)."""
+    return "\n".join(line[2:] for line in index_notes(res) if line)
 
 
 #: Captions of the figures: what is shown and what to look for.
@@ -348,12 +362,12 @@ def write_report(out: Path, cfg: Any, study: Any, results: dict[str, Any], figur
         md += [f"## Sensitivity: {name} (the paper's Fig. {fig_no})", "",
                f"{s.config.n_runs} runs at {speed_text(s.config.trajectory.speed_name, s.config.speed)}, "
                f"{s.attrs['n_failed_runs']} failed; output {s.config.output}.", "",
-               *_indices_md(s, f"Total-effect indices of the RMSE ({name})"), *_index_notes(s)]
+               *_indices_md(s, f"Total-effect indices of the RMSE ({name})"), *index_notes(s)]
         for key, stem in (("sobol", "sobol"), ("sobol_conv", "sobol_convergence")):
             title, caption = _CAPTIONS[key]
             md += fig(f"{stem}_{name}.png", f"{title}, {name}", caption)
         ws = results[f"sens_ws_{name}"]
-        md += [*_indices_md(ws, f"Indices of the peak workspace position error ({name})"), *_index_notes(ws)]
+        md += [*_indices_md(ws, f"Indices of the peak workspace position error ({name})"), *index_notes(ws)]
         title, caption = _CAPTIONS["sobol_ws"]
         md += fig(f"sobol_workspace_{name}.png", f"{title}, {name}", caption)
     md += ["## Files", "", "convergence.nc, montecarlo_circle.nc, montecarlo_rotation.nc, sensitivity_circle.nc, "
@@ -501,13 +515,13 @@ def write_study_report(out: Path, study: Any, results: dict[str, Any], figures: 
         md += ["## Sensitivity", "",
                f"{c.n_runs} runs at {speed_text(c.trajectory.speed_name, c.speed)}, {s.attrs['n_failed_runs']} failed; "
                f"output {c.output}.", "",
-               *_indices_md(s, f"Sobol indices of {c.output}"), *_index_notes(s),
+               *_indices_md(s, f"Sobol indices of {c.output}"), *index_notes(s),
                *fig(f"sobol_{kind}.png", *_CAPTIONS["sobol"]),
                *fig(f"sobol_convergence_{kind}.png", *_CAPTIONS["sobol_conv"])]
         for other in study.outputs.names:
             if other != c.output:
                 other_idx = s.indices_for(other)
-                md += [*_indices_md(other_idx, f"Sobol indices of {other} (same runs)"), *_index_notes(other_idx)]
+                md += [*_indices_md(other_idx, f"Sobol indices of {other} (same runs)"), *index_notes(other_idx)]
     md += ["## Files", "", "study.toml (the resolved specification), "
            + ", ".join(f for f in ("montecarlo.nc", "convergence.nc", f"sensitivity_{kind}.nc") if (out / f).exists())
            + ", the figures as PNG and SVG, timings.json; each study's checkpoints in its sub-folder.", ""]

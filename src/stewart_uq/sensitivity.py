@@ -121,7 +121,9 @@ class SensitivityConfig:
             raise ValueError(f"scheme = {self.scheme!r} is not one of 'total', 'first-and-total'")
         if not (float(self.speed) > 0 and np.isfinite(self.speed)):
             raise ValueError(f"speed = {self.speed!r} is outside the allowed range (0, inf)")
-        for name, low in (("n", 2), ("chunk_size", 1), ("seed", 0)):
+        from .sobol_indices import MIN_BOOTSTRAP_ROWS
+
+        for name, low in (("n", MIN_BOOTSTRAP_ROWS), ("chunk_size", 1), ("seed", 0)):
             _check_int(name, getattr(self, name), low)
         if isinstance(self.bootstrap, bool) or not isinstance(self.bootstrap, (int, np.integer)) \
                 or self.bootstrap < 1:
@@ -241,11 +243,17 @@ class SensitivityResult:
         """Text table of the indices with their interval half-widths."""
         r = self.indices
         lines = [f"{'parameter':>10} {'S_T':>8} {'+-':>7}" + (f" {'S_1':>8} {'+-':>7}" if r.first is not None else "")]
+        def conf(v: float) -> str:  # an interval the bootstrap could not give is unknown, never zero
+            return f"{v:7.4f}" if np.isfinite(v) else f"{'unknown':>7}"
+
         for i, name in enumerate(r.names):
-            line = f"{name:>10} {r.total[i]:8.4f} {r.total_conf[i]:7.4f}"
+            line = f"{name:>10} {r.total[i]:8.4f} {conf(r.total_conf[i])}"
             if r.first is not None and r.first_conf is not None:
-                line += f" {r.first[i]:8.4f} {r.first_conf[i]:7.4f}"
+                line += f" {r.first[i]:8.4f} {conf(r.first_conf[i])}"
             lines.append(line)
+        if r.n_valid < 32:
+            lines.append(f"(n = {r.n_valid} base samples: far too few for reliable indices; the intervals show how "
+                         "little is known; use n >= 64)")
         if r.groups:
             lines += ["", r.group_table()]
         return "\n".join(lines)

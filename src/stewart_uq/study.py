@@ -836,7 +836,8 @@ class SensitivitySpec(_Table):
     TABLE: ClassVar[str] = "sensitivity"
     speed: float | None = opt(None, lo=0.0, lo_open=True, unit="m/s, rad/s or -",
                               default_text="the fastest speed of [montecarlo]", doc="speed of the study")
-    samples: int = opt(paper.NS, lo=2, doc="base samples n: n (k + 1) runs ('total') or n (k + 2)")
+    samples: int = opt(paper.NS, lo=3, doc="base samples n: n (k + 1) runs ('total') or n (k + 2); at least 3, "
+                                           "the smallest design with a bootstrap interval")
     scheme: str = opt("total", choices=("total", "first-and-total"), doc="indices to estimate")
     output: str = opt("rmse", choices=tuple(OUTPUTS), doc="the output analysed")
     sampling: str = opt("lhs", choices=SAMPLING_METHODS, doc="design of the two base matrices")

@@ -268,10 +268,13 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
 def sensitivity_summary(res: SensitivityResult) -> str:
     """The table of indices with its header line."""
     cfg = res.config
+    from .report import notes_text
     from .trajectory import speed_text
 
+    notes = notes_text(res)
     return (f"{cfg.trajectory.kind} at {speed_text(cfg.trajectory.speed_name, cfg.speed)}: {cfg.n_runs} runs "
-            f"({res.attrs['n_failed_runs']} failed), output {cfg.output}\n" + res.table())
+            f"({res.attrs['n_failed_runs']} failed), output {cfg.output}\n" + res.table()
+            + (f"\n{notes}" if notes else ""))
 
 
 # ----------------------------------------------------------------------------- run
