@@ -87,6 +87,22 @@ class MonteCarloConfig:
         Number of samples whose platform path is kept for Fig. 4.
     chunk_size : int
         Samples per chunk (one batched simulation each).
+    until : str or None
+        Stopping rule (:func:`stewart_uq.growth.parse_until`: ``mean(OUTPUT)``, ``std(OUTPUT)`` and
+        ``p(OUTPUT>VALUE)`` clauses, e.g. ``"mean(rmse)<1%"``): the design doubles from ``n_samples`` until the
+        rule holds at every speed or ``max_samples`` is reached.  Needs a nested ``sampling``.
+    max_samples : int or None
+        Budget of samples per speed of a study with ``until`` (default ``16 n_samples``).
+    confidence : float
+        Level of the intervals of the stopping rule, in (0, 1).
+
+    Notes
+    -----
+    With a nested design (``sampling`` ``"random"`` or ``"sobol"``, see :mod:`stewart_uq.growth`) the sample
+    count and the chunk size are left out of the checkpoint hash and the chunks are keyed by their sample
+    range: a larger study on the folder of a smaller one computes only the new samples, and gives the same
+    bits as a fresh run of its size.  ``until``, ``max_samples`` and ``confidence`` only decide when to stop
+    and are not hashed either.
     """
 
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
@@ -102,6 +118,9 @@ class MonteCarloConfig:
     keep_series: bool = False
     n_paths: int = paper.N_PATHS
     chunk_size: int = 65
+    until: str | None = None
+    max_samples: int | None = None
+    confidence: float = 0.95
 
     def __post_init__(self) -> None:
         speeds = tuple(float(s) for s in np.atleast_1d(np.asarray(self.speeds, dtype=float)))
@@ -122,6 +141,23 @@ class MonteCarloConfig:
             raise ValueError(f"n_paths = {self.n_paths!r} is outside the allowed range [0, inf)")
         if self.sampling not in ("lhs", "random", "sobol"):
             raise ValueError(f"sampling = {self.sampling!r} is not one of 'lhs', 'random', 'sobol'")
+        if not (isinstance(self.confidence, (int, float)) and 0.0 < self.confidence < 1.0):
+            raise ValueError(f"confidence = {self.confidence!r} is outside the allowed range (0, 1)")
+        if self.until is not None:
+            from .growth import check_extendable, parse_until
+
+            parse_until(self.until, kind="montecarlo", where="until")
+            check_extendable(self.sampling, "sampling (with until)")
+        if self.max_samples is not None and int(self.max_samples) < self.n_samples:
+            raise ValueError(f"max_samples = {self.max_samples!r} is outside the allowed range "
+                             f"[{self.n_samples}, inf) (at least n_samples)")
+
+    @property
+    def extendable(self) -> bool:
+        """Whether the design nests (``"random"``, ``"sobol"``): the study can grow on its folder."""
+        from .growth import EXTENDABLE_SAMPLINGS
+
+        return self.sampling in EXTENDABLE_SAMPLINGS
 
     @property
     def series_index(self) -> int:
@@ -139,7 +175,18 @@ class MonteCarloConfig:
         return self.controller.model_for(self.uncertainty.base)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict of what defines the runs (hashed for checkpoints; ``outputs`` only selects the report)."""
+        """Plain dict of what defines the runs (hashed for checkpoints; ``outputs`` only selects the report).
+
+        For a nested design (:attr:`extendable`) ``n_samples`` and ``chunk_size`` are left out (the chunks are
+        keyed by their sample range) and ``"design": "nested"`` is added.
+        """
+        d = self._runs_dict()
+        if self.extendable:
+            del d["n_samples"], d["chunk_size"]
+            d["design"] = "nested"
+        return d
+
+    def _runs_dict(self) -> dict[str, Any]:
         return {
             "trajectory": self.trajectory.identity(),
             "controller": self.controller.to_dict(),
@@ -173,6 +220,9 @@ class MonteCarloConfig:
             "keep_series": t.keep_series, "n_paths": t.paths,
             "chunk_size": t.chunk_size or study.run.chunk_size or 65,
         }
+        for name in ("until", "max_samples", "confidence"):
+            if hasattr(t, name):
+                kw[name] = getattr(t, name)
         kw.update(changes)
         return cls(**kw)
 
@@ -422,14 +472,35 @@ def monte_carlo(
     """
     cfg = MonteCarloConfig() if config is None else config
     nominal = cfg.controller_model if controller_model is None else controller_model
+    label = (progress if isinstance(progress, str) else "monte carlo") if progress else False
+    if cfg.until is not None:
+        return _monte_carlo_until(cfg, nominal, executor, out, overwrite, label)
+    return _monte_carlo_fixed(cfg, nominal, executor, out, overwrite, label)
+
+
+def _monte_carlo_fixed(cfg: MonteCarloConfig, nominal: RobotParameters, executor: Any, out: str | Path | None,
+                       overwrite: bool, progress: bool | str) -> MonteCarloResult:
+    """One Monte Carlo study of ``cfg.n_samples`` samples per speed."""
+    from .growth import range_key, ranges_in, tile_ranges
+
     smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")  # type: ignore[arg-type]
-    ranges = chunk_ranges(cfg.n_samples, cfg.chunk_size)
     si = cfg.series_index
+    hashed = {"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)}
+    if cfg.extendable:  # chunks keyed by sample range, reused by a larger study of the same configuration
+        have = _finished_keys(out, hashed, overwrite)
+        by_speed = [tile_ranges(cfg.n_samples, cfg.chunk_size, ranges_in(have, f"mc-s{k:03d}"))
+                    for k in range(len(cfg.speeds))]
+        keys = [[range_key(f"mc-s{k:03d}", a, b) for a, b in rr] for k, rr in enumerate(by_speed)]
+    else:
+        _refuse_lhs_growth(out, hashed, overwrite, "monte_carlo", "n_samples")
+        ranges = chunk_ranges(cfg.n_samples, cfg.chunk_size)
+        by_speed = [ranges] * len(cfg.speeds)
+        keys = [[f"mc-s{k:03d}-c{c:05d}" for c in range(len(ranges))] for k in range(len(cfg.speeds))]
     tasks = []
     for k, speed in enumerate(cfg.speeds):
-        for c, (a, b) in enumerate(ranges):
+        for c, (a, b) in enumerate(by_speed[k]):
             tasks.append(Task(
-                key=f"mc-s{k:03d}-c{c:05d}",
+                key=keys[k][c],
                 payload={
                     "speed_index": k, "chunk_index": c,
                     "trajectory": cfg.trajectory, "speed": speed, "uncertainty": cfg.uncertainty,
@@ -439,11 +510,9 @@ def monte_carlo(
                     "n_paths": max(0, min(cfg.n_paths, b) - a),
                 },
             ))
-    acc = _Accumulator(cfg, smp, ranges)
+    acc = _Accumulator(cfg, smp, by_speed)
     stats, ex_name = run_study(_mc_chunk, tasks, acc.add, executor=executor, out=out, overwrite=overwrite,
-                               config={"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)},
-                               progress=(progress if isinstance(progress, str) else "monte carlo") if progress
-                               else False)
+                               config=hashed, progress=progress)
     ds = acc.dataset()
     ds.attrs.update(_study_attrs(cfg, "monte_carlo"))
     ds.attrs["series_speed_value"] = cfg.speeds[si]
@@ -453,6 +522,121 @@ def monte_carlo(
     ds.attrs["wall_time"] = stats.wall_time
     ds.attrs["executor"] = ex_name
     return MonteCarloResult(ds)
+
+
+def _finished_keys(out: str | Path | None, hashed: dict[str, Any], overwrite: bool) -> set[str]:
+    """Keys of the chunk files a checkpoint folder holds for this configuration (none without ``out``)."""
+    from .runner import ChunkStore
+
+    if out is None:
+        return set()
+    return ChunkStore(out, hashed, overwrite=overwrite).finished()
+
+
+def _refuse_lhs_growth(out: str | Path | None, hashed: dict[str, Any], overwrite: bool, section: str,
+                       size_key: str) -> None:
+    """A clear message when a Latin-hypercube study is rerun larger on its folder (it cannot grow)."""
+    import json
+
+    from .growth import check_extendable
+    from .runner import CheckpointError, _canonical, config_hash
+
+    if out is None or overwrite:
+        return
+    manifest = Path(out) / "chunks" / "study.json"
+    try:
+        old = json.loads(manifest.read_text())
+        old_cfg = old["config"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return
+    if old.get("config_hash") == config_hash(hashed):
+        return
+    new_cfg = _canonical(hashed)
+    try:
+        same = {k: v for k, v in old_cfg[section].items() if k not in (size_key, "chunk_size")} == \
+            {k: v for k, v in new_cfg[section].items() if k not in (size_key, "chunk_size")} and \
+            old_cfg.get("nominal") == new_cfg.get("nominal")
+    except (AttributeError, KeyError, TypeError):
+        return
+    if same:
+        try:
+            check_extendable(str(new_cfg[section].get("sampling")), "sampling")
+        except ValueError as exc:
+            raise CheckpointError(
+                f"{Path(out) / 'chunks'} holds the same study with {size_key} = {old_cfg[section].get(size_key)} "
+                f"(this one: {new_cfg[section].get(size_key)}); {exc}. Use another folder or --overwrite to "
+                "start afresh") from None
+
+
+def _mc_achieved(res: MonteCarloResult, rule: Any, confidence: float) -> tuple[dict[str, float], bool]:
+    """The worst achieved measure over the speeds of every clause of a Monte Carlo rule."""
+    from .growth import mc_halfwidths, target_met
+
+    achieved: dict[str, float] = {}
+    ok_all = True
+    ds = res.dataset
+    for t in rule.targets:
+        worst, ok_t = -math.inf, True
+        for i in range(ds.sizes["speed"]):
+            est, hw = mc_halfwidths(ds[t.output].values[i], t, confidence)
+            a, ok = target_met(est, hw, t)
+            worst = max(worst, a) if math.isfinite(a) else math.inf
+            ok_t &= ok
+        achieved[t.text] = worst
+        ok_all &= ok_t
+    return achieved, ok_all
+
+
+def _monte_carlo_until(cfg: MonteCarloConfig, nominal: RobotParameters, executor: Any, out: str | Path | None,
+                       overwrite: bool, progress: bool | str) -> MonteCarloResult:
+    """Double the design from ``cfg.n_samples`` until ``cfg.until`` holds or ``cfg.max_samples`` is reached."""
+    import json
+    import tempfile
+
+    from .growth import GrowthStage, next_size, parse_until
+
+    rule = parse_until(str(cfg.until), kind="montecarlo", where="until")
+    budget = int(cfg.max_samples) if cfg.max_samples is not None else 16 * cfg.n_samples
+    tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
+    folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
+    stages: list[GrowthStage] = []
+    computed = resumed = 0
+    n = cfg.n_samples
+    try:
+        while True:
+            stage_cfg = cfg.replace(n_samples=n, until=None, max_samples=None)
+            res = _monte_carlo_fixed(stage_cfg, nominal, executor, folder, overwrite, progress)
+            overwrite = False
+            computed += int(res.dataset.attrs["chunks_computed"])
+            resumed += int(res.dataset.attrs["chunks_resumed"]) if not stages else 0
+            achieved, ok = _mc_achieved(res, rule, cfg.confidence)
+            stages.append(GrowthStage(n, n * len(cfg.speeds), achieved, ok))
+            if ok or n >= budget:
+                break
+            n = next_size(n, budget)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    ds = res.dataset
+    ds.attrs.update(_until_attrs(rule.text, budget, cfg.confidence, stages))
+    ds.attrs["chunks_computed"] = computed
+    ds.attrs["chunks_resumed"] = resumed
+    ds.attrs["config"] = json.dumps({**json.loads(ds.attrs["config"]), "until": rule.text, "max_samples": budget})
+    return res
+
+
+def _until_attrs(text: str, budget: int, confidence: float, stages: list[Any]) -> dict[str, Any]:
+    """NetCDF attributes of a stopped study: the rule, the budget and every stage as JSON."""
+    import json
+
+    last = stages[-1]
+    return {
+        "until": text, "until_met": int(last.met), "until_budget": int(budget), "until_confidence": confidence,
+        "until_samples": int(last.n), "until_runs": int(last.runs),
+        "until_achieved": json.dumps(last.achieved),
+        "until_stages": json.dumps([{"n": s.n, "runs": s.runs, "achieved": s.achieved, "met": s.met}
+                                    for s in stages]),
+    }
 
 
 def _robot_dict(p: RobotParameters) -> dict[str, Any]:
@@ -469,10 +653,11 @@ class _Accumulator:
     the bit whatever the executor, the worker count or the chunk size.
     """
 
-    def __init__(self, cfg: MonteCarloConfig, smp: Any, ranges: list[tuple[int, int]]) -> None:
+    def __init__(self, cfg: MonteCarloConfig, smp: Any, ranges: list[list[tuple[int, int]]]) -> None:
         from .runner import OrderedFeed
 
-        self.cfg, self.smp, self.ranges = cfg, smp, ranges
+        self.cfg, self.smp, self.by_speed = cfg, smp, ranges
+        self.ranges = ranges[cfg.series_index]
         ns, nspd = cfg.n_samples, len(cfg.speeds)
         self.scal = {name: np.full((nspd, ns), np.nan) for name in SCALAR_OUTPUTS}
         self.status = np.zeros((nspd, ns), dtype=np.int64)
@@ -489,7 +674,7 @@ class _Accumulator:
 
     def add(self, task: Task, r: dict[str, NDArray[Any]]) -> None:
         k, c = task.payload["speed_index"], task.payload["chunk_index"]
-        a, b = self.ranges[c]
+        a, b = self.by_speed[k][c]
         self.status[k, a:b] = r["status"]
         for name in SCALAR_OUTPUTS:
             if name in r:
