@@ -22,6 +22,7 @@ import numpy as np
 __all__ = [
     "plot_convergence",
     "plot_force_envelope",
+    "plot_indices_along",
     "plot_paths",
     "plot_rmse_envelope",
     "plot_simulation",
@@ -513,5 +514,56 @@ def plot_sobol_convergence(result: Any, ax: Any = None, title: str | None = None
     ax.set_title(title if title is not None else
                  f"convergence of the Sobol' indices ({result.scheme}), n = "
                  + (f"{int(sizes[0])} .. {int(sizes[-1])}" if len(sizes) > 1 else f"{int(sizes[-1])}"),
+                 fontsize="medium")
+    return fig
+
+
+def plot_indices_along(result: Any, quantity: str = "error_norm", *, index: str = "total", leg: int | None = None,
+                       title: str | None = None) -> Any:
+    """Stacked Sobol indices against time, above the reference motion.
+
+    Top: the indices of the ``k`` parameters stacked (their sum is 1 for first-order indices of an additive
+    output; total effects sum to 1 or more, the excess measuring interactions).  Bottom: the reference
+    platform position (x, y, z) against time, so that each rise of an index can be read against the motion.
+
+    Parameters
+    ----------
+    result : TrajectoryIndices
+        Indices along the trajectory (:mod:`stewart_uq.along`).
+    quantity : {"error_norm", "error", "force"}
+        Norm of the joint errors, the joint error of ``leg`` or the force of ``leg``.
+    index : {"total", "first"}
+    leg : int, optional
+        Leg 1..6 (for ``"error"`` and ``"force"``).
+    title : str, optional
+        Title of the figure (name the trajectory, speed and output).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        A plain :class:`~matplotlib.figure.Figure` (no pyplot, never shown).
+    """
+    s = result.indices(quantity, index, leg)
+    t = np.asarray(result.time)
+    fig = _figure(figsize=(8.5, 5.6))
+    ax, ax2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2.2, 1.0]})
+    vals = np.where(np.isfinite(s), np.clip(s, 0.0, None), 0.0).T
+    sym = "S" if index == "first" else "S_T"
+    ax.stackplot(t, vals, labels=[f"${sym}$ {n}" for n in result.names], alpha=0.85)
+    ax.axhline(1.0, color="black", linewidth=0.8, linestyle=":")
+    ax.set_ylabel(f"stacked {'first-order' if index == 'first' else 'total-effect'} index [-]")
+    ax.set_ylim(0.0, max(1.05, float(np.nanmax(vals.sum(axis=0))) * 1.05 if vals.size else 1.05))
+    _legend_outside(ax, title=f"n = {result.n_valid} rows")
+    ax.grid(alpha=0.3)
+    p = np.asarray(result.desired_path)
+    for j, name in enumerate("xyz"):
+        ax2.plot(t, p[:, j], label=name)
+    ax2.set_xlabel("time t [s]")
+    ax2.set_ylabel("reference position [m]")
+    _legend_outside(ax2, title="platform")
+    ax2.grid(alpha=0.3)
+    what = {"error_norm": "norm of the joint errors", "error": f"joint error of leg {leg}",
+            "force": f"force of leg {leg}"}[quantity]
+    fig.suptitle(title if title is not None else f"Sobol' indices of the {what} along the trajectory",
                  fontsize="medium")
     return fig

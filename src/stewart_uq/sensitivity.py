@@ -32,6 +32,7 @@ from . import paper
 from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
+from .along import TrajectoryIndices, trajectory_indices
 from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel
@@ -70,12 +71,28 @@ class SensitivityConfig:
     controller : ControllerSpec
         Gains and options of the controller; its model is ``controller.model_for(uncertainty.base)``.
     chunk_size : int
-        Runs per chunk.
+        Runs per chunk (with a nested ``sampling``: whole pick-freeze rows, ``max(1, chunk_size // (k + 1))``
+        rows of ``k + 1`` (or ``k + 2``) runs each).
+    until : str or None
+        Stopping rule of ``ci`` clauses (:func:`stewart_uq.growth.parse_until`, e.g. ``"ci<0.02"``: the
+        half-width of the interval of every total index below 0.02): ``n`` doubles until the rule holds or
+        ``max_samples`` is reached.  Needs a nested ``sampling`` (``"random"`` or ``"sobol"``).
+    max_samples : int or None
+        Budget of base samples of a study with ``until`` (default ``16 n``).
+    series : bool
+        Keep the time series of the joint errors and leg forces of every run (every ``series_stride``-th
+        output time) and compute the indices along the trajectory (:mod:`stewart_uq.along`); memory
+        ``2 x n_runs x n_t / series_stride x 6`` floats.
+    series_stride : int
+        Keep every ``series_stride``-th output time of the series (>= 1).
 
     Notes
     -----
-    ``output``, ``bootstrap`` and ``confidence`` only analyse the runs: they are not part of the checkpoint
-    hash, so changing them on a finished folder re-analyses the stored runs without simulating again.
+    ``output``, ``bootstrap``, ``confidence``, ``until`` and ``max_samples`` only analyse the runs: they are
+    not part of the checkpoint hash, so changing them on a finished folder re-analyses the stored runs without
+    simulating again.  With a nested ``sampling`` (:mod:`stewart_uq.growth`) ``n`` and ``chunk_size`` are not
+    hashed either and the chunks are keyed by their pick-freeze rows: a larger ``n`` on the folder of a
+    finished study computes only the new rows and gives the same bits as a fresh run of that size.
     """
 
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
@@ -91,6 +108,10 @@ class SensitivityConfig:
     simulation: SimulationOptions = field(default_factory=SimulationOptions)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     chunk_size: int = 195
+    until: str | None = None
+    max_samples: int | None = None
+    series: bool = False
+    series_stride: int = 10
 
     def __post_init__(self) -> None:
         if self.output not in SCALAR_OUTPUTS:
@@ -110,6 +131,27 @@ class SensitivityConfig:
             raise ValueError(f"bootstrap = {self.bootstrap!r} must be an integer >= 1")
         if not (isinstance(self.confidence, (int, float)) and 0.0 < self.confidence < 1.0):
             raise ValueError(f"confidence = {self.confidence!r} is outside the allowed range (0, 1)")
+        if isinstance(self.series_stride, bool) or not isinstance(self.series_stride, (int, np.integer)) \
+                or self.series_stride < 1:
+            raise ValueError(f"series_stride = {self.series_stride!r} is outside the allowed range [1, inf)")
+        if self.until is not None:
+            from .growth import check_extendable, parse_until
+
+            rule = parse_until(self.until, kind="sobol", where="until")
+            if self.scheme == "total" and any(t.index == "first" for t in rule.targets):
+                raise ValueError(f"until = {self.until!r} bounds first-order indices: use scheme = "
+                                 "'first-and-total'")
+            check_extendable(self.sampling, "sampling (with until)")
+        if self.max_samples is not None and int(self.max_samples) < int(self.n):
+            raise ValueError(f"max_samples = {self.max_samples!r} is outside the allowed range [{self.n}, inf) "
+                             "(at least n)")
+
+    @property
+    def extendable(self) -> bool:
+        """Whether the design nests (``"random"``, ``"sobol"``): the study can grow on its folder."""
+        from .growth import EXTENDABLE_SAMPLINGS
+
+        return self.sampling in EXTENDABLE_SAMPLINGS
 
     @property
     def controller_model(self) -> RobotParameters:
@@ -123,18 +165,32 @@ class SensitivityConfig:
         return self.n * (k + 1 if self.scheme == "total" else k + 2)
 
     def runs_dict(self) -> dict[str, Any]:
-        """What defines the runs (hashed for checkpoints): everything but the analysis settings."""
-        return {
+        """What defines the runs (hashed for checkpoints): everything but the analysis settings.
+
+        With a nested design (:attr:`extendable`) ``n`` and ``chunk_size`` are left out and
+        ``"design": "nested-rows"`` is added; with ``series``, ``series_stride`` is added.
+        """
+        d: dict[str, Any] = {
             "trajectory": self.trajectory.identity(), "speed": float(self.speed), "n": int(self.n),
             "scheme": self.scheme, "sampling": self.sampling, "seed": int(self.seed),
             "uncertainty": self.uncertainty.to_dict(), "simulation": self.simulation.to_dict(),
             "controller": self.controller.to_dict(), "chunk_size": int(self.chunk_size),
         }
+        if self.extendable:
+            del d["n"], d["chunk_size"]
+            d["design"] = "nested-rows"
+        if self.series:
+            d["series_stride"] = int(self.series_stride)
+        return d
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the whole configuration (:meth:`runs_dict` and the analysis settings)."""
-        return {**self.runs_dict(), "output": self.output, "bootstrap": int(self.bootstrap),
-                "confidence": float(self.confidence)}
+        d = {**self.runs_dict(), "n": int(self.n), "chunk_size": int(self.chunk_size), "output": self.output,
+             "bootstrap": int(self.bootstrap), "confidence": float(self.confidence)}
+        if self.until is not None:
+            d["until"] = self.until
+            d["max_samples"] = int(self.max_samples) if self.max_samples is not None else 16 * int(self.n)
+        return d
 
     def replace(self, **changes: Any) -> SensitivityConfig:
         """Copy with some fields changed."""
@@ -153,6 +209,9 @@ class SensitivityConfig:
             "confidence": t.confidence, "uncertainty": study.uncertain, "simulation": study.simulation,
             "controller": study.controller, "chunk_size": t.chunk_size or study.run.chunk_size or 195,
         }
+        for name in ("until", "max_samples", "series", "series_stride"):
+            if hasattr(t, name):
+                kw[name] = getattr(t, name)
         kw.update(changes)
         return cls(**kw)
 
@@ -174,6 +233,8 @@ class SensitivityResult:
         Seed, versions, counts.
     design : SobolDesign
         The evaluated pick-freeze design.
+    along : TrajectoryIndices or None
+        Indices of the joint errors and leg forces at every kept output time (``config.series``).
     """
 
     indices: SobolResult
@@ -182,6 +243,7 @@ class SensitivityResult:
     config: SensitivityConfig
     attrs: dict[str, Any]
     design: SobolDesign | None = None
+    along: TrajectoryIndices | None = None
 
     def indices_for(self, output: str) -> SobolResult:
         """Indices of another scalar output of the same runs (no new simulation)."""
@@ -207,6 +269,8 @@ class SensitivityResult:
         for name in conv.data_vars:
             ds[f"convergence_{name}"] = conv[name].rename({d: f"convergence_{d}" for d in conv[name].dims
                                                            if d != "parameter"})
+        if self.along is not None:
+            ds = ds.merge(self.along.to_xarray(), combine_attrs="no_conflicts")
         ds.attrs.update({k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.attrs.items()})
         return ds
 
@@ -241,6 +305,26 @@ class SensitivityResult:
             axes[0].set_title(f"{self._where()}: Sobol indices of {c.output} (n = {c.n}, N = {c.n_runs} runs)")
         return fig
 
+    def plot_along(self, quantity: str = "error_norm", *, index: str | None = None, leg: int | None = None) -> Any:
+        """Stacked indices of the joint error (norm or one leg) or a leg force against time, above the motion.
+
+        ``index`` defaults to ``"first"`` for a ``"first-and-total"`` design, else ``"total"``.
+
+        Raises
+        ------
+        ValueError
+            The study kept no series (``series = false``).
+        """
+        if self.along is None:
+            raise ValueError("plot_along: the study kept no time series; run it with series = true (--series)")
+        c = self.config
+        which = index or ("first" if c.scheme == "first-and-total" else "total")
+        what = {"error_norm": "norm of the joint errors", "error": f"joint error of leg {leg}",
+                "force": f"force of leg {leg}"}.get(quantity, quantity)
+        return self.along.plot(quantity, index=which, leg=leg,
+                               title=f"{self._where()}: {which} Sobol indices of the {what} along the motion "
+                                     f"(n = {c.n})")
+
     def plot_convergence(self, ax: Any = None) -> Any:
         """The indices on nested prefixes of the design against the base sample size."""
         c = self.config
@@ -248,7 +332,16 @@ class SensitivityResult:
 
 
 def _sens_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
-    return _mc_chunk(payload)
+    stride = payload.get("series_stride")
+    if not stride:
+        return _mc_chunk(payload)
+    r = _mc_chunk({**payload, "series": True, "keep_series": True, "n_paths": 0})
+    out = {name: r[name] for name in ("status", *SCALAR_OUTPUTS) if name in r}
+    for name in ("forces", "error"):
+        out[name] = np.ascontiguousarray(r[name][:, ::stride])
+    for name in ("time", "q_desired", "desired_path"):
+        out[name] = np.ascontiguousarray(r[name][::stride])
+    return out
 
 
 def robot_sensitivity(
@@ -269,13 +362,15 @@ def robot_sensitivity(
     Parameters
     ----------
     config : SensitivityConfig, optional
-        Default: the circle at Vmax = 1 m/s, ns = 195, total effects of the RMSE.
+        Default: the circle at Vmax = 1 m/s, ns = 195, total effects of the RMSE.  With ``config.until`` the
+        design doubles until the rule holds (the stages are in ``attrs["until_stages"]``); with
+        ``config.series`` the indices along the trajectory are in :attr:`SensitivityResult.along`.
     controller_model : RobotParameters, optional
         The robot the controller's model is built on; default ``config.controller_model``.
     executor : Executor or str, optional
         ``"serial"`` (default), ``"threads"``, ``"processes"``, ``"dask"`` or an executor object.
     out : path, optional
-        Checkpoint folder (resume on rerun).
+        Checkpoint folder (resume on rerun; a nested design grows on it).
     overwrite : bool
     progress : bool
 
@@ -284,33 +379,97 @@ def robot_sensitivity(
     SensitivityResult
     """
     cfg = SensitivityConfig() if config is None else config
-    um = cfg.uncertainty
     nominal = cfg.controller_model if controller_model is None else controller_model
+    label = (progress if isinstance(progress, str) else "sensitivity") if progress else False
+    if cfg.until is None:
+        return _sensitivity_fixed(cfg, nominal, executor, out, overwrite, label)
+    import tempfile
+
+    from .growth import GrowthStage, next_size, parse_until, sobol_achieved
+    from .montecarlo import _until_attrs
+
+    rule = parse_until(cfg.until, kind="sobol", where="until")
+    budget = int(cfg.max_samples) if cfg.max_samples is not None else 16 * int(cfg.n)
+    tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
+    folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
+    stages: list[GrowthStage] = []
+    computed = resumed = 0
+    n = int(cfg.n)
+    try:
+        while True:
+            res = _sensitivity_fixed(cfg.replace(n=n, until=None, max_samples=None), nominal, executor, folder,
+                                     overwrite, label)
+            overwrite = False
+            computed += int(res.attrs["chunks_computed"])
+            resumed += int(res.attrs["chunks_resumed"]) if not stages else 0
+            achieved, ok = sobol_achieved(res.indices, rule)
+            stages.append(GrowthStage(n, res.config.n_runs, achieved, ok))
+            if ok or n >= budget:
+                break
+            n = next_size(n, budget)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    final = cfg.replace(n=n, max_samples=budget)
+    attrs = {**res.attrs, **_until_attrs(rule.text, budget, cfg.confidence, stages),
+             "chunks_computed": computed, "chunks_resumed": resumed}
+    import json
+
+    attrs["config"] = json.dumps(final.to_dict())
+    return dataclasses.replace(res, config=final, attrs=attrs)
+
+
+def _sensitivity_fixed(cfg: SensitivityConfig, nominal: RobotParameters, executor: Any, out: str | Path | None,
+                       overwrite: bool, progress: bool | str) -> SensitivityResult:
+    """One Sobol study of ``cfg.n`` base samples."""
+    from .growth import range_key, ranges_in, tile_ranges
+    from .montecarlo import _finished_keys, _refuse_lhs_growth
+
+    um = cfg.uncertainty
     design = sobol_design(um.k, cfg.n, scheme=cfg.scheme, sampling=cfg.sampling, seed=cfg.seed)
     X = design.physical(um)
     n_runs = X.shape[0]
-    ranges = chunk_ranges(n_runs, cfg.chunk_size)
+    hashed = {"sensitivity": cfg.runs_dict(), "nominal": _robot_dict(nominal)}
+    if cfg.extendable:  # whole pick-freeze rows per chunk, keyed by their row range
+        rows = max(1, int(cfg.chunk_size) // design.n_blocks)
+        have = _finished_keys(out, hashed, overwrite)
+        row_ranges = tile_ranges(design.n, rows, ranges_in(have, "sobol"))
+        where = [design.evaluation_indices(slice(a, b)) for a, b in row_ranges]
+        keys = [range_key("sobol", a, b) for a, b in row_ranges]
+    else:
+        _refuse_lhs_growth(out, hashed, overwrite, "sensitivity", "n")
+        ranges = chunk_ranges(n_runs, cfg.chunk_size)
+        where = [np.arange(a, b) for a, b in ranges]
+        keys = [f"sobol-c{c:05d}" for c in range(len(ranges))]
+    stride = int(cfg.series_stride) if cfg.series else 0
     tasks = [
-        Task(key=f"sobol-c{c:05d}", payload={
+        Task(key=keys[c], payload={
             "chunk_index": c, "trajectory": cfg.trajectory, "speed": float(cfg.speed), "uncertainty": um,
-            "values": np.asarray(X[a:b]), "simulation": cfg.simulation, "nominal": nominal,
+            "values": np.asarray(X[idx]), "simulation": cfg.simulation, "nominal": nominal,
             "controller": cfg.controller, "series": False, "keep_series": False, "n_paths": 0,
+            **({"series_stride": stride} if stride else {}),
         })
-        for c, (a, b) in enumerate(ranges)
+        for c, idx in enumerate(where)
     ]
     outputs: dict[str, NDArray[Any]] = {name: np.full(n_runs, np.nan) for name in SCALAR_OUTPUTS}
     outputs["status"] = np.zeros(n_runs, dtype=np.int64)
+    series: dict[str, NDArray[Any]] = {}
 
     def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
-        a, b = ranges[task.payload["chunk_index"]]
+        idx = where[task.payload["chunk_index"]]
         for name in outputs:
             if name in r:
-                outputs[name][a:b] = r[name]
+                outputs[name][idx] = r[name]
+        if stride:
+            if not series:
+                series.update({name: r[name] for name in ("time", "q_desired", "desired_path")})
+                for name in ("forces", "error"):
+                    series[name] = np.full((n_runs, *r[name].shape[1:]), np.nan)
+            for name in ("forces", "error"):
+                series[name][idx] = r[name]
 
     stats, ex_name = run_study(_sens_chunk, tasks, consume, executor=executor, out=out, overwrite=overwrite,
-                               config={"sensitivity": cfg.runs_dict(), "nominal": _robot_dict(nominal)},
-                               progress=(progress if isinstance(progress, str) else "sensitivity") if progress
-                               else False)
+                               config=hashed, progress=progress)
     y = outputs[cfg.output]
     import warnings
 
@@ -320,12 +479,15 @@ def robot_sensitivity(
                           seed=cfg.seed)
         conv = index_convergence(design, y, names=um.names, bootstrap=min(cfg.bootstrap, 300),
                                  confidence=cfg.confidence, seed=cfg.seed)
+    along = None
+    if stride:
+        along = trajectory_indices(design, series, outputs["status"] == K.OK, um.names, stride)
     mc_like = _study_attrs_sens(cfg)
     mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != K.OK)),
                     "chunks_computed": stats.computed, "chunks_resumed": stats.resumed,
                     "wall_time": stats.wall_time, "executor": ex_name})
     return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like,
-                             design=design)
+                             design=design, along=along)
 
 
 def _study_attrs_sens(cfg: SensitivityConfig) -> dict[str, Any]:

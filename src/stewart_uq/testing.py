@@ -36,6 +36,7 @@ References
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -45,6 +46,9 @@ __all__ = [
     "ishigami",
     "ishigami_distributions",
     "ishigami_indices",
+    "linear_time_distributions",
+    "linear_time_indices",
+    "linear_time_model",
     "sobol_g",
     "sobol_g_distributions",
     "sobol_g_indices",
@@ -263,3 +267,44 @@ def sobol_g_distributions(k: int) -> list[stats.rv_continuous]:
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"sobol_g_distributions: k = {k!r} is outside the allowed range [1, inf) (integer)")
     return [stats.uniform(loc=0.0, scale=1.0) for _ in range(int(k))]
+
+
+# ---------------------------------------------------------------------------------------------- along time
+def linear_time_model(x: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
+    """A time-dependent linear model ``Y(t) = a(t) X1 + b(t) X2 (+ 0 X3)`` with exact Sobol indices.
+
+    ``a(t) = cos(2 pi t)`` and ``b(t) = sin(2 pi t)``; the third input has no effect (a dummy whose indices
+    must be 0).  Use with :func:`linear_time_distributions` and :func:`linear_time_indices`.
+
+    Parameters
+    ----------
+    x : array_like, shape (m, 3)
+        Inputs.
+    t : array_like, shape (n_t,)
+        Times [s].
+
+    Returns
+    -------
+    ndarray, shape (m, n_t)
+    """
+    xx = np.asarray(x, dtype=float)
+    tt = np.asarray(t, dtype=float)
+    return np.outer(xx[:, 0], np.cos(2 * np.pi * tt)) + np.outer(xx[:, 1], np.sin(2 * np.pi * tt))
+
+
+def linear_time_distributions() -> list[Any]:
+    """The inputs of :func:`linear_time_model`: X1 ~ N(0, 1), X2 ~ N(0, 2^2), X3 ~ U(0, 1), independent."""
+    return [stats.norm(0.0, 1.0), stats.norm(0.0, 2.0), stats.uniform(0.0, 1.0)]
+
+
+def linear_time_indices(t: ArrayLike) -> NDArray[np.float64]:
+    """Exact first-order (= total, the model is additive) indices of :func:`linear_time_model`, shape (n_t, 3).
+
+    With independent inputs ``V(t) = a^2 var1 + b^2 var2`` and ``S_1 = a^2 var1 / V``, ``S_2 = b^2 var2 / V``,
+    ``S_3 = 0`` (var1 = 1, var2 = 4).
+    """
+    tt = np.asarray(t, dtype=float)
+    a2 = np.cos(2 * np.pi * tt) ** 2 * 1.0
+    b2 = np.sin(2 * np.pi * tt) ** 2 * 4.0
+    v = a2 + b2
+    return np.column_stack([a2 / v, b2 / v, np.zeros_like(tt)])
