@@ -254,64 +254,77 @@ def parse_until(text: str, *, kind: str | None = None, outputs: Sequence[str] | 
         a relative limit of a Sobol index, or a clause of the wrong study kind; the message names ``where``,
         the clause and the grammar.
     """
+    try:
+        return _parse(text, kind, outputs)
+    except _RuleError as exc:
+        raise ValueError(f"{where} = {text!r}: {exc}") from None
+
+
+class _RuleError(ValueError):
+    """What is wrong with a rule (without the key and value, which the caller adds)."""
+
+
+def _parse(text: str, kind: str | None, outputs: Sequence[str] | None) -> StopRule:
     if outputs is None:
         from .outputs import OUTPUTS
 
         outputs = tuple(OUTPUTS)
     if not isinstance(text, str) or not text.strip():
-        raise ValueError(f"{where} = {text!r} is not a rule; expected e.g. {_GRAMMAR}")
+        raise _RuleError(f"is not a rule; expected e.g. {_GRAMMAR}")
     parts = [p.strip() for p in re.split(r",|\band\b", text) if p.strip()]
     targets: list[Target] = []
     for part in parts:
         m = _CLAUSE.match(part)
         if m is None:
-            raise ValueError(f"{where} = {text!r}: clause {part!r} does not parse; expected e.g. {_GRAMMAR}")
+            raise _RuleError(f"clause {part!r} does not parse; expected e.g. {_GRAMMAR}")
         q, arg, pct = m.group("q"), m.group("arg"), m.group("pct") == "%"
         lim = float(m.group("lim"))
         if pct:
             lim /= 100.0
             if not 0.0 < lim < 1.0:
-                raise ValueError(f"{where} = {text!r}: the limit of {part!r} is outside the allowed range "
+                raise _RuleError(f"the limit of {part!r} is outside the allowed range "
                                  "(0, 100) %")
         elif not (math.isfinite(lim) and lim > 0.0):
-            raise ValueError(f"{where} = {text!r}: the limit of {part!r} is outside the allowed range (0, inf)")
+            raise _RuleError(f"the limit of {part!r} is outside the allowed range (0, inf)")
         if q == "ci":
             index = arg or "total"
             if index not in ("total", "first"):
-                raise ValueError(f"{where} = {text!r}: {part!r}: ci({index}) is not ci(total) or ci(first)")
+                raise _RuleError(f"{part!r}: ci({index}) is not ci(total) or ci(first)")
             if pct:
-                raise ValueError(f"{where} = {text!r}: {part!r}: the half-width of a Sobol index is absolute "
+                raise _RuleError(f"{part!r}: the half-width of a Sobol index is absolute "
                                  "(indices are fractions of the variance, in [0, 1]); write e.g. ci<0.02")
             targets.append(Target("ci", lim, False, None, index, None, part))
             continue
         if not arg:
-            raise ValueError(f"{where} = {text!r}: {part!r} names no output; write {q}(OUTPUT) with OUTPUT one of "
+            raise _RuleError(f"{part!r} names no output; write {q}(OUTPUT) with OUTPUT one of "
                              f"{', '.join(outputs)}")
         thr: float | None = None
         out = arg
         if q == "p":
             pm = re.match(rf"^(\w+)\s*>\s*({_NUMBER})$", arg)
             if pm is None:
-                raise ValueError(f"{where} = {text!r}: {part!r}: write p(OUTPUT>VALUE), e.g. p(rmse>2e-4)<0.01")
+                raise _RuleError(f"{part!r}: write p(OUTPUT>VALUE), e.g. p(rmse>2e-4)<0.01")
             out, thr = pm.group(1), float(pm.group(2))
         elif ">" in arg:
-            raise ValueError(f"{where} = {text!r}: {part!r}: only p(...) takes a threshold")
+            raise _RuleError(f"{part!r}: only p(...) takes a threshold")
         if out not in outputs:
             import difflib
 
             close = difflib.get_close_matches(out, list(outputs), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise ValueError(f"{where} = {text!r}: {part!r}: output {out!r} is not one of "
+            raise _RuleError(f"{part!r}: output {out!r} is not one of "
                              f"{', '.join(outputs)}.{hint}")
         targets.append(Target(q, lim, pct, out, "total", thr, part))
     kinds = {"sobol" if t.quantity == "ci" else "montecarlo" for t in targets}
     if len(kinds) > 1:
-        raise ValueError(f"{where} = {text!r} mixes Sobol clauses (ci) with Monte Carlo clauses (mean, std, p)")
+        raise _RuleError("mixes Sobol clauses (ci) with Monte Carlo clauses (mean, std, p)")
     if kind is not None and kinds != {kind}:
         need = "ci clauses (e.g. ci<0.02)" if kind == "sobol" else "mean/std/p clauses (e.g. mean(rmse)<1%)"
-        raise ValueError(f"{where} = {text!r}: a {'Sobol' if kind == 'sobol' else 'Monte Carlo'} study stops on "
+        raise _RuleError(f"a {'Sobol' if kind == 'sobol' else 'Monte Carlo'} study stops on "
                          f"{need}")
     return StopRule(tuple(targets), text.strip())
+
+
 
 
 def _z(confidence: float) -> float:
@@ -477,3 +490,32 @@ def grown_sobol(
         if ok or n >= int(max_samples):
             return res, stages
         n = next_size(n, max_samples)
+
+
+def stages_from_attrs(attrs: Any) -> list[GrowthStage]:
+    """The stages recorded by a stopped study (``attrs["until_stages"]``, JSON); empty without a rule."""
+    import json
+
+    text = attrs.get("until_stages") if hasattr(attrs, "get") else None
+    if not text:
+        return []
+    return [GrowthStage(int(s["n"]), int(s["runs"]), {str(k): float(v) for k, v in s["achieved"].items()},
+                        bool(s["met"])) for s in json.loads(str(text))]
+
+
+def until_summary(attrs: Any) -> list[str]:
+    """Text lines on the stopping rule of a study: the rule, whether it held, and every stage.
+
+    Returns an empty list for a study without a rule.
+    """
+    stages = stages_from_attrs(attrs)
+    if not stages:
+        return []
+    last = stages[-1]
+    state = "met" if last.met else f"NOT met within the budget of {int(attrs['until_budget'])} samples"
+    lines = [f"stopping rule {attrs['until']!r} ({float(attrs['until_confidence']):.0%} intervals): {state} at "
+             f"n = {last.n} ({last.runs} runs, none computed twice)"]
+    for s in stages:
+        ach = ", ".join(f"{k}: {v:.4g}" for k, v in s.achieved.items())
+        lines.append(f"  n = {s.n:6d}, {s.runs:7d} runs: {ach}{'  <- met' if s.met else ''}")
+    return lines

@@ -373,6 +373,9 @@ class MonteCarloResult:
             e = env.isel(speed=i)
             lines.append(f"{s:8.4g} {float(e['mean']):14.4e} {float(e['std']):11.3e} {float(e['min']):11.3e} "
                          f"{float(e['max']):11.3e} {int(nf[i]):6d}")
+        from .growth import until_summary
+
+        lines += until_summary(ds.attrs)
         others = [o for o in str(ds.attrs.get("outputs", "")).split(",") if o and o != "rmse" and o in ds]
         if others:
             lines.append("other outputs, mean +- std at each speed:")
@@ -872,7 +875,8 @@ def convergence_study(
     if not (0 < tol < 1):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
     spd = cfg.speeds[cfg.series_index] if speed is None else float(speed)
-    sub = cfg.replace(speeds=(spd,), n_samples=int(n_max), series_speed=0, keep_series=False, n_paths=0)
+    sub = cfg.replace(speeds=(spd,), n_samples=int(n_max), series_speed=0, keep_series=False, n_paths=0,
+                      until=None, max_samples=None)
     res = monte_carlo(sub, controller_model=controller_model, executor=executor, out=out, overwrite=overwrite,
                       progress=progress)
     y = np.asarray(res.dataset["rmse"].values[0])
@@ -895,7 +899,8 @@ def convergence_args(study: Study) -> dict[str, Any]:
     t = study.convergence
     mc = study.montecarlo
     over: dict[str, Any] = {"seed": mc.seed if t.seed is None else t.seed,
-                            "sampling": mc.sampling if t.sampling is None else t.sampling}
+                            "sampling": mc.sampling if t.sampling is None else t.sampling,
+                            "until": None, "max_samples": None}  # the stopping rule is [montecarlo]'s own
     chunk = t.chunk_size or mc.chunk_size or study.run.chunk_size
     if chunk is not None:
         over["chunk_size"] = chunk

@@ -359,6 +359,29 @@ def _study_config_lines(study: Any) -> list[str]:
     ]
 
 
+def _growth_md(attrs: Any, what: str) -> list[str]:
+    """The stopping-rule section of a study: the rule, whether it held, the achieved half-widths per stage."""
+    from .growth import stages_from_attrs
+
+    stages = stages_from_attrs(attrs)
+    if not stages:
+        return []
+    last = stages[-1]
+    clauses = list(last.achieved)
+    state = "held" if last.met else f"did **not** hold within the budget of {int(attrs['until_budget'])} samples"
+    md = [f"### Stopping rule of the {what} study", "",
+          f"Rule `{attrs['until']}` ({float(attrs['until_confidence']):.0%} intervals; a `%` limit is relative to "
+          f"the estimate): it {state} at n = {last.n}, after {last.runs} runs. The design doubled from "
+          f"n = {stages[0].n}; every stage reused the runs of the one before (docs/validation.md, "
+          "\"Studies that grow and stop\").", "",
+          "| n | runs | " + " | ".join(f"`{c}`" for c in clauses) + " | met |",
+          "|---:|---:|" + "---:|" * len(clauses) + ":---:|"]
+    for s in stages:
+        md.append(f"| {s.n} | {s.runs} | " + " | ".join(f"{s.achieved.get(c, float('nan')):.4g}" for c in clauses)
+                  + f" | {'yes' if s.met else 'no'} |")
+    return [*md, ""]
+
+
 def write_study_report(out: Path, study: Any, results: dict[str, Any], figures: dict[str, Path],
                        timings: dict[str, float], executor: str = "") -> Path:
     """Write ``report.md`` and a self-contained ``report.html`` of a user's study (``stewart-uq run``).
@@ -407,6 +430,7 @@ def write_study_report(out: Path, study: Any, results: dict[str, Any], figures: 
         md += ["## Monte Carlo", "", "```", mc.summary(), "```", "",
                f"![platform paths](paths_{kind}.png)", "", f"![RMSE envelope](rmse_envelope_{kind}.png)", "",
                f"![leg force envelopes](force_envelope_{kind}.png)", ""]
+        md += _growth_md(mc.dataset.attrs, "Monte Carlo")
     if "sensitivity" in results:
         s = results["sensitivity"]
         c = s.config
@@ -418,6 +442,15 @@ def write_study_report(out: Path, study: Any, results: dict[str, Any], figures: 
         for other in study.outputs.names:
             if other != c.output:
                 md += _indices_md(s.indices_for(other), f"Sobol indices of {other} (same runs)")
+        md += _growth_md(s.attrs, "Sobol")
+        if s.along is not None:
+            from .workflow import along_summary
+
+            md += ["### Indices along the trajectory", "",
+                   "Sobol indices of the joint errors and leg forces at every kept output time, from the same runs "
+                   "(variables along_* of the NetCDF file; method and validation: docs/validation.md, "
+                   "\"Indices along the trajectory\").", "", "```", along_summary(s), "```", "",
+                   f"![indices along the trajectory](sobol_along_{kind}.png)", ""]
     md += ["## Files", "", "study.toml (the resolved specification), "
            + ", ".join(f for f in ("montecarlo.nc", "convergence.nc", f"sensitivity_{kind}.nc") if (out / f).exists())
            + ", the figures as PNG and SVG, timings.json; each study's checkpoints in its sub-folder.", ""]

@@ -29,10 +29,10 @@ from numpy.typing import NDArray
 
 from . import _kernels as K
 from . import paper
+from .along import TrajectoryIndices, trajectory_indices
 from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
-from .along import TrajectoryIndices, trajectory_indices
 from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel

@@ -774,6 +774,25 @@ def _seed(doc: str = "seed of the design", default: Any = paper.SEED) -> Any:
     return opt(default, lo=0, hi=MAX_SEED, doc=doc)
 
 
+def _check_until(table: Any, kind: str) -> None:
+    """Parse the stopping rule of a study table; it needs a nested design and a budget above the start."""
+    from .growth import EXTENDABLE_SAMPLINGS, _parse, _RuleError
+
+    if table.max_samples is not None and table.max_samples < table.samples:
+        raise SpecError(f"is below samples = {table.samples} (the budget must be at least the first size)",
+                        table=table.TABLE, key="max_samples", value=table.max_samples)
+    if table.until is None:
+        return
+    try:
+        _parse(table.until, kind, tuple(OUTPUTS))
+    except _RuleError as exc:
+        raise SpecError(str(exc), table=table.TABLE, key="until", value=table.until) from None
+    if table.sampling not in EXTENDABLE_SAMPLINGS:
+        raise SpecError(f"needs a design that grows: sampling = {table.sampling!r} is a Latin hypercube, whose "
+                        f"strata change with the size; use sampling = 'sobol' or 'random'", table=table.TABLE,
+                        key="until", value=table.until)
+
+
 @dataclass(frozen=True)
 class SimulateSpec(_Table):
     """``[simulate]``: the single simulation of ``stewart-uq simulate``."""
@@ -800,6 +819,16 @@ class MonteCarloSpec(_Table):
     series_speed: int = opt(-1, doc="index of the speed whose time series are kept (-1: the fastest)")
     keep_series: bool = opt(False, doc="keep every sample's force and error series (memory grows with samples)")
     paths: int = opt(paper.N_PATHS, lo=0, doc="platform paths kept for the paths figure")
+    until: str | None = opt(None, default_text="none (a fixed size)",
+                            doc="stopping rule: double samples until e.g. 'mean(rmse)<1%', 'std(rmse)<5%', "
+                                "'p(rmse>2e-4)<0.01' holds at every speed (sampling 'random' or 'sobol')")
+    max_samples: int | None = opt(None, lo=2, default_text="16 samples",
+                                  doc="budget of samples per speed of a study with until")
+    confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
+                            doc="confidence level of the intervals of the stopping rule")
+
+    def _check(self) -> None:
+        _check_until(self, "montecarlo")
 
 
 @dataclass(frozen=True)
@@ -834,6 +863,21 @@ class SensitivitySpec(_Table):
     confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
                             doc="confidence level of the intervals")
     chunk_size: int | None = opt(None, lo=1, default_text="[run] chunk_size, else 195", doc="runs per chunk")
+    until: str | None = opt(None, default_text="none (a fixed size)",
+                            doc="stopping rule: double samples until e.g. 'ci<0.02' (the interval half-width of "
+                                "every total index) or 'ci(first)<0.05' holds (sampling 'random' or 'sobol')")
+    max_samples: int | None = opt(None, lo=2, default_text="16 samples",
+                                  doc="budget of base samples of a study with until")
+    series: bool = opt(False, doc="keep the joint-error and leg-force series of every run and compute the "
+                                  "indices along the trajectory")
+    series_stride: int = opt(10, lo=1, doc="keep every series_stride-th output time of the series (memory: "
+                                          "2 x runs x times / stride x 6 floats)")
+
+    def _check(self) -> None:
+        _check_until(self, "sobol")
+        if self.until is not None and self.scheme == "total" and "ci(first" in self.until.replace(" ", ""):
+            raise SpecError("bounds first-order indices, which need scheme = 'first-and-total'", table=self.TABLE,
+                            key="until", value=self.until)
 
 
 _QUICK = {"circle_speeds": (0.5, 1.0), "samples": 12, "convergence_n_max": 40, "sensitivity_samples": 12,

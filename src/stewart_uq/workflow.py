@@ -258,6 +258,8 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
     write_indices_csv(res, folder / f"sensitivity_{kind}.csv")
     save_figure(res.plot(), folder, f"sobol_{kind}")
     save_figure(res.plot_convergence(), folder, f"sobol_convergence_{kind}")
+    if res.along is not None:
+        save_figure(res.plot_along(), folder, f"sobol_along_{kind}")
     (folder / "summary.txt").write_text(sensitivity_summary(res) + "\n")
     study.write(folder / "study.toml")
     return res
@@ -265,9 +267,40 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
 
 def sensitivity_summary(res: SensitivityResult) -> str:
     """The table of indices with its header line."""
+    from .growth import until_summary
+
     cfg = res.config
+    extra = until_summary(res.attrs)
+    if res.along is not None:
+        extra.append(along_summary(res))
     return (f"{cfg.trajectory.kind} at {cfg.trajectory.speed_name} = {cfg.speed:.4g}: {cfg.n_runs} runs "
-            f"({res.attrs['n_failed_runs']} failed), output {cfg.output}\n" + res.table())
+            f"({res.attrs['n_failed_runs']} failed), output {cfg.output}\n" + res.table()
+            + "".join("\n" + line for line in extra))
+
+
+def along_summary(res: SensitivityResult) -> str:
+    """One line per parameter: mean and peak (with its time) of its index of the joint-error norm over time."""
+    import warnings
+
+    a = res.along
+    if a is None:
+        return ""
+    which = "first" if a.first is not None else "total"
+    s = a.indices("error_norm", which)
+    lines = [f"{which}-order indices of the norm of the joint errors along the motion ({a.time.size} times, "
+             f"every {a.stride}th output): mean over time, peak [at t]" if which == "first" else
+             f"total-effect indices of the norm of the joint errors along the motion ({a.time.size} times, "
+             f"every {a.stride}th output): mean over time, peak [at t]"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for j, name in enumerate(a.names):
+            col = s[:, j]
+            if not np.any(np.isfinite(col)):
+                lines.append(f"  {name:>10}: undefined (no variance)")
+                continue
+            i = int(np.nanargmax(col))
+            lines.append(f"  {name:>10}: {np.nanmean(col):.3f}, peak {col[i]:.3f} at t = {a.time[i]:.3f} s")
+    return "\n".join(lines)
 
 
 # ----------------------------------------------------------------------------- run
@@ -341,7 +374,10 @@ def run_all(study: Study, out: str | Path, *, executor: Any = None, overwrite: b
                 res = run_sensitivity(study, sub, executor=ex, overwrite=overwrite, progress=progress)
                 write_netcdf_atomic(res.to_xarray(), folder / f"sensitivity_{kind}.nc")
                 write_indices_csv(res, folder / f"sensitivity_{kind}.csv")
-                for stem in (f"sobol_{kind}", f"sobol_convergence_{kind}"):
+                stems = [f"sobol_{kind}", f"sobol_convergence_{kind}"]
+                if res.along is not None:
+                    stems.append(f"sobol_along_{kind}")
+                for stem in stems:
                     figures[stem] = _copy_figure(sub, folder, stem)
             results[name] = res
             timings[name] = time.perf_counter() - t0

@@ -91,7 +91,7 @@ def study_from(args: argparse.Namespace) -> Study:
 
 #: Options that take a value which may start with "-" (a negative number or range).
 VALUE_OPTIONS = ("--speeds", "--speed", "--seed", "--dt", "--samples", "--chunk-size", "--workers", "--tol",
-                 "--n-max", "--bootstrap")
+                 "--n-max", "--bootstrap", "--max-samples", "--series-stride")
 
 
 def join_negative_values(argv: list[str]) -> list[str]:
@@ -304,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
               _flag("--samples", MonteCarloSpec, "samples", type=int),
               _flag("--sampling", MonteCarloSpec, "sampling", choices=["lhs", "random", "sobol"], metavar=None),
               _flag("--keep-series", MonteCarloSpec, "keep_series", action="store_true"),
+              _flag("--until", MonteCarloSpec, "until", metavar="RULE"),
+              _flag("--max-samples", MonteCarloSpec, "max_samples", type=int),
+              _flag("--confidence", MonteCarloSpec, "confidence", type=float),
               *_run_flags(MonteCarloSpec, MonteCarloSpec)]
     _add(p, flags)
     p.set_defaults(func=_cmd_montecarlo)
@@ -328,6 +331,10 @@ def build_parser() -> argparse.ArgumentParser:
               _flag("--output", SensitivitySpec, "output", metavar="NAME"),
               _flag("--sampling", SensitivitySpec, "sampling", choices=["lhs", "random", "sobol"], metavar=None),
               _flag("--bootstrap", SensitivitySpec, "bootstrap", type=int),
+              _flag("--until", SensitivitySpec, "until", metavar="RULE"),
+              _flag("--max-samples", SensitivitySpec, "max_samples", type=int),
+              _flag("--series", SensitivitySpec, "series", action="store_true"),
+              _flag("--series-stride", SensitivitySpec, "series_stride", type=int),
               *_run_flags(SensitivitySpec, SensitivitySpec)]
     _add(p, flags)
     p.set_defaults(func=_cmd_sensitivity)
@@ -335,7 +342,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run every study a study file defines and write a report")
     p.add_argument("file", metavar="FILE", help="the study file")
     _common(p, config=False, out="out/run")
-    _add(p, _run_flags(None, RunSpec))
+    _add(p, [*_run_flags(None, RunSpec),
+             _flag("--montecarlo-until", MonteCarloSpec, "until", metavar="RULE"),
+             _flag("--sensitivity-until", SensitivitySpec, "until", metavar="RULE"),
+             _flag("--series", SensitivitySpec, "series", action="store_true")])
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("reproduce", help="reproduce the paper (convergence, Figs. 4-9) and write a report")
