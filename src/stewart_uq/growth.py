@@ -274,6 +274,7 @@ def _parse(text: str, kind: str | None, outputs: Sequence[str] | None) -> StopRu
     parts = [p.strip() for p in re.split(r",|\band\b", text) if p.strip()]
     targets: list[Target] = []
     for part in parts:
+        lab = f"clause {part!r}: " if len(parts) > 1 else ""
         m = _CLAUSE.match(part)
         if m is None:
             raise _RuleError(f"clause {part!r} does not parse; expected e.g. {_GRAMMAR}")
@@ -282,37 +283,37 @@ def _parse(text: str, kind: str | None, outputs: Sequence[str] | None) -> StopRu
         if pct:
             lim /= 100.0
             if not 0.0 < lim < 1.0:
-                raise _RuleError(f"the limit of {part!r} is outside the allowed range "
+                raise _RuleError(f"{lab}the limit is outside the allowed range "
                                  "(0, 100) %")
         elif not (math.isfinite(lim) and lim > 0.0):
-            raise _RuleError(f"the limit of {part!r} is outside the allowed range (0, inf)")
+            raise _RuleError(f"{lab}the limit is outside the allowed range (0, inf)")
         if q == "ci":
             index = arg or "total"
             if index not in ("total", "first"):
-                raise _RuleError(f"{part!r}: ci({index}) is not ci(total) or ci(first)")
+                raise _RuleError(f"{lab}ci({index}) is not ci(total) or ci(first)")
             if pct:
-                raise _RuleError(f"{part!r}: the half-width of a Sobol index is absolute "
+                raise _RuleError(f"{lab}the half-width of a Sobol index is absolute "
                                  "(indices are fractions of the variance, in [0, 1]); write e.g. ci<0.02")
             targets.append(Target("ci", lim, False, None, index, None, part))
             continue
         if not arg:
-            raise _RuleError(f"{part!r} names no output; write {q}(OUTPUT) with OUTPUT one of "
+            raise _RuleError(f"{lab}{part!r} names no output; write {q}(OUTPUT) with OUTPUT one of "
                              f"{', '.join(outputs)}")
         thr: float | None = None
         out = arg
         if q == "p":
             pm = re.match(rf"^(\w+)\s*>\s*({_NUMBER})$", arg)
             if pm is None:
-                raise _RuleError(f"{part!r}: write p(OUTPUT>VALUE), e.g. p(rmse>2e-4)<0.01")
+                raise _RuleError(f"{lab}write p(OUTPUT>VALUE), e.g. p(rmse>2e-4)<0.01")
             out, thr = pm.group(1), float(pm.group(2))
         elif ">" in arg:
-            raise _RuleError(f"{part!r}: only p(...) takes a threshold")
+            raise _RuleError(f"{lab}only p(...) takes a threshold")
         if out not in outputs:
             import difflib
 
             close = difflib.get_close_matches(out, list(outputs), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise _RuleError(f"{part!r}: output {out!r} is not one of "
+            raise _RuleError(f"{lab}output {out!r} is not one of "
                              f"{', '.join(outputs)}.{hint}")
         targets.append(Target(q, lim, pct, out, "total", thr, part))
     kinds = {"sobol" if t.quantity == "ci" else "montecarlo" for t in targets}

@@ -566,9 +566,9 @@ def _refuse_lhs_growth(out: str | Path | None, hashed: dict[str, Any], overwrite
             check_extendable(str(new_cfg[section].get("sampling")), "sampling")
         except ValueError as exc:
             raise CheckpointError(
-                f"{Path(out) / 'chunks'} holds the same study with {size_key} = {old_cfg[section].get(size_key)} "
-                f"(this one: {new_cfg[section].get(size_key)}); {exc}. Use another folder or --overwrite to "
-                "start afresh") from None
+                f"{Path(out) / 'chunks'} holds checkpoints of a different study configuration: the same study "
+                f"with {size_key} = {old_cfg[section].get(size_key)} (this one: {new_cfg[section].get(size_key)}); "
+                f"{exc}. Use another output folder, or --overwrite to discard them") from None
 
 
 def _mc_achieved(res: MonteCarloResult, rule: Any, confidence: float) -> tuple[dict[str, float], bool]:
