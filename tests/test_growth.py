@@ -305,3 +305,78 @@ def test_along_indices_of_a_time_dependent_linear_model() -> None:
     # a constant output gives NaN indices, not a division by zero
     flat = pointwise_indices(d, np.ones((d.n_evaluations, 2)))
     assert np.all(np.isnan(flat["total"]))
+
+
+# ----------------------------------------------------------------------------- command line and report
+STUDY = """
+[uncertainty.parameters]
+phi_p = { dispersion = 0.01 }
+mp = { dispersion = 0.1 }
+cs = { dispersion = 0.2 }
+
+[montecarlo]
+speeds = [1.0]
+samples = 4
+sampling = "sobol"
+chunk_size = 4
+paths = 0
+
+[sensitivity]
+speed = 1.0
+samples = 4
+sampling = "sobol"
+bootstrap = 50
+chunk_size = 8
+"""
+
+
+def test_cli_grows_a_finished_study(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import xarray as xr
+
+    from stewart_uq.cli import main
+
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY)
+    mc = ["montecarlo", "--config", str(study), "--out", str(tmp_path / "mc"), "--quiet"]
+    assert main(mc) == 0
+    assert main([*mc, "--samples", "8"]) == 0  # 4 -> 8 on the same folder: the first chunk is reused
+    with xr.open_dataset(tmp_path / "mc" / "montecarlo.nc", engine="h5netcdf") as ds:
+        grown = ds.load()
+    assert (grown.attrs["chunks_resumed"], grown.attrs["chunks_computed"], grown.sizes["sample"]) == (1, 1, 8)
+
+
+def test_cli_stops_on_a_rule_and_keeps_the_series(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import xarray as xr
+
+    from stewart_uq.cli import main
+
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY)
+    # a rule with a budget: stops at 8 or 16 base samples, the summary reports the stages
+    sens = ["sensitivity", "--config", str(study), "--out", str(tmp_path / "s"), "--quiet", "--until", "ci<0.5",
+            "--max-samples", "16", "--series", "--series-stride", "50"]
+    assert main(sens) == 0
+    out = capsys.readouterr().out
+    assert "stopping rule 'ci<0.5'" in out and "along the motion" in out
+    with xr.open_dataset(tmp_path / "s" / "sensitivity_circle.nc", engine="h5netcdf") as ds:
+        assert ds.attrs["until"] == "ci<0.5" and "along_error_norm_total" in ds
+        assert float(ds["total_conf"].max()) < 0.5 or ds.attrs["until_samples"] == 16
+    assert (tmp_path / "s" / "sobol_along_circle.png").stat().st_size > 0
+    # a Latin hypercube cannot stop on a rule: the flag is named
+    assert main(["sensitivity", "--out", str(tmp_path / "x"), "--until", "ci<0.1", "--quiet"]) == 2
+    assert "--until 'ci<0.1' needs a design that grows" in capsys.readouterr().err
+
+
+def test_report_has_a_section_for_the_rule_and_the_trajectory_indices(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from stewart_uq.workflow import run_all
+
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY.replace('chunk_size = 8\n', 'chunk_size = 8\nuntil = "ci<0.6"\nmax_samples = 8\n'
+                                   'series = true\nseries_stride = 50\n')
+                     .replace('paths = 0\n', 'paths = 0\nuntil = "mean(rmse)<50%"\nmax_samples = 8\n'))
+    res = run_all(load_study(study), tmp_path / "run")
+    md = res.report.read_text()
+    assert "### Stopping rule of the Monte Carlo study" in md and "`mean(rmse)<50%`" in md
+    assert "### Stopping rule of the Sobol study" in md and "| n | runs | `ci<0.6` | met |" in md
+    assert "### Indices along the trajectory" in md and "sobol_along_circle.png" in md
+    assert (tmp_path / "run" / "sobol_along_circle.png").exists()
