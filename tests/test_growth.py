@@ -337,12 +337,14 @@ def test_cli_grows_a_finished_study(tmp_path, capsys) -> None:  # type: ignore[n
 
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
-    mc = ["montecarlo", "--config", str(study), "--out", str(tmp_path / "mc"), "--quiet"]
-    assert main(mc) == 0
-    assert main([*mc, "--samples", "8"]) == 0  # 4 -> 8 on the same folder: the first chunk is reused
+    # the 4-sample study of the file (through the library, to spare the figures), then 8 through the CLI
+    small = monte_carlo(MonteCarloConfig.from_study(load_study(study)), out=tmp_path / "mc").dataset
+    assert main(["montecarlo", "--config", str(study), "--out", str(tmp_path / "mc"), "--quiet", "--samples",
+                 "8"]) == 0
     with xr.open_dataset(tmp_path / "mc" / "montecarlo.nc", engine="h5netcdf") as ds:
         grown = ds.load()
     assert (grown.attrs["chunks_resumed"], grown.attrs["chunks_computed"], grown.sizes["sample"]) == (1, 1, 8)
+    np.testing.assert_array_equal(grown["rmse"].values[:, :4], small["rmse"].values)
 
 
 def test_cli_stops_on_a_rule_and_keeps_the_series(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
