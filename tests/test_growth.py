@@ -382,3 +382,38 @@ def test_report_has_a_section_for_the_rule_and_the_trajectory_indices(tmp_path) 
     assert "### Stopping rule of the Sobol study" in md and "| n | runs | `ci<0.6` | met |" in md
     assert "### Indices along the trajectory" in md and "sobol_along_circle.png" in md
     assert (tmp_path / "run" / "sobol_along_circle.png").exists()
+
+
+def test_existing_settings_keep_their_checkpoint_hash() -> None:
+    # Latin-hypercube studies without the new options hash exactly the keys they hashed before this change
+    # (the keys of MonteCarloConfig.to_dict and SensitivityConfig.runs_dict at commit 093211f), so their
+    # checkpoint folders still resume; the analysis-only options are never hashed.
+    mc = MonteCarloConfig()
+    assert list(mc.to_dict()) == ["trajectory", "controller", "speeds", "n_samples", "seed", "uncertainty",
+                                  "sampling", "simulation", "series_speed", "keep_series", "n_paths", "chunk_size"]
+    assert mc.replace(until=None, confidence=0.9).to_dict() == mc.to_dict()
+    sc = SensitivityConfig()
+    assert list(sc.runs_dict()) == ["trajectory", "speed", "n", "scheme", "sampling", "seed", "uncertainty",
+                                    "simulation", "controller", "chunk_size"]
+    nested = sc.replace(sampling="sobol")
+    assert "n" not in nested.runs_dict() and nested.runs_dict() == nested.replace(n=1024, chunk_size=7).runs_dict()
+    assert nested.replace(until="ci<0.1", max_samples=4096).runs_dict() == nested.runs_dict()
+    assert nested.replace(series=True).runs_dict()["series_stride"] == 10
+
+
+def test_series_with_a_latin_hypercube_and_the_run_flags() -> None:
+    from stewart_uq.cli.commands import build_parser, overrides_from
+
+    res = robot_sensitivity(SensitivityConfig(n=4, uncertainty=THREE, chunk_size=7, seed=2, bootstrap=20,
+                                              series=True, series_stride=40))
+    assert res.along is not None and res.along.first is None  # scheme "total": total effects only
+    assert res.along.total["error"].shape == (res.along.time.size, 6, 3)
+    with pytest.raises(ValueError, match="index = 'first' needs a 'first-and-total' design"):
+        res.along.indices("error_norm", "first")
+    with pytest.raises(ValueError, match=r"leg = 7 is outside the allowed range \[1, 6\]"):
+        res.along.indices("force", "total", 7)
+    args = build_parser().parse_args(["run", "s.toml", "--montecarlo-until", "mean(rmse)<1%", "--sensitivity-until",
+                                      "ci<0.05", "--series"])
+    over, origins = overrides_from(args)
+    assert over == {"montecarlo.until": "mean(rmse)<1%", "sensitivity.until": "ci<0.05", "sensitivity.series": True}
+    assert origins["sensitivity.until"] == "--sensitivity-until"
