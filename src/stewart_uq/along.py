@@ -180,6 +180,29 @@ class TrajectoryIndices:
             raise ValueError(f"leg = {leg!r} is outside the allowed range [1, 6] (needed for {quantity!r})")
         return arr[:, int(leg) - 1]
 
+    def summary(self) -> str:
+        """One line per parameter: mean over time and peak (with its time) of its index of the error norm.
+
+        First-order indices for a ``"first-and-total"`` design, total effects otherwise.
+        """
+        import warnings
+
+        which = "first" if self.first is not None else "total"
+        s = self.indices("error_norm", which)
+        name = "first-order" if which == "first" else "total-effect"
+        lines = [f"{name} indices of the norm of the joint errors along the motion ({self.time.size} times, every "
+                 f"{self.stride}th output): mean over time, peak [at t]"]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for j, par in enumerate(self.names):
+                col = s[:, j]
+                if not np.any(np.isfinite(col)):
+                    lines.append(f"  {par:>10}: undefined (no variance)")
+                    continue
+                i = int(np.nanargmax(col))
+                lines.append(f"  {par:>10}: {np.nanmean(col):.3f}, peak {col[i]:.3f} at t = {self.time[i]:.3f} s")
+        return "\n".join(lines)
+
     def plot(self, quantity: str = "error_norm", *, index: str = "total", leg: int | None = None,
              title: str | None = None) -> Any:
         """Stacked indices against time above the reference motion (:func:`stewart_uq.plots.plot_indices_along`)."""

@@ -33,7 +33,7 @@ from . import _kernels as K
 from .outputs import OUTPUTS, evaluate
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
-from .simulate import simulate
+from .simulate import Status, simulate
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel, sample
 
@@ -127,18 +127,13 @@ class MonteCarloConfig:
         if not speeds or not all(math.isfinite(s) and s > 0 for s in speeds):
             raise ValueError(f"speeds = {self.speeds!r} must be positive finite numbers")
         object.__setattr__(self, "speeds", speeds)
-        if int(self.n_samples) < 2:
-            raise ValueError(f"n_samples = {self.n_samples!r} is outside the allowed range [2, inf)")
-        object.__setattr__(self, "n_samples", int(self.n_samples))
-        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+        for name, low in (("n_samples", 2), ("seed", 0), ("series_speed", None), ("n_paths", 0), ("chunk_size", 1)):
+            _check_int(name, getattr(self, name), low)
         if not -len(speeds) <= self.series_speed < len(speeds):
             raise ValueError(f"series_speed = {self.series_speed!r} is outside the allowed range "
                              f"[{-len(speeds)}, {len(speeds) - 1}]")
-        if int(self.chunk_size) < 1:
-            raise ValueError(f"chunk_size = {self.chunk_size!r} is outside the allowed range [1, inf)")
-        if int(self.n_paths) < 0:
-            raise ValueError(f"n_paths = {self.n_paths!r} is outside the allowed range [0, inf)")
+        if not isinstance(self.keep_series, (bool, np.bool_)):
+            raise ValueError(f"keep_series = {self.keep_series!r} must be True or False")
         if self.sampling not in ("lhs", "random", "sobol"):
             raise ValueError(f"sampling = {self.sampling!r} is not one of 'lhs', 'random', 'sobol'")
         if not (isinstance(self.confidence, (int, float)) and 0.0 < self.confidence < 1.0):
@@ -151,6 +146,9 @@ class MonteCarloConfig:
         if self.max_samples is not None and int(self.max_samples) < self.n_samples:
             raise ValueError(f"max_samples = {self.max_samples!r} is outside the allowed range "
                              f"[{self.n_samples}, inf) (at least n_samples)")
+        for name in self.outputs:
+            if name not in OUTPUTS:
+                raise ValueError(f"outputs: {name!r} is not one of {', '.join(OUTPUTS)}")
 
     @property
     def extendable(self) -> bool:
@@ -158,6 +156,17 @@ class MonteCarloConfig:
         from .growth import EXTENDABLE_SAMPLINGS
 
         return self.sampling in EXTENDABLE_SAMPLINGS
+
+    def memory_estimate(self) -> int:
+        """Bytes the study keeps in memory (design, outputs, series) [B], whatever the chunking."""
+        k, n, nspd = self.uncertainty.k, self.n_samples, len(self.speeds)
+        n_t = math.ceil(self.trajectory_end(self.speeds[self.series_index]) / self.simulation.output_dt) + 1
+        series = 2 * n * n_t * 6 * 8 if self.keep_series else 4 * n_t * 6 * 8
+        return 8 * n * (2 * k + 1) + 8 * nspd * n * (len(OUTPUTS) + 1) + series + 8 * self.n_paths * n_t * 3
+
+    def trajectory_end(self, speed: float) -> float:
+        """End of the simulated window at ``speed`` [s]."""
+        return float(self.trajectory.at_speed(speed, self.uncertainty.base).t_end)
 
     @property
     def series_index(self) -> int:
@@ -225,6 +234,24 @@ class MonteCarloConfig:
                 kw[name] = getattr(t, name)
         kw.update(changes)
         return cls(**kw)
+
+
+def _check_int(name: str, value: Any, low: int | None) -> None:
+    """An integer (not a bool, not a float with an integral value) of at least ``low``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} = {value!r} must be an integer" + (f" >= {low}" if low is not None else ""))
+    if low is not None and value < low:
+        raise ValueError(f"{name} = {value!r} is outside the allowed range [{low}, inf)")
+
+
+def check_study_memory(what: str, nbytes: float) -> None:
+    """Refuse a study whose arrays would not fit in memory, with the estimate, before any work."""
+    from .simulate import _memory_limit
+
+    limit = _memory_limit()
+    if nbytes > limit:
+        raise ValueError(f"{what}: the study needs about {nbytes / 2**30:.3g} GiB in memory, above the limit of "
+                         f"{limit / 2**30:.3g} GiB; use fewer samples (or no keep_series)")
 
 
 # ----------------------------------------------------------------------------- one chunk
@@ -326,7 +353,7 @@ class MonteCarloResult:
         out["upper"] = out["mean"] + 2 * out["std"]
         return out
 
-    def force_variation(self, t: float = 0.47, leg: int = 1) -> dict[str, float]:
+    def force_variation(self, t: float = paper.FORCE_CLAIM_TIME, leg: int = 1) -> dict[str, float]:
         """Spread of one leg's force across samples at one instant, in % of its mean.
 
         Definitions (the paper reports "a percentage variation of 31 %" for
@@ -387,7 +414,7 @@ class MonteCarloResult:
                 lines.append(f"  {name} [{OUTPUTS[name].unit}]: " + ", ".join(
                     f"{a:.4g} +- {b:.2g}" for a, b in zip(m, sd, strict=True)))
         if "force_mean" in ds:
-            fv = self.force_variation(min(0.47, float(ds["time"][-1])), 1)
+            fv = self.force_variation(min(paper.FORCE_CLAIM_TIME, float(ds["time"][-1])), 1)
             lines.append(f"leg 1 force at t = {fv['time']:.3f} s (speed {float(ds.attrs['series_speed_value']):.4g}): "
                          f"mean {fv['mean']:.3f} N, range {fv['range_pct']:.3f} %, 2 sigma {fv['two_sigma_pct']:.3f} %")
         return "\n".join(lines)
@@ -474,6 +501,9 @@ def monte_carlo(
     MonteCarloResult
     """
     cfg = MonteCarloConfig() if config is None else config
+    largest = cfg if cfg.until is None else cfg.replace(n_samples=_budget(cfg.max_samples, cfg.n_samples),
+                                                         until=None, max_samples=None)
+    check_study_memory("monte_carlo", largest.memory_estimate())  # a growing study: at its budget
     nominal = cfg.controller_model if controller_model is None else controller_model
     label = (progress if isinstance(progress, str) else "monte carlo") if progress else False
     if cfg.until is not None:
@@ -533,7 +563,8 @@ def _finished_keys(out: str | Path | None, hashed: dict[str, Any], overwrite: bo
 
     if out is None:
         return set()
-    return ChunkStore(out, hashed, overwrite=overwrite).finished()
+    with ChunkStore(out, hashed, overwrite=overwrite) as store:
+        return store.finished()
 
 
 def _refuse_lhs_growth(out: str | Path | None, hashed: dict[str, Any], overwrite: bool, section: str,
@@ -599,7 +630,7 @@ def _monte_carlo_until(cfg: MonteCarloConfig, nominal: RobotParameters, executor
     from .growth import GrowthStage, next_size, parse_until
 
     rule = parse_until(str(cfg.until), kind="montecarlo", where="until")
-    budget = int(cfg.max_samples) if cfg.max_samples is not None else 16 * cfg.n_samples
+    budget = _budget(cfg.max_samples, cfg.n_samples)
     tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
     folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
     stages: list[GrowthStage] = []
@@ -626,6 +657,11 @@ def _monte_carlo_until(cfg: MonteCarloConfig, nominal: RobotParameters, executor
     ds.attrs["chunks_resumed"] = resumed
     ds.attrs["config"] = json.dumps({**json.loads(ds.attrs["config"]), "until": rule.text, "max_samples": budget})
     return res
+
+
+def _budget(max_samples: int | None, start: int) -> int:
+    """The budget of a growing study: ``max_samples``, by default 16 times the first size."""
+    return int(max_samples) if max_samples is not None else 16 * int(start)
 
 
 def _until_attrs(text: str, budget: int, confidence: float, stages: list[Any]) -> dict[str, Any]:
@@ -723,7 +759,8 @@ class _Accumulator:
                                                                 "long_name": OUTPUTS[name].description})
                                 for name, v in self.scal.items()}
         data["status"] = (("speed", "sample"), self.status,
-                          {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters"})
+                          {"meaning": "0 ok, 1 kinematics failure, 2 singular, 3 diverged, 4 invalid parameters, "
+                                      "5 time step does not resolve the motion"})
         data["values"] = (("sample", "parameter"), np.asarray(smp.values))
         data["unit"] = (("sample", "parameter"), np.asarray(smp.unit))
         coords: dict[str, Any] = {"speed": np.asarray(cfg.speeds), "sample": np.arange(cfg.n_samples),
@@ -791,13 +828,18 @@ class ConvergenceResult:
         The RMSE of each sample, in design order [m].
     tol : float
         Relative tolerance.
-    n_mean, n_std, n_required : int
+    n_mean, n_std, n_required : int or None
         Smallest n at which the mean, the std, and both, stay within ``tol`` of
-        their final values for the rest of the run.
+        their final values for the rest of the run; ``None`` (not converged)
+        when the final value is undefined (NaN: every run failed, or fewer than
+        two runs succeeded for the std).
     speed : float
         Peak speed of the study.
     attrs : dict
-        Configuration, seed, versions.
+        Configuration, seed, versions; ``n_failed`` and ``failures`` (counts by
+        status).
+    n_failed : int
+        Runs that failed (NaN RMSE, excluded from the statistics).
     """
 
     n: NDArray[np.int64]
@@ -805,29 +847,103 @@ class ConvergenceResult:
     std: NDArray[np.float64]
     rmse: NDArray[np.float64]
     tol: float
-    n_mean: int
-    n_std: int
-    n_required: int
+    n_mean: int | None
+    n_std: int | None
+    n_required: int | None
     speed: float
     attrs: dict[str, Any]
+    n_failed: int = 0
+
+    @property
+    def converged(self) -> bool:
+        """Whether both the running mean and std have a convergence verdict (``n_required`` is not None)."""
+        return self.n_required is not None
 
     def to_xarray(self) -> Any:
         """As an :class:`xarray.Dataset` (dim ``n``)."""
         import xarray as xr
 
         attrs = dict(self.attrs)
-        attrs.update({"tol": self.tol, "n_mean": self.n_mean, "n_std": self.n_std,
-                      "n_required": self.n_required, "speed": self.speed})
+        # NetCDF attributes cannot be None: -1 stands for "not converged" (see ``converged``)
+        def num(v: int | None) -> int:
+            return -1 if v is None else int(v)
+
+        attrs.update({"tol": self.tol, "n_mean": num(self.n_mean), "n_std": num(self.n_std),
+                      "n_required": num(self.n_required), "speed": self.speed, "converged": int(self.converged),
+                      "n_failed": int(self.n_failed)})
         return xr.Dataset({"running_mean": ("n", self.mean, {"units": "m"}),
                            "running_std": ("n", self.std, {"units": "m"}),
                            "rmse": ("n", self.rmse, {"units": "m"})}, coords={"n": self.n}, attrs=attrs)
 
     def summary(self) -> str:
-        """One-paragraph summary."""
-        return (f"convergence at {self.attrs.get('speed_name', 'speed')} = {self.speed:.4g}: running mean within "
-                f"{100 * self.tol:g} % from n = {self.n_mean}, std from n = {self.n_std}; both: "
-                f"n = {self.n_required} (of {self.n[-1]}; the paper found ns = 195). Final mean "
-                f"{self.mean[-1]:.4e} m, std {self.std[-1]:.3e} m.")
+        """One-paragraph summary (failures counted; no verdict on undefined statistics)."""
+        n_total = int(self.n[-1]) if self.n.size else 0
+        head = f"convergence at {self.attrs.get('speed_name', 'speed')} = {self.speed:.4g}: "
+        failed = ""
+        if self.n_failed:
+            kinds = self.attrs.get("failures", "")
+            failed = (f"{self.n_failed} of {n_total} runs failed{f' ({kinds})' if kinds else ''} and are excluded. ")
+        if self.n_failed >= n_total:
+            return head + failed + "not converged: no run succeeded, the mean and std are undefined."
+
+        def at(v: int | None) -> str:
+            return "not converged" if v is None else f"n = {v}"
+
+        end = " (only at the end of the design: not settled)" if self.n_required == n_total and n_total > 1 else ""
+        std = f"{self.std[-1]:.3e} m" if np.isfinite(self.std[-1]) else "undefined (fewer than 2 valid runs)"
+        pr = self.precision()
+        ci = ""
+        if np.isfinite(pr["mean_halfwidth"]):
+            ci = (f" With ns = {paper.NS} samples the 95 % intervals are +-{100 * pr['mean_halfwidth']:.2g} % of the "
+                  f"mean and +-{100 * pr['std_halfwidth']:.2g} % of the std; +-{100 * self.tol:g} % needs about "
+                  f"n = {pr['n_mean_ci']:.0f} (mean) and n = {pr['n_std_ci']:.0f} (std), whatever the design size.")
+        return (head + failed + f"running mean within {100 * self.tol:g} % of its final value from "
+                f"{at(self.n_mean)}, std from {at(self.n_std)}; both: {at(self.n_required)}{end} (of {n_total}; "
+                f"the paper found ns = {paper.NS}). Final mean {self.mean[-1]:.4e} m, std {std}." + ci)
+
+    def precision(self, n: int | None = None, confidence: float = 0.95) -> dict[str, float]:
+        """Relative half-widths of the confidence intervals of the mean and the std of the RMSE at ``n`` samples.
+
+        A criterion that does not depend on the size of the design: the half-widths follow from the spread of the
+        RMSE, estimated from every valid run, and from ``n`` alone,
+
+        - mean: ``z sigma / (sqrt(n) |mu|)``;
+        - std: ``z sqrt((kappa - 1) / (4 n))`` (the delta method on the sample variance, with the kurtosis
+          ``kappa`` of the RMSE; ``z / sqrt(2 n)`` for a normal law),
+
+        and the sizes at which they reach ``tol``, ``n_mean_ci = (z sigma / (tol mu))^2`` and ``n_std_ci = z^2
+        (kappa - 1) / (4 tol^2)``.
+
+        Parameters
+        ----------
+        n : int, optional
+            Number of samples (default: the paper's ns).
+        confidence : float
+            Confidence level of the intervals [-].
+
+        Returns
+        -------
+        dict
+            ``n``, ``confidence``, ``mean_halfwidth``, ``std_halfwidth`` (relative [-]), ``n_mean_ci``,
+            ``n_std_ci`` (samples needed for ``tol``), ``kurtosis``; NaN when fewer than 4 runs succeeded.
+        """
+        from scipy import stats
+
+        n = paper.NS if n is None else int(n)
+        y = self.rmse[np.isfinite(self.rmse)]
+        z = float(stats.norm.ppf(0.5 + confidence / 2))
+        out = {"n": float(n), "confidence": confidence}
+        if y.size < 4 or not np.std(y) > 0:
+            nan = float("nan")
+            return {**out, "mean_halfwidth": nan, "std_halfwidth": nan, "n_mean_ci": nan, "n_std_ci": nan,
+                    "kurtosis": nan}
+        mu, sigma = float(np.mean(y)), float(np.std(y, ddof=1))
+        kappa = float(stats.kurtosis(y, fisher=False, bias=False))
+        k1 = max(kappa - 1.0, 0.0)
+        return {**out, "mean_halfwidth": z * sigma / (np.sqrt(n) * abs(mu)),
+                "std_halfwidth": z * np.sqrt(k1 / (4.0 * n)),
+                "n_mean_ci": (z * sigma / (self.tol * abs(mu))) ** 2, "n_std_ci": z * z * k1 / (4.0 * self.tol**2),
+                "kurtosis": kappa}
 
     def plot(self, ax: Any = None) -> Any:
         """Running mean and std against n."""
@@ -875,19 +991,30 @@ def convergence_study(
     if not (0 < tol < 1):
         raise ValueError(f"tol = {tol!r} is outside the allowed range (0, 1)")
     spd = cfg.speeds[cfg.series_index] if speed is None else float(speed)
-    sub = cfg.replace(speeds=(spd,), n_samples=int(n_max), series_speed=0, keep_series=False, n_paths=0,
+    sub = cfg.replace(speeds=(spd,), n_samples=n_max, series_speed=0, keep_series=False, n_paths=0,
                       until=None, max_samples=None)
     res = monte_carlo(sub, controller_model=controller_model, executor=executor, out=out, overwrite=overwrite,
                       progress=progress)
     y = np.asarray(res.dataset["rmse"].values[0])
     mean, std = running_statistics(y)
-    n_mean = settled_size(mean, tol)
-    n_std = settled_size(std, tol)
+
+    def verdict(v: NDArray[np.float64]) -> int | None:
+        # no verdict on an undefined final value (NaN: all runs failed, or < 2 valid runs for the std)
+        return settled_size(v, tol) if v.size and np.isfinite(v[-1]) else None
+
+    n_mean = verdict(mean)
+    n_std = verdict(std)
     attrs = {k: v for k, v in res.dataset.attrs.items()}
-    attrs["n_failed"] = int(np.count_nonzero(~np.isfinite(y)))
+    n_failed = int(np.count_nonzero(~np.isfinite(y)))
+    attrs["n_failed"] = n_failed
+    status = np.asarray(res.dataset["status"].values[0])
+    codes, counts = np.unique(status[status != K.OK], return_counts=True)
+    attrs["failures"] = ", ".join(f"{c} {Status.names.get(int(k), f'status {int(k)}')}"
+                                  for k, c in zip(codes, counts, strict=True))
     return ConvergenceResult(
         n=np.arange(1, y.size + 1), mean=mean, std=std, rmse=y, tol=float(tol), n_mean=n_mean, n_std=n_std,
-        n_required=max(n_mean, n_std), speed=spd, attrs=attrs,
+        n_required=None if n_mean is None or n_std is None else max(n_mean, n_std), speed=spd, attrs=attrs,
+        n_failed=n_failed,
     )
 
 

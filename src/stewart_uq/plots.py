@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from . import paper as _paper
+
 __all__ = [
     "plot_convergence",
     "plot_force_envelope",
@@ -31,9 +33,9 @@ __all__ = [
 ]
 
 #: Instant at which the paper reports the spread of the force of leg 1 on the circle [s].
-PAPER_FORCE_TIME = 0.47
+PAPER_FORCE_TIME = _paper.FORCE_CLAIM_TIME
 #: Number of Monte Carlo samples the paper's convergence analysis settles on.
-PAPER_NS = 195
+PAPER_NS = _paper.NS
 
 
 def _pyplot() -> Any:
@@ -416,7 +418,8 @@ def plot_convergence(result: Any, ax: Any = None) -> Any:
         final = float(np.asarray(y)[-1])
         a.axhspan(1e6 * final * (1 - result.tol), 1e6 * final * (1 + result.tol), color="C2", alpha=0.2,
                   label=f"final value +- {100 * result.tol:g} %")
-        a.axvline(nreq, color="C3", ls="--", lw=1, label=f"stays in the band from n = {nreq}")
+        if nreq is not None:  # None: not converged (undefined final value)
+            a.axvline(nreq, color="C3", ls="--", lw=1, label=f"stays in the band from n = {nreq}")
         if n[0] <= PAPER_NS <= n[-1]:
             a.axvline(PAPER_NS, color="0.5", ls=":", lw=1, label=f"paper: ns = {PAPER_NS}")
         a.set_ylabel(f"{name} of RMSE [um]")

@@ -20,6 +20,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,15 @@ from numpy.typing import NDArray
 from . import _kernels as K
 from . import paper
 from .along import TrajectoryIndices, trajectory_indices
-from .montecarlo import SCALAR_OUTPUTS, _mc_chunk, _robot_dict, _study_attrs
+from .montecarlo import (
+    SCALAR_OUTPUTS,
+    _budget,
+    _check_int,
+    _mc_chunk,
+    _robot_dict,
+    _study_attrs,
+    check_study_memory,
+)
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
 from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
@@ -120,12 +129,8 @@ class SensitivityConfig:
             raise ValueError(f"scheme = {self.scheme!r} is not one of 'total', 'first-and-total'")
         if not (float(self.speed) > 0 and np.isfinite(self.speed)):
             raise ValueError(f"speed = {self.speed!r} is outside the allowed range (0, inf)")
-        if int(self.n) < 2:
-            raise ValueError(f"n = {self.n!r} is outside the allowed range [2, inf)")
-        if int(self.chunk_size) < 1:
-            raise ValueError(f"chunk_size = {self.chunk_size!r} is outside the allowed range [1, inf)")
-        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+        for name, low in (("n", 2), ("chunk_size", 1), ("seed", 0)):
+            _check_int(name, getattr(self, name), low)
         if isinstance(self.bootstrap, bool) or not isinstance(self.bootstrap, (int, np.integer)) \
                 or self.bootstrap < 1:
             raise ValueError(f"bootstrap = {self.bootstrap!r} must be an integer >= 1")
@@ -152,6 +157,16 @@ class SensitivityConfig:
         from .growth import EXTENDABLE_SAMPLINGS
 
         return self.sampling in EXTENDABLE_SAMPLINGS
+
+    def memory_estimate(self) -> int:
+        """Bytes the study keeps in memory [B]: the design and outputs of every run and, with ``series``,
+        the joint-error and force series (every ``series_stride``-th output time) and their analysis."""
+        base = 8 * self.n_runs * (self.uncertainty.k + len(SCALAR_OUTPUTS) + 2)
+        if not self.series:
+            return base
+        t_end = float(self.trajectory.at_speed(self.speed, self.uncertainty.base).t_end)
+        n_t = math.ceil((math.ceil(t_end / self.simulation.output_dt) + 1) / int(self.series_stride))
+        return base + 8 * self.n_runs * n_t * 6 * 3  # two series and the reshaped copy of the analysis
 
     @property
     def controller_model(self) -> RobotParameters:
@@ -379,6 +394,9 @@ def robot_sensitivity(
     SensitivityResult
     """
     cfg = SensitivityConfig() if config is None else config
+    largest = cfg if cfg.until is None else cfg.replace(n=_budget(cfg.max_samples, cfg.n), until=None,
+                                                         max_samples=None)
+    check_study_memory("robot_sensitivity", largest.memory_estimate())  # a growing study: at its budget
     nominal = cfg.controller_model if controller_model is None else controller_model
     label = (progress if isinstance(progress, str) else "sensitivity") if progress else False
     if cfg.until is None:
@@ -389,7 +407,7 @@ def robot_sensitivity(
     from .montecarlo import _until_attrs
 
     rule = parse_until(cfg.until, kind="sobol", where="until")
-    budget = int(cfg.max_samples) if cfg.max_samples is not None else 16 * int(cfg.n)
+    budget = _budget(cfg.max_samples, cfg.n)
     tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
     folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
     stages: list[GrowthStage] = []

@@ -280,27 +280,7 @@ def sensitivity_summary(res: SensitivityResult) -> str:
 
 def along_summary(res: SensitivityResult) -> str:
     """One line per parameter: mean and peak (with its time) of its index of the joint-error norm over time."""
-    import warnings
-
-    a = res.along
-    if a is None:
-        return ""
-    which = "first" if a.first is not None else "total"
-    s = a.indices("error_norm", which)
-    lines = [f"{which}-order indices of the norm of the joint errors along the motion ({a.time.size} times, "
-             f"every {a.stride}th output): mean over time, peak [at t]" if which == "first" else
-             f"total-effect indices of the norm of the joint errors along the motion ({a.time.size} times, "
-             f"every {a.stride}th output): mean over time, peak [at t]"]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        for j, name in enumerate(a.names):
-            col = s[:, j]
-            if not np.any(np.isfinite(col)):
-                lines.append(f"  {name:>10}: undefined (no variance)")
-                continue
-            i = int(np.nanargmax(col))
-            lines.append(f"  {name:>10}: {np.nanmean(col):.3f}, peak {col[i]:.3f} at t = {a.time[i]:.3f} s")
-    return "\n".join(lines)
+    return "" if res.along is None else res.along.summary()
 
 
 # ----------------------------------------------------------------------------- run
