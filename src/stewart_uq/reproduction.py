@@ -163,7 +163,8 @@ def reproduce(
     own_ex = executor is None or isinstance(executor, str)
     r = study.run
     ex = make_executor(executor or r.executor, workers=r.workers, scheduler=r.scheduler) if own_ex else executor
-    sizes = {"n_samples": cfg.samples, "seed": cfg.seed, "n_paths": cfg.paths, "chunk_size": cfg.chunk_size}
+    sizes = {"n_samples": cfg.samples, "seed": cfg.seed, "n_paths": cfg.paths, "chunk_size": cfg.chunk_size,
+             "until": None, "max_samples": None}  # the paper's fixed sizes: no stopping rule of the study file
     results: dict[str, Any] = {}
     stems: dict[str, str] = {}  # figure name -> file stem
     plots = _FigureThread(out)
@@ -192,7 +193,8 @@ def reproduce(
             timings[f"montecarlo_{name}"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             scfg = SensitivityConfig.from_study(on, speed=float(speeds[-1]), n=cfg.sensitivity_samples,
-                                                seed=cfg.seed, chunk_size=cfg.chunk_size, bootstrap=cfg.bootstrap)
+                                                seed=cfg.seed, chunk_size=cfg.chunk_size, bootstrap=cfg.bootstrap,
+                                                until=None, max_samples=None, series=False)
             sens = robot_sensitivity(scfg, executor=ex, out=out / "work" / f"sens_{name}", overwrite=overwrite,
                                      progress=f"sensitivity {name}" if progress else False)
             write_netcdf_atomic(sens.to_xarray(), out / f"sensitivity_{name}.nc")
