@@ -26,7 +26,7 @@ from stewart_uq.growth import (
 from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
 from stewart_uq.runner import CheckpointError, chunk_ranges
 from stewart_uq.sensitivity import SensitivityConfig, robot_sensitivity
-from stewart_uq.sobol import sobol_design
+from stewart_uq.sobol_indices import sobol_design
 from stewart_uq.study import SpecError, load_study
 from stewart_uq.testing import (
     ishigami,
@@ -136,9 +136,9 @@ def test_sensitivity_grows_bit_for_bit(sens_grown) -> None:  # type: ignore[no-u
 
 
 def test_along_indices_equal_the_scalar_estimator(sens_grown) -> None:  # type: ignore[no-untyped-def]
-    # reference: stewart_uq.sobol.analyze on the series of one leg at one time (no bootstrap)
+    # reference: stewart_uq.sobol_indices.analyze on the series of one leg at one time (no bootstrap)
     from stewart_uq.along import pointwise_indices
-    from stewart_uq.sobol import analyze
+    from stewart_uq.sobol_indices import analyze
 
     _, _, res = sens_grown
     ds = res.to_xarray()
@@ -274,7 +274,7 @@ def test_stopping_rule_on_the_g_function() -> None:
 
 
 def test_grown_sobol_equals_a_fresh_design_of_the_final_size() -> None:
-    from stewart_uq.sobol import sobol
+    from stewart_uq.sobol_indices import sobol
 
     res, stages = grown_sobol(ishigami, ishigami_distributions(), "ci<0.2", n_start=32, max_samples=1024, seed=4,
                               bootstrap=100)

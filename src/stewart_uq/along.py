@@ -4,13 +4,13 @@ The Sobol runs of a sensitivity study (:func:`stewart_uq.sensitivity.robot_sensi
 ``series=True``) keep the time series of every run, at every ``series_stride``-th output time: the joint
 (leg-length) errors ``e_j(t)`` [m] and the leg forces ``F_j(t)`` [N], ``j = 1..6``.  Every output time and
 leg is then a scalar output of the same pick-freeze design, and :func:`pointwise_indices` applies the
-estimators of :mod:`stewart_uq.sobol` to all of them at once (no new simulation):
+estimators of :mod:`stewart_uq.sobol_indices` to all of them at once (no new simulation):
 
 - total effect (Jansen 1999): ``S_Ti(t) = mean((f_A - f_i)^2) / (2 V(t))``;
 - first order (Saltelli et al. 2010, scheme ``"first-and-total"``): ``S_i(t) = mean(f_B (f_i - f_A)) / V(t)``,
 
 with the outputs centred by the mean of the valid evaluations and ``V(t)`` the ``ddof = 0`` variance of
-``f_A`` (or of ``[f_A, f_B]``), exactly as :func:`stewart_uq.sobol.analyze` does for one output.  Three
+``f_A`` (or of ``[f_A, f_B]``), exactly as :func:`stewart_uq.sobol_indices.analyze` does for one output.  Three
 quantities are analysed: ``error`` (per leg), ``error_norm`` (the Euclidean norm over the six legs,
 ``|e(t)| = sqrt(sum_j e_j(t)^2)`` [m]) and ``force`` (per leg).  Where the output does not vary across the
 runs (``V(t)`` below ``(1e-10 * scale)^2``, e.g. a zero error at the start), the indices are NaN.

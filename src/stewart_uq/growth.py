@@ -3,7 +3,7 @@
 Extendable designs
 ------------------
 A design *nests* when its first ``n`` points do not depend on the final size ``N >= n``.  Two of the
-designs of :func:`stewart_uq.uncertainty.sample_unit` and :func:`stewart_uq.sobol.sobol_design` do:
+designs of :func:`stewart_uq.uncertainty.sample_unit` and :func:`stewart_uq.sobol_indices.sobol_design` do:
 
 - ``"random"``: independent uniforms filled row by row from one :class:`numpy.random.Generator`
   stream, so the rows of ``rng.random((N, k))`` are those of ``rng.random((n, k))`` followed by new ones;
@@ -407,7 +407,7 @@ class GrowthStage:
 
 
 def sobol_achieved(result: Any, rule: StopRule) -> tuple[dict[str, float], bool]:
-    """The largest half-width of the indices of each ``ci`` clause in a :class:`~stewart_uq.sobol.SobolResult`.
+    """The largest half-width of the indices of each ``ci`` clause in a :class:`~stewart_uq.sobol_indices.SobolResult`.
 
     Raises
     ------
@@ -442,7 +442,7 @@ def grown_sobol(
     """Sobol indices of a vectorised model, doubling a nested design until a rule holds.
 
     Each model evaluation is made once: the rows a larger design shares with the smaller one are reused.
-    The result at the final size is the one :func:`stewart_uq.sobol.sobol` gives with that size (same design,
+    The result at the final size is the one :func:`stewart_uq.sobol_indices.sobol` gives with that size (same design,
     same outputs, same bootstrap).
 
     Parameters
@@ -457,13 +457,13 @@ def grown_sobol(
     seed : int
         Seed of the design and of the bootstrap.
     scheme, sampling, bootstrap, confidence
-        As in :func:`stewart_uq.sobol.sobol`; ``sampling`` must nest.
+        As in :func:`stewart_uq.sobol_indices.sobol`; ``sampling`` must nest.
 
     Returns
     -------
     (SobolResult, list of GrowthStage)
     """
-    from .sobol import _resolve_uncertainty, analyze, sobol_design
+    from .sobol_indices import _resolve_uncertainty, analyze, sobol_design
 
     rule = until if isinstance(until, StopRule) else parse_until(until, kind="sobol")
     check_extendable(sampling)

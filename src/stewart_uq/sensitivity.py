@@ -4,7 +4,7 @@
 uncertain parameters with closed-loop simulations at one speed and returns
 total-effect (and optionally first-order) Sobol indices with bootstrap
 intervals, plus their convergence on nested prefixes of the design.  The
-general estimator lives in :mod:`stewart_uq.sobol`; the chunked, checkpointed
+general estimator lives in :mod:`stewart_uq.sobol_indices`; the chunked, checkpointed
 execution in :mod:`stewart_uq.runner`.
 
 References
@@ -28,7 +28,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _kernels as K
 from . import paper
 from .along import TrajectoryIndices, trajectory_indices
 from .montecarlo import (
@@ -42,7 +41,15 @@ from .montecarlo import (
 )
 from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
-from .sobol import SobolConvergence, SobolDesign, SobolResult, analyze, index_convergence, sobol_design
+from .sobol_indices import (
+    SobolConvergence,
+    SobolDesign,
+    SobolResult,
+    analyze,
+    index_convergence,
+    sobol_design,
+)
+from .status import Status
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel
 
@@ -306,10 +313,10 @@ class SensitivityResult:
         return "\n".join(lines)
 
     def _where(self) -> str:
-        from .plots import _speed_text
+        from .trajectory import speed_text
 
         c = self.config
-        return f"{c.trajectory.kind} at {_speed_text({'speed_name': c.trajectory.speed_name}, c.speed)}"
+        return f"{c.trajectory.kind} at {speed_text(c.trajectory.speed_name, c.speed)}"
 
     def plot(self, ax: Any = None) -> Any:
         """Bar chart of the indices with intervals (Figs. 8 and 9)."""
@@ -371,7 +378,7 @@ def robot_sensitivity(
     """Sobol indices of a scalar closed-loop output to the uncertain parameters.
 
     Failed runs (diverged, kinematics failure, invalid sample) give NaN
-    outputs; :func:`stewart_uq.sobol.analyze` then drops the whole
+    outputs; :func:`stewart_uq.sobol_indices.analyze` then drops the whole
     pick-freeze row of each (for every index) and reports the count.
 
     Parameters
@@ -499,9 +506,9 @@ def _sensitivity_fixed(cfg: SensitivityConfig, nominal: RobotParameters, executo
                                  confidence=cfg.confidence, seed=cfg.seed)
     along = None
     if stride:
-        along = trajectory_indices(design, series, outputs["status"] == K.OK, um.names, stride)
+        along = trajectory_indices(design, series, outputs["status"] == Status.OK, um.names, stride)
     mc_like = _study_attrs_sens(cfg)
-    mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != K.OK)),
+    mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != Status.OK)),
                     "chunks_computed": stats.computed, "chunks_resumed": stats.resumed,
                     "wall_time": stats.wall_time, "executor": ex_name})
     return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like,

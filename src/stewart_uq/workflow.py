@@ -28,7 +28,7 @@ from .montecarlo import (
 from .montecarlo import monte_carlo as _monte_carlo
 from .runner import make_executor, write_netcdf_atomic
 from .sensitivity import SensitivityConfig, SensitivityResult, robot_sensitivity
-from .simulate import SimulationResult
+from .simulation import SimulationResult
 from .study import Study
 from .uncertainty import sample
 
@@ -142,7 +142,9 @@ class SimulationRun:
         r, traj = self.result, self.result.trajectory
         rm = np.atleast_1d(r.rmse())
         st = r.status_names if isinstance(r.status_names, list) else [r.status_names]
-        lines = [f"{traj.name}: {self.speed_name} = {self.speed:.4g}, duration T = {traj.duration:.4g} s, "
+        from .trajectory import speed_text
+
+        lines = [f"{traj.name}: {speed_text(self.speed_name, self.speed)}, duration T = {traj.duration:.4g} s, "
                  f"dt = {r.stats['dt']:g} s"]
         lines += [f"  RMSE {lab} = {v:.4e} m ({s})" for lab, v, s in zip(self.labels, rm, st, strict=True)]
         return "\n".join(lines)
@@ -169,7 +171,7 @@ def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "n
     """
     from .params import RobotParameters
     from .plots import plot_simulation
-    from .simulate import simulate
+    from .simulation import simulate
 
     if fmt not in ("netcdf", "csv"):
         raise ValueError(f"--format {fmt!r} is not one of 'netcdf', 'csv'")
@@ -270,10 +272,12 @@ def sensitivity_summary(res: SensitivityResult) -> str:
     from .growth import until_summary
 
     cfg = res.config
+    from .trajectory import speed_text
+
     extra = until_summary(res.attrs)
     if res.along is not None:
         extra.append(along_summary(res))
-    return (f"{cfg.trajectory.kind} at {cfg.trajectory.speed_name} = {cfg.speed:.4g}: {cfg.n_runs} runs "
+    return (f"{cfg.trajectory.kind} at {speed_text(cfg.trajectory.speed_name, cfg.speed)}: {cfg.n_runs} runs "
             f"({res.attrs['n_failed_runs']} failed), output {cfg.output}\n" + res.table()
             + "".join("\n" + line for line in extra))
 
