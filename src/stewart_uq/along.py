@@ -49,7 +49,8 @@ def pointwise_indices(design: Any, y: ArrayLike) -> dict[str, Any]:
     Parameters
     ----------
     design : SobolDesign
-        The evaluated pick-freeze design.
+        The evaluated pick-freeze design (with the individual blocks ``A_B^(i)``; group blocks, if any, only
+        take part in the choice of valid rows).
     y : array_like, shape (design.n_evaluations, m)
         ``m`` outputs of every evaluation, rows in the order of :attr:`SobolDesign.X`; a non-finite value
         drops its whole pick-freeze row (for every output, so that all outputs use the same rows).
@@ -66,6 +67,9 @@ def pointwise_indices(design: Any, y: ArrayLike) -> dict[str, Any]:
     if arr.ndim != 2 or arr.shape[0] != design.n_evaluations:
         raise ValueError(f"pointwise_indices: y must have shape ({design.n_evaluations}, m), got {arr.shape}")
     n, k, nb = design.n, design.k, design.n_blocks
+    if getattr(design, "k_blocks", k) != k:
+        raise ValueError("pointwise_indices: the design has no A_B^(i) block per input (individual = False); the "
+                         "indices along the trajectory need the individual indices")
     blocks = arr.reshape(nb, n, arr.shape[1])
     valid = np.all(np.isfinite(blocks), axis=(0, 2))
     if int(valid.sum()) < 2:
