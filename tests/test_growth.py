@@ -417,3 +417,14 @@ def test_series_with_a_latin_hypercube_and_the_run_flags() -> None:
     over, origins = overrides_from(args)
     assert over == {"montecarlo.until": "mean(rmse)<1%", "sensitivity.until": "ci<0.05", "sensitivity.series": True}
     assert origins["sensitivity.until"] == "--sensitivity-until"
+
+
+def test_sensitivity_with_groups_grows_bit_for_bit(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # the group blocks are part of every pick-freeze row: a grown study with groups equals a fresh one
+    cfg = SensitivityConfig(n=4, uncertainty=THREE, sampling="random", chunk_size=10, seed=5, bootstrap=20,
+                            groups=(("geometry_and_mass", ("phi_p", "mp")),))
+    robot_sensitivity(cfg, out=tmp_path)
+    grown = robot_sensitivity(cfg.replace(n=8), out=tmp_path)
+    fresh = robot_sensitivity(cfg.replace(n=8))
+    assert grown.attrs["chunks_resumed"] == 2 and grown.attrs["chunks_computed"] == 2  # 2 rows of 5 runs a chunk
+    assert_identical(grown.to_xarray(), fresh.to_xarray())
