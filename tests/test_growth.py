@@ -273,6 +273,16 @@ def test_stopping_rule_on_the_g_function() -> None:
     assert cov_hw >= 0.85 and cov_target >= 0.9
 
 
+def test_a_ci_rule_also_bounds_the_group_indices() -> None:
+    # the achieved measure is the largest half-width over the individual and the group indices
+    from stewart_uq.growth import sobol_achieved
+    from stewart_uq.sobol_indices import sobol
+
+    r = sobol(ishigami, ishigami_distributions(), 256, seed=1, groups={"a": ["x1", "x2"]}, bootstrap=50)
+    achieved, ok = sobol_achieved(r, parse_until("ci<1"))
+    assert achieved["ci<1"] == max(float(r.total_conf.max()), r.groups["a"]["total_conf"]) and ok
+
+
 def test_grown_sobol_equals_a_fresh_design_of_the_final_size() -> None:
     from stewart_uq.sobol_indices import sobol
 

@@ -79,7 +79,11 @@ __all__ = [
     "parse_until",
     "range_key",
     "ranges_in",
+    "sobol_achieved",
+    "stages_from_attrs",
+    "target_met",
     "tile_ranges",
+    "until_summary",
 ]
 
 #: Designs whose first n points do not depend on the final size.
@@ -407,7 +411,8 @@ class GrowthStage:
 
 
 def sobol_achieved(result: Any, rule: StopRule) -> tuple[dict[str, float], bool]:
-    """The largest half-width of the indices of each ``ci`` clause in a :class:`~stewart_uq.sobol_indices.SobolResult`.
+    """The largest half-width of the indices of each ``ci`` clause in a
+    :class:`~stewart_uq.sobol_indices.SobolResult` (individual indices and, with groups, the group indices).
 
     Raises
     ------
@@ -416,11 +421,15 @@ def sobol_achieved(result: Any, rule: StopRule) -> tuple[dict[str, float], bool]
     """
     out: dict[str, float] = {}
     ok = True
+    groups = getattr(result, "groups", None) or {}
     for t in rule.targets:
         conf = result.total_conf if t.index == "total" else result.first_conf
         if conf is None:
             raise ValueError(f"until: {t.text!r} needs first-order indices: use scheme = 'first-and-total'")
-        worst = float(np.max(conf)) if np.all(np.isfinite(conf)) else math.nan
+        key = "total_conf" if t.index == "total" else "first_conf"
+        values = np.concatenate([np.asarray(conf, dtype=float).ravel(),
+                                 np.array([float(v[key]) for v in groups.values()], dtype=float)])
+        worst = float(np.max(values)) if values.size and np.all(np.isfinite(values)) else math.nan
         out[t.text] = worst
         ok &= bool(math.isfinite(worst) and worst < t.limit)
     return out, ok
