@@ -260,6 +260,8 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
     write_indices_csv(res, folder / f"sensitivity_{kind}.csv")
     save_figure(res.plot(), folder, f"sobol_{kind}")
     save_figure(res.plot_convergence(), folder, f"sobol_convergence_{kind}")
+    if res.along is not None:
+        save_figure(res.plot_along(), folder, f"sobol_along_{kind}")
     (folder / "summary.txt").write_text(sensitivity_summary(res) + "\n")
     study.write(folder / "study.toml")
     return res
@@ -267,14 +269,26 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
 
 def sensitivity_summary(res: SensitivityResult) -> str:
     """The table of indices with its header line."""
+    from .growth import until_summary
+
     cfg = res.config
     from .report import notes_text
     from .trajectory import speed_text
 
+    extra = until_summary(res.attrs)
     notes = notes_text(res)
+    if notes:
+        extra.append(notes)
+    if res.along is not None:
+        extra.append(along_summary(res))
     return (f"{cfg.trajectory.kind} at {speed_text(cfg.trajectory.speed_name, cfg.speed)}: {cfg.n_runs} runs "
             f"({res.attrs['n_failed_runs']} failed), output {cfg.output}\n" + res.table()
-            + (f"\n{notes}" if notes else ""))
+            + "".join("\n" + line for line in extra))
+
+
+def along_summary(res: SensitivityResult) -> str:
+    """One line per parameter: mean and peak (with its time) of its index of the joint-error norm over time."""
+    return "" if res.along is None else res.along.summary()
 
 
 # ----------------------------------------------------------------------------- run
@@ -348,7 +362,10 @@ def run_all(study: Study, out: str | Path, *, executor: Any = None, overwrite: b
                 res = run_sensitivity(study, sub, executor=ex, overwrite=overwrite, progress=progress)
                 write_netcdf_atomic(res.to_xarray(), folder / f"sensitivity_{kind}.nc")
                 write_indices_csv(res, folder / f"sensitivity_{kind}.csv")
-                for stem in (f"sobol_{kind}", f"sobol_convergence_{kind}"):
+                stems = [f"sobol_{kind}", f"sobol_convergence_{kind}"]
+                if res.along is not None:
+                    stems.append(f"sobol_along_{kind}")
+                for stem in stems:
                     figures[stem] = _copy_figure(sub, folder, stem)
             results[name] = res
             timings[name] = time.perf_counter() - t0
