@@ -31,7 +31,7 @@ def test_example_study_is_the_per_joint_tolerances_of_the_paper():
 def test_tolerances_command_writes_every_table_and_figure(tmp_path, capsys):
     out = tmp_path / "tol"
     assert main(["tolerances", "--config", str(EXAMPLE), "--out", str(out), "--speeds", "0.6,1.0",
-                 "--samples", "8", "--sensitivity-samples", "2", "--quiet"]) == 0
+                 "--samples", "8", "--sensitivity-samples", "3", "--quiet"]) == 0
     for name in ("report.md", "report.html", "study.toml", "tolerances.nc", "compliance.csv", "tolerance_table.csv",
                  "group_indices.csv", "compliance_circle.png", "exceedance_circle.svg", "group_indices_circle.png",
                  "montecarlo.nc", "sensitivity.nc", "summary.txt"):
