@@ -107,6 +107,15 @@ def test_template_and_reference_are_current(tmp_path) -> None:  # type: ignore[n
     ({"run": {"scheduler": "tcp://127.0.0.1:1"}}, "needs executor = 'dask'"),
     ({"sensitivity": {"output": "rmse"}, "outputs": {"names": ["peak_force"]}}, "not among the outputs"),
     ({"montecarlo": {"speeds": [0.5], "series_speed": 2}}, "series_speed"),
+    ({"montecarlo": {"speeds": "1.0,,2"}}, "empty entry"),
+    ({"run": {"executor": "serial", "workers": 4}}, "does nothing with executor = 'serial'"),
+    ({"simulation": {"dt": 0.01}}, "[simulation] dt = 0.01 (in s.toml) must divide output_dt"),
+    ({"controller": {"control_period": 0.0015}}, "[controller] control_period = 0.0015 (in s.toml) must be a whole"),
+    ({"robot": {"cu": 0.0}, "uncertainty": {"parameters": {"cu": {"dispersion": 0.1}}}},
+     "[uncertainty.parameters.cu] (in s.toml): a relative dispersion of the nominal value 0"),
+    ({"uncertainty": {"parameters": {"mp": {"dispersion": 0.1, "truncation": 2.0}}}},
+     "applies to distribution = 'truncnormal' only"),
+    ({"sensitivity": {"samples": 2}}, "[sensitivity] samples = 2 (in s.toml) is outside the allowed range [3, inf)"),
 ])
 def test_bad_values_are_named_errors(data, needle) -> None:  # type: ignore[no-untyped-def]
     # Every wrong key or value is refused before any work, naming the key as written and the allowed values.
@@ -134,6 +143,8 @@ def test_cli_errors_have_no_traceback(tmp_path, capsys) -> None:  # type: ignore
         (["montecarlo", "--config", str(tmp_path), "--out", out], "is a folder"),
         (["montecarlo", "--scheduler", "tcp://1.2.3.4:1", "--executor", "threads", "--out", out], "dask"),
         (["simulate", "--out", str(YOUR_ROBOT)], "is a file"),
+        (["simulate", "--dt", "0.01", "--out", out], "--dt 0.01 must divide output_dt"),
+        (["sensitivity", "--samples", "2", "--out", out], "--samples 2 is outside the allowed range [3, inf)"),
     ]
     for argv, needle in cases:
         assert main(argv) == 2, argv
@@ -297,3 +308,42 @@ def test_absolute_bounded_and_lognormal_laws() -> None:
     assert v[:, 2].std() == pytest.approx(0.02, rel=5e-3)  # lognormal: mean a0, sd a0 * dispersion
     assert v[:, 3].min() >= 0.289 and v[:, 3].max() <= 0.292
     assert um.means[3] == pytest.approx(0.2905)  # the middle of the bounds
+
+
+def test_unreachable_trajectory_and_foreign_folder(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    # A trajectory the robot cannot follow names [trajectory] before any simulation; simulate refuses to write
+    # over another study's folder (its study.toml would no longer describe the results there) without --overwrite.
+    path = tmp_path / "r.toml"
+    path.write_text("[trajectory]\nradius = 0.5\n")
+    assert main(["simulate", "--config", str(path), "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "[trajectory]" in err and "radius 0.5 m leaves the workspace" in err
+    study = tmp_path / "mc"
+    study.mkdir()
+    (study / "montecarlo.nc").write_bytes(b"")
+    assert main(["simulate", "--out", str(study)]) == 2
+    assert "holds another study's results" in capsys.readouterr().err
+
+
+def test_ctrl_c_is_one_line_and_exit_130(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # SIGINT while the package is still importing and while chunks run: one line, no traceback, exit 130 (a
+    # process killed by the signal itself reports -2 and is tolerated only at the very start); a rerun resumes.
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text("[trajectory]\nsettle = 0.02\n")
+    for delay in (0.3, 3.0):
+        cmd = [sys.executable, "-m", "stewart_uq.cli", "montecarlo", "--quiet", "--config", str(cfg), "--samples",
+               "200", "--speeds", "1.0", "--chunk-size", "10", "--out", str(tmp_path / f"o{delay}")]
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        assert "Traceback" not in err, err
+        if p.returncode == 0:  # finished before the signal (a fast machine)
+            continue
+        assert p.returncode in (130, -signal.SIGINT), (p.returncode, err)
+        assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err

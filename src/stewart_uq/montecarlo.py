@@ -340,8 +340,10 @@ class MonteCarloResult:
         })
         out["lower"] = out["mean"] - 2 * out["std"]
         out["upper"] = out["mean"] + 2 * out["std"]
-        for q in percentiles:
-            out[f"p{q:g}"] = r.quantile(q / 100.0, dim="sample").drop_vars("quantile")
+        with warnings.catch_warnings():  # a speed whose runs all failed has NaN statistics (n_valid = 0)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for q in percentiles:
+                out[f"p{q:g}"] = r.quantile(q / 100.0, dim="sample").drop_vars("quantile")
         return out
 
     def force_envelope(self) -> Any:

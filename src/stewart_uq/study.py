@@ -204,7 +204,10 @@ def parse_speeds(value: Any, where: str = "speeds") -> tuple[float, ...]:
                 if n < 1:
                     raise ValueError("the count of 'start:stop:count' must be >= 1")
                 return tuple(float(x) for x in np.linspace(a, b, n))
-            return tuple(float(x) for x in text.split(",") if x.strip())
+            parts = [x.strip() for x in text.split(",")]
+            if any(not x for x in parts[:-1]) or (len(parts) > 1 and not parts[-1]):
+                raise ValueError("expected numbers (an empty entry between commas)")
+            return tuple(float(x) for x in parts if x)
         if isinstance(value, bool):
             raise ValueError("expected numbers")
         if isinstance(value, numbers.Real):
@@ -754,8 +757,9 @@ class SimulationOptions(_Table):
     def _check(self) -> None:
         k = round(self.output_dt / self.dt)
         if k < 1 or abs(k * self.dt - self.output_dt) > 1e-9 * self.output_dt:
-            raise SpecError(f"must be a whole multiple of dt = {self.dt!r} s", table=self.TABLE, key="output_dt",
-                            value=self.output_dt)
+            raise SpecError(f"must divide output_dt = {self.output_dt!r} s (the output grid, a whole multiple of "
+                            "dt; give [simulation] output_dt or --output-dt too)", table=self.TABLE, key="dt",
+                            value=self.dt)
 
     def simulate_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (dt, output_dt, divergence_threshold)."""
@@ -998,6 +1002,10 @@ class RunSpec(_Table):
             if s not in STUDIES:
                 raise SpecError(f"holds {s!r}, which is not a study{_suggest(s, STUDIES)}; studies: "
                                 f"{', '.join(STUDIES)}", table=self.TABLE, key="studies", has_value=False)
+        if self.workers is not None and self.executor == "serial":
+            raise SpecError("does nothing with executor = 'serial' (one chunk at a time in this process); use "
+                            "executor = 'threads', 'processes' or 'dask'", table=self.TABLE, key="workers",
+                            value=self.workers)
         if self.scheduler is not None and self.executor != "dask":
             raise SpecError(f"needs executor = 'dask' (executor = {self.executor!r}): a scheduler address runs "
                             "the chunks on that Dask cluster", table=self.TABLE, key="scheduler",
@@ -1067,7 +1075,16 @@ def _uncertainty_from_table(data: Mapping[str, Any], robot: RobotParameters) -> 
         except (TypeError, ValueError) as exc:
             msg = str(exc).replace(f"UncertainParameter({name}).", "").replace(f"UncertainParameter({name}): ", "")
             raise SpecError(msg, table=where, has_value=False, label=f"[{where}]") from None
-    return UncertaintyModel(tuple(params), robot)
+    try:
+        return UncertaintyModel(tuple(params), robot)
+    except (TypeError, ValueError) as exc:
+        import re
+
+        m = re.match(r"UncertainParameter\((\w+)\): (.*)", str(exc), flags=re.S)
+        if m is None:
+            raise SpecError(str(exc), table="uncertainty.parameters", has_value=False) from None
+        where = f"uncertainty.parameters.{m.group(1)}"
+        raise SpecError(m.group(2), table=where, has_value=False, label=f"[{where}]") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -1123,6 +1140,12 @@ class Study:
         object.__setattr__(self, "uncertainty", um)
         object.__setattr__(self, "tables", frozenset(self.tables))
         self.series_speed  # noqa: B018 - validates [montecarlo] series_speed against the speeds
+        cp, dt = self.controller.control_period, self.simulation.dt
+        if cp is not None:
+            k = round(cp / dt)
+            if k < 1 or abs(k * dt - cp) > 1e-9 * cp:
+                raise SpecError(f"must be a whole multiple of [simulation] dt = {dt!r} s", table="controller",
+                                key="control_period", value=cp)
         uncertain = um.names
         for gname, members in self.sensitivity.groups:
             missing = [m for m in members if m not in uncertain]

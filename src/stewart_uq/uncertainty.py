@@ -278,7 +278,7 @@ class UncertainParameter:
         ``mu = ln a0 - s^2 / 2``; always positive.
     truncation : float, optional
         Truncation half-width of ``"truncnormal"`` in standard deviations of the parent normal [-], > 0;
-        default 3.  Ignored by the other distributions.
+        default 3.  Refused for the other distributions (it would do nothing).
     std : float, optional
         Absolute standard deviation [field unit], >= 0 (instead of ``dispersion``).
     low, high : float, optional
@@ -304,7 +304,7 @@ class UncertainParameter:
     mean: float | None = None
     dispersion: float | None = None
     distribution: Distribution = "normal"
-    truncation: float = 3.0
+    truncation: float | None = None
     std: float | None = None
     low: float | None = None
     high: float | None = None
@@ -361,12 +361,15 @@ class UncertainParameter:
                 raise ValueError(f"{me}: a uniform law on [low, high] takes no {scales[0]}")
             if self.mean is not None:
                 raise ValueError(f"{me}: a uniform law on [low, high] has its mean in the middle; give no mean")
-        trunc = _as_float(me, "truncation", self.truncation)
+        if self.truncation is not None and self.distribution != "truncnormal":
+            raise ValueError(f"{me}: truncation = {self.truncation!r} applies to distribution = 'truncnormal' "
+                             f"only (distribution = {self.distribution!r})")
+        trunc = _as_float(me, "truncation", 3.0 if self.truncation is None else self.truncation)
         if not (math.isfinite(trunc) and trunc > 0.0):
             raise ValueError(
                 f"{me}.truncation = {self.truncation!r} is outside the allowed range (0, inf) standard deviations"
             )
-        object.__setattr__(self, "truncation", trunc)
+        object.__setattr__(self, "truncation", trunc if self.distribution == "truncnormal" else None)
         if self.mean is not None and not _in_range(self.name, np.asarray(self.mean)):
             raise ParameterError(
                 f"{me}.mean = {self.mean!r} is outside the allowed range {_range_text(self.name)}"
@@ -444,7 +447,7 @@ class UncertainParameter:
             return np.asarray(stats.norm.ppf(arr), dtype=float)
         if self.distribution == "uniform":
             return _SQRT3 * (2.0 * arr - 1.0)
-        c = self.truncation
+        c = float(self.truncation)  # type: ignore[arg-type]  # set for truncnormal
         return np.asarray(stats.truncnorm.ppf(arr, -c, c), dtype=float)
 
     def ppf(self, u: ArrayLike, mean: float | None = None) -> NDArray[np.float64]:
@@ -479,7 +482,7 @@ class UncertainParameter:
             if self.distribution == "uniform":
                 return lo + (hi - lo) * arr
             sd = (self.std if self.std is not None else
-                  a0 * self.dispersion if self.dispersion is not None else (hi - lo) / (2.0 * self.truncation))
+                  a0 * self.dispersion if self.dispersion is not None else (hi - lo) / (2.0 * float(self.truncation)))  # type: ignore[arg-type]
             if not sd > 0.0:
                 return np.full(arr.shape, a0)
             return a0 + sd * np.asarray(stats.truncnorm.ppf(arr, (lo - a0) / sd, (hi - a0) / sd), dtype=float)
@@ -519,7 +522,7 @@ class UncertainParameter:
                 out[key] = float(value)
         out["distribution"] = self.distribution
         if self.distribution == "truncnormal":
-            out["truncation"] = float(self.truncation)
+            out["truncation"] = float(self.truncation)  # type: ignore[arg-type]
         return out
 
     @classmethod
@@ -602,6 +605,12 @@ class UncertaintyModel:
                 f"UncertaintyModel.base must be a single robot, got a batch of {self.base.batch_size}"
             )
         object.__setattr__(self, "parameters", params)
+        for p in params:
+            if p.dispersion is not None and p.dispersion > 0 and p.resolve_mean(self.base) == 0.0:
+                raise ValueError(
+                    f"UncertainParameter({p.name}): a relative dispersion of the nominal value 0 {p.unit} is no "
+                    f"spread at all; give an absolute std [{p.unit}] or low/high bounds"
+                )
 
     # ------------------------------------------------------------------ constructors
     @classmethod

@@ -77,7 +77,7 @@ def log_pdf(param: UncertainParameter, mean: float, x: ArrayLike) -> NDArray[np.
         if param.distribution == "uniform":
             return np.asarray(stats.uniform(lo, hi - lo).logpdf(xa), dtype=float)
         sd = (param.std if param.std is not None else
-              a0 * param.dispersion if param.dispersion is not None else (hi - lo) / (2.0 * param.truncation))
+              a0 * param.dispersion if param.dispersion is not None else (hi - lo) / (2.0 * float(param.truncation or 3.0)))
         sd = abs(float(sd))
         return np.asarray(stats.truncnorm((lo - a0) / sd, (hi - a0) / sd, loc=a0, scale=sd).logpdf(xa), dtype=float)
     if param.distribution == "lognormal":
@@ -92,7 +92,7 @@ def log_pdf(param: UncertainParameter, mean: float, x: ArrayLike) -> NDArray[np.
     if param.distribution == "uniform":
         inside = np.abs(xa - a0) <= _SQRT3 * sd
         return np.where(inside, -math.log(2.0 * _SQRT3 * sd), -np.inf)
-    c = param.truncation
+    c = float(param.truncation or 3.0)
     return np.asarray(stats.truncnorm(-c, c, loc=a0, scale=sd).logpdf(xa), dtype=float)
 
 

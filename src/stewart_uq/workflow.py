@@ -72,6 +72,32 @@ def output_folder(path: str | Path) -> Path:
     return out
 
 
+def check_reachable(study: Study) -> None:
+    """Refuse, before any simulation, a trajectory the robot cannot follow (legs out of range, a singular pose).
+
+    Raises
+    ------
+    SpecError
+        Naming ``[trajectory]`` (its kind and geometry) and ``[robot]``, with what fails and where.
+    """
+    from .study import SpecError
+    from .trajectory import WorkspaceError, check_workspace
+
+    tr = study.trajectory
+    try:
+        check_workspace(tr.at_speed(tr.default_speed(), study.robot), study.controller_model)
+    except WorkspaceError as exc:
+        what = {"circle": f"a circle of radius {tr.radius:g} m", "rotation": f"a rotation of amplitude "
+                f"{tr.amplitude:g} rad", "csv": f"the motion of {tr.file}"}[tr.kind]
+        raise SpecError(f"{what} leaves the workspace of the robot of [robot]: {exc}; change [trajectory] "
+                        "(radius, amplitude, center) or [robot] (z0, the joint circles)", table="trajectory",
+                        has_value=False) from None
+
+
+#: Files that mark a folder as holding a study's results (``stewart-uq simulate`` refuses to write over them).
+STUDY_MARKERS = ("study.json", "report.md", "montecarlo.nc", "convergence.nc", "tolerances.nc")
+
+
 def save_figure(fig: Any, out: Path, stem: str) -> list[Path]:
     """Write a figure as ``stem.png`` (130 dpi) and ``stem.svg`` into ``out``; returns the paths."""
     paths = [out / f"{stem}.png", out / f"{stem}.svg"]
@@ -150,7 +176,8 @@ class SimulationRun:
         return "\n".join(lines)
 
 
-def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "netcdf") -> SimulationRun:
+def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "netcdf",
+                   overwrite: bool = False) -> SimulationRun:
     """Simulate the study's plant against its controller (``stewart-uq simulate``).
 
     With a ``[plant]`` table: that plant alone against the controller built on ``[robot]`` (with
@@ -164,6 +191,8 @@ def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "n
         Folder for ``simulation.nc`` (or ``.csv``), ``simulation.png`` and ``study.toml``.
     fmt : {"netcdf", "csv"}
         Format of the time series.
+    overwrite : bool
+        Write into a folder that holds another study's results (its ``study.toml`` is replaced).
 
     Returns
     -------
@@ -176,6 +205,14 @@ def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "n
     if fmt not in ("netcdf", "csv"):
         raise ValueError(f"--format {fmt!r} is not one of 'netcdf', 'csv'")
     folder = output_folder(out) if out is not None else None
+    if folder is not None and not overwrite:
+        from .runner import CheckpointError
+
+        held = [m for m in STUDY_MARKERS if (folder / m).exists()] + [p.name for p in folder.glob("sensitivity_*.nc")]
+        if held:
+            raise CheckpointError(f"--out {folder} holds another study's results ({', '.join(held)}); choose another "
+                                  "folder, or pass --overwrite to write the simulation (and its study.toml) there")
+    check_reachable(study)
     speed = study.simulate.speed if study.simulate.speed is not None else study.trajectory.default_speed()
     traj = study.trajectory.at_speed(speed, study.robot)
     ctrl = study.controller_model
@@ -220,6 +257,7 @@ def run_montecarlo(study: Study, out: str | Path, *, executor: Any = None, overw
     Chunks are checkpointed in ``out`` (a rerun resumes); ``config`` replaces the one built from the study.
     """
     folder = output_folder(out)
+    check_reachable(study)
     cfg = MonteCarloConfig.from_study(study) if config is None else config
     with _Executor(study, executor) as ex:
         res = _monte_carlo(cfg, executor=ex, out=folder, overwrite=overwrite, progress=progress)
@@ -237,6 +275,7 @@ def run_convergence(study: Study, out: str | Path, *, executor: Any = None, over
                     progress: bool = False) -> ConvergenceResult:
     """The ``[convergence]`` study: ``convergence.nc``, its figure and ``summary.txt``."""
     folder = output_folder(out)
+    check_reachable(study)
     args = convergence_args(study)
     with _Executor(study, executor) as ex:
         res = convergence_study(**args, executor=ex, out=folder, overwrite=overwrite,
@@ -252,6 +291,7 @@ def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, over
                     progress: bool = False, config: SensitivityConfig | None = None) -> SensitivityResult:
     """The ``[sensitivity]`` study: ``sensitivity_KIND.nc`` and ``.csv``, the index figures, ``summary.txt``."""
     folder = output_folder(out)
+    check_reachable(study)
     cfg = SensitivityConfig.from_study(study) if config is None else config
     with _Executor(study, executor) as ex:
         res = robot_sensitivity(cfg, executor=ex, out=folder, overwrite=overwrite, progress=progress)
@@ -336,7 +376,7 @@ def run_all(study: Study, out: str | Path, *, executor: Any = None, overwrite: b
         raise ValueError("the study file defines no study: add a [montecarlo], [convergence] or [sensitivity] "
                          "table, or [run] studies = [\"montecarlo\", ...]")
     folder = output_folder(out)
-    study.write(folder / "study.toml")
+    check_reachable(study)
     timings: dict[str, float] = {}
     t_all = time.perf_counter()
     t0 = time.perf_counter()
@@ -372,6 +412,7 @@ def run_all(study: Study, out: str | Path, *, executor: Any = None, overwrite: b
         workers = getattr(ex, "workers", None)
         ex_text = getattr(ex, "name", type(ex).__name__) + (f" ({workers} workers)" if workers else "")
     timings["total"] = time.perf_counter() - t_all
+    study.write(folder / "study.toml")  # after the runs: a folder of another study is refused by its checkpoints first
     md = write_study_report(folder, study, results, figures, timings, executor=ex_text)
     (folder / "timings.json").write_text(json.dumps(timings, indent=1))
     return RunResult(study, results, figures, timings, md)

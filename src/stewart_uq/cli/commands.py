@@ -91,7 +91,7 @@ def study_from(args: argparse.Namespace) -> Study:
 
 
 #: Options that take a value which may start with "-" (a negative number or range).
-VALUE_OPTIONS = ("--speeds", "--speed", "--seed", "--dt", "--samples", "--chunk-size", "--workers", "--tol",
+VALUE_OPTIONS = ("--speeds", "--speed", "--seed", "--dt", "--output-dt", "--samples", "--chunk-size", "--workers", "--tol",
                  "--n-max", "--bootstrap", "--max-samples", "--series-stride")
 
 
@@ -115,6 +115,7 @@ def join_negative_values(argv: list[str]) -> list[str]:
 def _run_flags(seed_table: Any, chunk_table: Any) -> list[Flag]:
     flags = [
         _flag("--dt", SimulationOptions, "dt", type=float),
+        _flag("--output-dt", SimulationOptions, "output_dt", type=float),
         _flag("--executor", RunSpec, "executor", choices=["serial", "threads", "processes", "dask"], metavar=None),
         _flag("--workers", RunSpec, "workers", type=int),
         _flag("--scheduler", RunSpec, "scheduler", metavar="ADDRESS",
@@ -190,7 +191,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         print("stewart-uq: compiling the numba kernels on first use (once per install, about 25 s) ...",
               file=sys.stderr, flush=True)
-    run = run_simulation(study, out, fmt=args.format)
+    run = run_simulation(study, out, fmt=args.format, overwrite=args.overwrite)
     print(run.summary())
     print(f"  wrote {out}")
     return 0
@@ -292,9 +293,11 @@ def build_parser() -> argparse.ArgumentParser:
     flags = _trajectory_flags(p)
     flags += [_flag("--speed", SimulateSpec, "speed", type=float,
                     text="peak speed: Vmax [m/s] (circle), wmax [rad/s] (rotation), or the CSV speed"),
-              _flag("--seed", SimulateSpec, "seed", type=int), _flag("--dt", SimulationOptions, "dt", type=float)]
+              _flag("--seed", SimulateSpec, "seed", type=int), _flag("--dt", SimulationOptions, "dt", type=float),
+              _flag("--output-dt", SimulationOptions, "output_dt", type=float)]
     p.add_argument("--format", choices=["netcdf", "csv"], default="netcdf",
                    help="format of the time series (default: netcdf)")
+    p.add_argument("--overwrite", action="store_true", help="write into a folder that holds another study's results")
     _add(p, flags)
     p.set_defaults(func=_cmd_simulate)
 
