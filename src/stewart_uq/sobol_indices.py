@@ -114,7 +114,8 @@ from typing import Any, Protocol, TypeAlias, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
-from scipy.stats import qmc
+
+from . import sampling as _sampling
 
 __all__ = [
     "MIN_BOOTSTRAP_ROWS",
@@ -137,10 +138,10 @@ __all__ = [
 #: Allowed values of ``scheme``.
 SCHEMES: tuple[str, ...] = ("total", "first-and-total")
 #: Allowed values of ``sampling`` in :func:`sobol_design`.
-SAMPLINGS: tuple[str, ...] = ("lhs", "random", "sobol")
+SAMPLINGS: tuple[str, ...] = _sampling.SAMPLING_METHODS
 
 #: A seed: a non-negative integer or a NumPy random generator.
-SeedLike: TypeAlias = int | np.integer | np.random.Generator
+SeedLike: TypeAlias = _sampling.Seed
 
 _DESIGN_STREAM = 0
 _BOOTSTRAP_STREAM = 1
@@ -207,28 +208,8 @@ def _integer(value: Any, what: str, low: int) -> int:
     return int(value)
 
 
-def _check_seed(seed: Any, where: str) -> None:
-    if isinstance(seed, np.random.Generator):
-        return
-    if seed is None:
-        raise TypeError(
-            f"{where}: an explicit seed is required (an int >= 0 or a numpy.random.Generator); "
-            "None is not allowed so that every result is reproducible"
-        )
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise TypeError(
-            f"{where}: seed must be an int >= 0 or a numpy.random.Generator, got {seed!r} "
-            f"of type {type(seed).__name__}"
-        )
-    if seed < 0:
-        raise ValueError(f"{where}: seed = {int(seed)!r} is outside the allowed range [0, inf)")
-
-
-def _stream(seed: SeedLike, purpose: int) -> np.random.Generator:
-    """The generator for one purpose: the given Generator, or a SeedSequence child of an int seed."""
-    if isinstance(seed, np.random.Generator):
-        return seed
-    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(purpose,)))
+_check_seed = _sampling.check_seed
+_stream = _sampling.stream
 
 
 def _seed_record(seed: SeedLike) -> int | None:
@@ -646,20 +627,6 @@ def check_groups(groups: Any, names: Sequence[str]) -> tuple[tuple[str, tuple[in
     return tuple(out)
 
 
-def _lhs(d: int, rng: np.random.Generator) -> qmc.QMCEngine:
-    try:
-        return qmc.LatinHypercube(d=d, rng=rng)
-    except TypeError:  # SciPy < 1.15
-        return qmc.LatinHypercube(d=d, seed=rng)
-
-
-def _sobol_engine(d: int, rng: np.random.Generator) -> qmc.QMCEngine:
-    try:
-        return qmc.Sobol(d=d, scramble=True, rng=rng)
-    except TypeError:  # SciPy < 1.15
-        return qmc.Sobol(d=d, scramble=True, seed=rng)
-
-
 def sobol_design(
     k: int, n: int, *, scheme: str = "total", sampling: str = "lhs", seed: SeedLike,
     groups: Any = None, names: Sequence[str] | None = None, individual: bool = True,
@@ -702,8 +669,7 @@ def sobol_design(
     ------
     ValueError
         For ``k < 1``, ``n < 2``, an unknown ``scheme`` or ``sampling``, or a
-        negative seed (and in the practically impossible event that a sample
-        is exactly 0).
+        negative seed.
     TypeError
         If ``seed`` is missing (``None``) or not an int or Generator.
 
@@ -718,15 +684,7 @@ def sobol_design(
     _choice(scheme, SCHEMES, "scheme")
     _choice(sampling, SAMPLINGS, "sampling")
     _check_seed(seed, "sobol_design")
-    rng = _stream(seed, _DESIGN_STREAM)
-    if sampling == "lhs":
-        u = _lhs(2 * k, rng).random(n)
-    elif sampling == "random":
-        u = rng.random((n, 2 * k))
-    else:
-        engine = _sobol_engine(2 * k, rng)
-        m = n.bit_length() - 1
-        u = engine.random_base2(m) if n == 1 << m else engine.random(n)
+    u = _sampling.unit_points(2 * k, n, sampling, _stream(seed, _DESIGN_STREAM))
     nm = _default_names(k) if names is None else _check_names(names, k, "sobol_design")
     return SobolDesign(u[:, :k], u[:, k:], scheme=scheme, sampling=sampling, seed=_seed_record(seed),
                        groups=check_groups(groups, nm), individual=individual)

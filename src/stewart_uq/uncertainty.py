@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import inspect
 import math
 import numbers
 import re
@@ -45,9 +44,9 @@ from typing import TYPE_CHECKING, Any, Literal, Protocol, overload, runtime_chec
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
-from scipy.stats import qmc
 
 from . import paper as _paper
+from . import sampling as _sampling
 from .params import FIELD_RANGES, JOINT_ERRORS, OFFSET_FIELDS, ParameterError, RobotParameters
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -69,17 +68,14 @@ __all__ = [
 #: Distributions of the unit variable xi of eq. (8).
 DISTRIBUTIONS: tuple[str, ...] = ("normal", "uniform", "truncnormal", "lognormal")
 #: Designs of the unit hypercube accepted by :func:`sample_unit`.
-SAMPLING_METHODS: tuple[str, ...] = ("lhs", "random", "sobol")
+SAMPLING_METHODS = _sampling.SAMPLING_METHODS
 
 _SQRT3 = math.sqrt(3.0)
-#: Smallest and largest unit-cube values handed to an inverse CDF (an exact 0 has probability 2**-53).
-_U_LOW = float(np.nextafter(0.0, 1.0))
-_U_HIGH = float(np.nextafter(1.0, 0.0))
 
 Distribution = Literal["normal", "uniform", "truncnormal", "lognormal"]
-Method = Literal["lhs", "random", "sobol"]
+Method = _sampling.Method
 OnInvalid = Literal["raise", "flag"]
-Seed = int | np.integer | np.random.Generator
+Seed = _sampling.Seed
 
 
 #: Allowed ranges of every uncertain-parameter name: the robot's scalar fields and the per-joint errors
@@ -196,29 +192,6 @@ def _check_unit(u: ArrayLike, what: str) -> NDArray[np.float64]:
             "is outside the open interval (0, 1)"
         )
     return arr
-
-
-def _make_rng(seed: Any, where: str) -> np.random.Generator:
-    """A Generator from an explicit seed; ``None`` (fresh OS entropy) is refused."""
-    if seed is None:
-        raise TypeError(
-            f"{where}: seed must be given explicitly (an int or a numpy.random.Generator); "
-            "None would draw unrepeatable numbers"
-        )
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
-        raise TypeError(f"{where}: seed = {seed!r} must be an int or a numpy.random.Generator")
-    if int(seed) < 0:
-        raise ValueError(f"{where}: seed = {seed!r} is outside the allowed range [0, inf)")
-    return np.random.default_rng(int(seed))
-
-
-def _qmc_engine(cls: type[qmc.QMCEngine], d: int, rng: np.random.Generator, **kwargs: Any) -> qmc.QMCEngine:
-    """Build a scipy QMC engine with ``rng=`` (scipy >= 1.15) or ``seed=`` (older scipy)."""
-    if "rng" in inspect.signature(cls.__init__).parameters:
-        return cls(d=d, rng=rng, **kwargs)
-    return cls(d=d, seed=rng, **kwargs)  # pragma: no cover - scipy < 1.15
 
 
 @runtime_checkable
@@ -883,28 +856,16 @@ def sample_unit(k: int, n: int, *, method: Method = "lhs", seed: Seed) -> NDArra
             f"sample_unit: method = {method!r} is not one of {', '.join(SAMPLING_METHODS)}."
             f"{_suggest(method, SAMPLING_METHODS)}"
         )
-    rng = _make_rng(seed, "sample_unit")
-    if method == "lhs":
-        u = _qmc_engine(qmc.LatinHypercube, k, rng).random(n)
-    elif method == "random":
-        u = rng.random((n, k))
-    else:
-        engine = _qmc_engine(qmc.Sobol, k, rng, scramble=True)
-        m = n.bit_length() - 1
-        if n == 1 << m:
-            u = engine.random_base2(m)
-        else:
-            warnings.warn(
-                f"sample_unit: n = {n} is not a power of 2; the balance properties of the Sobol' "
-                "sequence are lost (use n = 2**m)",
-                UserWarning,
-                stacklevel=2,
-            )
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                u = engine.random(n)
-    u = np.clip(np.asarray(u, dtype=float), _U_LOW, _U_HIGH)
-    return u
+    rng = _sampling.generator(seed, "sample_unit")
+    m = n.bit_length() - 1
+    if method == "sobol" and n != 1 << m:
+        warnings.warn(
+            f"sample_unit: n = {n} is not a power of 2; the balance properties of the Sobol' "
+            "sequence are lost (use n = 2**m)",
+            UserWarning,
+            stacklevel=2,
+        )
+    return _sampling.unit_points(k, n, method, rng)
 
 
 @dataclass(frozen=True, eq=False)
