@@ -166,21 +166,30 @@ def mujoco_xml(rd, axial: bool = False) -> str:
 
 
 def mujoco_static_forces(model):
-    """Actuator forces that hold the platform at rest at home (its 6 free-joint accelerations zero)."""
+    """Rigid statics at home from MuJoCo's own terms: actuator forces f and loop-closure forces lam with
+    ``qfrc_bias = B f + Jc^T lam`` (gravity only, at rest; ``Jc`` the connect constraints' Jacobian, 18 x nv).
+
+    (One forward evaluation with the platform's acceleration solved to zero would be off by ~3e-5
+    relative: MuJoCo's constraints are soft, impedance at most 0.9999, so they yield at first.)"""
     import mujoco
 
     d = mujoco.MjData(model)
-
-    def acc(ctrl):
-        mujoco.mj_resetData(model, d)
-        d.ctrl[:] = ctrl
-        mujoco.mj_forward(model, d)
-        return d.qacc[:6].copy()
-
-    a0 = acc(np.zeros(6))
-    B = np.stack([acc(np.eye(6)[k]) - a0 for k in range(6)], axis=1)
-    f = np.linalg.solve(B, -a0)
-    return f, np.abs(acc(f)).max()
+    mujoco.mj_forward(model, d)
+    nv = model.nv
+    Jc = np.zeros((3 * model.neq, nv))
+    jp1, jp2 = np.zeros((3, nv)), np.zeros((3, nv))
+    for k in range(model.neq):
+        b1, b2 = model.eq_obj1id[k], model.eq_obj2id[k]
+        x1 = d.xpos[b1] + d.xmat[b1].reshape(3, 3) @ model.eq_data[k, :3]  # anchor on body1
+        mujoco.mj_jac(model, d, jp1, None, x1, b1)
+        mujoco.mj_jac(model, d, jp2, None, x1, b2)
+        Jc[3 * k : 3 * k + 3] = jp1 - jp2
+    B = np.zeros((nv, model.nu))
+    for a in range(model.nu):
+        B[model.jnt_dofadr[model.actuator_trnid[a, 0]], a] = model.actuator_gear[a, 0]
+    sol, *_ = np.linalg.lstsq(np.hstack([B, Jc.T]), d.qfrc_bias, rcond=None)
+    resid = np.abs(np.hstack([B, Jc.T]) @ sol - d.qfrc_bias).max()
+    return sol[: model.nu], resid
 
 
 # ----------------------------------------------------------------------------- open-loop references
@@ -261,7 +270,7 @@ class PinChain:
             self.cms.append(c)
             self.cds.append(c.createData())
         self.prox = pin.ProximalSettings(1e-12, 1e-12, 1)
-        pin.initConstraintDynamics(m, self.data, self.cms)
+        pin.initConstraintDynamics(m, self.data, self.cms, self.cds)
         ang = home_leg_angles(rd)
         q0 = np.zeros(m.nq)
         q0[:3] = [0.0, 0.0, rd["z0"]]
@@ -345,7 +354,7 @@ def main() -> None:
     f_su = su.inverse_dynamics(robot, np.array([0, 0, robot.z0]), np.eye(3), z, z, z, z)
     f_mj, resid = mujoco_static_forces(model)
     print(f"static forces at home: stewart-uq {np.round(f_su, 5)} N; MuJoCo {np.round(f_mj, 5)} N "
-          f"(max diff {np.abs(f_mj - f_su).max():.2e} N; platform residual acceleration {resid:.1e})")
+          f"(max diff {np.abs(f_mj - f_su).max():.2e} N; residual of the statics {resid:.1e} N)")
 
     # ---- nominal closed loop: the commanded forces (open-loop controls for the peers)
     nom = su.simulate(traj, robot, controller_model=robot, record_pose=True)
@@ -370,11 +379,20 @@ def main() -> None:
     print(f"  MuJoCo vs stewart-uq cs=0.2 : {um * np.abs(x_mj - x_su).max():9.2f} um")
     print(f"  stewart-uq open loop vs its closed loop (drift of replaying held forces): "
           f"{um * np.abs(x_su - x_cl).max():9.2f} um; motion in this window {um * np.abs(x_cl - x_cl[0]).max():.0f} um")
+    # without universal-joint friction: MuJoCo's hinge damping acts on both hinge rates, which include
+    # the spin about the leg axis a real universal joint imposes; stewart-uq's -cu w_i has no spin part
+    r00 = robot.replace(cs=0.0, cu=0.0)
+    m00 = mujoco.MjModel.from_xml_string(mujoco_xml(robot_data(r00), axial=args.axial))
+    st00 = mujoco_rollout(m00, [mujoco.MjData(m00)], st0[None], forces[None, :nchk], nchk)
+    x_mj00 = np.vstack([st0[1:4], st00[0, :, 1:4]])
+    x_su00 = su_open_loop(r00, forces, nchk)
+    print(f"  MuJoCo vs stewart-uq, cs=cu=0: {um * np.abs(x_mj00 - x_su00).max():9.4f} um")
     pc = None
     try:
         pc = PinChain(rd, axial=args.axial)
         x_pin = pc.rollout(forces, nchk)
-        print(f"  Pinocchio vs stewart-uq cs=0: {um * np.abs(x_pin - x_su0).max():9.2f} um")
+        print(f"  Pinocchio vs stewart-uq cs=0: {um * np.abs(x_pin - x_su0).max():9.2f} um; "
+              f"Pinocchio vs MuJoCo: {um * np.abs(x_pin - x_mj).max():.4f} um")
     except Exception as e:  # pragma: no cover - optional peer
         print(f"  Pinocchio: not available ({type(e).__name__}: {e})")
 
