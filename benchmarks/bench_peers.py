@@ -21,7 +21,9 @@ as a closed-chain model:
   ``connect`` equality is a constraint, not a joint, and carries no damping),
   so the checks compare with stewart-uq's robot with ``cs = 0`` (and report
   the gap to ``cs = 0.2``);
-* gravity ``-z``, RK4, timestep 1 ms, contacts disabled.
+* gravity ``-z``, RK4, timestep 1 ms, contacts disabled, dense constraint
+  Jacobian (about 10 % faster here than the default for this 24-dof model;
+  the Newton solver converges in one iteration on the equality constraints).
 
 Checks (printed): the static actuator forces at home (the forces whose
 platform acceleration is zero, solved from MuJoCo's forward dynamics)
@@ -146,7 +148,7 @@ def mujoco_xml(rd, axial: bool = False) -> str:
         acts.append(f'    <motor joint="p_{i}" gear="1" ctrllimited="false"/>')
     ip = rd["Ip"]
     return f"""<mujoco model="stewart-uq paper robot">
-  <option timestep="0.001" integrator="RK4" gravity="0 0 {f(-rd['g'])}">
+  <option timestep="0.001" integrator="RK4" jacobian="dense" gravity="0 0 {f(-rd['g'])}">
     <flag contact="disable"/>
   </option>
   <worldbody>
