@@ -410,11 +410,14 @@ def main() -> None:
     mujoco_rollout(model, datas, np.tile(st0, (n, 1))[:8], ctrl[:8], nstep, state_out[:8])  # warm up the pool
     init = np.tile(st0, (n, 1))
 
+    cpu = {"su": [], "mj": []}  # CPU seconds (all threads of this process) per simulated second
+
     def t_su():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = su.simulate(traj, plants, controller_model=robot, record_pose=False)
-        w = time.perf_counter() - t0
+        w, c = time.perf_counter() - t0, time.process_time() - c0
         assert np.all(np.asarray(r.status) == 0)
+        cpu["su"].append(c / r.stats["simulated_seconds"])
         return r.stats["simulated_seconds"] / w
 
     def t_su1():
@@ -423,17 +426,21 @@ def main() -> None:
         return r.stats["simulated_seconds"] / (time.perf_counter() - t0)
 
     def t_mj(ds):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = mujoco_rollout(model, ds, init, ctrl, nstep, state_out)
-        w = time.perf_counter() - t0
+        w, c = time.perf_counter() - t0, time.process_time() - c0
         assert np.all(np.isfinite(out[:, -1]))
+        if len(ds) > 1:
+            cpu["mj"].append(c / (n * sim_T))
         return n * sim_T / w
 
     rates = {"su": [], "su1": [], "mj": [], "mj1": []}
+    loads = []
     for _ in range(reps):  # interleaved, so that a change of load hits both sides
         rates["su"].append(t_su())
         rates["mj"].append(t_mj(datas))
         rates["su1"].append(max(t_su1() for _ in range(5)))
+        loads.append(os.getloadavg()[0])
     rates["mj1"].append(t_mj(datas[:1]))
     print(f"load average after the batch timings: {os.getloadavg()}")
     mjT = mujoco_rollout(model, datas[:1], init[:1], ctrl[:1], nstep)
@@ -479,6 +486,13 @@ def main() -> None:
     for name, rate in rows:
         print(f"{name:<62} | {rate:12.3g} | {rate / ref:12.3g}")
     print()
+    paired = [a / b for a, b in zip(rates["su"], rates["mj"], strict=True)]
+    print("paired ratios (each stewart-uq batch against the MuJoCo batch right after it): "
+          + ", ".join(f"{x:.1f}x" for x in paired) + "; 1-min load average after each pair: "
+          + ", ".join(f"{x:.2f}" for x in loads))
+    cpu_su, cpu_mj = min(cpu["su"]), min(cpu["mj"])
+    print(f"CPU time per simulated second (all threads, least of the repeats; insensitive to other jobs): "
+          f"stewart-uq {1e3 * cpu_su:.3f} ms, MuJoCo {1e3 * cpu_mj:.2f} ms: ratio {cpu_mj / cpu_su:.1f}x")
     ratio = best["su"] / ref
     print(f"batch ratio stewart-uq / MuJoCo ({nthr} threads): {ratio:.1f}x (target >= {TARGET_BATCH_RATIO:g}x: "
           f"{'met' if ratio >= TARGET_BATCH_RATIO else 'NOT MET'})")
