@@ -151,6 +151,33 @@ def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any]:
     return m, i_t
 
 
+def _tube(radius: Any, wall: Any, length: Any, density: Any) -> tuple[Any, Any]:
+    """Mass [kg] and transverse inertia [kg m^2] of a hollow tube of outer ``radius`` and ``wall`` thickness.
+
+    ``m = rho pi (r^2 - ri^2) L`` and ``I = m (3 (r^2 + ri^2) + L^2) / 12`` with ``ri = r - wall``.
+    """
+    r2 = np.square(radius)
+    ri2 = np.square(np.asarray(radius) - wall)
+    m = density * math.pi * (r2 - ri2) * length  # type: ignore[operator]
+    i_t = m * (3.0 * (r2 + ri2) + np.square(length)) / 12.0
+    return m, i_t
+
+
+def _members(params: RobotParameters, len_lower: Any, len_upper: Any) -> tuple[Any, Any, Any, Any]:
+    """``m_lower, i_lower, m_upper, i_upper`` of the leg model ``params.legs`` [kg, kg m^2]."""
+    if params.legs == "massless":
+        z = np.zeros_like(np.asarray(len_lower * params.rho_l * params.r_leg_d, dtype=float))
+        zero = float(z) if z.ndim == 0 else z
+        return zero, zero, zero, zero
+    if params.legs == "hollow":
+        m1, i1 = _tube(params.r_leg_d, params.leg_wall, len_lower, params.rho_l)
+        m2, i2 = _tube(params.r_leg_u, params.leg_wall, len_upper, params.rho_l)
+        return m1, i1, m2, i2
+    m1, i1 = _cylinder(params.r_leg_d, len_lower, params.rho_l)
+    m2, i2 = _cylinder(params.r_leg_u, len_upper, params.rho_l)
+    return m1, i1, m2, i2
+
+
 def inertial_properties(params: RobotParameters) -> InertialProperties:
     """Inertial properties of platform and legs from geometry and density (docs/conventions.md).
 
@@ -160,7 +187,10 @@ def inertial_properties(params: RobotParameters) -> InertialProperties:
     member of length ``s l0`` and radius ``r_leg_d`` and an upper member of
     length ``(1 - s) l0`` and radius ``r_leg_u``, solid cylinders of density
     ``rho_l`` with the centre of mass at mid-length; ``l0`` is the robot's own
-    home leg length.
+    home leg length.  ``params.legs`` chooses the members: ``"solid"`` (the
+    above), ``"hollow"`` (tubes of outer radii ``r_leg_d``, ``r_leg_u`` and wall
+    ``leg_wall``: ``m = rho_l pi (r^2 - ri^2) L``, ``I = m (3 (r^2 + ri^2) + L^2) / 12``,
+    ``ri = r - leg_wall``) or ``"massless"`` (masses and inertias zero).
     """
     m_cyl = params.platform_cylinder_mass()
     mp = m_cyl if params.mp is None else np.asarray(params.mp, dtype=float) * np.ones_like(m_cyl)
@@ -171,8 +201,7 @@ def inertial_properties(params: RobotParameters) -> InertialProperties:
     l0 = home_leg_length(params)
     len_lower = params.s * l0
     len_upper = (1.0 - params.s) * l0
-    m_lower, i_lower = _cylinder(params.r_leg_d, len_lower, params.rho_l)
-    m_upper, i_upper = _cylinder(params.r_leg_u, len_upper, params.rho_l)
+    m_lower, i_lower, m_upper, i_upper = _members(params, len_lower, len_upper)
     return InertialProperties(
         mp=mp,
         platform_inertia=platform_inertia,

@@ -682,7 +682,8 @@ def _until_attrs(text: str, budget: int, confidence: float, stages: list[Any]) -
 
 
 def _robot_dict(p: RobotParameters) -> dict[str, Any]:
-    return {k: (None if v is None else np.asarray(v)) for k, v in p.as_dict().items()}
+    return {k: (None if v is None else v if isinstance(v, str) else np.asarray(v))
+            for k, v in p.recorded_dict().items()}
 
 
 class _Accumulator:

@@ -22,7 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import paper as _paper
 
-__all__ = ["FIELD_RANGES", "JOINT_ERRORS", "OFFSET_FIELDS", "Gains", "ParameterError", "RobotParameters"]
+__all__ = ["FIELD_RANGES", "JOINT_ERRORS", "LEG_MODELS", "MODEL_OPTIONS", "OFFSET_FIELDS", "Gains", "ParameterError",
+           "RobotParameters"]
 
 
 class ParameterError(ValueError):
@@ -49,7 +50,17 @@ FIELD_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
     "z0": (0.0, math.inf, True, True, "m"),
     "g": (0.0, math.inf, False, True, "m/s^2"),
     "mp": (0.0, math.inf, True, True, "kg"),
+    "leg_wall": (0.0, math.inf, True, True, "m"),
 }
+
+#: The leg-member models (``RobotParameters.legs``): solid cylinders (the default), hollow tubes of wall
+#: thickness ``leg_wall``, or massless members (the platform alone carries inertia).
+LEG_MODELS: tuple[str, ...] = ("solid", "hollow", "massless")
+
+#: The model-form options: fields that name a modelling choice (a string shared by a whole batch; never
+#: batched, never uncertain) -> their allowed values, the default first.
+MODEL_OPTIONS: dict[str, tuple[str, ...]] = {"legs": LEG_MODELS}
+_OPTION_DEFAULTS: dict[str, Any] = {"legs": "solid", "leg_wall": None}
 
 
 #: The per-joint error fields: name -> (shape for one robot, unit).  ``None`` means zeros.
@@ -124,6 +135,23 @@ def _check_field(name: str, value: Any) -> float | NDArray[np.float64]:
     return arr
 
 
+def _show_value(value: Any) -> str:
+    if isinstance(value, np.ndarray):
+        return f"array(n={value.size})"
+    return repr(value)
+
+
+def _check_option(name: str, value: Any) -> None:
+    """A model-form option must be one of its allowed strings, one for the whole batch."""
+    allowed = MODEL_OPTIONS[name]
+    if isinstance(value, (np.ndarray, list, tuple)):
+        raise ParameterError(f"RobotParameters.{name} = {_show_value(value)}: a model option cannot be batched "
+                             f"(one value for the whole batch, one of {', '.join(map(repr, allowed))}); run one "
+                             f"batch per {name}")
+    if value not in allowed:
+        raise ParameterError(f"RobotParameters.{name} = {value!r} is not one of {', '.join(map(repr, allowed))}")
+
+
 @dataclass(frozen=True, eq=False)
 class RobotParameters:
     """Parameters of a 6-UPS Stewart-Gough robot (one robot or a batch).
@@ -157,6 +185,14 @@ class RobotParameters:
         Platform mass [kg].  ``None`` takes the mass of the platform cylinder,
         ``rho_p * pi * rp**2 * hp``; a given value scales the platform inertia
         by ``mp / (rho_p * pi * rp**2 * hp)``.
+    legs : {"solid", "hollow", "massless"}
+        Model of the leg members (a modelling choice shared by a whole batch, never an array):
+        solid cylinders of radius ``r_leg_d`` / ``r_leg_u`` (the default), hollow tubes of those outer
+        radii and wall thickness ``leg_wall``, or massless members (mass and inertia zero; the joint
+        friction stays).  See docs/conventions.md.
+    leg_wall : float, array or None
+        Wall thickness of the hollow members [m], in (0, min(r_leg_u, r_leg_d)]; required with
+        ``legs = "hollow"`` and refused with the other leg models.
 
     Notes
     -----
@@ -181,6 +217,8 @@ class RobotParameters:
     z0: Any = _paper.ROBOT["z0"]
     g: Any = _paper.ROBOT["g"]
     mp: Any = None
+    legs: Any = "solid"
+    leg_wall: Any = None
     base_offsets: Any = None
     platform_offsets: Any = None
     dq: Any = None
@@ -199,7 +237,10 @@ class RobotParameters:
                 if off is not None and off.ndim > len(OFFSET_FIELDS[f.name][0]):
                     sizes[f.name] = off.shape[0]
                 continue
-            if f.name == "mp" and value is None:
+            if f.name in MODEL_OPTIONS:
+                _check_option(f.name, value)
+                continue
+            if f.name in ("mp", "leg_wall") and value is None:
                 continue
             checked = _check_field(f.name, value)
             object.__setattr__(self, f.name, checked)
@@ -211,6 +252,26 @@ class RobotParameters:
                 + ", ".join(f"{k}: {v}" for k, v in sizes.items())
             )
         object.__setattr__(self, "_n", next(iter(sizes.values())) if sizes else None)
+        self._check_legs()
+
+    def _check_legs(self) -> None:
+        if self.legs != "hollow":
+            if self.leg_wall is not None:
+                raise ParameterError(f"RobotParameters.leg_wall = {_show_value(self.leg_wall)} is only used with "
+                                     f"legs = 'hollow' (legs = {self.legs!r}); leave it out")
+            return
+        if self.leg_wall is None:
+            raise ParameterError("RobotParameters.leg_wall: legs = 'hollow' needs the wall thickness leg_wall [m], "
+                                 "in (0, min(r_leg_u, r_leg_d)]")
+        too_thick = np.asarray(self.leg_wall) > np.minimum(self.r_leg_u, self.r_leg_d)
+        if np.any(too_thick):
+            i = int(np.flatnonzero(np.atleast_1d(too_thick))[0])
+            w = float(np.atleast_1d(self.leg_wall)[i % np.size(self.leg_wall)])
+            r = float(np.atleast_1d(np.minimum(self.r_leg_u, self.r_leg_d))[
+                i % np.size(np.minimum(self.r_leg_u, self.r_leg_d))])
+            where = "" if not too_thick.ndim else f" (sample {i})"
+            raise ParameterError(f"RobotParameters.leg_wall = {w!r}{where} is thicker than the member radius "
+                                 f"min(r_leg_u, r_leg_d) = {r!r} m; allowed (0, {r!r}] m")
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -276,7 +337,11 @@ class RobotParameters:
     @staticmethod
     def scalar_field_names() -> tuple[str, ...]:
         """Names of the fields that are a number per robot (those of ``FIELD_RANGES``), in order."""
-        return tuple(n for n in RobotParameters.field_names() if n not in OFFSET_FIELDS)
+        return tuple(n for n in RobotParameters.field_names() if n not in OFFSET_FIELDS and n not in MODEL_OPTIONS)
+
+    def model_options(self) -> dict[str, str]:
+        """The model-form options (:data:`MODEL_OPTIONS`) of this robot: ``{"legs": "solid"}``."""
+        return {name: getattr(self, name) for name in MODEL_OPTIONS}
 
     @property
     def has_joint_errors(self) -> bool:
@@ -301,14 +366,19 @@ class RobotParameters:
         """The public fields as a plain dict (arrays are kept)."""
         return {name: getattr(self, name) for name in self.field_names()}
 
+    def recorded_dict(self) -> dict[str, Any]:
+        """:meth:`as_dict` without the model-form fields that are at their defaults (``legs = "solid"``, no
+        ``leg_wall``): what outputs record and checkpoints hash, unchanged for robots that use no model option."""
+        return {k: v for k, v in self.as_dict().items() if not (k in _OPTION_DEFAULTS and v == _OPTION_DEFAULTS[k])}
+
     def broadcast(self, n: int) -> RobotParameters:
         """A batch of ``n`` robots: scalar fields repeated, batched fields checked."""
         if self._n is not None and self._n != n:
             raise ValueError(f"cannot broadcast a batch of {self._n} robots to {n}")
         out: dict[str, Any] = {}
         for name, value in self.as_dict().items():
-            if value is None:
-                out[name] = None
+            if value is None or name in MODEL_OPTIONS:
+                out[name] = value
             elif name in OFFSET_FIELDS:
                 out[name] = np.broadcast_to(value, (n, *OFFSET_FIELDS[name][0])).copy()
             else:
@@ -327,6 +397,15 @@ class RobotParameters:
         out: dict[str, Any] = {}
         for name in names:
             vals = [getattr(it, name) for it in items]
+            if name in MODEL_OPTIONS:
+                if len(set(vals)) > 1:
+                    raise ParameterError(f"RobotParameters.stack: {name} differs between the robots "
+                                         f"({', '.join(sorted(set(map(repr, vals))))}); a batch shares one {name}")
+                out[name] = vals[0]
+                continue
+            if name == "leg_wall" and any(v is None for v in vals):
+                out[name] = None  # legs is not 'hollow' (checked with legs above)
+                continue
             if name in OFFSET_FIELDS:
                 shape = OFFSET_FIELDS[name][0]
                 out[name] = None if all(v is None for v in vals) else np.concatenate(
@@ -370,7 +449,8 @@ class RobotParameters:
                 return f"array(n={v.size}, mean={float(np.mean(v)):.6g})"
             return f"{v!r}"
 
-        parts = [f"{name}={show(getattr(self, name))}" for name in self.field_names() if name != "mp"]
+        parts = [f"{name}={show(getattr(self, name))}" for name in self.field_names()
+                 if name != "mp" and not (name == "leg_wall" and self.leg_wall is None)]
         if self.mp is None:
             mass = self.platform_cylinder_mass()
             parts.append(f"mp={show(mass)} (the platform cylinder)")

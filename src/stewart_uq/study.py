@@ -53,7 +53,7 @@ import numpy as np
 
 from . import paper
 from .outputs import OUTPUTS
-from .params import FIELD_RANGES, Gains, ParameterError, RobotParameters, _check_field
+from .params import FIELD_RANGES, LEG_MODELS, MODEL_OPTIONS, Gains, ParameterError, RobotParameters, _check_field
 from .simulation import DEFAULT_DT
 from .trajectory import (
     DEFAULT_AMPLITUDE,
@@ -390,21 +390,31 @@ class _Table:
 
 
 # ============================================================================================== robot tables
-def robot_changes(table: str, data: Mapping[str, Any]) -> dict[str, float]:
+def robot_changes(table: str, data: Mapping[str, Any]) -> dict[str, Any]:
     """The robot fields of a ``[robot]``-like table, in SI units, each checked against its range.
 
-    ``phi_p_deg`` and ``phi_b_deg`` are converted to radians.
+    ``phi_p_deg`` and ``phi_b_deg`` are converted to radians; the model-form options (``legs``) are strings
+    among their choices.
 
     Raises
     ------
     SpecError
-        Unknown field (with a suggestion), a value that is not a number, or out of range.
+        Unknown field (with a suggestion), a value that is not a number (or not an allowed choice), or out of
+        range.
     """
     names = RobotParameters.scalar_field_names()
     deg = {"phi_p_deg": "phi_p", "phi_b_deg": "phi_b"}
-    check_keys(table, data, [*names, *deg])
-    out: dict[str, float] = {}
+    check_keys(table, data, [*names, *MODEL_OPTIONS, *deg])
+    out: dict[str, Any] = {}
     for key, value in data.items():
+        if key in MODEL_OPTIONS:
+            choices = MODEL_OPTIONS[key]
+            if not isinstance(value, str) or value not in choices:
+                raise SpecError(f"is not one of {', '.join(map(repr, choices))}"
+                                + (_suggest(value, choices) if isinstance(value, str) else ""),
+                                table=table, key=key, value=value)
+            out[key] = value
+            continue
         name = deg.get(key, key)
         if name in out:
             raise SpecError(f"give {name} [rad] or {name}_deg [deg], not both", table=table, key=key,
@@ -423,11 +433,29 @@ def robot_changes(table: str, data: Mapping[str, Any]) -> dict[str, float]:
     return out
 
 
-def _robot_dict(robot: RobotParameters, base: RobotParameters | None = None) -> dict[str, float]:
+def robot_from(table: str, changes: Mapping[str, Any], base: RobotParameters | None = None) -> RobotParameters:
+    """``base`` (default the paper's robot) with the checked ``changes`` of ``[table]``; a combination that
+    :class:`RobotParameters` refuses (``legs = "hollow"`` without ``leg_wall``) is a :class:`SpecError` of
+    that table."""
+    try:
+        return RobotParameters(**changes) if base is None else base.replace(**changes)
+    except ParameterError as exc:
+        text = str(exc)
+        key = "leg_wall" if "leg_wall" in text else next((k for k in changes if f".{k}" in text), "")
+        reason = text.split(": ", 1)[-1] if text.startswith(f"RobotParameters.{key}:") else text.replace(
+            "RobotParameters.", "")
+        raise SpecError(reason, table=table, key=key, has_value=False) from None
+
+
+def _robot_dict(robot: RobotParameters, base: RobotParameters | None = None) -> dict[str, Any]:
     """The fields of ``robot`` (those that differ from ``base`` if given), TOML-ready."""
-    out: dict[str, float] = {}
-    for name, v in robot.as_dict().items():
+    out: dict[str, Any] = {}
+    for name, v in robot.recorded_dict().items():
         if v is None:
+            continue
+        if isinstance(v, str):
+            if base is None or getattr(base, name) != v:
+                out[name] = v
             continue
         if base is not None:
             b = getattr(base, name)
@@ -449,7 +477,7 @@ class PlantSpec:
     """
 
     TABLE: ClassVar[str] = "plant"
-    changes: tuple[tuple[str, float], ...] = ()
+    changes: tuple[tuple[str, Any], ...] = ()
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], table: str = "plant") -> PlantSpec:
@@ -458,11 +486,11 @@ class PlantSpec:
 
     def apply(self, robot: RobotParameters) -> RobotParameters:
         """``robot`` with the changes."""
-        return robot.replace(**dict(self.changes)) if self.changes else robot
+        return robot_from("plant", dict(self.changes), robot) if self.changes else robot
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> dict[str, Any]:
         """The changes as a TOML-ready table."""
-        return {k: float(v) for k, v in self.changes}
+        return {k: v if isinstance(v, str) else float(v) for k, v in self.changes}
 
 
 # ============================================================================================== controller
@@ -491,9 +519,22 @@ class ControllerSpec(_Table):
                         "with the model's geometry, or the plant's true pose")
     control_period: float | None = opt(None, unit="s", lo=0.0, lo_open=True,
                                        doc="zero-order-hold period, a whole multiple of dt (none: continuous)")
-    model: tuple[tuple[str, float], ...] = ()
+    compensate_friction: bool = opt(True, doc="the model holds [robot]'s joint friction (false: the model's cu, cp, "
+                                              "cs are zero, the plant keeps its friction)")
+    model_legs: str | None = opt(None, choices=LEG_MODELS, default_text="[robot] legs",
+                                 doc="leg members of the controller's model ('massless': a platform-only model); "
+                                     "the same as [controller.model] legs")
+    model: tuple[tuple[str, Any], ...] = ()
 
     def _check(self) -> None:
+        model = dict(self.model)
+        if self.model_legs is not None and "legs" in model and model["legs"] != self.model_legs:
+            raise SpecError(f"contradicts [controller.model] legs = {model['legs']!r}; give one of them",
+                            table=self.TABLE, key="model_legs", value=self.model_legs)
+        if not self.compensate_friction and any(k in model for k in ("cu", "cp", "cs")):
+            raise SpecError("false sets the model's cu, cp, cs to zero; [controller.model] also gives "
+                            + ", ".join(k for k in ("cu", "cp", "cs") if k in model) + "; give one of them",
+                            table=self.TABLE, key="compensate_friction", has_value=False)
         given = [k for k in ("kp", "kd", "ki") if getattr(self, k) is not None]
         if given and len(given) < 3:
             missing = [k for k in ("kp", "kd", "ki") if k not in given]
@@ -515,9 +556,28 @@ class ControllerSpec(_Table):
             return Gains(self.kp, self.kd, self.ki)
         return Gains.from_poles(paper.WR if self.wr is None else self.wr, paper.XI if self.xi is None else self.xi)
 
+    def model_changes(self) -> dict[str, Any]:
+        """The fields in which the controller's model differs from ``[robot]``: ``[controller.model]``, then
+        ``model_legs`` (``legs``) and ``compensate_friction = false`` (``cu = cp = cs = 0``)."""
+        changes = dict(self.model)
+        if self.model_legs is not None:
+            changes["legs"] = self.model_legs
+        if not self.compensate_friction:
+            changes.update(cu=0.0, cp=0.0, cs=0.0)
+        return changes
+
     def model_for(self, robot: RobotParameters) -> RobotParameters:
-        """The controller's model of ``robot``: ``robot`` with the ``[controller.model]`` fields changed."""
-        return robot.replace(**dict(self.model)) if self.model else robot
+        """The controller's model of ``robot``: ``robot`` with :meth:`model_changes` applied.
+
+        A model with massless legs drops ``leg_wall`` (it describes no member); a model made hollow by
+        ``model_legs`` takes the wall thickness of ``[controller.model] leg_wall``.
+        """
+        changes = self.model_changes()
+        if not changes:
+            return robot
+        if changes.get("legs", robot.legs) != "hollow" and robot.leg_wall is not None:
+            changes.setdefault("leg_wall", None)
+        return robot_from("controller.model", changes, robot)
 
     def simulate_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (gains, feedforward, pose, period)."""
@@ -538,8 +598,10 @@ class ControllerSpec(_Table):
         if self.kp is None:
             out.setdefault("wr", paper.WR)
             out.setdefault("xi", paper.XI)
+        if self.compensate_friction:
+            del out["compensate_friction"]  # the default is left out: the checkpoints of older studies stay valid
         if self.model:
-            out["model"] = {k: float(v) for k, v in self.model}
+            out["model"] = {k: v if isinstance(v, str) else float(v) for k, v in self.model}
         return out
 
 
@@ -1140,6 +1202,8 @@ class Study:
         object.__setattr__(self, "uncertainty", um)
         object.__setattr__(self, "tables", frozenset(self.tables))
         self.series_speed  # noqa: B018 - validates [montecarlo] series_speed against the speeds
+        self.controller_model  # noqa: B018 - validates the controller's model options against [robot]
+        self.plant_robot  # noqa: B018 - and [plant]
         cp, dt = self.controller.control_period, self.simulation.dt
         if cp is not None:
             k = round(cp / dt)
@@ -1254,7 +1318,7 @@ class Study:
             if key in data and not isinstance(data[key], Mapping):
                 raise SpecError(f"must be a table, got {type(data[key]).__name__}", table=key, value=data[key],
                                 label=key)
-        robot = RobotParameters(**robot_changes("robot", data.get("robot", {})))
+        robot = robot_from("robot", robot_changes("robot", data.get("robot", {})))
         kw: dict[str, Any] = {"robot": robot}
         for name, table_cls in _TABLES.items():
             if name in data:
@@ -1456,12 +1520,16 @@ def _robot_rows() -> list[tuple[str, str, str, str]]:
         "cp": "viscous friction of the prismatic joints", "cs": "viscous friction of the spherical joints",
         "z0": "home height of the platform frame", "g": "gravitational acceleration (along -z)",
         "mp": "platform mass (default: the platform cylinder, rho_p pi rp^2 hp)",
+        "leg_wall": "wall thickness of the hollow leg members (legs = 'hollow' only), at most the member radius",
     }  # fmt: skip
     rows = []
     for name in RobotParameters.scalar_field_names():
         default = paper.ROBOT.get(name)
-        rows.append((name, "cylinder" if default is None else _toml_value(default), FIELD_RANGES[name][4],
-                     docs[name]))
+        text = "(none)" if name == "leg_wall" else "cylinder" if default is None else _toml_value(default)
+        rows.append((name, text, FIELD_RANGES[name][4], docs[name]))
+    rows.append(("legs", '"solid"', "", "leg members: 'solid' cylinders, 'hollow' tubes (outer radii r_leg_d, "
+                 "r_leg_u, wall leg_wall) or 'massless' (the platform alone carries inertia); one value for "
+                 "every sample, never uncertain"))
     rows += [("phi_p_deg", "110.0", "deg", "phi_p in degrees"), ("phi_b_deg", "32.0", "deg", "phi_b in degrees")]
     return rows
 

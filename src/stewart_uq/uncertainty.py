@@ -669,8 +669,8 @@ class UncertaintyModel:
             ``{"parameters": {name: {...}}, "base": {field: value}}``; ``base.mp`` is left out when it is
             ``None`` (the platform cylinder).  Values are SI, angles in rad.
         """
-        base = {k: (np.asarray(v).tolist() if k in OFFSET_FIELDS else float(v))
-                for k, v in self.base.as_dict().items() if v is not None}
+        base = {k: (np.asarray(v).tolist() if k in OFFSET_FIELDS else v if isinstance(v, str) else float(v))
+                for k, v in self.base.recorded_dict().items() if v is not None}
         return {"parameters": {p.name: p.to_dict() for p in self.parameters}, "base": base}
 
     # ------------------------------------------------------------------ properties
