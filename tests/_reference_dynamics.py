@@ -3,7 +3,8 @@
 Nothing here uses :mod:`stewart_uq`'s kinematics or dynamics: the robot is
 rebuilt from the *raw* fields of a ``RobotParameters`` (Table 1 of the seed
 paper plus the docs/conventions.md defaults) and from the modelling description of
-docs/conventions.md only (paper eq. 1 for the attachment points; solid cylinders; member
+docs/conventions.md only (paper eq. 1 for the attachment points; solid cylinders, or hollow tubes
+as the outer minus the inner cylinder, or massless members (``legs``); member
 lengths fixed by the robot's own home leg length; no spin of the legs about
 their axes; viscous joint friction).  The package's analytic Newton-Euler
 assembly (``_kernels.py``) is validated against it.
@@ -154,9 +155,23 @@ class RefRobot:
         Ip = np.array([mp * (3 * rp**2 + hp**2) / 12, mp * (3 * rp**2 + hp**2) / 12, mp * rp**2 / 2])
         s, rho = float(prm.s), float(prm.rho_l)
 
-        def member(radius, length):
+        def solid(radius, length):
             m = rho * math.pi * radius**2 * length
-            return m, length / 2, m * (3 * radius**2 + length**2) / 12, m * radius**2 / 2
+            return m, m * (3 * radius**2 + length**2) / 12, m * radius**2 / 2
+
+        legs = getattr(prm, "legs", "solid")
+
+        def member(radius, length):
+            # (mass, centre of mass from the joint, transverse and axial inertia about the centre of mass)
+            if legs == "massless":
+                return 0.0, length / 2, 0.0, 0.0
+            m, In, Ia = solid(radius, length)
+            if legs == "hollow":
+                # a tube is the outer solid cylinder minus the inner one (same axis, same centre of mass):
+                # masses and inertias subtract
+                mi, Ini, Iai = solid(radius - float(prm.leg_wall), length)
+                m, In, Ia = m - mi, In - Ini, Ia - Iai
+            return m, length / 2, In, Ia
 
         m1, c1, I1n, I1a = member(float(prm.r_leg_d), s * l0)
         m2, c2, I2n, I2a = member(float(prm.r_leg_u), (1 - s) * l0)

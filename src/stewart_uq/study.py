@@ -53,7 +53,15 @@ import numpy as np
 
 from . import paper
 from .outputs import OUTPUTS
-from .params import FIELD_RANGES, LEG_MODELS, MODEL_OPTIONS, Gains, ParameterError, RobotParameters, _check_field
+from .params import (
+    FIELD_RANGES,
+    LEG_MODELS,
+    MODEL_OPTIONS,
+    Gains,
+    ParameterError,
+    RobotParameters,
+    _check_field,
+)
 from .simulation import DEFAULT_DT
 from .trajectory import (
     DEFAULT_AMPLITUDE,

@@ -1,0 +1,263 @@
+"""The model-form options (docs/conventions.md, "Model options"): leg members and the controller's model.
+
+References
+----------
+* docs/conventions.md, "Model options": hollow tubes ``m = rho pi (r^2 - ri^2) L``,
+  ``I = m (3 (r^2 + ri^2) + L^2) / 12``, ``ri = r - leg_wall``; massless members; the controller's model
+  without friction (``compensate_friction = false``) or without legs (``model_legs = "massless"``).
+* tests/_reference_dynamics.py: the independent Kane rebuild, whose tube is the outer minus the inner solid
+  cylinder (not the closed form of the package) and whose massless member has zero mass and inertia.
+* Platform Newton-Euler for massless legs: the legs are two-force members, so
+  ``sum_i s_i f_i = mp (a - g)`` and ``sum_i (P_i x s_i) f_i = I_B dw + w x I_B w`` without friction.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from _reference_dynamics import (
+    RefRobot,
+    SinesMotion,
+    body_configuration,
+    body_inertias,
+    body_masses,
+    build_pinocchio_model,
+    energy,
+    expso3,
+    fd8,
+    kane_inverse_dynamics,
+    partial_velocities,
+    pinocchio_generalized_force,
+)
+from stewart_uq import RobotParameters, dynamics, kinematics
+from stewart_uq.geometry import inertial_properties
+from stewart_uq.params import ParameterError
+from stewart_uq.study import ControllerSpec, SpecError, Study
+
+PAPER = RobotParameters.paper()
+HOLLOW = PAPER.replace(legs="hollow", leg_wall=0.003)
+MASSLESS = PAPER.replace(legs="massless")
+#: far from Table 1 (unequal members and radii, given mp, strong friction), hollow with a thick wall
+HOLLOW_PERTURBED = PAPER.replace(rp=0.25, phi_p=math.radians(100), rb=0.31, phi_b=math.radians(40), s=0.3,
+                                 r_leg_u=0.02, r_leg_d=0.035, mp=7.5, cu=0.5, cp=2.0, cs=0.8, z0=0.55,
+                                 legs="hollow", leg_wall=0.008)
+MASSLESS_FRICTION = MASSLESS.replace(cu=0.5, cp=2.0, cs=0.8)
+ROBOTS = [HOLLOW, MASSLESS, HOLLOW_PERTURBED, MASSLESS_FRICTION]
+IDS = ["hollow", "massless", "hollow-perturbed", "massless-strong-friction"]
+
+
+def random_states(rng, n, z0=0.5, dp=0.04, dphi=0.15):
+    """Random states near home: v ~ 0.3 m/s, w ~ 1 rad/s, a ~ 3 m/s^2, dw ~ 10 rad/s^2."""
+    p = np.array([0.0, 0.0, z0]) + rng.uniform(-dp, dp, (n, 3))
+    R = expso3(rng.uniform(-dphi, dphi, (n, 3)) / math.sqrt(3))
+    return (p, R, 0.3 * rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
+            3.0 * rng.normal(size=(n, 3)), 10.0 * rng.normal(size=(n, 3)))
+
+
+def rel_err(x, ref):
+    return float(np.max(np.abs(np.asarray(x) - ref)) / np.max(np.abs(ref)))
+
+
+# ================================================================================== members
+def test_member_masses_and_inertias():
+    # Hand formulas of docs/conventions.md with Table 1 (r = 0.03 m, rho_l = 7874 kg/m^3, s = 0.5) and the
+    # home leg length l0 of geometry.home_leg_length: a 3 mm wall, ri = 0.027 m.
+    l0 = float(np.sqrt(0.5**2 + 0.24**2 + 0.29**2 - 2 * 0.24 * 0.29 * np.cos(np.radians(110 - 32) / 2)))
+    L = 0.5 * l0
+    m = 7874 * math.pi * (0.03**2 - 0.027**2) * L
+    ip = inertial_properties(HOLLOW)
+    assert ip.m_lower == pytest.approx(m, rel=1e-14) and ip.m_upper == pytest.approx(m, rel=1e-14)
+    assert ip.i_lower == pytest.approx(m * (3 * (0.03**2 + 0.027**2) + L**2) / 12, rel=1e-14)
+    # 19 % of the solid member's mass (1 - 0.9^2), the solid one being 5.927 kg (report.py's note)
+    assert ip.m_lower / inertial_properties(PAPER).m_lower == pytest.approx(0.19, rel=1e-12)
+    # a wall as thick as the radius is the solid cylinder, to the bit
+    full = inertial_properties(PAPER.replace(legs="hollow", leg_wall=0.03))
+    assert (full.m_lower, full.i_lower) == (inertial_properties(PAPER).m_lower, inertial_properties(PAPER).i_lower)
+    zero = inertial_properties(MASSLESS)
+    assert (zero.m_lower, zero.m_upper, zero.i_lower, zero.i_upper) == (0.0, 0.0, 0.0, 0.0)
+    # the platform and the member lengths do not depend on the leg model
+    assert zero.mp == inertial_properties(PAPER).mp and zero.len_lower == inertial_properties(PAPER).len_lower
+
+
+def test_leg_options_are_validated():
+    with pytest.raises(ParameterError, match=r"legs = 'tubes' is not one of 'solid', 'hollow', 'massless'"):
+        PAPER.replace(legs="tubes")
+    with pytest.raises(ParameterError, match="cannot be batched"):
+        PAPER.replace(legs=np.array(["solid", "massless"]))
+    with pytest.raises(ParameterError, match=r"legs = 'hollow' needs the wall thickness leg_wall"):
+        PAPER.replace(legs="hollow")
+    with pytest.raises(ParameterError, match=r"leg_wall = 0.004 is only used with legs = 'hollow'"):
+        PAPER.replace(leg_wall=0.004)
+    with pytest.raises(ParameterError, match=r"leg_wall = 0.031 is thicker than the member radius .* 0.03"):
+        PAPER.replace(legs="hollow", leg_wall=0.031)
+    with pytest.raises(ParameterError, match=r"leg_wall = .*0.0.* is outside the allowed range \(0, inf\) m"):
+        PAPER.replace(legs="hollow", leg_wall=0.0)
+    with pytest.raises(ParameterError, match="legs differs between the robots"):
+        RobotParameters.stack([PAPER, MASSLESS])
+
+
+def test_leg_options_batch_and_stack():
+    # a batch shares its leg model; indexing, broadcasting and stacking keep it (and the wall thickness)
+    batch = HOLLOW.replace(leg_wall=np.array([0.002, 0.003, 0.004]))
+    assert batch.legs == "hollow" and batch[1].leg_wall == 0.003 and batch.broadcast(3).legs == "hollow"
+    st = RobotParameters.stack([MASSLESS, MASSLESS.replace(rp=0.25)])
+    assert st.legs == "massless" and st.batch_size == 2
+    assert np.array_equal(inertial_properties(batch).m_lower,
+                          [inertial_properties(HOLLOW.replace(leg_wall=w)).m_lower for w in (0.002, 0.003, 0.004)])
+    assert PAPER == RobotParameters() and PAPER != MASSLESS
+
+
+# ================================================================================== dynamics
+@pytest.mark.parametrize("prm", ROBOTS, ids=IDS)
+def test_inverse_dynamics_against_kane_reference(prm):
+    # The Kane / virtual-power rebuild of tests/_reference_dynamics.py with the members of the leg model
+    # (tube = outer minus inner cylinder; massless: zero mass and inertia).  As for the solid members
+    # (tests/test_dynamics.py): 1e-14 relative measured.
+    rob = RefRobot.from_params(prm)
+    p, R, v, w, a, dw = random_states(np.random.default_rng(40), 10, z0=float(prm.z0))
+    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+    f_ref = np.array([kane_inverse_dynamics(rob, p[k], R[k], v[k], w[k], a[k], dw[k]) for k in range(10)])
+    assert rel_err(f, f_ref) < 1e-11
+    # forward dynamics inverts it
+    a2, dw2 = dynamics.forward_dynamics(prm, p, R, v, w, f)
+    assert rel_err(np.hstack([a2, dw2]), np.hstack([a, dw])) < 1e-11
+
+
+@pytest.mark.parametrize("prm", [HOLLOW_PERTURBED, MASSLESS], ids=["hollow-perturbed", "massless"])
+def test_mass_matrix_against_kane_generalized_inertia(prm):
+    # M = sum_b m_b V_b^T V_b + Omega_b^T I_b Omega_b from the reference's partial velocities (complex step)
+    rob = RefRobot.from_params(prm)
+    p, R, *_ = random_states(np.random.default_rng(41), 4, z0=float(prm.z0))
+    M = dynamics.mass_matrix(prm, p, R)
+    for k in range(4):
+        V, Om, _ = partial_velocities(rob, p[k], R[k])
+        _, _, s, _ = body_configuration(rob, p[k], R[k])
+        Ib = body_inertias(rob, R[k], s)
+        M_ref = np.einsum("b,kbi,lbi->kl", body_masses(rob), V, V) + np.einsum("kbi,bij,lbj->kl", Om, Ib, Om)
+        assert rel_err(M[k], M_ref) < 1e-13
+
+
+def test_massless_legs_reduce_to_the_platform_newton_euler():
+    # Massless legs without joint friction are two-force members: J f = [mp (a - g); I_B dw + w x I_B w]
+    # with I_B = R diag(Ip) R^T (platform cylinder, docs/conventions.md), gvec = (0, 0, -g).  With prismatic
+    # friction only, each leg force adds cp ldot_i.  The legs' mass matrix contribution vanishes: M is the
+    # platform's block-diagonal inertia.
+    prm = MASSLESS.replace(cu=0.0, cp=0.0, cs=0.0)
+    p, R, v, w, a, dw = random_states(np.random.default_rng(42), 20)
+    ip = inertial_properties(prm)
+    IB = np.einsum("kij,j,klj->kil", R, ip.platform_inertia, R)
+    wrench = np.hstack([ip.mp * (a - np.array([0.0, 0.0, -9.81])),
+                        np.einsum("kij,kj->ki", IB, dw) + np.cross(w, np.einsum("kij,kj->ki", IB, w))])
+    J = kinematics.jacobian(prm, p, R)
+    f_ne = np.linalg.solve(J, wrench[..., None])[..., 0]
+    assert rel_err(dynamics.inverse_dynamics(prm, p, R, v, w, a, dw), f_ne) < 1e-12
+    M = dynamics.mass_matrix(prm, p, R)
+    M_ne = np.zeros((20, 6, 6))
+    M_ne[:, :3, :3] = ip.mp * np.eye(3)
+    M_ne[:, 3:, 3:] = IB
+    assert rel_err(M, M_ne) < 1e-13
+    # prismatic friction: f_i = f_ne_i + cp ldot_i, ldot = J^T [v; w]
+    ldot = np.einsum("kji,kj->ki", J, np.hstack([v, w]))
+    f_cp = dynamics.inverse_dynamics(prm.replace(cp=2.0), p, R, v, w, a, dw)
+    assert rel_err(f_cp, f_ne + 2.0 * ldot) < 1e-12
+
+
+@pytest.mark.parametrize("prm", [HOLLOW, MASSLESS_FRICTION], ids=["hollow", "massless-strong-friction"])
+def test_power_balance(prm):
+    # sum_i f_i ldot_i = d(T + V)/dt + D along smooth motions (tests/test_dynamics.py: same construction;
+    # T, V, D of the reference bodies with the leg model's members); measured < 1e-12 of the peak power.
+    rob = RefRobot.from_params(prm)
+    mo = SinesMotion(np.random.default_rng(43), [0.0, 0.0, float(prm.z0)], amp_p=0.04, amp_r=0.15)
+    t = np.linspace(0.0, 1.0, 51)
+    p, R, v, w, a, dw = mo(t)
+    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+    _T, _V, D, ldot = energy(rob, p, R, v, w)
+    power = np.sum(f * ldot, axis=-1)
+
+    def total_energy(tt):
+        e = energy(rob, *mo(tt)[:4])
+        return e[0] + e[1]
+
+    residual = power - fd8(total_energy, t, 1e-3) - D
+    assert np.max(np.abs(residual)) < 1e-9 * np.max(np.abs(power))
+
+
+def test_hollow_against_pinocchio():
+    # Pinocchio's RNEA on the open tree of tests/_reference_dynamics.py with the tube members (friction off,
+    # no axial inertia: the modelling difference of tests/test_dynamics.py removed); measured ~1e-14.
+    pytest.importorskip("pinocchio")
+    prm = HOLLOW.replace(cu=0.0, cp=0.0, cs=0.0)
+    rob = RefRobot.from_params(prm)
+    model = build_pinocchio_model(rob, axial_inertia=False)
+    p, R, v, w, a, dw = random_states(np.random.default_rng(44), 6)
+    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+    J = kinematics.jacobian(prm, p, R)
+    f_pin = np.array([np.linalg.solve(J[k], pinocchio_generalized_force(model, rob, p[k], R[k], v[k], w[k],
+                                                                          a[k], dw[k])) for k in range(6)])
+    assert rel_err(f, f_pin) < 1e-11
+
+
+# ================================================================================== the controller's model
+def test_controller_model_options():
+    spec = ControllerSpec(compensate_friction=False, model_legs="massless")
+    model = spec.model_for(HOLLOW)
+    assert (model.cu, model.cp, model.cs, model.legs, model.leg_wall) == (0.0, 0.0, 0.0, "massless", None)
+    # the defaults change nothing and are not recorded (older checkpoints keep their hash)
+    assert ControllerSpec().model_for(PAPER) is PAPER
+    assert "compensate_friction" not in ControllerSpec().to_dict()
+    assert ControllerSpec(compensate_friction=False).to_dict()["compensate_friction"] is False
+    with pytest.raises(SpecError, match=r"\[controller\] model_legs = 'solid' contradicts \[controller.model\] "
+                                        r"legs = 'massless'"):
+        ControllerSpec.from_dict({"model_legs": "solid", "model": {"legs": "massless"}})
+    with pytest.raises(SpecError, match=r"\[controller\] compensate_friction: false .* also gives cs"):
+        ControllerSpec.from_dict({"compensate_friction": False, "model": {"cs": 0.1}})
+    with pytest.raises(SpecError, match=r"\[controller\] model_legs = 'none' is not one of 'solid', 'hollow', "
+                                        r"'massless'"):
+        ControllerSpec.from_dict({"model_legs": "none"})
+
+
+def test_study_file_round_trip_and_errors():
+    text = ('[robot]\nlegs = "hollow"\nleg_wall = 0.003\n[controller]\ncompensate_friction = false\n'
+            'model_legs = "massless"\n[plant]\nlegs = "solid"\nleg_wall = 0.003\n')
+    with pytest.raises(SpecError, match=r"\[plant\] leg_wall: .* only used with legs = 'hollow'"):
+        Study.from_dict(tomllib.loads(text))
+    study = Study.from_dict(tomllib.loads(text.split("[plant]")[0]))
+    assert study.robot == HOLLOW and study.controller_model == MASSLESS.replace(cu=0.0, cp=0.0, cs=0.0)
+    back = Study.from_dict(tomllib.loads(study.to_toml()))
+    assert back.robot == study.robot and back.controller.to_dict() == study.controller.to_dict()
+    assert 'legs = "hollow"' in study.to_toml() and "compensate_friction = false" in study.to_toml()
+    # the uncertainty's recorded base names the leg model, only when it is not the default
+    assert study.uncertain.to_dict()["base"]["legs"] == "hollow"
+    assert "legs" not in Study().uncertain.to_dict()["base"]
+    with pytest.raises(SpecError, match=r"\[robot\] legs = 'hollo' is not one of .*did you mean 'hollow'"):
+        Study.from_dict({"robot": {"legs": "hollo"}})
+    with pytest.raises(SpecError, match=r"\[robot\] leg_wall: legs = 'hollow' needs the wall thickness"):
+        Study.from_dict({"robot": {"legs": "hollow"}})
+    with pytest.raises(SpecError, match=r"\[controller.model\] legs = 1.0 is not one of"):
+        Study.from_dict({"controller": {"model": {"legs": 1.0}}})
+
+
+def test_closed_loop_with_the_model_options():
+    # The computed-torque loop cancels the plant's dynamics when the model is the plant (joint errors at the
+    # 1e-9 m level, the integrator's), whatever the leg model; a platform-only model of the solid-legged
+    # plant, or a model without its friction, leaves errors orders of magnitude larger.
+    from stewart_uq.simulation import simulate
+    from stewart_uq.trajectory import Circle
+
+    traj = Circle(radius=0.1, vmax=0.5, center=(0.0, 0.0, 0.5))
+
+    def rmse(plant, model):
+        res = simulate(traj, plant, controller_model=model, output_dt=1e-2)
+        assert res.ok
+        return float(res.rmse())
+
+    exact = {name: rmse(prm, prm) for name, prm in (("solid", PAPER), ("massless", MASSLESS))}
+    platform_only = rmse(PAPER, MASSLESS)
+    no_friction = rmse(PAPER, PAPER.replace(cu=0.0, cp=0.0, cs=0.0))
+    assert max(exact.values()) < 1e-7
+    assert platform_only > 100 * exact["solid"] and no_friction > 100 * exact["solid"]
+    assert platform_only > no_friction  # 71 kg of members outweigh the friction torques
