@@ -33,6 +33,14 @@ def _fmt_idx(d: dict[str, tuple[float, float]]) -> str:
     return ", ".join(f"{k} {v:.3f} +- {c:.3f}" for k, (v, c) in d.items())
 
 
+def _largest(d: dict[str, float]) -> str:
+    """``"cs 0.31"``: the largest entry of ``d`` (``"n/a"`` when empty)."""
+    if not d:
+        return "n/a"
+    k = max(d, key=d.__getitem__)
+    return f"{k} {d[k]:.2f}"
+
+
 def _increasing(y: np.ndarray) -> bool:
     return bool(np.all(np.diff(y) > 0))
 
@@ -41,9 +49,11 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
     """Each qualitative claim of the paper, the measured evidence and whether it holds."""
     claims: list[dict[str, Any]] = []
 
-    def add(section: str, claim: str, measured: str, holds: bool | None, note: str = "") -> None:
+    def add(section: str, claim: str, measured: str, holds: bool | None, note: str = "", value: str = "") -> None:
+        # value: the deciding number in a few characters (the model-form matrix's cells)
         claims.append({"section": section, "claim": claim, "measured": measured,
-                       "holds": "yes" if holds else ("no" if holds is not None else "n/a"), "note": note})
+                       "holds": "yes" if holds else ("no" if holds is not None else "n/a"), "note": note,
+                       "value": value})
 
     conv = results["convergence"]
     pr = conv.precision(paper.NS)
@@ -56,7 +66,8 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         bool(pr["mean_halfwidth"] <= conv.tol and pr["std_halfwidth"] <= conv.tol),
         f"Criterion: both 95 % half-widths at ns = {paper.NS} within {100 * conv.tol:g} % of the statistic. They follow "
         "from the spread of the RMSE and the sample count alone, not from the size of the convergence design; the "
-        "standard deviation's relative standard error is about sqrt((kurtosis - 1) / (4 n)).")
+        "standard deviation's relative standard error is about sqrt((kurtosis - 1) / (4 n)).",
+        f"+-{100 * pr['mean_halfwidth']:.2g} % / +-{100 * pr['std_halfwidth']:.2g} %")
     mc_c, mc_r = results["mc_circle"], results["mc_rotation"]
     for name, mc, sec in (("circle", mc_c, "5.1 (Fig. 5)"), ("rotation", mc_r, "5.1 (Fig. 7)")):
         env = mc.rmse_envelope()
@@ -65,12 +76,14 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         add(sec, f"{name}: the mean and the dispersion of the random RMSE increase with the speed.",
             "mean RMSE " + ", ".join(f"{m:.3e}" for m in mean) + " m; std " + ", ".join(f"{s:.2e}" for s in std)
             + f" m at speeds {', '.join(f'{s:.3g}' for s in mc.speeds)}; failed runs {int(mc.n_failed().sum())}",
-            _increasing(mean) and _increasing(std))
+            _increasing(mean) and _increasing(std),
+            value=f"std {std[0]:.2e} -> {std[-1]:.2e} m")
     ec, er = mc_c.rmse_envelope(), mc_r.rmse_envelope()
     add("5.1 (Fig. 7)", "The dispersion of the random RMSE is smaller for the rotation than for the circle "
         "(same joint-space speeds).",
         f"std at the fastest speed: circle {float(ec['std'][-1]):.3e} m, rotation {float(er['std'][-1]):.3e} m",
-        float(er["std"][-1]) < float(ec["std"][-1]))
+        float(er["std"][-1]) < float(ec["std"][-1]),
+        value=f"rotation/circle {float(er['std'][-1]) / float(ec['std'][-1]):.3g}")
     fv = mc_c.force_variation(paper.FORCE_CLAIM_TIME, 1)
     add("5.1 (Fig. 6)", f"The leg forces vary considerably: leg 1 varies by {paper.FORCE_CLAIM_PCT:g} % of its "
         f"mean at t = {paper.FORCE_CLAIM_TIME:g} s.",
@@ -79,7 +92,7 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         fv["range_pct"] >= 10.0,
         "The paper states no formula and no trajectory duration, so the instant is not comparable one to one; "
         "with Table 2 dispersions the commanded forces of this model vary by a few per cent at most. "
-        "Criterion: range >= 10 %.")
+        "Criterion: range >= 10 %.", f"range {fv['range_pct']:.3g} %")
     ws_dev = None
     if "path" in mc_c.dataset:
         dev = mc_c.dataset["path"].values - mc_c.dataset["desired_path"].values[None]
@@ -88,7 +101,8 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         f"largest workspace deviation of the plotted paths: {ws_dev * 1e3:.3f} mm" if ws_dev is not None else "n/a",
         ws_dev is not None and ws_dev > 0,
         "Joint-space tracking errors are micrometres; the workspace deviation is dominated by the structural "
-        "parameters, which the joint-space controller cannot see.")
+        "parameters, which the joint-space controller cannot see.",
+        f"{ws_dev * 1e3:.3g} mm" if ws_dev is not None else "n/a")
     sc, sr = results["sens_circle"], results["sens_rotation"]
     tc = dict(zip(sc.indices.names, sc.indices.total, strict=True))
     tr = dict(zip(sr.indices.names, sr.indices.total, strict=True))
@@ -97,17 +111,19 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         f"largest S_T: {top_c} ({tc[top_c]:.3f}); mp {tc.get('mp', float('nan')):.3f}", top_c == "mp",
         "With Table 1 the twelve steel leg members (5.93 kg each) outweigh the platform (4.88 kg) by about "
         "15 to 1, so 2 % of the platform mass is a small part of the moving inertia, while a geometry error "
-        "makes the nominal model map the large leg inertia forces through a slightly wrong Jacobian.")
+        "makes the nominal model map the large leg inertia forces through a slightly wrong Jacobian.",
+        f"{top_c} {tc[top_c]:.2f}, mp {tc.get('mp', float('nan')):.2f}")
     struct_c = {k: tc[k] for k in STRUCTURAL if k in tc}
     add("5.2 (Fig. 8)", "Circle: the structural parameters exhibit a significant sensitivity.",
         _fmt_idx(_idx(sc, STRUCTURAL)), max(struct_c.values(), default=0.0) >= 0.05,
-        "Criterion: some structural S_T >= 0.05.")
+        "Criterion: some structural S_T >= 0.05.", _largest(struct_c))
     fr_c = {k: tc[k] for k in FRICTION if k in tc}
     add("5.2 (Fig. 8)", "Circle: the friction of the joints has a negligible sensitivity.",
         _fmt_idx(_idx(sc, FRICTION)), max(fr_c.values(), default=0.0) < 0.05,
         "Criterion: every friction S_T < 0.05. cu and cp are negligible; cs is not: the project's conventions make cs a "
         "rotational damping of 0.2 N m s/rad per spherical joint acting on the relative angular velocity of "
-        "platform and leg, a torque comparable to the platform's inertial torque, whereas Table 1 prints N s/m.")
+        "platform and leg, a torque comparable to the platform's inertial torque, whereas Table 1 prints N s/m.",
+        _largest(fr_c))
     top3 = sorted(tr, key=tr.__getitem__, reverse=True)[:3]
     add("5.2 (Fig. 9)", "Rotation: the accuracy is highly sensitive to rb, phi_p and phi_b.",
         f"three largest S_T: {', '.join(f'{k} ({tr[k]:.3f})' for k in top3)}",
@@ -115,16 +131,18 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         "The joint-space controller tracks the nominal leg lengths; a structural error moves the platform away "
         "from the desired pose without any joint error, so it reaches the joint-space RMSE of eq. (14) only "
         "through the dynamic model. On the workspace position error (rows 'beyond the paper') phi_p, rb and "
-        "phi_b are the largest indices, as the paper reports: its 'position accuracy' matches that output.")
+        "phi_b are the largest indices, as the paper reports: its 'position accuracy' matches that output.",
+        ", ".join(top3))
     fr_r = {k: tr[k] for k in FRICTION if k in tr}
     add("5.2 (Fig. 9)", "Rotation: the friction coefficients are little sensitive.",
         _fmt_idx(_idx(sr, FRICTION)), max(fr_r.values(), default=0.0) < 0.05,
         "Criterion: every friction S_T < 0.05. In the rotation the platform turns at up to 4 rad/s against "
         "the spherical joints: with cs = 0.2 N m s/rad (the conventions' reading of Table 1, docs/conventions.md) that torque and its "
-        "10 % uncertainty dominate the joint-space RMSE.")
+        "10 % uncertainty dominate the joint-space RMSE.", _largest(fr_r))
     add("5.2 (Fig. 9)", "Rotation: the platform mass has a small sensitivity.",
         f"mp {tr.get('mp', float('nan')):.3f}", tr.get("mp", 1.0) < 0.05,
-        "Criterion: S_T(mp) < 0.05. mp also scales the platform inertia (docs/conventions.md), which the rotation drives.")
+        "Criterion: S_T(mp) < 0.05. mp also scales the platform inertia (docs/conventions.md), which the rotation drives.",
+        f"mp {tr.get('mp', float('nan')):.3f}")
     for name in ("circle", "rotation"):
         ws = results.get(f"sens_ws_{name}")
         if ws is not None:
@@ -132,7 +150,8 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
             top = sorted(t, key=t.__getitem__, reverse=True)[:3]
             add("beyond the paper", f"{name}: sensitivity of the peak workspace position error.",
                 "three largest S_T: " + ", ".join(f"{k} ({t[k]:.3f})" for k in top),
-                None, "The same runs, a workspace output instead of the joint-space RMSE.")
+                None, "The same runs, a workspace output instead of the joint-space RMSE.",
+                f"{top[0]} {t[top[0]]:.2f}")
     return claims
 
 
@@ -143,7 +162,21 @@ def _robot_text(study: Any) -> str:
     diff = _robot_dict(robot, paper_robot)
     if not diff and (robot.mp is None) == (paper_robot.mp is None):
         return "Table 1 of the paper"
-    return "Table 1 of the paper except " + ", ".join(f"{k} = {v:.6g}" for k, v in diff.items())
+    return "Table 1 of the paper except " + ", ".join(f"{k} = {_num(v)}" for k, v in diff.items())
+
+
+def _num(v: Any) -> str:
+    """A field value for the report: a number with 6 significant digits, a model option as given."""
+    return repr(v) if isinstance(v, str) else f"{v:.6g}"
+
+
+_MEMBERS = {"solid": "solid cylinders", "massless": "massless members"}
+
+
+def _members_text(robot: Any) -> str:
+    if robot.legs in _MEMBERS:
+        return _MEMBERS[robot.legs]
+    return f"hollow tubes of wall {float(np.mean(robot.leg_wall)) * 1e3:g} mm"
 
 
 def _controller_lines(study: Any) -> list[str]:
@@ -151,8 +184,11 @@ def _controller_lines(study: Any) -> list[str]:
     g = c.gains
     poles = (f"wr = {paper.WR if c.wr is None else c.wr:g} rad/s, xi = {paper.XI if c.xi is None else c.xi:g}, "
              if c.kp is None else "")
-    model = ("the controller's model is the nominal robot" if not c.model else
-             "the controller's model differs from the nominal robot in " + ", ".join(f"{k} = {v:.6g}" for k, v in c.model))
+    changes = c.model_changes()
+    model = ("the controller's model is the nominal robot" if not changes else
+             "the controller's model differs from the nominal robot in "
+             + ", ".join(f"{k} = {_num(v)}" for k, v in changes.items())
+             + ("" if c.compensate_friction else " (compensate_friction = false)"))
     return [
         f"- Controller: PID computed torque in joint space with feed-forward = {c.feedforward}, {poles}"
         f"kP, kD, kI = {g.kp:g}, {g.kd:g}, {g.ki:g}; model evaluated at the pose {c.pose} "
@@ -172,8 +208,8 @@ def _config_lines(cfg: Any, study: Any, results: dict[str, Any]) -> list[str]:
     z0 = tr.z0 if tr.z0 is not None else float(study.robot.z0)
     return [
         f"- Robot: {_robot_text(study)}; home height z0 = {z0} m, home leg length l0 = {ip.l0:.5f} m; "
-        f"members split by s from l0 (lower {float(ip.len_lower):.4f} m, upper {float(ip.len_upper):.4f} m), solid "
-        f"cylinders; platform mass {float(ip.mp):.4f} kg from its cylinder (docs/conventions.md).",
+        f"members split by s from l0 (lower {float(ip.len_lower):.4f} m, upper {float(ip.len_upper):.4f} m), "
+        f"{_members_text(study.robot)}; platform mass {float(ip.mp):.4f} kg from its cylinder (docs/conventions.md).",
         "- Friction: cu and cs act as rotational damping [N m s/rad], cp as linear [N s/m] (docs/conventions.md).",
         *_controller_lines(study),
         f"- Integrator: classical RK4, dt = {sim.dt * 1e3:g} ms (convergence study in docs/validation.md), "
@@ -438,7 +474,7 @@ def _study_config_lines(study: Any) -> list[str]:
     ip = inertial_properties(study.robot)
     tr = study.trajectory
     sim = study.simulation
-    robot = ", ".join(f"{k} = {v:.6g}" for k, v in _robot_dict(study.robot).items())
+    robot = ", ".join(f"{k} = {_num(v)}" for k, v in _robot_dict(study.robot).items())
     if tr.kind == "csv":
         traj = (f"CSV motion {tr.file} ({tr.csv.duration:.4g} s as recorded), speeds as {tr.speed_name} "
                 "(the time axis scaled)")

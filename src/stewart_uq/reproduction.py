@@ -106,6 +106,23 @@ class _FigureThread:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+class _NoFigures(_FigureThread):
+    """Draws nothing (``reproduce(figures=False)``)."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self._jobs = {}
+
+    def submit(self, make: Callable[[], Any], stem: str) -> str:
+        return stem
+
+    def wait(self) -> dict[str, Path]:
+        return {}
+
+    def close(self) -> None:
+        pass
+
+
 def reproduce(
     out: str | Path,
     study: Study | None = None,
@@ -114,6 +131,7 @@ def reproduce(
     executor: Any = None,
     overwrite: bool = False,
     progress: bool = False,
+    figures: bool = True,
 ) -> ReproduceResult:
     """Run the whole reproduction into ``out`` and write the report.
 
@@ -132,6 +150,9 @@ def reproduce(
         Discard checkpoints of another configuration.
     progress : bool
         Progress bars on stderr.
+    figures : bool
+        Draw the figures and write the report (``report.md``, ``report.html``); false: the results, the claim
+        table (``claims.json``) and ``study.toml`` only (the model-form study's readings).
 
     Returns
     -------
@@ -167,7 +188,7 @@ def reproduce(
              "until": None, "max_samples": None}  # the paper's fixed sizes: no stopping rule of the study file
     results: dict[str, Any] = {}
     stems: dict[str, str] = {}  # figure name -> file stem
-    plots = _FigureThread(out)
+    plots = _FigureThread(out) if figures else _NoFigures(out)
     try:
         t0 = time.perf_counter()
         on_circle = study.replace(trajectory=circle)
@@ -215,13 +236,14 @@ def reproduce(
         plots.close()
         if own_ex:
             ex.close()
-    figures = {k: paths[stem] for k, stem in stems.items()}
+    figure_paths = {k: paths[stem] for k, stem in stems.items() if stem in paths}
     timings["total"] = time.perf_counter() - t_start
     claims = claims_table(results)
     workers = getattr(ex, "workers", None)
-    write_report(out, cfg, study, results, figures, claims, timings,
-                 executor=getattr(ex, "name", type(ex).__name__) + (f" ({workers} workers)" if workers else ""))
+    if figures:
+        write_report(out, cfg, study, results, figure_paths, claims, timings,
+                     executor=getattr(ex, "name", type(ex).__name__) + (f" ({workers} workers)" if workers else ""))
     (out / "claims.json").write_text(json.dumps(claims, indent=1, default=float))
     (out / "timings.json").write_text(json.dumps(timings, indent=1))
     study.replace(reproduce=cfg).write(out / "study.toml")
-    return ReproduceResult(results, claims, timings, figures, cfg, out)
+    return ReproduceResult(results, claims, timings, figure_paths, cfg, out)
