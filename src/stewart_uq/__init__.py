@@ -45,6 +45,8 @@ _EXPORTS: dict[str, str] = {
     "MonteCarloResult": "montecarlo",
     "convergence_study": "montecarlo",
     "monte_carlo": "montecarlo",
+    "ModelFormResult": "modelform",
+    "model_form": "modelform",
     "Gains": "params",
     "ParameterError": "params",
     "RobotParameters": "params",
@@ -122,6 +124,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
         leg_motion,
         leg_rates,
     )
+    from .modelform import ModelFormResult, model_form
     from .montecarlo import (
         ConvergenceResult,
         MonteCarloConfig,
@@ -172,6 +175,7 @@ __all__ = [
     "Gains",
     "JointSpaceDynamics",
     "LegMotion",
+    "ModelFormResult",
     "MonteCarloConfig",
     "MonteCarloResult",
     "ParameterError",
@@ -217,6 +221,7 @@ __all__ = [
     "leg_rates",
     "load_study",
     "mass_matrix",
+    "model_form",
     "model_terms",
     "monte_carlo",
     "platform_points",

@@ -379,6 +379,7 @@ def model_form(
                          if all(_values_equal(_study_value(study, k), v) for k, v in rd.items())), 0)
         t0 = time.perf_counter()
         base_study = apply_reading(study, readings[baseline])
+        assert cfg.circle_speeds is not None
         force = force_definitions(*_force_runs(base_study, cfg.circle_speeds, cfg, ex, out / "work", overwrite))
         timings["force"] = time.perf_counter() - t0
     finally:

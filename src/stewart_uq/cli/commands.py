@@ -261,6 +261,31 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_model_form(args: argparse.Namespace) -> int:
+    from ..modelform import SWITCHES, model_form
+    from ..workflow import output_folder
+
+    switches = None
+    if args.switches is not None:
+        names = [n.strip() for n in args.switches.split(",") if n.strip()]
+        bad = [n for n in names if n not in SWITCHES]
+        if bad or not names:
+            raise ValueError(f"--switches {args.switches}: {bad[0] if bad else 'no name'} is not a switch; "
+                             f"allowed: {', '.join(SWITCHES)}")
+        switches = {n: SWITCHES[n] for n in names}
+    study = study_from(args)
+    out = output_folder(args.out)
+    res = model_form(out, study, switches=switches, progress=_progress(args), overwrite=args.overwrite,
+                     figures=args.figures)
+    n_hold = res.n_hold()
+    for j, label in enumerate(res.labels):
+        mark = " (the study's own)" if j == res.baseline else ""
+        print(f"R{j + 1} {label}: {int(n_hold[j])} claims hold{mark}")
+    print("most claims hold under " + ", ".join(f"R{j + 1}" for j in res.best))
+    print(f"total {res.timings['total']:.1f} s; matrix: {out}/model_form.csv; report: {out}/report.html and report.md")
+    return 0
+
+
 # ----------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``stewart-uq``."""
@@ -369,4 +394,17 @@ def build_parser() -> argparse.ArgumentParser:
     flags = [_flag("--quick", ReproduceSpec, "quick", action="store_true"), *_run_flags(ReproduceSpec, ReproduceSpec)]
     _add(p, flags)
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("model-form", help="the paper's claim table under every reading of its unstated modelling "
+                                          "choices (leg members, friction in the controller's model, cs): a "
+                                          "claims x readings matrix and a report")
+    _common(p, out="out/model-form")
+    p.add_argument("--figures", action="store_true",
+                   help="also draw every reading's figures and write its reproduction report (slower)")
+    p.add_argument("--switches", default=None, metavar="NAMES",
+                   help="comma-separated subset of the switches legs, compensate_friction, cs (default: all three; "
+                        "the readings are the product of their values)")
+    flags = [_flag("--quick", ReproduceSpec, "quick", action="store_true"), *_run_flags(ReproduceSpec, ReproduceSpec)]
+    _add(p, flags)
+    p.set_defaults(func=_cmd_model_form)
     return parser
