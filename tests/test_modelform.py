@@ -109,9 +109,12 @@ def test_analysis_best_readings_and_flips(legs_study) -> None:  # type: ignore[n
     assert "## The force claim: which definition gives 31 %" in md
     html = (out / "report.html").read_text()
     assert "<table" in html and "src=\"http" not in html
-    # the force section: one row per circle speed of the reproduction, durations from the trajectory
-    assert [r["speed"] for r in res.force["rows"]] == [0.5, 1.0]
-    assert res.force["rows"][1]["duration"] == pytest.approx(res.force["rows"][0]["duration"] / 2, rel=1e-12)
+    # the force section: one row per circle speed of the paper and of the reproduction; the duration of a
+    # circle at constant radius is inversely proportional to Vmax
+    assert list(res.force) == list(dict.fromkeys([res.labels[0], res.labels[res.best[0]]]))
+    rows = res.force[res.labels[0]]["rows"]
+    assert [r["speed"] for r in rows] == [0.2, 0.4, 0.5, 0.6, 0.8, 1.0]
+    assert rows[0]["duration"] == pytest.approx(5 * rows[-1]["duration"], rel=1e-12)
 
 
 def _fake_mc(speed, times, mean, fmin, fmax, std):  # type: ignore[no-untyped-def]

@@ -10,7 +10,8 @@ claim table (:func:`~stewart_uq.reproduction.reproduce`, at its ``--quick`` or t
 * ``model_form.nc``: the same as NetCDF (``holds`` 1 / 0 / -1 for yes / no / not a claim, ``value``,
   ``measured``; the switches as coordinates along ``reading``);
 * ``report.md`` / ``report.html``: the matrix, the readings under which the most claims hold, which single
-  switch flips each claim, and the force claim (31 % at t = 0.47 s) under every reasonable definition;
+  switch flips each claim, and the force claim (31 % at t = 0.47 s) under every reasonable definition, at the
+  paper's circle speeds and the reproduction's, with the reproduction's sample count;
 * ``readings/<label>/``: every reading's reproduction (NetCDF results, ``claims.json``, ``study.toml``; with
   ``figures=True`` also its figures and report).
 
@@ -149,7 +150,8 @@ class ModelFormResult:
     flips : dict of str to list of str
         Per claim, the switches that flip its verdict alone, from the baseline reading (``"cs -> 0.002"``).
     force : dict
-        The force-claim definitions (:func:`force_definitions`) of the baseline reading.
+        Reading label -> its force-claim definitions (:func:`force_definitions`): the baseline reading and the
+        first of the best ones.
     timings : dict of str to float
         Wall time per reading [s] and in total.
     out : Path
@@ -267,7 +269,7 @@ def _force_runs(study: Study, speeds: Sequence[float], cfg: Any, executor: Any, 
     for v in speeds:
         mcfg = MonteCarloConfig.from_study(circle, speeds=(float(v),), n_samples=cfg.samples, seed=cfg.seed,
                                            n_paths=0, chunk_size=cfg.chunk_size, until=None, max_samples=None)
-        mc = monte_carlo(mcfg, executor=executor, out=out / f"force_v{float(v):g}", overwrite=overwrite)
+        mc = monte_carlo(mcfg, executor=executor, out=out / f"v{float(v):g}", overwrite=overwrite)
         durations.append(float(circle.trajectory.at_speed(float(v), circle.robot).duration))
         results.append(mc)
     return results, durations
@@ -368,19 +370,27 @@ def model_form(
             if key in done:
                 claims_by[label] = claims_by[done[key]]
                 continue
-            res = reproduce(out / "readings" / label.replace(",", "_").replace("=", "-"), st, quick=quick,
+            res = reproduce(out / "readings" / _folder(label), st, quick=quick,
                             executor=ex, overwrite=overwrite, progress=progress, figures=figures)
             claims_by[label] = res.claims
             done[key] = label
             timings[label] = time.perf_counter() - t0
-        # the force claim, at every circle speed of the reproduction (each with its own force envelopes)
+        # the force claim, at the paper's circle speeds and the reproduction's (each with its own force
+        # envelopes), under the study's own reading and the first of those under which the most claims hold
         cfg = (study.reproduce.replace(quick=True) if quick else study.reproduce).resolved(study.run.chunk_size)
         baseline = next((j for j, rd in enumerate(readings)
                          if all(_values_equal(_study_value(study, k), v) for k, v in rd.items())), 0)
+        holds_of = {lb: [c["holds"] for c in claims_by[lb]] for lb in labels}
+        n_yes = [holds_of[lb].count("yes") for lb in labels]
+        best = [j for j, n in enumerate(n_yes) if n == max(n_yes)]
         t0 = time.perf_counter()
-        base_study = apply_reading(study, readings[baseline])
         assert cfg.circle_speeds is not None
-        force = force_definitions(*_force_runs(base_study, cfg.circle_speeds, cfg, ex, out / "work", overwrite))
+        speeds = sorted({*paper.CIRCLE_SPEEDS, *cfg.circle_speeds})
+        force: dict[str, Any] = {}
+        for j in dict.fromkeys([baseline, best[0]]):
+            runs = _force_runs(apply_reading(study, readings[j]), speeds, cfg, ex,
+                               out / "work" / f"force_{_folder(labels[j])}", overwrite)
+            force[labels[j]] = force_definitions(*runs)
         timings["force"] = time.perf_counter() - t0
     finally:
         if own_ex:
@@ -394,8 +404,6 @@ def model_form(
     for j, label in enumerate(labels):
         for i, c in enumerate(claims_by[label]):
             holds[i, j], values[i, j], measured[i, j] = c["holds"], c.get("value", ""), c["measured"]
-    n_hold = np.sum(holds == "yes", axis=0)
-    best = [int(j) for j in np.flatnonzero(n_hold == n_hold.max())]
     flips = dict(zip(claims, _flips(readings, holds, baseline), strict=True))
     timings["total"] = time.perf_counter() - t_start
     result = ModelFormResult(readings, labels, claims, holds, values, measured, baseline, best, flips, force,
@@ -406,6 +414,11 @@ def model_form(
     (out / "timings.json").write_text(json.dumps(timings, indent=1))
     study.write(out / "study.toml")
     return result
+
+
+def _folder(label: str) -> str:
+    """The folder name of a reading: ``legs-solid_cs-0.2``."""
+    return label.replace(",", "_").replace("=", "-")
 
 
 def _values_equal(a: Any, b: Any) -> bool:
@@ -472,7 +485,7 @@ def model_form_markdown(res: ModelFormResult, quick: bool = False) -> list[str]:
         md.append(f"| {_md_cell(claim)} | {res.holds[i, res.baseline]} | "
                   + (", ".join(flips) if flips else "none") + " | "
                   + ", ".join(f"{k} {a}/{b}" for k, (a, b) in pairs.items()) + " |")
-    md += _force_md(res.force, res.labels[res.baseline])
+    md += _force_md(res.force)
     md += ["", "## Files", "",
            "model_form.csv (one row per claim, one column per reading), model_form.nc (the same; `holds` 1 / 0 / -1, "
            "`value`, `measured`, the switches as coordinates), readings/ (each reading's reproduction), "
@@ -488,16 +501,25 @@ def _sizes_text(cfg: Any, quick: bool) -> str:
             f"{cfg.sensitivity_samples} Sobol base samples, seed {cfg.seed}")
 
 
-def _force_md(force: Mapping[str, Any], label: str) -> list[str]:
-    defs = force["definitions"]
+def _force_md(by_reading: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    some = next(iter(by_reading.values()))
     md = ["", "## The force claim: which definition gives 31 %", "",
-          f"The paper: leg {force['leg']}'s force varies by {paper.FORCE_CLAIM_PCT:g} % of its mean at "
-          f"t = {force['time']:g} s, with no formula and no trajectory duration.  Every reasonable definition, at "
-          f"every circle speed (the duration T decides where {force['time']:g} s falls), reading {label}: the spread "
+          f"The paper: leg {some['leg']}'s force varies by {paper.FORCE_CLAIM_PCT:g} % of its mean at "
+          f"t = {some['time']:g} s, with no formula and no trajectory duration.  Every reasonable definition, at "
+          f"every circle speed (the duration T decides where {some['time']:g} s falls), under the study's own "
+          "reading and under the first reading where the most claims hold: the spread "
           "over the samples at that instant as the range (max - min), 2 sigma, or the width of the +-2 sigma band "
           "(4 sigma), relative to the mean force at that instant or to the peak of the mean force over the motion; "
           "and the largest range / mean over the motion.  The forces are the commanded ones, which are the "
-          "actuator forces (no actuator dynamics): commanded and actual are the same here.", "",
+          "actuator forces (no actuator dynamics): commanded and actual are the same here."]
+    for label, force in by_reading.items():
+        md += _force_table(label, force)
+    return md
+
+
+def _force_table(label: str, force: Mapping[str, Any]) -> list[str]:
+    defs = force["definitions"]
+    md = ["", f"**Reading {label}**", "",
           "| Vmax [m/s] | T [s] | t / T | mean [N] | peak [N] | " + " | ".join(f"{d} [%]" for d in defs)
           + " | largest range/mean [%] (at t [s]) |",
           "|---|---|---|---|---|" + "---|" * len(defs) + "---|"]

@@ -112,7 +112,7 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         "With Table 1 the twelve steel leg members (5.93 kg each) outweigh the platform (4.88 kg) by about "
         "15 to 1, so 2 % of the platform mass is a small part of the moving inertia, while a geometry error "
         "makes the nominal model map the large leg inertia forces through a slightly wrong Jacobian.",
-        f"{top_c} {tc[top_c]:.2f}, mp {tc.get('mp', float('nan')):.2f}")
+        f"{top_c} {tc[top_c]:.2f}" + (f", mp {tc.get('mp', float('nan')):.2f}" if top_c != "mp" else ""))
     struct_c = {k: tc[k] for k in STRUCTURAL if k in tc}
     add("5.2 (Fig. 8)", "Circle: the structural parameters exhibit a significant sensitivity.",
         _fmt_idx(_idx(sc, STRUCTURAL)), max(struct_c.values(), default=0.0) >= 0.05,
