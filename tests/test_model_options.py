@@ -261,3 +261,19 @@ def test_closed_loop_with_the_model_options():
     assert max(exact.values()) < 1e-7
     assert platform_only > 100 * exact["solid"] and no_friction > 100 * exact["solid"]
     assert platform_only > no_friction  # 71 kg of members outweigh the friction torques
+
+
+def test_default_options_are_not_recorded():
+    # The checkpoints of a study are keyed by the hash of its recorded configuration (tests/test_runner.py pins
+    # the canonical form): with the default model options nothing new is recorded, so older checkpoints stay valid.
+    import json
+
+    from stewart_uq.montecarlo import MonteCarloConfig, _robot_dict
+
+    text = json.dumps(MonteCarloConfig.from_study(Study()).to_dict()) + json.dumps(
+        {k: str(v) for k, v in _robot_dict(PAPER).items()}) + Study().to_toml()
+    for key in ("legs", "leg_wall", "compensate_friction", "model_legs"):
+        assert key not in text
+    mf = Study.from_dict({"robot": {"legs": "massless"}, "controller": {"compensate_friction": False}})
+    text = json.dumps(MonteCarloConfig.from_study(mf).to_dict())
+    assert '"legs": "massless"' in text and '"compensate_friction": false' in text

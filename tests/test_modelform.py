@@ -94,6 +94,9 @@ def test_matrix_files(legs_study) -> None:  # type: ignore[no-untyped-def]
         for j in range(2):
             assert int(ds["holds"][i, j]) == code[rows[i + 1][j + 1].split(" ")[0]]
     assert list(ds["n_hold"].values) == [sum(r[j + 1].startswith("yes") for r in rows[1:]) for j in range(2)]
+    # the verdict's indices with one switch: S_1 = S_T = 1 where the verdict differs between the readings
+    differ = [res.holds[i, 0] != res.holds[i, 1] and "n/a" not in res.holds[i] for i in range(len(res.claims))]
+    np.testing.assert_array_equal(ds["verdict_st"].values[:, 0], np.where(differ, 1.0, np.nan))
 
 
 def test_analysis_best_readings_and_flips(legs_study) -> None:  # type: ignore[no-untyped-def]
@@ -158,3 +161,20 @@ def test_cli_model_form(tmp_path) -> None:  # type: ignore[no-untyped-def]
     assert ds.attrs["baseline"] == "legs=massless,cs=0.2"
     assert main(["model-form", "--config", str(tmp_path / "missing.toml"), "--out", str(out)]) == 2
     assert main(["model-form", "--out", str(out), "--switches", "legs,mass"]) == 2
+
+
+def test_verdict_indices_by_hand() -> None:
+    # Two binary switches a, b (readings in product order (a0 b0), (a0 b1), (a1 b0), (a1 b1)):
+    # Y = a (holds exactly when a is its second value): S_1(a) = S_T(a) = 1, b has none.
+    # Y = a AND b (1 only at (a1, b1)): Var Y = 3/16; E[Y | a] = (0, 1/2), Var = 1/16 -> S_1 = 1/3 for both;
+    # E[Var(Y | b)] over a: Var(Y | a0) = 0, Var(Y | a1) = 1/4 -> S_T(b) = (1/8) / (3/16) = 2/3 for both.
+    from stewart_uq.modelform import verdict_indices
+
+    readings = readings_of({"legs": ("solid", "massless"), "cs": (0.2, 0.002)})
+    holds = np.array([["no", "no", "yes", "yes"], ["no", "no", "no", "yes"], ["yes"] * 4, ["n/a"] * 4])
+    idx = verdict_indices(readings, holds)
+    assert idx[0] == {"legs": (1.0, 1.0), "cs": (0.0, 0.0)}
+    assert idx[1]["legs"] == pytest.approx((1 / 3, 2 / 3)) and idx[1]["cs"] == pytest.approx((1 / 3, 2 / 3))
+    assert idx[2] is None and idx[3] is None  # no variance; not a claim
+    with pytest.raises(ValueError, match="not the product"):
+        verdict_indices([readings[0], readings[2], readings[1], readings[3]], holds)

@@ -10,7 +10,8 @@ claim table (:func:`~stewart_uq.reproduction.reproduce`, at its ``--quick`` or t
 * ``model_form.nc``: the same as NetCDF (``holds`` 1 / 0 / -1 for yes / no / not a claim, ``value``,
   ``measured``; the switches as coordinates along ``reading``);
 * ``report.md`` / ``report.html``: the matrix, the readings under which the most claims hold, which single
-  switch flips each claim, and the force claim (31 % at t = 0.47 s) under every reasonable definition, at the
+  switch flips each claim, the Sobol indices of each verdict with the switches as discrete uncertain inputs
+  (:func:`verdict_indices`), and the force claim (31 % at t = 0.47 s) under every reasonable definition, at the
   paper's circle speeds and the reproduction's, with the reproduction's sample count;
 * ``readings/<label>/``: every reading's reproduction (NetCDF results, ``claims.json``, ``study.toml``; with
   ``figures=True`` also its figures and report).
@@ -45,7 +46,8 @@ from . import paper
 from .params import LEG_MODELS, RobotParameters
 from .study import Study
 
-__all__ = ["CONTROLLER_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of"]
+__all__ = ["CONTROLLER_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
+           "verdict_indices"]
 
 #: The default switches and their values, the study's reading first: the model-form study runs their product.
 SWITCHES: dict[str, tuple[Any, ...]] = {
@@ -199,6 +201,21 @@ class ModelFormResult:
                    "switches": json.dumps({k: [r[k] for r in self.readings] for k in self.readings[0]}),
                    "force": json.dumps(self.force, default=float)},
         )
+        keys = list(self.readings[0])
+        try:
+            indices = verdict_indices(self.readings, self.holds)
+        except ValueError:  # not a full product of the switches
+            return ds
+        s1 = np.full((len(self.claims), len(keys)), np.nan)
+        st = np.full_like(s1, np.nan)
+        for i, idx in enumerate(indices):
+            if idx is not None:
+                s1[i] = [idx[k][0] for k in keys]
+                st[i] = [idx[k][1] for k in keys]
+        ds = ds.assign_coords(switch=keys)
+        ds["verdict_s1"] = (("claim", "switch"), s1, {"meaning": "first-order Sobol index of the verdict "
+                                                                  "(NaN: the same verdict under every reading)"})
+        ds["verdict_st"] = (("claim", "switch"), st, {"meaning": "total-effect Sobol index of the verdict"})
         return ds
 
 
@@ -276,6 +293,54 @@ def _force_runs(study: Study, speeds: Sequence[float], cfg: Any, executor: Any, 
 
 
 # ============================================================================================== the study
+def verdict_indices(readings: Sequence[Mapping[str, Any]], holds: np.ndarray) -> list[dict[str, tuple[float, float]] | None]:
+    """Sobol indices of each claim's verdict over the readings, the switches as discrete uncertain inputs.
+
+    The readings must be the full product of the switches' values (:func:`readings_of`); every reading is taken
+    as equally likely, so the expectations are exact averages over the product (no sampling).  With ``Y`` the
+    verdict (1: holds, 0: does not), ``S_1(k) = Var(E[Y | X_k]) / Var(Y)`` and
+    ``S_T(k) = E[Var(Y | X_~k)] / Var(Y)``.
+
+    Parameters
+    ----------
+    readings : sequence of dict
+        The readings, in the order of :func:`readings_of`.
+    holds : ndarray of shape (claims, readings)
+        ``"yes"``, ``"no"``, ``"n/a"``.
+
+    Returns
+    -------
+    list
+        Per claim, ``{switch: (S_1, S_T)}``; ``None`` when the verdict is the same under every reading (no
+        variance) or the row is not a claim.
+    """
+    keys = list(readings[0])
+    levels = [list(dict.fromkeys(r[k] for r in readings)) for k in keys]
+    shape = tuple(len(lv) for lv in levels)
+    if int(np.prod(shape)) != len(readings) or any(
+            [r[k] for k in keys] != [levels[i][idx] for i, idx in enumerate(multi)]
+            for r, multi in zip(readings, np.ndindex(*shape), strict=True)):
+        raise ValueError("verdict_indices: the readings are not the product of the switches' values in order")
+    out: list[dict[str, tuple[float, float]] | None] = []
+    for row in holds:
+        if np.any(row == "n/a"):
+            out.append(None)
+            continue
+        y = (row == "yes").astype(float).reshape(shape)
+        v = float(np.var(y))
+        if v == 0.0:
+            out.append(None)
+            continue
+        idx: dict[str, tuple[float, float]] = {}
+        for a, k in enumerate(keys):
+            others = tuple(b for b in range(len(keys)) if b != a)
+            s1 = float(np.var(y.mean(axis=others) if others else y)) / v
+            st = float(np.mean(np.var(y, axis=a))) / v
+            idx[k] = (s1, st)
+        out.append(idx)
+    return out
+
+
 def _flips(readings: list[dict[str, Any]], holds: np.ndarray, baseline: int) -> list[list[str]]:
     """Per claim, the single switches (``"key -> value"``) whose change alone, from the baseline, flips it."""
     base = readings[baseline]
@@ -485,11 +550,33 @@ def model_form_markdown(res: ModelFormResult, quick: bool = False) -> list[str]:
         md.append(f"| {_md_cell(claim)} | {res.holds[i, res.baseline]} | "
                   + (", ".join(flips) if flips else "none") + " | "
                   + ", ".join(f"{k} {a}/{b}" for k, (a, b) in pairs.items()) + " |")
+    md += _verdict_md(res)
     md += _force_md(res.force)
     md += ["", "## Files", "",
            "model_form.csv (one row per claim, one column per reading), model_form.nc (the same; `holds` 1 / 0 / -1, "
            "`value`, `measured`, the switches as coordinates), readings/ (each reading's reproduction), "
            "timings.json, study.toml (the base study)."]
+    return md
+
+
+def _verdict_md(res: ModelFormResult) -> list[str]:
+    md = ["", "## The switches as discrete uncertain inputs", "",
+          "Sobol indices of each claim's verdict (1: holds, 0: does not) with the switches as discrete uncertain "
+          "inputs, every reading equally likely: exact averages over the product of the switches, no sampling "
+          "(`stewart_uq.modelform.verdict_indices`).  They say how much of the uncertainty about a verdict each "
+          "unstated choice carries, alone (S_1) and with its interactions (S_T), if the readings were equally "
+          "plausible; the paper gives no probabilities for them, so read the indices as a summary of the matrix, "
+          "not as a probability statement.  Claims whose verdict is the same under every reading are left out.",
+          ""]
+    try:
+        indices = verdict_indices(res.readings, res.holds)
+    except ValueError:
+        return [*md, "The readings are not a full product of the switches: no indices."]
+    keys = list(res.readings[0])
+    md += ["| claim | " + " | ".join(f"{k} S_1 / S_T" for k in keys) + " |", "|---|" + "---|" * len(keys)]
+    for claim, idx in zip(res.claims, indices, strict=True):
+        if idx is not None:
+            md.append(f"| {_md_cell(claim)} | " + " | ".join(f"{idx[k][0]:.2f} / {idx[k][1]:.2f}" for k in keys) + " |")
     return md
 
 
