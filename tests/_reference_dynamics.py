@@ -173,8 +173,12 @@ class RefRobot:
                 m, In, Ia = m - mi, In - Ini, Ia - Iai
             return m, length / 2, In, Ia
 
-        m1, c1, I1n, I1a = member(float(prm.r_leg_d), s * l0)
-        m2, c2, I2n, I2a = member(float(prm.r_leg_u), (1 - s) * l0)
+        # members = "nominal": given member lengths instead of the own home leg length's
+        given = getattr(prm, "len_lower", None) is not None
+        L1 = float(prm.len_lower) if given else s * l0
+        L2 = float(prm.len_upper) if given else (1 - s) * l0
+        m1, c1, I1n, I1a = member(float(prm.r_leg_d), L1)
+        m2, c2, I2n, I2a = member(float(prm.r_leg_u), L2)
         return cls(b, pp, z0, mp, Ip, m1, c1, I1n, I1a, m2, c2, I2n, I2a,
                    float(prm.cu), float(prm.cp), float(prm.cs), float(prm.g))
 

@@ -272,8 +272,64 @@ def test_default_options_are_not_recorded():
 
     text = json.dumps(MonteCarloConfig.from_study(Study()).to_dict()) + json.dumps(
         {k: str(v) for k, v in _robot_dict(PAPER).items()}) + Study().to_toml()
-    for key in ("legs", "leg_wall", "compensate_friction", "model_legs"):
+    for key in ("legs", "leg_wall", "compensate_friction", "model_legs", "members", "len_lower", "len_upper"):
         assert key not in text
     mf = Study.from_dict({"robot": {"legs": "massless"}, "controller": {"compensate_friction": False}})
     text = json.dumps(MonteCarloConfig.from_study(mf).to_dict())
     assert '"legs": "massless"' in text and '"compensate_friction": false' in text
+
+
+# ================================================================================== member lengths
+def test_nominal_members_keep_the_nominal_lengths():
+    # members = "own" (default): a sample with another geometry has members s l0 and (1 - s) l0 of its own home
+    # leg length; members = "nominal": every sample of the uncertainty model keeps the nominal robot's members
+    # (0.266234 m each for Table 1, docs/validation.md "Geometry"), so an uncertain s changes nothing.
+    from stewart_uq.uncertainty import UncertaintyModel
+
+    base = PAPER.replace(members="nominal")
+    um = UncertaintyModel.paper(base)
+    plants = um.to_parameters(np.array([um.means * (1 + d) for d in (0.0, 0.01, -0.02)]))
+    ip = inertial_properties(plants)
+    np.testing.assert_array_equal(ip.len_lower, np.full(3, inertial_properties(PAPER).len_lower))
+    assert ip.len_lower[0] == pytest.approx(0.266234, abs=1e-6)
+    own = inertial_properties(UncertaintyModel.paper(PAPER).to_parameters(np.array([um.means * 1.01])))
+    assert abs(float(own.len_lower[0]) - float(ip.len_lower[1])) > 1e-4  # the default follows the geometry
+    # the nominal robot itself is unchanged (its own members are the nominal ones), to the bit
+    assert np.array_equal(dynamics.mass_matrix(base, [0.0, 0.0, 0.5], np.eye(3)),
+                          dynamics.mass_matrix(PAPER, [0.0, 0.0, 0.5], np.eye(3)))
+    with pytest.raises(ParameterError, match=r"len_lower = 0.2 is only used with members = 'nominal'"):
+        PAPER.replace(len_lower=0.2, len_upper=0.3)
+    with pytest.raises(ParameterError, match="give both member lengths"):
+        base.replace(len_lower=0.2)
+    with pytest.raises(ParameterError, match=r"members = 'exact' is not one of 'own', 'nominal'"):
+        PAPER.replace(members="exact")
+    assert Study.from_dict({"robot": {"members": "nominal"}}).robot.members == "nominal"
+
+
+def test_given_member_lengths_against_kane_reference():
+    # A perturbed geometry with the members of another design (0.30 m lower, 0.22 m upper): the Kane rebuild
+    # takes the same lengths; as above, 1e-14 relative measured.
+    prm = HOLLOW_PERTURBED.replace(members="nominal", len_lower=0.30, len_upper=0.22)
+    rob = RefRobot.from_params(prm)
+    assert (rob.c1, rob.c2) == (0.15, 0.11)
+    p, R, v, w, a, dw = random_states(np.random.default_rng(45), 6, z0=float(prm.z0))
+    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+    f_ref = np.array([kane_inverse_dynamics(rob, p[k], R[k], v[k], w[k], a[k], dw[k]) for k in range(6)])
+    assert rel_err(f, f_ref) < 1e-11
+
+
+def test_monte_carlo_with_the_model_options():
+    # The options reach the studies' plants (through the packed robots of the workers): the same design with
+    # nominal members, or massless legs and a controller without friction, gives other RMSEs, all finite.
+    from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
+
+    def rmse(data):
+        st = Study.from_dict(data)
+        cfg = MonteCarloConfig.from_study(st, speeds=(1.0,), n_samples=4, n_paths=0, chunk_size=4)
+        return monte_carlo(cfg, executor="serial").dataset["rmse"].values[0]
+
+    own = rmse({})
+    nominal = rmse({"robot": {"members": "nominal"}})
+    light = rmse({"robot": {"legs": "massless"}, "controller": {"compensate_friction": False}})
+    assert np.all(np.isfinite(own)) and np.all(np.isfinite(nominal)) and np.all(np.isfinite(light))
+    assert not np.array_equal(own, nominal) and not np.array_equal(own, light)

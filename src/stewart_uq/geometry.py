@@ -190,7 +190,9 @@ def inertial_properties(params: RobotParameters) -> InertialProperties:
     home leg length.  ``params.legs`` chooses the members: ``"solid"`` (the
     above), ``"hollow"`` (tubes of outer radii ``r_leg_d``, ``r_leg_u`` and wall
     ``leg_wall``: ``m = rho_l pi (r^2 - ri^2) L``, ``I = m (3 (r^2 + ri^2) + L^2) / 12``,
-    ``ri = r - leg_wall``) or ``"massless"`` (masses and inertias zero).
+    ``ri = r - leg_wall``) or ``"massless"`` (masses and inertias zero).  With
+    ``params.members = "nominal"`` and given ``len_lower``, ``len_upper`` the members
+    have those lengths instead of ``s l0`` and ``(1 - s) l0``.
     """
     m_cyl = params.platform_cylinder_mass()
     mp = m_cyl if params.mp is None else np.asarray(params.mp, dtype=float) * np.ones_like(m_cyl)
@@ -199,8 +201,12 @@ def inertial_properties(params: RobotParameters) -> InertialProperties:
     izz = mp * rp2 / 2.0
     platform_inertia = np.stack(np.broadcast_arrays(ixx, ixx, izz), axis=-1)
     l0 = home_leg_length(params)
-    len_lower = params.s * l0
-    len_upper = (1.0 - params.s) * l0
+    if params.len_lower is not None:  # members = "nominal": the lengths of the nominal design
+        len_lower = params.len_lower * np.ones_like(l0)
+        len_upper = params.len_upper * np.ones_like(l0)
+    else:
+        len_lower = params.s * l0
+        len_upper = (1.0 - params.s) * l0
     m_lower, i_lower, m_upper, i_upper = _members(params, len_lower, len_upper)
     return InertialProperties(
         mp=mp,

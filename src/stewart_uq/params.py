@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import paper as _paper
 
-__all__ = ["FIELD_RANGES", "JOINT_ERRORS", "LEG_MODELS", "MODEL_OPTIONS", "OFFSET_FIELDS", "Gains", "ParameterError",
+__all__ = ["FIELD_RANGES", "JOINT_ERRORS", "LEG_MODELS", "MEMBER_MODELS", "MODEL_OPTIONS", "OFFSET_FIELDS", "Gains", "ParameterError",
            "RobotParameters"]
 
 
@@ -51,6 +51,8 @@ FIELD_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
     "g": (0.0, math.inf, False, True, "m/s^2"),
     "mp": (0.0, math.inf, True, True, "kg"),
     "leg_wall": (0.0, math.inf, True, True, "m"),
+    "len_lower": (0.0, math.inf, True, True, "m"),
+    "len_upper": (0.0, math.inf, True, True, "m"),
 }
 
 #: The leg-member models (``RobotParameters.legs``): solid cylinders (the default), hollow tubes of wall
@@ -59,8 +61,13 @@ LEG_MODELS: tuple[str, ...] = ("solid", "hollow", "massless")
 
 #: The model-form options: fields that name a modelling choice (a string shared by a whole batch; never
 #: batched, never uncertain) -> their allowed values, the default first.
-MODEL_OPTIONS: dict[str, tuple[str, ...]] = {"legs": LEG_MODELS}
-_OPTION_DEFAULTS: dict[str, Any] = {"legs": "solid", "leg_wall": None}
+#: Member lengths (``RobotParameters.members``): cut from each robot's own home leg length (the default), or
+#: kept at the nominal robot's (``len_lower``, ``len_upper``, stamped on every sample by the uncertainty model).
+MEMBER_MODELS: tuple[str, ...] = ("own", "nominal")
+
+MODEL_OPTIONS: dict[str, tuple[str, ...]] = {"legs": LEG_MODELS, "members": MEMBER_MODELS}
+_OPTION_DEFAULTS: dict[str, Any] = {"legs": "solid", "leg_wall": None, "members": "own", "len_lower": None,
+                                    "len_upper": None}
 
 
 #: The per-joint error fields: name -> (shape for one robot, unit).  ``None`` means zeros.
@@ -193,6 +200,13 @@ class RobotParameters:
     leg_wall : float, array or None
         Wall thickness of the hollow members [m], in (0, min(r_leg_u, r_leg_d)]; required with
         ``legs = "hollow"`` and refused with the other leg models.
+    members : {"own", "nominal"}
+        Member lengths: ``s l0`` and ``(1 - s) l0`` from the robot's own home leg length ``l0`` (the default), or
+        ``len_lower``, ``len_upper`` (a robot of a batch keeps the members of the nominal design; the
+        uncertainty model sets them to its nominal robot's, docs/conventions.md).  One value per batch.
+    len_lower, len_upper : float, array or None
+        Lengths of the lower and upper members [m] with ``members = "nominal"``; ``None``: the robot's own
+        ``s l0``, ``(1 - s) l0``.  Refused with ``members = "own"``.
 
     Notes
     -----
@@ -219,6 +233,9 @@ class RobotParameters:
     mp: Any = None
     legs: Any = "solid"
     leg_wall: Any = None
+    members: Any = "own"
+    len_lower: Any = None
+    len_upper: Any = None
     base_offsets: Any = None
     platform_offsets: Any = None
     dq: Any = None
@@ -240,7 +257,7 @@ class RobotParameters:
             if f.name in MODEL_OPTIONS:
                 _check_option(f.name, value)
                 continue
-            if f.name in ("mp", "leg_wall") and value is None:
+            if f.name in ("mp", "leg_wall", "len_lower", "len_upper") and value is None:
                 continue
             checked = _check_field(f.name, value)
             object.__setattr__(self, f.name, checked)
@@ -253,6 +270,13 @@ class RobotParameters:
             )
         object.__setattr__(self, "_n", next(iter(sizes.values())) if sizes else None)
         self._check_legs()
+        if self.members == "own":
+            for name in ("len_lower", "len_upper"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(f"RobotParameters.{name} = {_show_value(getattr(self, name))} is only used "
+                                         "with members = 'nominal'; leave it out")
+        elif (self.len_lower is None) != (self.len_upper is None):
+            raise ParameterError("RobotParameters.len_lower, len_upper: give both member lengths [m] or neither")
 
     def _check_legs(self) -> None:
         if self.legs != "hollow":
@@ -403,8 +427,10 @@ class RobotParameters:
                                          f"({', '.join(sorted(set(map(repr, vals))))}); a batch shares one {name}")
                 out[name] = vals[0]
                 continue
-            if name == "leg_wall" and any(v is None for v in vals):
-                out[name] = None  # legs is not 'hollow' (checked with legs above)
+            if name in ("leg_wall", "len_lower", "len_upper") and any(v is None for v in vals):
+                if not all(v is None for v in vals):
+                    raise ParameterError(f"RobotParameters.stack: {name} is given for some robots only")
+                out[name] = None
                 continue
             if name in OFFSET_FIELDS:
                 shape = OFFSET_FIELDS[name][0]
@@ -450,7 +476,7 @@ class RobotParameters:
             return f"{v!r}"
 
         parts = [f"{name}={show(getattr(self, name))}" for name in self.field_names()
-                 if name != "mp" and not (name == "leg_wall" and self.leg_wall is None)]
+                 if name != "mp" and not (name in ("leg_wall", "len_lower", "len_upper") and getattr(self, name) is None)]
         if self.mp is None:
             mass = self.platform_cylinder_mass()
             parts.append(f"mp={show(mass)} (the platform cylinder)")

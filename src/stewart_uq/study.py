@@ -1529,15 +1529,20 @@ def _robot_rows() -> list[tuple[str, str, str, str]]:
         "z0": "home height of the platform frame", "g": "gravitational acceleration (along -z)",
         "mp": "platform mass (default: the platform cylinder, rho_p pi rp^2 hp)",
         "leg_wall": "wall thickness of the hollow leg members (legs = 'hollow' only), at most the member radius",
+        "len_lower": "length of the lower member (members = 'nominal' only; default: the nominal robot's s l0)",
+        "len_upper": "length of the upper member (members = 'nominal' only; default: the nominal robot's (1 - s) l0)",
     }  # fmt: skip
     rows = []
     for name in RobotParameters.scalar_field_names():
         default = paper.ROBOT.get(name)
-        text = "(none)" if name == "leg_wall" else "cylinder" if default is None else _toml_value(default)
+        text = "(none)" if name in ("leg_wall", "len_lower", "len_upper") else "cylinder" if default is None else _toml_value(default)
         rows.append((name, text, FIELD_RANGES[name][4], docs[name]))
     rows.append(("legs", '"solid"', "", "leg members: 'solid' cylinders, 'hollow' tubes (outer radii r_leg_d, "
                  "r_leg_u, wall leg_wall) or 'massless' (the platform alone carries inertia); one value for "
                  "every sample, never uncertain"))
+    rows.append(("members", '"own"', "", "member lengths: 'own' (s l0 and (1 - s) l0 of each robot's own home leg "
+                 "length, so a sample with another geometry has other members) or 'nominal' (every sample keeps "
+                 "the members of [robot]); one value for every sample"))
     rows += [("phi_p_deg", "110.0", "deg", "phi_p in degrees"), ("phi_b_deg", "32.0", "deg", "phi_b in degrees")]
     return rows
 

@@ -833,6 +833,12 @@ class UncertaintyModel:
             for j, name in joint:
                 fname, idx = JOINT_ERRORS[name]
                 changes[fname][(slice(None), *idx)] = arr[:, j]
+        if self.base.members == "nominal" and self.base.len_lower is None:
+            # the samples keep the members of the nominal design (docs/conventions.md, "Model options")
+            from .geometry import inertial_properties
+
+            ip = inertial_properties(self.base)
+            changes.update(len_lower=float(ip.len_lower), len_upper=float(ip.len_upper))
         params = self.base.replace(**changes)
         if on_invalid == "flag":
             valid.setflags(write=False)
