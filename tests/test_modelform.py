@@ -66,6 +66,10 @@ def test_readings_are_the_product_of_the_switches() -> None:
         readings_of({"legz": ("solid",)})
     with pytest.raises(ValueError, match=r"switch 'legs' has the value 'tube', not one of 'solid', 'hollow'"):
         readings_of({"legs": ("solid", "tube")})
+    assert readings_of({"members": ("own", "nominal")})[1] == {"members": "nominal"}
+    assert apply_reading(Study(), {"members": "nominal"}).robot.members == "nominal"
+    with pytest.raises(ValueError, match=r"switch 'members' has the value 'cut', not one of 'own', 'nominal'"):
+        readings_of({"members": ("cut",)})
     with pytest.raises(ValueError, match=r"switch 'cs' = \[\] must be a non-empty list"):
         readings_of({"cs": []})
 

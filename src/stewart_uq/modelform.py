@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from . import paper
-from .params import LEG_MODELS, RobotParameters
+from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters
 from .study import Study
 
 __all__ = ["CONTROLLER_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
@@ -65,7 +65,7 @@ FORCE_BAND: tuple[float, float] = (0.8 * paper.FORCE_CLAIM_PCT, 1.2 * paper.FORC
 
 def _check_switches(switches: Mapping[str, Sequence[Any]]) -> None:
     """Every switch is a ``[robot]`` field or a controller option, with at least one value."""
-    robot_keys = (*RobotParameters.scalar_field_names(), "legs")
+    robot_keys = (*RobotParameters.scalar_field_names(), *MODEL_OPTIONS)
     allowed = (*robot_keys, *CONTROLLER_SWITCHES)
     for key, values in switches.items():
         if key not in allowed:
@@ -73,11 +73,12 @@ def _check_switches(switches: Mapping[str, Sequence[Any]]) -> None:
                              f"allowed: {', '.join(allowed)}")
         if isinstance(values, (str, bytes)) or len(values) == 0:
             raise ValueError(f"model_form: switch {key!r} = {values!r} must be a non-empty list of values")
-        if key in ("legs", "model_legs"):
-            bad = [v for v in values if v not in LEG_MODELS]
+        if key in MODEL_OPTIONS or key == "model_legs":
+            choices = LEG_MODELS if key == "model_legs" else MODEL_OPTIONS[key]
+            bad = [v for v in values if v not in choices]
             if bad:
                 raise ValueError(f"model_form: switch {key!r} has the value {bad[0]!r}, not one of "
-                                 f"{', '.join(map(repr, LEG_MODELS))}")
+                                 f"{', '.join(map(repr, choices))}")
         if key == "compensate_friction" and any(not isinstance(v, bool) for v in values):
             raise ValueError(f"model_form: switch 'compensate_friction' = {list(values)!r} must hold true / false")
 
@@ -119,7 +120,7 @@ def apply_reading(study: Study, reading: Mapping[str, Any]) -> Study:
     if robot_changes:
         if robot_changes.get("legs", robot.legs) != "hollow" and robot.leg_wall is not None:
             robot_changes.setdefault("leg_wall", None)
-        robot = robot.replace(**{k: (float(v) if k not in ("legs",) and v is not None else v)
+        robot = robot.replace(**{k: (float(v) if k not in MODEL_OPTIONS and v is not None else v)
                                  for k, v in robot_changes.items()})
     controller = study.controller.replace(**ctrl_changes) if ctrl_changes else study.controller
     return study.replace(robot=robot, controller=controller)
