@@ -146,6 +146,8 @@ class ModelFormResult:
         ``"yes"``, ``"no"`` or ``"n/a"``.
     values : ndarray of shape (claims, readings)
         The deciding number of each cell, as text.
+    measured : ndarray of shape (claims, readings)
+        The measured evidence of each cell (the reproduction's "measured" column).
     baseline : int
         The column of the study's own reading (the switches at the study's values), or 0.
     best : list of int
