@@ -33,12 +33,16 @@ def _fmt_idx(d: dict[str, tuple[float, float]]) -> str:
     return ", ".join(f"{k} {v:.3f} +- {c:.3f}" for k, (v, c) in d.items())
 
 
-def _largest(d: dict[str, float]) -> str:
-    """``"cs 0.31"``: the largest entry of ``d`` (``"n/a"`` when empty)."""
+def _largest(d: dict[str, float], conf: dict[str, float] | None = None) -> str:
+    """``"cs 0.31 +- 0.04"``: the largest entry of ``d`` with its 95 % half-width (``"n/a"`` when empty)."""
     if not d:
         return "n/a"
     k = max(d, key=d.__getitem__)
-    return f"{k} {d[k]:.2f}"
+    return f"{k} {d[k]:.2f}" + (_pm(conf[k]) if conf is not None and k in conf else "")
+
+
+def _pm(c: float) -> str:
+    return f" +- {c:.2f}" if np.isfinite(c) else ""
 
 
 def _increasing(y: np.ndarray) -> bool:
@@ -106,24 +110,27 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
     sc, sr = results["sens_circle"], results["sens_rotation"]
     tc = dict(zip(sc.indices.names, sc.indices.total, strict=True))
     tr = dict(zip(sr.indices.names, sr.indices.total, strict=True))
+    cc = dict(zip(sc.indices.names, sc.indices.total_conf, strict=True))
+    cr = dict(zip(sr.indices.names, sr.indices.total_conf, strict=True))
     top_c = max(tc, key=tc.__getitem__)
     add("5.2 (Fig. 8)", "Circle: the position accuracy is most sensitive to the platform mass mp.",
         f"largest S_T: {top_c} ({tc[top_c]:.3f}); mp {tc.get('mp', float('nan')):.3f}", top_c == "mp",
         "With Table 1 the twelve steel leg members (5.93 kg each) outweigh the platform (4.88 kg) by about "
         "15 to 1, so 2 % of the platform mass is a small part of the moving inertia, while a geometry error "
         "makes the nominal model map the large leg inertia forces through a slightly wrong Jacobian.",
-        f"{top_c} {tc[top_c]:.2f}" + (f", mp {tc.get('mp', float('nan')):.2f}" if top_c != "mp" else ""))
+        f"{top_c} {tc[top_c]:.2f}{_pm(cc[top_c])}"
+        + (f", mp {tc.get('mp', float('nan')):.2f}{_pm(cc.get('mp', float('nan')))}" if top_c != "mp" else ""))
     struct_c = {k: tc[k] for k in STRUCTURAL if k in tc}
     add("5.2 (Fig. 8)", "Circle: the structural parameters exhibit a significant sensitivity.",
         _fmt_idx(_idx(sc, STRUCTURAL)), max(struct_c.values(), default=0.0) >= 0.05,
-        "Criterion: some structural S_T >= 0.05.", _largest(struct_c))
+        "Criterion: some structural S_T >= 0.05.", _largest(struct_c, cc))
     fr_c = {k: tc[k] for k in FRICTION if k in tc}
     add("5.2 (Fig. 8)", "Circle: the friction of the joints has a negligible sensitivity.",
         _fmt_idx(_idx(sc, FRICTION)), max(fr_c.values(), default=0.0) < 0.05,
         "Criterion: every friction S_T < 0.05. cu and cp are negligible; cs is not: the project's conventions make cs a "
         "rotational damping of 0.2 N m s/rad per spherical joint acting on the relative angular velocity of "
         "platform and leg, a torque comparable to the platform's inertial torque, whereas Table 1 prints N s/m.",
-        _largest(fr_c))
+        _largest(fr_c, cc))
     top3 = sorted(tr, key=tr.__getitem__, reverse=True)[:3]
     add("5.2 (Fig. 9)", "Rotation: the accuracy is highly sensitive to rb, phi_p and phi_b.",
         f"three largest S_T: {', '.join(f'{k} ({tr[k]:.3f})' for k in top3)}",
@@ -138,11 +145,11 @@ def claims_table(results: dict[str, Any]) -> list[dict[str, Any]]:
         _fmt_idx(_idx(sr, FRICTION)), max(fr_r.values(), default=0.0) < 0.05,
         "Criterion: every friction S_T < 0.05. In the rotation the platform turns at up to 4 rad/s against "
         "the spherical joints: with cs = 0.2 N m s/rad (the conventions' reading of Table 1, docs/conventions.md) that torque and its "
-        "10 % uncertainty dominate the joint-space RMSE.", _largest(fr_r))
+        "10 % uncertainty dominate the joint-space RMSE.", _largest(fr_r, cr))
     add("5.2 (Fig. 9)", "Rotation: the platform mass has a small sensitivity.",
         f"mp {tr.get('mp', float('nan')):.3f}", tr.get("mp", 1.0) < 0.05,
         "Criterion: S_T(mp) < 0.05. mp also scales the platform inertia (docs/conventions.md), which the rotation drives.",
-        f"mp {tr.get('mp', float('nan')):.3f}")
+        f"mp {tr.get('mp', float('nan')):.3f}{_pm(cr.get('mp', float('nan')))}")
     for name in ("circle", "rotation"):
         ws = results.get(f"sens_ws_{name}")
         if ws is not None:
