@@ -642,8 +642,8 @@ class UncertaintyModel:
             ``{"parameters": {name: {...}}, "base": {field: value}}``; ``base.mp`` is left out when it is
             ``None`` (the platform cylinder).  Values are SI, angles in rad.
         """
-        base = {k: (np.asarray(v).tolist() if k in OFFSET_FIELDS else float(v))
-                for k, v in self.base.as_dict().items() if v is not None}
+        base = {k: (np.asarray(v).tolist() if k in OFFSET_FIELDS else v if isinstance(v, str) else float(v))
+                for k, v in self.base.recorded_dict().items() if v is not None}
         return {"parameters": {p.name: p.to_dict() for p in self.parameters}, "base": base}
 
     # ------------------------------------------------------------------ properties
@@ -806,6 +806,12 @@ class UncertaintyModel:
             for j, name in joint:
                 fname, idx = JOINT_ERRORS[name]
                 changes[fname][(slice(None), *idx)] = arr[:, j]
+        if self.base.members == "nominal" and self.base.len_lower is None:
+            # the samples keep the members of the nominal design (docs/conventions.md, "Model options")
+            from .geometry import inertial_properties
+
+            ip = inertial_properties(self.base)
+            changes.update(len_lower=float(ip.len_lower), len_upper=float(ip.len_upper))
         params = self.base.replace(**changes)
         if on_invalid == "flag":
             valid.setflags(write=False)
