@@ -333,6 +333,9 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path) -> None:  # type: ignore[no-u
     import sys
     import time
 
+    from stewart_uq.warmup import warm_up
+
+    warm_up()  # the subprocesses load the compiled kernels: the interrupt lands in the study, not in numba
     cfg = tmp_path / "s.toml"
     cfg.write_text("[trajectory]\nsettle = 0.02\n")
     for delay in (0.3, 3.0):
