@@ -15,21 +15,17 @@ __all__ = ["Status"]
 class Status(IntEnum):
     """Why a sample has (or has no) result.
 
-    Members
-    -------
-    OK (0)
-        Finished.
-    NOT_CONVERGED (1), alias KINEMATICS_FAILURE
-        The forward kinematics (Newton) did not converge: no pose has the measured leg lengths.
-    SINGULAR (2)
-        A singular Jacobian or mass matrix on the way.
-    DIVERGED (3)
-        The joint error exceeded the divergence threshold, or the state became non-finite.
-    INVALID (4), alias INVALID_PARAMETERS
-        The sample is not a valid robot (a parameter outside its range) or the input is not finite.
-    UNRESOLVED (5)
-        The time step does not resolve the motion or the loop (:mod:`stewart_uq.resolution`): the numbers are
-        not trusted.
+    The codes (members, with their values):
+
+    - ``OK`` (0): finished.
+    - ``NOT_CONVERGED`` (1), alias ``KINEMATICS_FAILURE``: the forward kinematics (Newton) did not converge, no
+      pose has the measured leg lengths.
+    - ``SINGULAR`` (2): a singular Jacobian or mass matrix on the way.
+    - ``DIVERGED`` (3): the joint error exceeded the divergence threshold, or the state became non-finite.
+    - ``INVALID`` (4), alias ``INVALID_PARAMETERS``: the sample is not a valid robot (a parameter outside its
+      range) or the input is not finite.
+    - ``UNRESOLVED`` (5): the time step does not resolve the motion or the loop (:mod:`stewart_uq.resolution`),
+      the numbers are not trusted.
     """
 
     OK = 0
