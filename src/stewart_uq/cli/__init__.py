@@ -24,8 +24,29 @@ def _on_sigint(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+_default_unraisable = sys.unraisablehook
+
+
+def _on_unraisable(hook: Any) -> None:
+    # the interrupt landed in a callback that cannot raise (a weakref or __del__ callback prints "Exception
+    # ignored" and carries on): deliver it again, so that it stops the command as any Ctrl-C does
+    if _INTERRUPTED and isinstance(hook.exc_value, KeyboardInterrupt):
+        import os
+        import threading
+        import time
+
+        def again() -> None:  # from another thread: the handler then runs outside the callback
+            time.sleep(0.01)
+            os.kill(os.getpid(), signal.SIGINT)
+
+        threading.Thread(target=again, daemon=True).start()
+        return
+    _default_unraisable(hook)
+
+
 if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not when embedded with a handler of its own
     signal.signal(signal.SIGINT, _on_sigint)
+    sys.unraisablehook = _on_unraisable
 
 __all__ = ["build_parser", "console_main", "main"]
 
