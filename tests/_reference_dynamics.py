@@ -75,6 +75,19 @@ def expso3(phi):
     return eye + a[..., None, None] * K + b[..., None, None] * (K @ K)
 
 
+
+def random_states(rng, n, z0=0.5, dp=0.04, dphi=0.15):
+    """Random states: pose within dp / dphi of home; v ~ 0.3 m/s, w ~ 1 rad/s, a ~ 3 m/s^2, dw ~ 10 rad/s^2."""
+    p = np.array([0.0, 0.0, z0]) + rng.uniform(-dp, dp, (n, 3))
+    R = expso3(rng.uniform(-dphi, dphi, (n, 3)) / math.sqrt(3))
+    return (p, R, 0.3 * rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
+            3.0 * rng.normal(size=(n, 3)), 10.0 * rng.normal(size=(n, 3)))
+
+
+def rel_err(x, ref):
+    """Largest absolute difference relative to the largest absolute reference value."""
+    return float(np.max(np.abs(np.asarray(x) - ref)) / np.max(np.abs(ref)))
+
 def rot_x(t):
     c, s = np.cos(t), np.sin(t)
     o, z = np.ones_like(t), np.zeros_like(t)

@@ -35,7 +35,9 @@ from _reference_dynamics import (
     pinocchio_generalized_force,
     potential_gradient,
     quadratic_path,
+    random_states,
     reference_jacobian,
+    rel_err,
     rot_z,
 )
 from stewart_uq import RobotParameters, dynamics, kinematics
@@ -49,18 +51,6 @@ PERTURBED = PAPER.replace(rp=0.25, phi_p=math.radians(100), rb=0.31, phi_b=math.
 P0 = np.array([0.0, 0.0, 0.5])
 Z3 = np.zeros(3)
 E3 = np.eye(3)
-
-
-def random_states(rng, n, z0=0.5, dp=0.04, dphi=0.15):
-    """Random states: pose within dp / dphi of home; v ~ 0.3 m/s, w ~ 1 rad/s, a ~ 3 m/s^2, dw ~ 10 rad/s^2."""
-    p = np.array([0.0, 0.0, z0]) + rng.uniform(-dp, dp, (n, 3))
-    R = expso3(rng.uniform(-dphi, dphi, (n, 3)) / math.sqrt(3))
-    return (p, R, 0.3 * rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
-            3.0 * rng.normal(size=(n, 3)), 10.0 * rng.normal(size=(n, 3)))
-
-
-def rel_err(x, ref):
-    return float(np.max(np.abs(np.asarray(x) - ref)) / np.max(np.abs(ref)))
 
 
 # ================================================================================== internal consistency

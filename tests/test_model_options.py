@@ -27,11 +27,12 @@ from _reference_dynamics import (
     body_masses,
     build_pinocchio_model,
     energy,
-    expso3,
     fd8,
     kane_inverse_dynamics,
     partial_velocities,
     pinocchio_generalized_force,
+    random_states,
+    rel_err,
 )
 from stewart_uq import RobotParameters, dynamics, kinematics
 from stewart_uq.geometry import inertial_properties
@@ -48,18 +49,6 @@ HOLLOW_PERTURBED = PAPER.replace(rp=0.25, phi_p=math.radians(100), rb=0.31, phi_
 MASSLESS_FRICTION = MASSLESS.replace(cu=0.5, cp=2.0, cs=0.8)
 ROBOTS = [HOLLOW, MASSLESS, HOLLOW_PERTURBED, MASSLESS_FRICTION]
 IDS = ["hollow", "massless", "hollow-perturbed", "massless-strong-friction"]
-
-
-def random_states(rng, n, z0=0.5, dp=0.04, dphi=0.15):
-    """Random states near home: v ~ 0.3 m/s, w ~ 1 rad/s, a ~ 3 m/s^2, dw ~ 10 rad/s^2."""
-    p = np.array([0.0, 0.0, z0]) + rng.uniform(-dp, dp, (n, 3))
-    R = expso3(rng.uniform(-dphi, dphi, (n, 3)) / math.sqrt(3))
-    return (p, R, 0.3 * rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
-            3.0 * rng.normal(size=(n, 3)), 10.0 * rng.normal(size=(n, 3)))
-
-
-def rel_err(x, ref):
-    return float(np.max(np.abs(np.asarray(x) - ref)) / np.max(np.abs(ref)))
 
 
 # ================================================================================== members

@@ -171,11 +171,11 @@ def test_csv_from_a_circle_matches_the_circle_in_a_monte_carlo_study(tmp_path) -
     circle = su.Circle(vmax=0.6)
     times = np.append(np.arange(0.0, circle.duration, 1e-3), circle.duration)
     to_csv(tmp_path / "circle.csv", circle, times)
-    base = Study(montecarlo=MonteCarloSpec(samples=8, speeds=(0.6,), paths=0))
+    base = Study(montecarlo=MonteCarloSpec(samples=32, speeds=(0.6,), paths=0))
     rm = {}
     for name, traj, speeds in (("circle", TrajectorySpec(), (0.6,)),
                                ("csv", TrajectorySpec(kind="csv", file=str(tmp_path / "circle.csv")), (1.0,))):
-        cfg = MonteCarloConfig.from_study(base.replace(trajectory=traj), speeds=speeds, chunk_size=8)
+        cfg = MonteCarloConfig.from_study(base.replace(trajectory=traj), speeds=speeds, chunk_size=32)
         rm[name] = monte_carlo(cfg).dataset["rmse"].values[0]
     np.testing.assert_allclose(rm["csv"], rm["circle"], rtol=5e-3)
 
