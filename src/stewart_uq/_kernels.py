@@ -60,6 +60,7 @@ from numba.core import cgutils
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
+from . import _compile_cache
 from ._lanes import LANES, all_, any_, lane, ld, like, mand, mnot, mor, select, st, swap_slots
 from ._threads import get_threads, run_parallel
 from .geometry import (
@@ -104,6 +105,7 @@ SINGULAR_TOL = 1e-10
 #: division and lets the code vectorise.  Degenerate inputs then show up as
 #: non-finite values and failure codes, never as an exception from a kernel.
 JIT = {"cache": True, "error_model": "numpy"}
+_compile_cache.install()  # where the cache lives and when it is valid (before the first compiled function)
 
 
 class Driver:
@@ -1082,7 +1084,8 @@ def _fk_batch(pk, q, pos, R, tol, max_iter, status, iters, resid, counter):  # t
                 _copy(qf, 6 * i, wk, D_Q, 6)
                 _copy(posf, 3 * i, wk, D_P, 3)
                 _copy(Rf, 9 * i, wk, D_R, 9)
-                st_, it, res = fk_newton(pkf, i * pks, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, True)
+                # alive: a bool, not the literal True (a literal would compile _fk_newton once more)
+                st_, it, res = fk_newton(pkf, i * pks, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, np.bool_(True))
                 _copy(wk, D_P, posf, 3 * i, 3)
                 _copy(wk, D_R, Rf, 9 * i, 9)
                 status[i] = int(st_)

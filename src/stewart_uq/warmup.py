@@ -15,6 +15,10 @@ signatures are the production ones; ``tests/test_warmup.py`` checks that after
 :func:`warm_up` on an empty cache a batched simulation compiles nothing.
 
     python -m stewart_uq.warmup [GROUP ...]  # GROUP: fk, dynamics, loop, single (default: as warm_up)
+    python -m stewart_uq.warmup --precompile DEST  # warm_up(single=True), then a copy of the cache into DEST
+
+``setup.py`` runs the second form when the package is built (``pip install .``), so that an installed
+package brings its kernels compiled (:mod:`stewart_uq._compile_cache`).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from . import _closedloop as CL
+from . import _compile_cache
 from . import _kernels as K
 from ._lanes import LANES
 from .geometry import PACK_SIZE
@@ -114,7 +119,9 @@ def compile_group(name: str) -> None:
         simulate(Circle(vmax=1.0), _plants(LANES), controller_model=nominal, t_end=2 * DEFAULT_DT,
                  workspace_check=False)
     elif name == "single":
-        # the one-sample path (fewer than _closedloop.LANES_MIN plants): its own 1-D kernels
+        # the reference kinematics first (the batched path loads them from the cache when this runs in a
+        # helper), then the one-sample path (fewer than _closedloop.LANES_MIN plants): its own 1-D kernels
+        _prepare(Circle(vmax=1.0), nominal, DEFAULT_DT, 4, 2, True)
         simulate(Circle(vmax=1.0), nominal, t_end=2 * DEFAULT_DT, workspace_check=False)
     else:
         raise ValueError(f"warm-up group = {name!r} is not one of 'fk', 'dynamics', 'loop', 'single'")
@@ -126,12 +133,13 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
     Parameters
     ----------
     helper : bool, optional
-        Compile the forward kinematics in a helper process at the same time.
-        Default: when the cache is cold and the machine has more than one CPU.
+        Compile part of the kernels in a helper process at the same time: the
+        forward kinematics, or with ``single`` the reference kinematics and the
+        one-sample path.  Default: when the cache is cold and the machine has
+        more than one CPU.
     single : bool
         Also the one-sample path (a simulation of fewer than 6 plants, e.g.
-        ``stewart-uq simulate``): ~25 s more work on a cold cache, in a second
-        helper process when ``helper``.
+        ``stewart-uq simulate``): ~16 s more work on a cold cache.
     progress : bool
         On a cold cache, say on stderr that the kernels are being compiled (and how long it took).
 
@@ -146,19 +154,22 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
               f"{40 if single else 30} s on two cores) ...", file=sys.stderr, flush=True)
     if helper is None:
         helper = cold and (os.cpu_count() or 1) > 1
-    procs = [_spawn(g) for g in (["fk", "single"] if single else ["fk"])] if helper else []
-    if not procs:
+    # two processes for two cores: the helper compiles the forward kinematics (a study) or the reference
+    # kinematics and the one-sample path (single); this process the rest, loading the helper's kernels
+    proc = _spawn("single" if single else "fk") if helper else None
+    if proc is None or single:
         compile_group("fk")
     compile_group("dynamics")
-    helper_ok = bool(procs) and _wait(procs[0])
+    if not single:
+        helper_ok = proc is not None and _wait(proc)
     compile_group("loop")  # loads what the helper compiled (or compiles it if the helper failed)
     if single:
-        helper_ok = (_wait(procs[1]) and helper_ok) if procs else helper_ok
+        helper_ok = proc is not None and _wait(proc)
         compile_group("single")  # loads it (or compiles it if the helper failed)
     wall = time.perf_counter() - t0
     if cold and progress:
         print(f"stewart-uq: kernels compiled in {wall:.1f} s (cached for the next runs)", file=sys.stderr, flush=True)
-    return WarmUp(cold=cold, helper=bool(procs), helper_ok=helper_ok, wall_time=wall)
+    return WarmUp(cold=cold, helper=proc is not None, helper_ok=helper_ok, wall_time=wall)
 
 
 def _spawn(group: str) -> subprocess.Popen[bytes]:
@@ -181,9 +192,15 @@ def _wait(proc: subprocess.Popen[bytes]) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m stewart_uq.warmup [GROUP]``."""
+    """``python -m stewart_uq.warmup [GROUP ...]``, or ``--precompile DEST`` (the build step of ``setup.py``)."""
     args = sys.argv[1:] if argv is None else argv
-    if args:
+    if args[:1] == ["--precompile"] and len(args) == 2:
+        # everything `stewart-uq compile` compiles, then a copy of the cache into the package being built
+        r = warm_up(single=True)
+        n = _compile_cache.export(args[1])
+        print(f"stewart-uq: {n} kernel cache files into {args[1]} "
+              f"({'compiled' if r.cold else 'loaded'} in {r.wall_time:.1f} s)")
+    elif args:
         for name in args:
             compile_group(name)
     else:
