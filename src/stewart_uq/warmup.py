@@ -1,14 +1,19 @@
 """Compile the batched closed loop ahead of a study, on two cores when numba's cache is cold.
 
 numba compiles each kernel on its first use and keeps the machine code in its
-on-disk cache, so only a first run pays: about 30 s on one core for the
-kernels of a batched study (the rest of the machine idle).  :func:`warm_up`
-splits that work.  A helper process compiles the forward kinematics (the
-Newton solver and the LU factorisation, ~10 s) while this process compiles the
-reference kinematics and the dynamics terms (~10 s); then this process
-compiles the closed loop itself, which loads the helper's kernels from the
-cache instead of compiling them again.  On a warm cache it only loads (well
-under a second) and starts no helper.
+on-disk cache (:mod:`stewart_uq._compile_cache`), so only a first run pays:
+about 30 s on one core for the kernels of a batched study (the rest of the
+machine idle), and ~13 s more for the one-sample path.  :func:`warm_up` splits
+that work over two processes.  For a study, a helper process compiles the
+forward kinematics (the Newton solver and the LU factorisation, ~10 s) while
+this process compiles the reference kinematics and the dynamics terms
+(~10 s); then this process compiles the closed loop itself, which loads the
+helper's kernels from the cache instead of compiling them again.  With the
+one-sample path (``single``), the helper compiles the reference kinematics and
+then the one-sample path, while this process compiles the SIMD forward
+kinematics, dynamics and closed loop (loading the reference kinematics the
+helper compiled first).  On a warm cache it only loads (well under a second)
+and starts no helper.
 
 Each group compiles through the same calls a study makes, so the compiled
 signatures are the production ones; ``tests/test_warmup.py`` checks that after
@@ -150,8 +155,8 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
     t0 = time.perf_counter()
     cold = cache_is_cold()
     if cold and progress:
-        print(f"stewart-uq: compiling the numba kernels (once per machine and install, about "
-              f"{40 if single else 30} s on two cores) ...", file=sys.stderr, flush=True)
+        print(f"stewart-uq: compiling the numba kernels (once per machine and kernel version, about "
+              f"{30 if single else 25} s on two cores) ...", file=sys.stderr, flush=True)
     if helper is None:
         helper = cold and (os.cpu_count() or 1) > 1
     # two processes for two cores: the helper compiles the forward kinematics (a study) or the reference

@@ -189,8 +189,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if cache_is_cold():
         import sys
 
-        print("stewart-uq: compiling the numba kernels on first use (once per install, about 25 s) ...",
-              file=sys.stderr, flush=True)
+        print("stewart-uq: compiling the numba kernels on first use (once per machine and kernel version, "
+              "about 20 s) ...", file=sys.stderr, flush=True)
     run = run_simulation(study, out, fmt=args.format, overwrite=args.overwrite)
     print(run.summary())
     print(f"  wrote {out}")
