@@ -28,11 +28,11 @@ class BuildPyPrecompiled(build_py):
 
     def run(self) -> None:
         super().run()
-        if getattr(self, "editable_mode", False) or os.environ.get("STEWART_UQ_PRECOMPILE", "1") == "0":
-            return
         lib = Path(self.build_lib).resolve()
         dest = lib / "stewart_uq" / "_precompiled"
         shutil.rmtree(dest, ignore_errors=True)  # never a stale one from an earlier build in this tree
+        if getattr(self, "editable_mode", False) or os.environ.get("STEWART_UQ_PRECOMPILE", "1") == "0":
+            return
         path = os.environ.get("PYTHONPATH")
         env = {**os.environ, "PYTHONPATH": str(lib) if not path else str(lib) + os.pathsep + path}
         print("stewart-uq: compiling the numba kernels into the package (once per install, see setup.py)",
