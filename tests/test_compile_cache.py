@@ -64,7 +64,7 @@ def test_the_package_kernels_use_the_content_stamped_folder() -> None:
         assert disp._cache._cache_file._source_stamp == CC.stamp()
 
 
-def test_seed_copies_only_a_build_cache_of_the_same_stamp(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_fill_copies_only_a_build_cache_of_the_same_stamp(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     built = tmp_path / "_precompiled"
     built.mkdir()
     (built / "f-1.py311.nbi").write_bytes(b"index")
@@ -73,13 +73,13 @@ def test_seed_copies_only_a_build_cache_of_the_same_stamp(tmp_path, monkeypatch)
     (built / "STAMP").write_text("0" * 64 + "\n")  # built from other sources
     other = tmp_path / "other"
     other.mkdir()
-    CC._seed(other, CC.stamp())  # type: ignore[arg-type]
-    assert sorted(p.name for p in other.iterdir()) == [".seeded"]
+    CC._fill_from_build(other, CC.stamp())  # type: ignore[arg-type]
+    assert sorted(p.name for p in other.iterdir()) == [".filled"]
     (built / "STAMP").write_text(f"{CC.stamp()}\n")
     same = tmp_path / "same"
     same.mkdir()
-    CC._seed(same, CC.stamp())  # type: ignore[arg-type]
-    assert sorted(p.name for p in same.iterdir()) == [".seeded", "f-1.py311.1.nbc", "f-1.py311.nbi"]
+    CC._fill_from_build(same, CC.stamp())  # type: ignore[arg-type]
+    assert sorted(p.name for p in same.iterdir()) == [".filled", "f-1.py311.1.nbc", "f-1.py311.nbi"]
     assert (same / "f-1.py311.1.nbc").read_bytes() == b"data"
 
 
@@ -132,7 +132,7 @@ def test_cache_survives_a_reinstall_and_is_invalidated_by_a_kernel_edit(tmp_path
     assert r["misses"] == 1  # an empty user cache
     env_new_user = {**env, "XDG_CACHE_HOME": str(tmp_path / "xdg2")}
     r = _run(built, env_new_user)
-    assert (r["hits"], r["misses"]) == (1, 0)  # seeded from _precompiled: nothing compiled
+    assert (r["hits"], r["misses"]) == (1, 0)  # filled from _precompiled: nothing compiled
 
     edited = _copy_package(tmp_path / "site4")
     with open(edited / "stewart_uq" / "_lanes.py", "a") as f:

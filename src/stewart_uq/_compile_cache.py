@@ -129,14 +129,14 @@ def cache_dir() -> Path | None:
     new = not path.exists()
     if not _writable(path):
         return None
-    if not (path / ".seeded").exists():
-        _seed(path, s)
+    if not (path / ".filled").exists():
+        _fill_from_build(path, s)
     if new:
         _prune(base, keep=path)
     return path
 
 
-def _seed(path: Path, s: str) -> None:
+def _fill_from_build(path: Path, s: str) -> None:
     """Copy the kernels compiled at build time into a new cache folder (if built from the same sources)."""
     try:
         if (PRECOMPILED / "STAMP").read_text().strip() == s:
@@ -144,11 +144,11 @@ def _seed(path: Path, s: str) -> None:
                 if f.suffix in (".nbi", ".nbc") and not (path / f.name).exists():
                     tmp = path / f"{f.name}.tmp.{uuid.uuid4().hex[:12]}"
                     shutil.copyfile(f, tmp)
-                    os.replace(tmp, path / f.name)  # atomic: helper processes may seed at the same time
+                    os.replace(tmp, path / f.name)  # atomic: helper processes may fill it at the same time
     except OSError:  # no kernels compiled at build time (an editable install, a source checkout)
         pass
     try:
-        (path / ".seeded").touch()
+        (path / ".filled").touch()
     except OSError:
         pass
 
