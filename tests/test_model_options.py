@@ -257,10 +257,11 @@ def test_default_options_are_not_recorded():
     # the canonical form): with the default model options nothing new is recorded, so older checkpoints stay valid.
     import json
 
-    from stewart_uq.montecarlo import MonteCarloConfig, _robot_dict
+    from stewart_uq.montecarlo import MonteCarloConfig
+    from stewart_uq.studycore import robot_record
 
     text = json.dumps(MonteCarloConfig.from_study(Study()).to_dict()) + json.dumps(
-        {k: str(v) for k, v in _robot_dict(PAPER).items()}) + Study().to_toml()
+        {k: str(v) for k, v in robot_record(PAPER).items()}) + Study().to_toml()
     for key in ("legs", "leg_wall", "compensate_friction", "model_legs", "members", "len_lower", "len_upper"):
         assert key not in text
     mf = Study.from_dict({"robot": {"legs": "massless"}, "controller": {"compensate_friction": False}})

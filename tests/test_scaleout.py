@@ -22,10 +22,11 @@ import numpy as np
 import pytest
 
 from stewart_uq import UncertaintyModel
-from stewart_uq.montecarlo import MonteCarloConfig, _robot_dict, monte_carlo
+from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
 from stewart_uq.runner import CheckpointError, ChunkStore, ProcessExecutor, SerialExecutor
 from stewart_uq.sensitivity import SensitivityConfig, robot_sensitivity
 from stewart_uq.study import TrajectorySpec
+from stewart_uq.studycore import robot_record
 
 # 2 speeds x 16 samples; chunk sizes 3, 5, 16 give 6, 4 and 1 chunks per speed (last chunk shorter)
 MC = MonteCarloConfig(speeds=(0.6, 1.0), n_samples=16, chunk_size=16, n_paths=3, seed=7)
@@ -191,7 +192,7 @@ def test_sigkill_mid_run_then_resume_gives_uninterrupted_result(tmp_path) -> Non
     present = _chunk_files(tmp_path / "run")
     assert KILL_AFTER <= len(present) < n_chunks
     # nothing trusted is corrupt: ChunkStore.read verifies hash, key and content checksum
-    store = ChunkStore(tmp_path / "run", {"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(cfg.uncertainty.base)})
+    store = ChunkStore(tmp_path / "run", {"monte_carlo": cfg.to_dict(), "nominal": robot_record(cfg.uncertainty.base)})
     for key in present:
         store.read(key)
     leftovers = {p.name for p in (tmp_path / "run" / "chunks").iterdir()} - {f"{k}.nc" for k in present}
@@ -236,6 +237,7 @@ _MEM_CHILD = """
 import gc, json, sys, tracemalloc
 from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
 from stewart_uq.study import TrajectorySpec
+from stewart_uq.studycore import robot_record
 kw = dict(trajectory=TrajectorySpec(settle=0.02), speeds=(2.0,), chunk_size=25, n_paths=2, seed=5)
 monte_carlo(MonteCarloConfig(**{**kw, "n_samples": 2, "chunk_size": 2}))  # warm-up: kernels loaded
 out = []

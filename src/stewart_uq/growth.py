@@ -61,7 +61,8 @@ import math
 import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -69,10 +70,13 @@ from scipy import stats
 
 __all__ = [
     "EXTENDABLE_SAMPLINGS",
+    "Grown",
     "GrowthStage",
     "StopRule",
     "Target",
+    "budget_of",
     "check_extendable",
+    "grow",
     "grown_sobol",
     "mc_halfwidths",
     "next_size",
@@ -83,6 +87,7 @@ __all__ = [
     "stages_from_attrs",
     "target_met",
     "tile_ranges",
+    "until_attrs",
     "until_summary",
 ]
 
@@ -500,6 +505,105 @@ def grown_sobol(
         if ok or n >= int(max_samples):
             return res, stages
         n = next_size(n, max_samples)
+
+
+R = TypeVar("R")
+
+
+def budget_of(max_samples: int | None, start: int) -> int:
+    """The budget of a growing study: ``max_samples``, by default 16 times the first size."""
+    return int(max_samples) if max_samples is not None else 16 * int(start)
+
+
+@dataclass(frozen=True)
+class Grown(Generic[R]):
+    """What :func:`grow` did: the result of the last stage, every stage, the chunks computed and resumed.
+
+    Attributes
+    ----------
+    result : object
+        The study at its final size.
+    stages : tuple of GrowthStage
+        Every stage, in order.
+    computed : int
+        Chunks computed over all stages.
+    resumed : int
+        Chunks found in the folder by the first stage (the later ones find those of the earlier stages).
+    """
+
+    result: R
+    stages: tuple[GrowthStage, ...]
+    computed: int
+    resumed: int
+
+
+def grow(
+    stage: Callable[[int, str | Path, bool], tuple[R, int, int]],
+    judge: Callable[[R, int], GrowthStage],
+    *,
+    n_start: int,
+    budget: int,
+    out: str | Path | None,
+    overwrite: bool = False,
+) -> Grown[R]:
+    """Double a nested design from ``n_start`` until a stopping rule holds or ``budget`` is reached.
+
+    Every stage runs on the same checkpoint folder (``out``, else a temporary one removed at the end), so a
+    stage computes only the chunks the previous ones do not hold.
+
+    Parameters
+    ----------
+    stage : callable
+        ``stage(n, folder, overwrite) -> (result, chunks computed, chunks resumed)``: the study of size ``n``
+        on ``folder`` (``overwrite`` is true for the first stage only, when asked for).
+    judge : callable
+        ``judge(result, n) -> GrowthStage``: the achieved measures of the rule and whether it holds.
+    n_start, budget : int
+        First size and largest size (:func:`next_size`).
+    out : path or None
+        Checkpoint folder.
+    overwrite : bool
+        Discard the checkpoints of another configuration (first stage).
+
+    Returns
+    -------
+    Grown
+    """
+    import tempfile
+
+    tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
+    folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
+    stages: list[GrowthStage] = []
+    computed = resumed = 0
+    n = int(n_start)
+    try:
+        while True:
+            res, done, found = stage(n, folder, overwrite)
+            overwrite = False
+            computed += int(done)
+            resumed += int(found) if not stages else 0
+            stages.append(judge(res, n))
+            if stages[-1].met or n >= budget:
+                break
+            n = next_size(n, budget)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    return Grown(res, tuple(stages), computed, resumed)
+
+
+def until_attrs(text: str, budget: int, confidence: float, stages: Sequence[GrowthStage]) -> dict[str, Any]:
+    """NetCDF attributes of a stopped study: the rule, the budget and every stage as JSON."""
+    import json
+
+    last = stages[-1]
+    return {
+        "until": text, "until_met": int(last.met), "until_budget": int(budget), "until_confidence": confidence,
+        "until_samples": int(last.n), "until_runs": int(last.runs),
+        "until_achieved": json.dumps(last.achieved),
+        "until_stages": json.dumps([{"n": s.n, "runs": s.runs, "achieved": s.achieved, "met": s.met}
+                                    for s in stages]),
+    }
 
 
 def stages_from_attrs(attrs: Any) -> list[GrowthStage]:

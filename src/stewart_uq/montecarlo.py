@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import platform
-import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,15 +26,27 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import __version__, paper
-from .outputs import OUTPUTS, evaluate
+from . import paper
+from .growth import GrowthStage, StopRule
+from .outputs import OUTPUTS
 from .params import RobotParameters
-from .runner import Task, chunk_ranges, run_study
-from .simulation import simulate
+from .runner import Executor, RunStats, Task, chunk_ranges, run_study
 from .status import Status
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
+from .studycore import (
+    SCALAR_OUTPUTS,
+    ChunkSpec,
+    Provenance,
+    SeriesSpec,
+    check_int,
+    check_study_memory,
+    evaluate_chunk,
+    finished_keys,
+    refuse_lhs_growth,
+    robot_record,
+)
 from .trajectory import speed_text
-from .uncertainty import UncertaintyModel, sample
+from .uncertainty import Samples, UncertaintyModel, sample
 
 __all__ = [
     "ConvergenceResult",
@@ -47,10 +57,6 @@ __all__ = [
     "monte_carlo",
     "running_statistics",
 ]
-
-#: Scalar outputs computed for every simulation (:mod:`stewart_uq.outputs`).
-SCALAR_OUTPUTS = tuple(OUTPUTS)
-
 
 @dataclass(frozen=True)
 class MonteCarloConfig:
@@ -129,7 +135,7 @@ class MonteCarloConfig:
             raise ValueError(f"speeds = {self.speeds!r} must be positive finite numbers")
         object.__setattr__(self, "speeds", speeds)
         for name, low in (("n_samples", 2), ("seed", 0), ("series_speed", None), ("n_paths", 0), ("chunk_size", 1)):
-            _check_int(name, getattr(self, name), low)
+            check_int(name, getattr(self, name), low)
         if not -len(speeds) <= self.series_speed < len(speeds):
             raise ValueError(f"series_speed = {self.series_speed!r} is outside the allowed range "
                              f"[{-len(speeds)}, {len(speeds) - 1}]")
@@ -235,63 +241,6 @@ class MonteCarloConfig:
                 kw[name] = getattr(t, name)
         kw.update(changes)
         return cls(**kw)
-
-
-def _check_int(name: str, value: Any, low: int | None) -> None:
-    """An integer (not a bool, not a float with an integral value) of at least ``low``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} = {value!r} must be an integer" + (f" >= {low}" if low is not None else ""))
-    if low is not None and value < low:
-        raise ValueError(f"{name} = {value!r} is outside the allowed range [{low}, inf)")
-
-
-def check_study_memory(what: str, nbytes: float) -> None:
-    """Refuse a study whose arrays would not fit in memory, with the estimate, before any work."""
-    from .simulation import _memory_limit
-
-    limit = _memory_limit()
-    if nbytes > limit:
-        raise ValueError(f"{what}: the study needs about {nbytes / 2**30:.3g} GiB in memory, above the limit of "
-                         f"{limit / 2**30:.3g} GiB; use fewer samples (or no keep_series)")
-
-
-# ----------------------------------------------------------------------------- one chunk
-def _chunk_outputs(res: Any) -> dict[str, NDArray[Any]]:
-    """Reduce a batched :class:`SimulationResult` to what a study keeps: the status and every output."""
-    return {"status": res.status.astype(np.int64), **evaluate(res)}
-
-
-def _series_outputs(res: Any, keep_series: bool, n_paths_here: int) -> dict[str, NDArray[Any]]:
-    """Time series of the series speed: per-sample forces (reduced in sample order by the driver)."""
-    out: dict[str, NDArray[Any]] = {"forces": res.forces}
-    if keep_series:
-        out["error"] = res.error
-    if n_paths_here > 0 and res.position is not None:
-        out["path"] = res.position[:n_paths_here]
-    return out
-
-
-def _mc_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
-    """Task function: simulate one chunk of samples at one speed (module level: picklable)."""
-    spec: TrajectorySpec = payload["trajectory"]
-    um: UncertaintyModel = payload["uncertainty"]
-    traj = spec.at_speed(payload["speed"], um.base)
-    values = payload["values"]
-    plants, valid = um.to_parameters(values, on_invalid="flag")
-    opts: SimulationOptions = payload["simulation"]
-    ctrl: ControllerSpec = payload["controller"]
-    series = payload["series"]
-    res = simulate(traj, plants, controller_model=payload["nominal"], record_pose=True,
-                   **opts.simulate_kwargs(), **ctrl.simulate_kwargs())
-    status = np.where(valid, res.status, Status.INVALID)
-    res = dataclasses.replace(res, status=status)
-    out = _chunk_outputs(res)
-    if series:
-        out.update(_series_outputs(res, payload["keep_series"], payload["n_paths"]))
-        out["time"] = res.time
-        out["q_desired"] = res.q_desired
-        out["desired_path"] = traj.evaluate(res.time).p
-    return out
 
 
 # ----------------------------------------------------------------------------- result
@@ -443,39 +392,18 @@ class MonteCarloResult:
 
 
 # ----------------------------------------------------------------------------- driver
-def _study_attrs(cfg: MonteCarloConfig, kind: str) -> dict[str, Any]:
-    import json
-
-    import numba
-    import scipy
-
-    from .runner import config_hash
-
-    return {
-        "study": kind,
-        "trajectory_kind": cfg.trajectory.kind,
-        "speed_name": cfg.trajectory.speed_name,
-        "seed": int(cfg.seed),
-        "sampling": cfg.sampling,
-        "n_samples": cfg.n_samples,
-        "outputs": ",".join(cfg.outputs),
-        "config": json.dumps(cfg.to_dict()),
-        "config_hash": config_hash(cfg.to_dict()),
-        "stewart_uq_version": __version__,
-        "numpy_version": np.__version__,
-        "scipy_version": scipy.__version__,
-        "numba_version": numba.__version__,
-        "python_version": platform.python_version(),
-        "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    }
+def _provenance(cfg: MonteCarloConfig, kind: str, **extra: Any) -> Provenance:
+    """The provenance record of a Monte Carlo study (``extra``: further attributes)."""
+    return Provenance(study=kind, trajectory=cfg.trajectory, seed=int(cfg.seed), sampling=cfg.sampling,
+                      n_samples=cfg.n_samples, outputs=cfg.outputs, config=cfg.to_dict(), hashed=cfg.to_dict(),
+                      extra=extra)
 
 
 def monte_carlo(
     config: MonteCarloConfig | None = None,
     *,
     controller_model: RobotParameters | None = None,
-    executor: Any = None,
+    executor: Executor | str | None = None,
     out: str | Path | None = None,
     overwrite: bool = False,
     progress: bool | str = False,
@@ -503,109 +431,58 @@ def monte_carlo(
     -------
     MonteCarloResult
     """
+    from .growth import budget_of
+
     cfg = MonteCarloConfig() if config is None else config
-    largest = cfg if cfg.until is None else cfg.replace(n_samples=_budget(cfg.max_samples, cfg.n_samples),
+    largest = cfg if cfg.until is None else cfg.replace(n_samples=budget_of(cfg.max_samples, cfg.n_samples),
                                                          until=None, max_samples=None)
     check_study_memory("monte_carlo", largest.memory_estimate())  # a growing study: at its budget
     nominal = cfg.controller_model if controller_model is None else controller_model
     label = (progress if isinstance(progress, str) else "monte carlo") if progress else False
     if cfg.until is not None:
         return _monte_carlo_until(cfg, nominal, executor, out, overwrite, label)
-    return _monte_carlo_fixed(cfg, nominal, executor, out, overwrite, label)
+    return _monte_carlo_fixed(cfg, nominal, executor, out, overwrite, label)[0]
 
 
-def _monte_carlo_fixed(cfg: MonteCarloConfig, nominal: RobotParameters, executor: Any, out: str | Path | None,
-                       overwrite: bool, progress: bool | str) -> MonteCarloResult:
-    """One Monte Carlo study of ``cfg.n_samples`` samples per speed."""
+def _monte_carlo_fixed(cfg: MonteCarloConfig, nominal: RobotParameters, executor: Executor | str | None,
+                       out: str | Path | None, overwrite: bool,
+                       progress: bool | str) -> tuple[MonteCarloResult, RunStats]:
+    """One Monte Carlo study of ``cfg.n_samples`` samples per speed, and what its run did."""
     from .growth import range_key, ranges_in, tile_ranges
 
     smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")  # type: ignore[arg-type]
     si = cfg.series_index
-    hashed = {"monte_carlo": cfg.to_dict(), "nominal": _robot_dict(nominal)}
+    hashed = {"monte_carlo": cfg.to_dict(), "nominal": robot_record(nominal)}
     if cfg.extendable:  # chunks keyed by sample range, reused by a larger study of the same configuration
-        have = _finished_keys(out, hashed, overwrite)
+        have = finished_keys(out, hashed, overwrite)
         by_speed = [tile_ranges(cfg.n_samples, cfg.chunk_size, ranges_in(have, f"mc-s{k:03d}"))
                     for k in range(len(cfg.speeds))]
         keys = [[range_key(f"mc-s{k:03d}", a, b) for a, b in rr] for k, rr in enumerate(by_speed)]
     else:
-        _refuse_lhs_growth(out, hashed, overwrite, "monte_carlo", "n_samples")
+        refuse_lhs_growth(out, hashed, overwrite, "monte_carlo", "n_samples")
         ranges = chunk_ranges(cfg.n_samples, cfg.chunk_size)
         by_speed = [ranges] * len(cfg.speeds)
         keys = [[f"mc-s{k:03d}-c{c:05d}" for c in range(len(ranges))] for k in range(len(cfg.speeds))]
     tasks = []
+    where: dict[str, tuple[int, int]] = {}  # task key -> (speed index, chunk index)
     for k, speed in enumerate(cfg.speeds):
         for c, (a, b) in enumerate(by_speed[k]):
-            tasks.append(Task(
-                key=keys[k][c],
-                payload={
-                    "speed_index": k, "chunk_index": c,
-                    "trajectory": cfg.trajectory, "speed": speed, "uncertainty": cfg.uncertainty,
-                    "values": np.asarray(smp.values[a:b]), "simulation": cfg.simulation, "nominal": nominal,
-                    "controller": cfg.controller,
-                    "series": k == si, "keep_series": cfg.keep_series,
-                    "n_paths": max(0, min(cfg.n_paths, b) - a),
-                },
-            ))
-    acc = _Accumulator(cfg, smp, by_speed)
-    stats, ex_name = run_study(_mc_chunk, tasks, acc.add, executor=executor, out=out, overwrite=overwrite,
+            series = SeriesSpec(keep_error=cfg.keep_series, n_paths=max(0, min(cfg.n_paths, b) - a)) \
+                if k == si else None
+            tasks.append(Task(key=keys[k][c], payload=ChunkSpec(
+                trajectory=cfg.trajectory, speed=speed, uncertainty=cfg.uncertainty,
+                values=np.asarray(smp.values[a:b]), simulation=cfg.simulation, controller=cfg.controller,
+                nominal=nominal, series=series)))
+            where[keys[k][c]] = (k, c)
+    acc = _Accumulator(cfg, smp, by_speed, where)
+    stats, ex_name = run_study(evaluate_chunk, tasks, acc.add, executor=executor, out=out, overwrite=overwrite,
                                config=hashed, progress=progress)
     ds = acc.dataset()
-    ds.attrs.update(_study_attrs(cfg, "monte_carlo"))
-    ds.attrs["series_speed_value"] = cfg.speeds[si]
-    ds.attrs["chunks_computed"] = stats.computed
-    ds.attrs["chunks_resumed"] = stats.resumed
-    ds.attrs["chunks_recomputed_corrupt"] = stats.recomputed_corrupt
-    ds.attrs["wall_time"] = stats.wall_time
-    ds.attrs["executor"] = ex_name
-    return MonteCarloResult(ds)
+    ds.attrs.update(_provenance(cfg, "monte_carlo", series_speed_value=cfg.speeds[si]).to_attrs(stats, ex_name))
+    return MonteCarloResult(ds), stats
 
 
-def _finished_keys(out: str | Path | None, hashed: dict[str, Any], overwrite: bool) -> set[str]:
-    """Keys of the chunk files a checkpoint folder holds for this configuration (none without ``out``)."""
-    from .runner import ChunkStore
-
-    if out is None:
-        return set()
-    with ChunkStore(out, hashed, overwrite=overwrite) as store:
-        return store.finished()
-
-
-def _refuse_lhs_growth(out: str | Path | None, hashed: dict[str, Any], overwrite: bool, section: str,
-                       size_key: str) -> None:
-    """A clear message when a Latin-hypercube study is rerun larger on its folder (it cannot grow)."""
-    import json
-
-    from .growth import check_extendable
-    from .runner import CheckpointError, _canonical, config_hash
-
-    if out is None or overwrite:
-        return
-    manifest = Path(out) / "chunks" / "study.json"
-    try:
-        old = json.loads(manifest.read_text())
-        old_cfg = old["config"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return
-    if old.get("config_hash") == config_hash(hashed):
-        return
-    new_cfg = _canonical(hashed)
-    try:
-        same = {k: v for k, v in old_cfg[section].items() if k not in (size_key, "chunk_size")} == \
-            {k: v for k, v in new_cfg[section].items() if k not in (size_key, "chunk_size")} and \
-            old_cfg.get("nominal") == new_cfg.get("nominal")
-    except (AttributeError, KeyError, TypeError):
-        return
-    if same:
-        try:
-            check_extendable(str(new_cfg[section].get("sampling")), "sampling")
-        except ValueError as exc:
-            raise CheckpointError(
-                f"{Path(out) / 'chunks'} holds checkpoints of a different study configuration: the same study "
-                f"with {size_key} = {old_cfg[section].get(size_key)} (this one: {new_cfg[section].get(size_key)}); "
-                f"{exc}. Use another output folder, or --overwrite to discard them") from None
-
-
-def _mc_achieved(res: MonteCarloResult, rule: Any, confidence: float) -> tuple[dict[str, float], bool]:
+def _mc_achieved(res: MonteCarloResult, rule: StopRule, confidence: float) -> tuple[dict[str, float], bool]:
     """The worst achieved measure over the speeds of every clause of a Monte Carlo rule."""
     from .growth import mc_halfwidths, target_met
 
@@ -624,66 +501,33 @@ def _mc_achieved(res: MonteCarloResult, rule: Any, confidence: float) -> tuple[d
     return achieved, ok_all
 
 
-def _monte_carlo_until(cfg: MonteCarloConfig, nominal: RobotParameters, executor: Any, out: str | Path | None,
-                       overwrite: bool, progress: bool | str) -> MonteCarloResult:
+def _monte_carlo_until(cfg: MonteCarloConfig, nominal: RobotParameters, executor: Executor | str | None,
+                       out: str | Path | None, overwrite: bool, progress: bool | str) -> MonteCarloResult:
     """Double the design from ``cfg.n_samples`` until ``cfg.until`` holds or ``cfg.max_samples`` is reached."""
     import json
-    import tempfile
 
-    from .growth import GrowthStage, next_size, parse_until
+    from .growth import budget_of, grow, parse_until, until_attrs
 
     rule = parse_until(str(cfg.until), kind="montecarlo", where="until")
-    budget = _budget(cfg.max_samples, cfg.n_samples)
-    tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
-    folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
-    stages: list[GrowthStage] = []
-    computed = resumed = 0
-    n = cfg.n_samples
-    try:
-        while True:
-            stage_cfg = cfg.replace(n_samples=n, until=None, max_samples=None)
-            res = _monte_carlo_fixed(stage_cfg, nominal, executor, folder, overwrite, progress)
-            overwrite = False
-            computed += int(res.dataset.attrs["chunks_computed"])
-            resumed += int(res.dataset.attrs["chunks_resumed"]) if not stages else 0
-            achieved, ok = _mc_achieved(res, rule, cfg.confidence)
-            stages.append(GrowthStage(n, n * len(cfg.speeds), achieved, ok))
-            if ok or n >= budget:
-                break
-            n = next_size(n, budget)
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
+    budget = budget_of(cfg.max_samples, cfg.n_samples)
+
+    def stage(n: int, folder: str | Path, fresh: bool) -> tuple[MonteCarloResult, int, int]:
+        res, stats = _monte_carlo_fixed(cfg.replace(n_samples=n, until=None, max_samples=None), nominal, executor,
+                                        folder, fresh, progress)
+        return res, stats.computed, stats.resumed
+
+    def judge(res: MonteCarloResult, n: int) -> GrowthStage:
+        achieved, ok = _mc_achieved(res, rule, cfg.confidence)
+        return GrowthStage(n, n * len(cfg.speeds), achieved, ok)
+
+    grown = grow(stage, judge, n_start=cfg.n_samples, budget=budget, out=out, overwrite=overwrite)
+    res = grown.result
     ds = res.dataset
-    ds.attrs.update(_until_attrs(rule.text, budget, cfg.confidence, stages))
-    ds.attrs["chunks_computed"] = computed
-    ds.attrs["chunks_resumed"] = resumed
+    ds.attrs.update(until_attrs(rule.text, budget, cfg.confidence, grown.stages))
+    ds.attrs["chunks_computed"] = grown.computed
+    ds.attrs["chunks_resumed"] = grown.resumed
     ds.attrs["config"] = json.dumps({**json.loads(ds.attrs["config"]), "until": rule.text, "max_samples": budget})
     return res
-
-
-def _budget(max_samples: int | None, start: int) -> int:
-    """The budget of a growing study: ``max_samples``, by default 16 times the first size."""
-    return int(max_samples) if max_samples is not None else 16 * int(start)
-
-
-def _until_attrs(text: str, budget: int, confidence: float, stages: list[Any]) -> dict[str, Any]:
-    """NetCDF attributes of a stopped study: the rule, the budget and every stage as JSON."""
-    import json
-
-    last = stages[-1]
-    return {
-        "until": text, "until_met": int(last.met), "until_budget": int(budget), "until_confidence": confidence,
-        "until_samples": int(last.n), "until_runs": int(last.runs),
-        "until_achieved": json.dumps(last.achieved),
-        "until_stages": json.dumps([{"n": s.n, "runs": s.runs, "achieved": s.achieved, "met": s.met}
-                                    for s in stages]),
-    }
-
-
-def _robot_dict(p: RobotParameters) -> dict[str, Any]:
-    return {k: (None if v is None else v if isinstance(v, str) else np.asarray(v))
-            for k, v in p.recorded_dict().items()}
 
 
 class _Accumulator:
@@ -696,10 +540,11 @@ class _Accumulator:
     the bit whatever the executor, the worker count or the chunk size.
     """
 
-    def __init__(self, cfg: MonteCarloConfig, smp: Any, ranges: list[list[tuple[int, int]]]) -> None:
+    def __init__(self, cfg: MonteCarloConfig, smp: Samples, ranges: list[list[tuple[int, int]]],
+                 where: dict[str, tuple[int, int]]) -> None:
         from .runner import OrderedFeed
 
-        self.cfg, self.smp, self.by_speed = cfg, smp, ranges
+        self.cfg, self.smp, self.by_speed, self.where = cfg, smp, ranges, where
         self.ranges = ranges[cfg.series_index]
         ns, nspd = cfg.n_samples, len(cfg.speeds)
         self.scal = {name: np.full((nspd, ns), np.nan) for name in SCALAR_OUTPUTS}
@@ -716,7 +561,7 @@ class _Accumulator:
         self.paths: list[NDArray[np.float64]] = []
 
     def add(self, task: Task, r: dict[str, NDArray[Any]]) -> None:
-        k, c = task.payload["speed_index"], task.payload["chunk_index"]
+        k, c = self.where[task.key]
         a, b = self.by_speed[k][c]
         self.status[k, a:b] = r["status"]
         for name in SCALAR_OUTPUTS:
@@ -962,7 +807,7 @@ def convergence_study(
     speed: float | None = None,
     tol: float = 0.01,
     controller_model: RobotParameters | None = None,
-    executor: Any = None,
+    executor: Executor | str | None = None,
     out: str | Path | None = None,
     overwrite: bool = False,
     progress: bool | str = False,

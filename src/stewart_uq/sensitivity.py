@@ -30,17 +30,9 @@ from numpy.typing import NDArray
 
 from . import paper
 from .along import TrajectoryIndices, trajectory_indices
-from .montecarlo import (
-    SCALAR_OUTPUTS,
-    _budget,
-    _check_int,
-    _mc_chunk,
-    _robot_dict,
-    _study_attrs,
-    check_study_memory,
-)
+from .growth import GrowthStage
 from .params import RobotParameters
-from .runner import Task, chunk_ranges, run_study
+from .runner import Executor, RunStats, Task, chunk_ranges, run_study
 from .sobol_indices import (
     SobolConvergence,
     SobolDesign,
@@ -51,6 +43,18 @@ from .sobol_indices import (
 )
 from .status import Status
 from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
+from .studycore import (
+    SCALAR_OUTPUTS,
+    ChunkSpec,
+    Provenance,
+    SeriesSpec,
+    check_int,
+    check_study_memory,
+    evaluate_chunk,
+    finished_keys,
+    refuse_lhs_growth,
+    robot_record,
+)
 from .uncertainty import UncertaintyModel
 
 __all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
@@ -155,7 +159,7 @@ class SensitivityConfig:
         from .sobol_indices import MIN_BOOTSTRAP_ROWS
 
         for name, low in (("n", MIN_BOOTSTRAP_ROWS), ("chunk_size", 1), ("seed", 0)):
-            _check_int(name, getattr(self, name), low)
+            check_int(name, getattr(self, name), low)
         if isinstance(self.bootstrap, bool) or not isinstance(self.bootstrap, (int, np.integer)) \
                 or self.bootstrap < 1:
             raise ValueError(f"bootstrap = {self.bootstrap!r} must be an integer >= 1")
@@ -386,24 +390,11 @@ class SensitivityResult:
         return self.convergence.plot(ax=ax, title=f"{self._where()}: Sobol indices of {c.output} against n")
 
 
-def _sens_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
-    stride = payload.get("series_stride")
-    if not stride:
-        return _mc_chunk(payload)
-    r = _mc_chunk({**payload, "series": True, "keep_series": True, "n_paths": 0})
-    out = {name: r[name] for name in ("status", *SCALAR_OUTPUTS) if name in r}
-    for name in ("forces", "error"):
-        out[name] = np.ascontiguousarray(r[name][:, ::stride])
-    for name in ("time", "q_desired", "desired_path"):
-        out[name] = np.ascontiguousarray(r[name][::stride])
-    return out
-
-
 def robot_sensitivity(
     config: SensitivityConfig | None = None,
     *,
     controller_model: RobotParameters | None = None,
-    executor: Any = None,
+    executor: Executor | str | None = None,
     out: str | Path | None = None,
     overwrite: bool = False,
     progress: bool | str = False,
@@ -433,101 +424,87 @@ def robot_sensitivity(
     -------
     SensitivityResult
     """
+    import json
+
+    from .growth import budget_of, grow, parse_until, sobol_achieved, until_attrs
+
     cfg = SensitivityConfig() if config is None else config
-    largest = cfg if cfg.until is None else cfg.replace(n=_budget(cfg.max_samples, cfg.n), until=None,
+    largest = cfg if cfg.until is None else cfg.replace(n=budget_of(cfg.max_samples, cfg.n), until=None,
                                                          max_samples=None)
     check_study_memory("robot_sensitivity", largest.memory_estimate())  # a growing study: at its budget
     nominal = cfg.controller_model if controller_model is None else controller_model
     label = (progress if isinstance(progress, str) else "sensitivity") if progress else False
     if cfg.until is None:
-        return _sensitivity_fixed(cfg, nominal, executor, out, overwrite, label)
-    import tempfile
-
-    from .growth import GrowthStage, next_size, parse_until, sobol_achieved
-    from .montecarlo import _until_attrs
-
+        return _sensitivity_fixed(cfg, nominal, executor, out, overwrite, label)[0]
     rule = parse_until(cfg.until, kind="sobol", where="until")
-    budget = _budget(cfg.max_samples, cfg.n)
-    tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
-    folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
-    stages: list[GrowthStage] = []
-    computed = resumed = 0
-    n = int(cfg.n)
-    try:
-        while True:
-            res = _sensitivity_fixed(cfg.replace(n=n, until=None, max_samples=None), nominal, executor, folder,
-                                     overwrite, label)
-            overwrite = False
-            computed += int(res.attrs["chunks_computed"])
-            resumed += int(res.attrs["chunks_resumed"]) if not stages else 0
-            achieved, ok = sobol_achieved(res.indices, rule)
-            stages.append(GrowthStage(n, res.config.n_runs, achieved, ok))
-            if ok or n >= budget:
-                break
-            n = next_size(n, budget)
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
-    final = cfg.replace(n=n, max_samples=budget)
-    attrs = {**res.attrs, **_until_attrs(rule.text, budget, cfg.confidence, stages),
-             "chunks_computed": computed, "chunks_resumed": resumed}
-    import json
+    budget = budget_of(cfg.max_samples, cfg.n)
 
+    def stage(n: int, folder: str | Path, fresh: bool) -> tuple[SensitivityResult, int, int]:
+        res, stats = _sensitivity_fixed(cfg.replace(n=n, until=None, max_samples=None), nominal, executor,
+                                        folder, fresh, label)
+        return res, stats.computed, stats.resumed
+
+    def judge(res: SensitivityResult, n: int) -> GrowthStage:
+        achieved, ok = sobol_achieved(res.indices, rule)
+        return GrowthStage(n, res.config.n_runs, achieved, ok)
+
+    grown = grow(stage, judge, n_start=int(cfg.n), budget=budget, out=out, overwrite=overwrite)
+    res = grown.result
+    final = cfg.replace(n=grown.stages[-1].n, max_samples=budget)
+    attrs = {**res.attrs, **until_attrs(rule.text, budget, cfg.confidence, grown.stages),
+             "chunks_computed": grown.computed, "chunks_resumed": grown.resumed}
     attrs["config"] = json.dumps(final.to_dict())
     return dataclasses.replace(res, config=final, attrs=attrs)
 
 
-def _sensitivity_fixed(cfg: SensitivityConfig, nominal: RobotParameters, executor: Any, out: str | Path | None,
-                       overwrite: bool, progress: bool | str) -> SensitivityResult:
-    """One Sobol study of ``cfg.n`` base samples."""
+def _sensitivity_fixed(cfg: SensitivityConfig, nominal: RobotParameters, executor: Executor | str | None,
+                       out: str | Path | None, overwrite: bool,
+                       progress: bool | str) -> tuple[SensitivityResult, RunStats]:
+    """One Sobol study of ``cfg.n`` base samples, and what its run did."""
     from .growth import range_key, ranges_in, tile_ranges
-    from .montecarlo import _finished_keys, _refuse_lhs_growth
 
     um = cfg.uncertainty
     design = sobol_design(um.k, cfg.n, scheme=cfg.scheme, sampling=cfg.sampling, seed=cfg.seed,
                           groups=cfg.groups or None, names=um.names, individual=cfg.individual)
     X = design.physical(um)
     n_runs = X.shape[0]
-    hashed = {"sensitivity": cfg.runs_dict(), "nominal": _robot_dict(nominal)}
+    hashed = {"sensitivity": cfg.runs_dict(), "nominal": robot_record(nominal)}
     if cfg.extendable:  # whole pick-freeze rows per chunk, keyed by their row range
         rows = max(1, int(cfg.chunk_size) // design.n_blocks)
-        have = _finished_keys(out, hashed, overwrite)
+        have = finished_keys(out, hashed, overwrite)
         row_ranges = tile_ranges(design.n, rows, ranges_in(have, "sobol"))
         where = [design.evaluation_indices(slice(a, b)) for a, b in row_ranges]
         keys = [range_key("sobol", a, b) for a, b in row_ranges]
     else:
-        _refuse_lhs_growth(out, hashed, overwrite, "sensitivity", "n")
+        refuse_lhs_growth(out, hashed, overwrite, "sensitivity", "n")
         ranges = chunk_ranges(n_runs, cfg.chunk_size)
         where = [np.arange(a, b) for a, b in ranges]
         keys = [f"sobol-c{c:05d}" for c in range(len(ranges))]
     stride = int(cfg.series_stride) if cfg.series else 0
-    tasks = [
-        Task(key=keys[c], payload={
-            "chunk_index": c, "trajectory": cfg.trajectory, "speed": float(cfg.speed), "uncertainty": um,
-            "values": np.asarray(X[idx]), "simulation": cfg.simulation, "nominal": nominal,
-            "controller": cfg.controller, "series": False, "keep_series": False, "n_paths": 0,
-            **({"series_stride": stride} if stride else {}),
-        })
-        for c, idx in enumerate(where)
-    ]
+    series = SeriesSpec(keep_error=True, n_paths=0, stride=stride) if stride else None
+    tasks = [Task(key=keys[c], payload=ChunkSpec(
+        trajectory=cfg.trajectory, speed=float(cfg.speed), uncertainty=um, values=np.asarray(X[idx]),
+        simulation=cfg.simulation, controller=cfg.controller, nominal=nominal, series=series))
+        for c, idx in enumerate(where)]
+    rows_of = {keys[c]: idx for c, idx in enumerate(where)}
     outputs: dict[str, NDArray[Any]] = {name: np.full(n_runs, np.nan) for name in SCALAR_OUTPUTS}
     outputs["status"] = np.zeros(n_runs, dtype=np.int64)
-    series: dict[str, NDArray[Any]] = {}
+    kept: dict[str, NDArray[Any]] = {}
 
     def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
-        idx = where[task.payload["chunk_index"]]
+        idx = rows_of[task.key]
         for name in outputs:
             if name in r:
                 outputs[name][idx] = r[name]
         if stride:
-            if not series:
-                series.update({name: r[name] for name in ("time", "q_desired", "desired_path")})
+            if not kept:
+                kept.update({name: r[name] for name in ("time", "q_desired", "desired_path")})
                 for name in ("forces", "error"):
-                    series[name] = np.full((n_runs, *r[name].shape[1:]), np.nan)
+                    kept[name] = np.full((n_runs, *r[name].shape[1:]), np.nan)
             for name in ("forces", "error"):
-                series[name][idx] = r[name]
+                kept[name][idx] = r[name]
 
-    stats, ex_name = run_study(_sens_chunk, tasks, consume, executor=executor, out=out, overwrite=overwrite,
+    stats, ex_name = run_study(evaluate_chunk, tasks, consume, executor=executor, out=out, overwrite=overwrite,
                                config=hashed, progress=progress)
     y = outputs[cfg.output]
     import warnings
@@ -540,27 +517,12 @@ def _sensitivity_fixed(cfg: SensitivityConfig, nominal: RobotParameters, executo
                                  confidence=cfg.confidence, seed=cfg.seed)
     along = None
     if stride:
-        along = trajectory_indices(design, series, outputs["status"] == Status.OK, um.names, stride)
-    mc_like = _study_attrs_sens(cfg)
-    mc_like.update({"n_runs": n_runs, "n_failed_runs": int(np.count_nonzero(outputs["status"] != Status.OK)),
-                    "chunks_computed": stats.computed, "chunks_resumed": stats.resumed,
-                    "wall_time": stats.wall_time, "executor": ex_name})
-    return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=mc_like,
-                             design=design, along=along)
-
-
-def _study_attrs_sens(cfg: SensitivityConfig) -> dict[str, Any]:
-    from .montecarlo import MonteCarloConfig
-
-    base = _study_attrs(MonteCarloConfig(trajectory=cfg.trajectory, speeds=(cfg.speed,), n_samples=max(cfg.n, 2),
-                                         seed=cfg.seed, uncertainty=cfg.uncertainty, sampling=cfg.sampling,
-                                         simulation=cfg.simulation, controller=cfg.controller), "sensitivity")
-    import json
-
-    from .runner import config_hash
-
-    base["config"] = json.dumps(cfg.to_dict())
-    base["config_hash"] = config_hash(cfg.runs_dict())
-    base["scheme"] = cfg.scheme
-    base["output"] = cfg.output
-    return base
+        along = trajectory_indices(design, kept, outputs["status"] == Status.OK, um.names, stride)
+    record = Provenance(
+        study="sensitivity", trajectory=cfg.trajectory, seed=int(cfg.seed), sampling=cfg.sampling,
+        n_samples=max(int(cfg.n), 2), outputs=SCALAR_OUTPUTS, config=cfg.to_dict(), hashed=cfg.runs_dict(),
+        extra={"scheme": cfg.scheme, "output": cfg.output, "n_runs": n_runs,
+               "n_failed_runs": int(np.count_nonzero(outputs["status"] != Status.OK))})
+    attrs = record.to_attrs(stats, ex_name, corrupt=False)
+    return SensitivityResult(indices=indices, convergence=conv, outputs=outputs, config=cfg, attrs=attrs,
+                             design=design, along=along), stats
