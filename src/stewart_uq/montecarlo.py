@@ -16,7 +16,6 @@ References
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -38,12 +37,14 @@ from .studycore import (
     ChunkSpec,
     Provenance,
     SeriesSpec,
+    StudyConfig,
     check_int,
     check_study_memory,
     evaluate_chunk,
     finished_keys,
     refuse_lhs_growth,
     robot_record,
+    table_fields,
 )
 from .trajectory import speed_text
 from .uncertainty import Samples, UncertaintyModel, sample
@@ -59,7 +60,7 @@ __all__ = [
 ]
 
 @dataclass(frozen=True)
-class MonteCarloConfig:
+class MonteCarloConfig(StudyConfig):
     """Everything that defines a Monte Carlo study (frozen, validated, hashable to a checkpoint key).
 
     Parameters
@@ -157,13 +158,6 @@ class MonteCarloConfig:
             if name not in OUTPUTS:
                 raise ValueError(f"outputs: {name!r} is not one of {', '.join(OUTPUTS)}")
 
-    @property
-    def extendable(self) -> bool:
-        """Whether the design nests (``"random"``, ``"sobol"``): the study can grow on its folder."""
-        from .growth import EXTENDABLE_SAMPLINGS
-
-        return self.sampling in EXTENDABLE_SAMPLINGS
-
     def memory_estimate(self) -> int:
         """Bytes the study keeps in memory (design, outputs, series) [B], whatever the chunking."""
         k, n, nspd = self.uncertainty.k, self.n_samples, len(self.speeds)
@@ -184,11 +178,6 @@ class MonteCarloConfig:
     def robot(self) -> RobotParameters:
         """The nominal robot (the base of the uncertainty model)."""
         return self.uncertainty.base
-
-    @property
-    def controller_model(self) -> RobotParameters:
-        """The robot the controller's model is built on."""
-        return self.controller.model_for(self.uncertainty.base)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of what defines the runs (hashed for checkpoints; ``outputs`` only selects the report).
@@ -218,10 +207,6 @@ class MonteCarloConfig:
             "chunk_size": self.chunk_size,
         }
 
-    def replace(self, **changes: Any) -> MonteCarloConfig:
-        """Copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
-
     @classmethod
     def from_study(cls, study: Study, **changes: Any) -> MonteCarloConfig:
         """The Monte Carlo study of a specification (``[montecarlo]`` with the tables it uses).
@@ -236,9 +221,7 @@ class MonteCarloConfig:
             "keep_series": t.keep_series, "n_paths": t.paths,
             "chunk_size": t.chunk_size or study.run.chunk_size or 65,
         }
-        for name in ("until", "max_samples", "confidence"):
-            if hasattr(t, name):
-                kw[name] = getattr(t, name)
+        kw.update(table_fields(t, ("until", "max_samples", "confidence")))
         kw.update(changes)
         return cls(**kw)
 

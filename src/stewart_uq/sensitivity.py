@@ -48,12 +48,14 @@ from .studycore import (
     ChunkSpec,
     Provenance,
     SeriesSpec,
+    StudyConfig,
     check_int,
     check_study_memory,
     evaluate_chunk,
     finished_keys,
     refuse_lhs_growth,
     robot_record,
+    table_fields,
 )
 from .uncertainty import UncertaintyModel
 
@@ -61,7 +63,7 @@ __all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
 
 
 @dataclass(frozen=True)
-class SensitivityConfig:
+class SensitivityConfig(StudyConfig):
     """A robot sensitivity study (frozen, validated).
 
     Parameters
@@ -183,13 +185,6 @@ class SensitivityConfig:
             raise ValueError(f"max_samples = {self.max_samples!r} is outside the allowed range [{self.n}, inf) "
                              "(at least n)")
 
-    @property
-    def extendable(self) -> bool:
-        """Whether the design nests (``"random"``, ``"sobol"``): the study can grow on its folder."""
-        from .growth import EXTENDABLE_SAMPLINGS
-
-        return self.sampling in EXTENDABLE_SAMPLINGS
-
     def memory_estimate(self) -> int:
         """Bytes the study keeps in memory [B]: the design and outputs of every run and, with ``series``,
         the joint-error and force series (every ``series_stride``-th output time) and their analysis."""
@@ -199,11 +194,6 @@ class SensitivityConfig:
         t_end = float(self.trajectory.at_speed(self.speed, self.uncertainty.base).t_end)
         n_t = math.ceil((math.ceil(t_end / self.simulation.output_dt) + 1) / int(self.series_stride))
         return base + 8 * self.n_runs * n_t * 6 * 3  # two series and the reshaped copy of the analysis
-
-    @property
-    def controller_model(self) -> RobotParameters:
-        """The robot the controller's model is built on."""
-        return self.controller.model_for(self.uncertainty.base)
 
     @property
     def n_runs(self) -> int:
@@ -242,10 +232,6 @@ class SensitivityConfig:
             d["max_samples"] = int(self.max_samples) if self.max_samples is not None else 16 * int(self.n)
         return d
 
-    def replace(self, **changes: Any) -> SensitivityConfig:
-        """Copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
-
     @classmethod
     def from_study(cls, study: Study, **changes: Any) -> SensitivityConfig:
         """The Sobol study of a specification (``[sensitivity]`` with the tables it uses).
@@ -260,9 +246,7 @@ class SensitivityConfig:
             "controller": study.controller, "chunk_size": t.chunk_size or study.run.chunk_size or 195,
             "groups": t.groups, "individual": t.individual,
         }
-        for name in ("until", "max_samples", "series", "series_stride"):
-            if hasattr(t, name):
-                kw[name] = getattr(t, name)
+        kw.update(table_fields(t, ("until", "max_samples", "series", "series_stride")))
         kw.update(changes)
         return cls(**kw)
 

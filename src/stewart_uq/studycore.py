@@ -23,7 +23,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,12 +42,14 @@ __all__ = [
     "ChunkSpec",
     "Provenance",
     "SeriesSpec",
+    "StudyConfig",
     "check_int",
     "check_study_memory",
     "evaluate_chunk",
     "finished_keys",
     "refuse_lhs_growth",
     "robot_record",
+    "table_fields",
 ]
 
 #: Scalar outputs computed for every simulation (:mod:`stewart_uq.outputs`).
@@ -77,6 +79,41 @@ def check_study_memory(what: str, nbytes: float) -> None:
     if nbytes > limit:
         raise ValueError(f"{what}: the study needs about {nbytes / 2**30:.3g} GiB in memory, above the limit of "
                          f"{limit / 2**30:.3g} GiB; use fewer samples (or no keep_series)")
+
+
+# ----------------------------------------------------------------------------- configurations
+class StudyConfig:
+    """What the configurations of the studies over chunks share (a base of frozen dataclasses).
+
+    A subclass has the fields ``sampling`` (a design of :mod:`stewart_uq.sampling`), ``uncertainty`` (an
+    :class:`~stewart_uq.uncertainty.UncertaintyModel`) and ``controller`` (a
+    :class:`~stewart_uq.study.ControllerSpec`).
+    """
+
+    sampling: str
+    uncertainty: UncertaintyModel
+    controller: ControllerSpec
+
+    @property
+    def extendable(self) -> bool:
+        """Whether the design nests (``"random"``, ``"sobol"``): the study can grow on its folder."""
+        from .growth import EXTENDABLE_SAMPLINGS
+
+        return self.sampling in EXTENDABLE_SAMPLINGS
+
+    @property
+    def controller_model(self) -> RobotParameters:
+        """The robot the controller's model is built on."""
+        return self.controller.model_for(self.uncertainty.base)
+
+    def replace(self, **changes: Any) -> Self:
+        """Copy with some fields changed."""
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+
+def table_fields(table: object, names: tuple[str, ...]) -> dict[str, Any]:
+    """The fields ``names`` that a study table has (a table of an older specification may lack some)."""
+    return {name: getattr(table, name) for name in names if hasattr(table, name)}
 
 
 # ----------------------------------------------------------------------------- one chunk
