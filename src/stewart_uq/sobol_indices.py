@@ -18,6 +18,11 @@ or on a cluster:
    :class:`SobolResult`); :func:`index_convergence` repeats the analysis on
    nested prefixes of the design (a :class:`SobolConvergence`).
 
+:func:`evaluate_design` (and :func:`sobol`) run the batches of rows on any
+executor of :mod:`stewart_uq.runner` (threads, processes, Dask) and
+checkpoint them in a folder (a rerun evaluates only the batches it lacks);
+the outputs are the same bits whatever the executor.
+
 Design
 ------
 Two ``(n, k)`` matrices ``A`` and ``B`` of independent unit-cube samples are
@@ -109,13 +114,17 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Protocol, TypeAlias, runtime_checkable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, TypeAlias, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
 from . import sampling as _sampling
+
+if TYPE_CHECKING:
+    from .runner import Executor
 
 __all__ = [
     "MIN_BOOTSTRAP_ROWS",
@@ -696,6 +705,10 @@ def evaluate_design(
     design: SobolDesign,
     *,
     batch_size: int | None = None,
+    executor: Executor | str | None = None,
+    out: str | Path | None = None,
+    overwrite: bool = False,
+    progress: bool | str = False,
 ) -> NDArray[np.float64]:
     """Evaluate a vectorised model on every row of a design.
 
@@ -704,19 +717,37 @@ def evaluate_design(
     model : callable
         ``model(x) -> y`` with ``x`` of shape ``(m, k)`` (physical parameter
         values, one row per evaluation) and ``y`` of shape ``(m,)``.  A failed
-        evaluation should return NaN rather than raise.
+        evaluation should return NaN rather than raise.  Must be picklable
+        (a module-level function or an instance of a module-level class) for
+        the process and Dask executors.
     uncertainty : UncertaintyLike or sequence of k frozen scipy.stats distributions
         Input distributions (see :meth:`SobolDesign.physical`).
     design : SobolDesign
         The design to evaluate.
     batch_size : int, optional
         Evaluate at most this many rows per call of ``model`` (default: all
-        rows in one call).
+        rows in one call); with an executor or a folder, each batch is one task.
+    executor : Executor or str, optional
+        Runs the batches (:mod:`stewart_uq.runner`): ``"serial"``, ``"threads"``,
+        ``"processes"``, ``"dask"`` or an executor object (left open).  Default:
+        the batches one after the other in this process.
+    out : path, optional
+        Checkpoint folder: every finished batch is written there at once and a
+        rerun on the same folder evaluates only the batches it does not hold.
+        The checkpoints are tied to the design and to the model's name
+        (module and qualified name): after changing the code of a model, use
+        another folder or ``overwrite``.
+    overwrite : bool
+        Discard the checkpoints of another design or model in ``out``.
+    progress : bool or str
+        Progress bar on stderr (a string is its label).
 
     Returns
     -------
     ndarray of shape (design.n_evaluations,)
-        Outputs in the order of :attr:`SobolDesign.X`.
+        Outputs in the order of :attr:`SobolDesign.X`.  The same bits whatever
+        the executor, and whatever ``batch_size`` for a model that treats its
+        rows independently.
 
     Raises
     ------
@@ -730,16 +761,51 @@ def evaluate_design(
     total = x.shape[0]
     step = total if batch_size is None else batch_size
     y = np.empty(total)
-    for start in range(0, total, step):
-        stop = min(start + step, total)
-        out = np.asarray(model(x[start:stop]), dtype=float)
-        if out.shape != (stop - start,):
-            raise ValueError(
-                f"model returned an array of shape {out.shape} for an input of shape "
-                f"{(stop - start, design.k)}; expected shape ({stop - start},)"
-            )
-        y[start:stop] = out
+    if executor is None and out is None:
+        for start in range(0, total, step):
+            stop = min(start + step, total)
+            y[start:stop] = _evaluate_rows(_Rows(model, x[start:stop]))["y"]
+        return y
+    from .runner import Task, run_study
+
+    tasks = [Task(key=f"rows-{a:09d}-{min(a + step, total):09d}", payload=_Rows(model, x[a:min(a + step, total)]))
+             for a in range(0, total, step)]
+    where = {t.key: (a, a + t.payload.x.shape[0]) for a, t in zip(range(0, total, step), tasks, strict=True)}
+
+    def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
+        a, b = where[task.key]
+        y[a:b] = r["y"]
+
+    hashed = {"evaluate_design": {"model": _model_name(model), "x": x}}
+    run_study(_evaluate_rows, tasks, consume, executor=executor, out=out, overwrite=overwrite, config=hashed,
+              progress=progress)
     return y
+
+
+@dataclass(frozen=True, eq=False)
+class _Rows:
+    """One task of :func:`evaluate_design`: a model and the rows it is evaluated on."""
+
+    model: Callable[[NDArray[np.float64]], ArrayLike]
+    x: NDArray[np.float64]
+
+
+def _evaluate_rows(rows: _Rows) -> dict[str, NDArray[np.float64]]:
+    """Task function of :func:`evaluate_design` (module level: picklable)."""
+    m = rows.x.shape[0]
+    out = np.asarray(rows.model(rows.x), dtype=float)
+    if out.shape != (m,):
+        raise ValueError(
+            f"model returned an array of shape {out.shape} for an input of shape "
+            f"{(m, rows.x.shape[1])}; expected shape ({m},)"
+        )
+    return {"y": out}
+
+
+def _model_name(model: Callable[..., Any]) -> str:
+    """``module.qualname`` of a function, or of the class of a callable object."""
+    named = model if hasattr(model, "__qualname__") else type(model)
+    return f"{getattr(named, '__module__', '?')}.{getattr(named, '__qualname__', repr(named))}"
 
 
 # ====================================================================== results
@@ -1342,6 +1408,10 @@ def sobol(
     batch_size: int | None = None,
     groups: Any = None,
     individual: bool = True,
+    executor: Executor | str | None = None,
+    out: str | Path | None = None,
+    overwrite: bool = False,
+    progress: bool | str = False,
 ) -> SobolResult:
     """Variance-based sensitivity analysis of a vectorised model.
 
@@ -1385,6 +1455,10 @@ def sobol(
         Also the indices of every single input (default).  ``False`` (with
         groups): only the groups, ``n (g + 2)`` evaluations for ``g`` groups
         with ``"first-and-total"`` (``n (g + 1)`` with ``"total"``).
+    executor, out, overwrite, progress
+        Where the batches of ``batch_size`` rows run and where they are
+        checkpointed (resume on rerun), as in :func:`evaluate_design`; the
+        indices are the same bits whatever the executor.
 
     Returns
     -------
@@ -1429,7 +1503,8 @@ def sobol(
         design_seed = boot_seed = seed
     design = sobol_design(len(nm), n, scheme=scheme, sampling=sampling, seed=design_seed, groups=groups, names=nm,
                           individual=individual)
-    y = evaluate_design(model, uncertainty, design, batch_size=batch_size)
+    y = evaluate_design(model, uncertainty, design, batch_size=batch_size, executor=executor, out=out,
+                        overwrite=overwrite, progress=progress)
     return _analyze(design, y, nm, b, c, boot_seed, warn=True)
 
 
