@@ -45,6 +45,10 @@ def test_exceedance_counts_and_failed_samples():
         exceedance(v, 1.0, failed="ignore")  # type: ignore[arg-type]
     curve = exceedance_curve(v, [0.0, 5.0, 10.0])
     np.testing.assert_array_equal(curve["n_exceed"], [10, 5, 1])
+    ds = e.to_xarray()  # the same numbers as the fields
+    assert (float(ds["probability"]), float(ds["low"]), float(ds["high"]), int(ds["n_exceed"])) == \
+        (e.probability, e.low, e.high, e.n_exceed)
+    assert (float(ds["threshold"]), ds.attrs["n"], ds.attrs["n_failed"], ds.attrs["method"]) == (7.5, 10, 1, "wilson")
 
 
 @pytest.fixture(scope="module")

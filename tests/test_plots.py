@@ -80,7 +80,7 @@ def _all_figures():
     res, sconv = _sobol()
     return {
         "simulation": _sim(False).plot(), "simulation_batch": _sim(True).plot(sample=1),
-        "rmse": mc_c.plot_rmse(), "forces": mc_c.plot_forces(), "paths_circle": mc_c.plot_paths(),
+        "rmse": mc_c.plot_rmse(), "mc_plot": mc_c.plot(), "forces": mc_c.plot_forces(), "paths_circle": mc_c.plot_paths(),
         "paths_rotation": mc_r.plot_paths(), "convergence": conv.plot(), "sobol": res.plot(),
         "sobol_convergence": sconv.plot(title="circle: S_T of the RMSE"),
     }
@@ -110,6 +110,15 @@ def test_figures_are_pyplot_free_and_backend_unchanged(monkeypatch):
         titles = [a.get_title() for a in fig.axes] + [fig._suptitle.get_text() if fig._suptitle else ""]
         assert any(titles), f"{name} has no title"
         assert not any("magnified x" in s or "e+0" in s for s in titles), (name, titles)
+
+
+def test_a_monte_carlo_result_follows_the_result_convention():
+    # to_xarray is the dataset itself; plot() is the RMSE envelope (the same axes content as plot_rmse)
+    mc = _mc("circle")
+    assert mc.to_xarray() is mc.dataset
+    a, b = mc.plot(), mc.plot_rmse()
+    assert [ax.get_title() for ax in a.axes] == [ax.get_title() for ax in b.axes]
+    assert [len(ax.lines) for ax in a.axes] == [len(ax.lines) for ax in b.axes]
 
 
 def test_pyplot_helper_kept_and_switches_nothing(monkeypatch):

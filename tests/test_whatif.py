@@ -56,6 +56,11 @@ def test_reweighting_matches_the_exact_changed_law(f):
     # the unchanged law gives the plain sample statistics
     base = what_if(TOY, x, y, {}, thresholds=[1.0])
     assert base.mean == pytest.approx(np.mean(y), rel=1e-12) and base.ess == pytest.approx(40000)
+    ds = r.to_xarray()  # the same numbers as the fields
+    for name in ("probability", "low", "high", "base_probability"):
+        np.testing.assert_array_equal(ds[name].values, getattr(r, name))
+    np.testing.assert_array_equal(ds["threshold"].values, [1.0, 2.0])
+    assert (ds.attrs["mean"], ds.attrs["ess"], ds.attrs["factor_dq1"]) == (r.mean, r.ess, f)
 
 
 def test_uniform_tightening_weights_and_refusals():

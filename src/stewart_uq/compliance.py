@@ -116,6 +116,16 @@ class Exceedance:
         """Share of robots meeting the specification, ``1 - probability`` [-]."""
         return 1.0 - self.probability
 
+    def to_xarray(self) -> Any:
+        """As an :class:`xarray.Dataset`: ``probability``, ``low``, ``high``, ``n_exceed`` at the coordinate
+        ``threshold``; attributes ``n``, ``n_failed``, ``confidence``, ``method``."""
+        import xarray as xr
+
+        return xr.Dataset({"probability": self.probability, "low": self.low, "high": self.high,
+                           "n_exceed": self.n_exceed}, coords={"threshold": self.threshold},
+                          attrs={"n": self.n, "n_failed": self.n_failed, "confidence": self.confidence,
+                                 "method": self.method})
+
     def __str__(self) -> str:
         pct = 100.0 * self.confidence
         return (f"P(> {self.threshold:.4g}) = {self.probability:.4f} [{self.low:.4f}, {self.high:.4f}] "

@@ -354,7 +354,15 @@ class MonteCarloResult:
                          f"mean {fv['mean']:.3f} N, range {fv['range_pct']:.3f} %, 2 sigma {fv['two_sigma_pct']:.3f} %")
         return "\n".join(lines)
 
+    def to_xarray(self) -> Any:
+        """The study as an :class:`xarray.Dataset` (the :attr:`dataset` itself, see the class docstring)."""
+        return self.dataset
+
     # figures (computed here, drawn in plots)
+    def plot(self, ax: Any = None) -> Any:
+        """The main figure of a sweep: the RMSE envelope against the speed (:meth:`plot_rmse`)."""
+        return self.plot_rmse(ax=ax)
+
     def plot_rmse(self, ax: Any = None) -> Any:
         """Envelope of the RMSE against the peak speed (Figs. 5 and 7)."""
         from .plots import plot_rmse_envelope

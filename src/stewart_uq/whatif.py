@@ -235,6 +235,20 @@ class WhatIf:
     n: int
     n_failed: int
 
+    def to_xarray(self) -> Any:
+        """As an :class:`xarray.Dataset`: ``probability``, ``low``, ``high``, ``base_probability`` along
+        ``threshold``; the moments, ``ess``, ``n``, ``n_failed`` and the changes (``factor_<parameter>``) as
+        attributes."""
+        import xarray as xr
+
+        th = ("threshold",)
+        return xr.Dataset(
+            {"probability": (th, self.probability), "low": (th, self.low), "high": (th, self.high),
+             "base_probability": (th, self.base_probability)}, coords={"threshold": self.thresholds},
+            attrs={"mean": self.mean, "std": self.std, "mean_se": self.mean_se, "base_mean": self.base_mean,
+                   "base_std": self.base_std, "ess": self.ess, "n": self.n, "n_failed": self.n_failed,
+                   **{f"factor_{k}": float(v) for k, v in self.changes.items()}})
+
 
 def what_if(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, changes: Mapping[str, float], *,
             thresholds: float | Sequence[float] = (), groups: Mapping[str, Sequence[str]] | None = None,
