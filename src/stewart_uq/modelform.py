@@ -44,6 +44,7 @@ import numpy as np
 
 from . import paper
 from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters
+from .runner import Executor
 from .study import Study
 
 __all__ = ["CONTROLLER_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
@@ -276,7 +277,7 @@ def force_definitions(mc_results: Sequence[Any], durations: Sequence[float], t: 
             "band": list(FORCE_BAND)}
 
 
-def _force_runs(study: Study, speeds: Sequence[float], cfg: Any, executor: Any, out: Path,
+def _force_runs(study: Study, speeds: Sequence[float], cfg: Any, executor: Executor | str, out: Path,
                 overwrite: bool) -> tuple[list[Any], list[float]]:
     """One circle Monte Carlo per speed (each keeps its own force envelopes), at the reproduction's sizes; and
     the motion time of each [s]."""
@@ -379,7 +380,7 @@ def model_form(
     *,
     switches: Mapping[str, Sequence[Any]] | None = None,
     quick: bool = False,
-    executor: Any = None,
+    executor: Executor | str | None = None,
     overwrite: bool = False,
     progress: bool = False,
     figures: bool = False,
@@ -414,7 +415,7 @@ def model_form(
     ModelFormResult
     """
     from .reproduction import reproduce
-    from .runner import make_executor, write_netcdf_atomic
+    from .runner import resolve_executor, write_netcdf_atomic
     from .warmup import warm_up
     from .workflow import output_folder
 
@@ -423,9 +424,8 @@ def model_form(
     out = output_folder(out)
     t_start = time.perf_counter()
     warm_up(progress=progress)
-    own_ex = executor is None or isinstance(executor, str)
     r = study.run
-    ex = make_executor(executor or r.executor, workers=r.workers, scheduler=r.scheduler) if own_ex else executor
+    ex, own_ex = resolve_executor(executor, r.executor, workers=r.workers, scheduler=r.scheduler)
     labels = [reading_label(rd) for rd in readings]
     claims_by: dict[str, list[dict[str, Any]]] = {}
     timings: dict[str, float] = {}

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .runner import write_netcdf_atomic
+from .runner import Executor, write_netcdf_atomic
 from .study import ReproduceSpec, Study
 from .trajectory import matched_rotation_speed
 from .workflow import output_folder, save_figure, write_indices_csv
@@ -128,7 +128,7 @@ def reproduce(
     study: Study | None = None,
     *,
     quick: bool = False,
-    executor: Any = None,
+    executor: Executor | str | None = None,
     overwrite: bool = False,
     progress: bool = False,
     figures: bool = True,
@@ -160,7 +160,7 @@ def reproduce(
     """
     from .montecarlo import MonteCarloConfig, convergence_study, monte_carlo
     from .report import claims_table, write_report
-    from .runner import make_executor
+    from .runner import resolve_executor
     from .sensitivity import SensitivityConfig, robot_sensitivity
     from .warmup import warm_up
 
@@ -181,9 +181,8 @@ def reproduce(
     t0 = time.perf_counter()
     warm_up(progress=progress)
     timings["compile"] = time.perf_counter() - t0
-    own_ex = executor is None or isinstance(executor, str)
     r = study.run
-    ex = make_executor(executor or r.executor, workers=r.workers, scheduler=r.scheduler) if own_ex else executor
+    ex, own_ex = resolve_executor(executor, r.executor, workers=r.workers, scheduler=r.scheduler)
     sizes = {"n_samples": cfg.samples, "seed": cfg.seed, "n_paths": cfg.paths, "chunk_size": cfg.chunk_size,
              "until": None, "max_samples": None}  # the paper's fixed sizes: no stopping rule of the study file
     results: dict[str, Any] = {}

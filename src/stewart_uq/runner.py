@@ -74,6 +74,7 @@ __all__ = [
     "WorkerLost",
     "config_hash",
     "make_executor",
+    "resolve_executor",
     "run_tasks",
 ]
 
@@ -508,7 +509,7 @@ def _check_workers(workers: int | None) -> int:
     return w
 
 
-def make_executor(kind: str = "serial", *, workers: int | None = None, scheduler: str | None = None) -> Any:
+def make_executor(kind: str = "serial", *, workers: int | None = None, scheduler: str | None = None) -> Executor:
     """Build an executor by name: ``"serial"``, ``"threads"``, ``"processes"`` or ``"dask"``.
 
     A ``scheduler`` address is a Dask setting: with any other ``kind`` it is an error (never ignored).
@@ -525,6 +526,18 @@ def make_executor(kind: str = "serial", *, workers: int | None = None, scheduler
     if kind == "dask":
         return DaskExecutor(scheduler, workers)
     raise ValueError(f"executor = {kind!r} is not one of 'serial', 'threads', 'processes', 'dask'")
+
+
+def resolve_executor(executor: Executor | str | None, default: str = "serial", *, workers: int | None = None,
+                     scheduler: str | None = None) -> tuple[Executor, bool]:
+    """An executor object, and whether it was built here (the caller then closes it).
+
+    An object is returned as it is; a name (or ``None``: ``default``) is built by :func:`make_executor` with
+    ``workers`` and ``scheduler``.
+    """
+    if executor is None or isinstance(executor, str):
+        return make_executor(executor or default, workers=workers, scheduler=scheduler), True
+    return executor, False
 
 
 # ----------------------------------------------------------------------------- checkpoints
@@ -847,7 +860,7 @@ def run_tasks(
     tasks: Iterable[Task],
     consume: Callable[[Task, ChunkResult], None],
     *,
-    executor: Any = None,
+    executor: Executor | None = None,
     store: ChunkStore | None = None,
     progress: bool | str = False,
 ) -> RunStats:
@@ -974,7 +987,7 @@ def run_study(
     consume: Callable[[Task, ChunkResult], None],
     *,
     config: Mapping[str, Any],
-    executor: Any = None,
+    executor: Executor | str | None = None,
     out: str | Path | None = None,
     overwrite: bool = False,
     progress: bool | str = False,
@@ -987,8 +1000,7 @@ def run_study(
     """
     store = ChunkStore(out, config, overwrite=overwrite) if out is not None else None
     try:
-        own = executor is None or isinstance(executor, str)
-        ex = make_executor(executor or "serial") if own else executor
+        ex, own = resolve_executor(executor)
         try:
             stats = run_tasks(fn, tasks, consume, executor=ex, store=store, progress=progress)
         finally:

@@ -28,6 +28,7 @@ import numpy as np
 
 from .compliance import compliance, exceedance_curve
 from .montecarlo import MonteCarloConfig, MonteCarloResult
+from .runner import Executor
 from .sensitivity import SensitivityConfig, SensitivityResult
 from .study import SpecError, Study
 from .whatif import tolerance_table
@@ -175,7 +176,7 @@ def _csv_groups(res: SensitivityResult, path: Path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-def run_tolerances(study: Study, out: str | Path, *, executor: Any = None, overwrite: bool = False,
+def run_tolerances(study: Study, out: str | Path, *, executor: Executor | str | None = None, overwrite: bool = False,
                    progress: bool = False) -> TolerancesResult:
     """Monte Carlo, group Sobol indices, compliance and what-if of a tolerance study, written to ``out``.
 
@@ -186,8 +187,8 @@ def run_tolerances(study: Study, out: str | Path, *, executor: Any = None, overw
         ``[montecarlo]``, ``[sensitivity]`` with ``[sensitivity.groups]`` and ``[tolerances]``.
     out : path
         Output folder; each study checkpoints in its sub-folder (a rerun resumes).
-    executor : optional
-        An executor; default the one of ``[run]``.
+    executor : Executor or str, optional
+        An executor (or its name); default the one of ``[run]``.
     overwrite, progress : bool
 
     Returns

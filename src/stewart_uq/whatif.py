@@ -87,7 +87,7 @@ def log_pdf(param: UncertainParameter, mean: float, x: ArrayLike) -> NDArray[np.
                           dtype=float)
     sd = abs(a0 * param.dispersion) if param.dispersion is not None else abs(float(param.std))  # type: ignore[arg-type]
     if param.distribution == "normal":
-        z = (xa - a0) / sd
+        z: NDArray[np.float64] = (xa - a0) / sd
         return -0.5 * z * z - math.log(sd) - _HALF_LOG_2PI  # scipy.stats.norm(a0, sd).logpdf, without its overhead
     if param.distribution == "uniform":
         inside = np.abs(xa - a0) <= _SQRT3 * sd

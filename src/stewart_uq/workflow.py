@@ -26,7 +26,7 @@ from .montecarlo import (
     convergence_study,
 )
 from .montecarlo import monte_carlo as _monte_carlo
-from .runner import make_executor, write_netcdf_atomic
+from .runner import Executor, make_executor, write_netcdf_atomic
 from .sensitivity import SensitivityConfig, SensitivityResult, robot_sensitivity
 from .simulation import SimulationResult
 from .study import Study
@@ -119,7 +119,7 @@ def write_indices_csv(res: Any, path: Path) -> None:
     path.write_text("\n".join(rows) + "\n")
 
 
-def executor_for(study: Study) -> Any:
+def executor_for(study: Study) -> Executor:
     """The executor of ``[run]`` (executor, workers, scheduler); close it after use."""
     r = study.run
     return make_executor(r.executor, workers=r.workers, scheduler=r.scheduler)
@@ -128,15 +128,15 @@ def executor_for(study: Study) -> Any:
 class _Executor:
     """Use the given executor, or build (and close) the one of ``[run]``."""
 
-    def __init__(self, study: Study, executor: Any) -> None:
+    def __init__(self, study: Study, executor: Executor | str | None) -> None:
         self.own = executor is None
-        self.ex = executor_for(study) if executor is None else executor
+        self.ex: Executor | str = executor_for(study) if executor is None else executor
 
-    def __enter__(self) -> Any:
+    def __enter__(self) -> Executor | str:
         return self.ex
 
-    def __exit__(self, *exc: Any) -> None:
-        if self.own:
+    def __exit__(self, *exc: object) -> None:
+        if self.own and not isinstance(self.ex, str):
             self.ex.close()
 
 
@@ -250,7 +250,7 @@ def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "n
 
 
 # ----------------------------------------------------------------------------- studies
-def run_montecarlo(study: Study, out: str | Path, *, executor: Any = None, overwrite: bool = False,
+def run_montecarlo(study: Study, out: str | Path, *, executor: Executor | str | None = None, overwrite: bool = False,
                    progress: bool = False, config: MonteCarloConfig | None = None) -> MonteCarloResult:
     """The ``[montecarlo]`` study: ``montecarlo.nc``, the envelope and path figures, ``summary.txt``.
 
@@ -271,7 +271,7 @@ def run_montecarlo(study: Study, out: str | Path, *, executor: Any = None, overw
     return res
 
 
-def run_convergence(study: Study, out: str | Path, *, executor: Any = None, overwrite: bool = False,
+def run_convergence(study: Study, out: str | Path, *, executor: Executor | str | None = None, overwrite: bool = False,
                     progress: bool = False) -> ConvergenceResult:
     """The ``[convergence]`` study: ``convergence.nc``, its figure and ``summary.txt``."""
     folder = output_folder(out)
@@ -287,7 +287,7 @@ def run_convergence(study: Study, out: str | Path, *, executor: Any = None, over
     return res
 
 
-def run_sensitivity(study: Study, out: str | Path, *, executor: Any = None, overwrite: bool = False,
+def run_sensitivity(study: Study, out: str | Path, *, executor: Executor | str | None = None, overwrite: bool = False,
                     progress: bool = False, config: SensitivityConfig | None = None) -> SensitivityResult:
     """The ``[sensitivity]`` study: ``sensitivity_KIND.nc`` and ``.csv``, the index figures, ``summary.txt``."""
     folder = output_folder(out)
@@ -356,7 +356,7 @@ class RunResult:
     report: Path
 
 
-def run_all(study: Study, out: str | Path, *, executor: Any = None, overwrite: bool = False,
+def run_all(study: Study, out: str | Path, *, executor: Executor | str | None = None, overwrite: bool = False,
             progress: bool = False) -> RunResult:
     """Run every study of the specification (``[run] studies``, else the study tables of the file).
 
