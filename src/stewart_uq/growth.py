@@ -62,11 +62,14 @@ import re
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Generic, TypeVar
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
+
+if TYPE_CHECKING:
+    from .sobol_indices import SobolResult
 
 __all__ = [
     "EXTENDABLE_SAMPLINGS",
@@ -452,7 +455,7 @@ def grown_sobol(
     sampling: str = "sobol",
     bootstrap: int = 500,
     confidence: float = 0.95,
-) -> tuple[Any, list[GrowthStage]]:
+) -> tuple[SobolResult, list[GrowthStage]]:
     """Sobol indices of a vectorised model, doubling a nested design until a rule holds.
 
     Each model evaluation is made once: the rows a larger design shares with the smaller one are reused.
@@ -485,26 +488,25 @@ def grown_sobol(
         raise ValueError(f"n_start = {n_start!r} and max_samples = {max_samples!r}: need 2 <= n_start <= "
                          "max_samples")
     _, names = _resolve_uncertainty(uncertainty, None, "grown_sobol")
-    stages: list[GrowthStage] = []
-    rows_done = 0
-    y_rows: NDArray[np.float64] | None = None  # (rows, n_blocks) outputs of the evaluated pick-freeze rows
-    n = int(n_start)
-    while True:
+    done: list[NDArray[np.float64]] = []  # (rows, n_blocks) outputs of the evaluated pick-freeze rows
+
+    def stage(n: int, folder: str | Path | None, fresh: bool) -> tuple[SobolResult, int, int]:
         design = sobol_design(len(names), n, scheme=scheme, sampling=sampling, seed=seed)
+        rows_done = sum(b.shape[0] for b in done)
         if n > rows_done:
             new = design.subset(slice(rows_done, n))
             x = new.physical(uncertainty)
-            fy = np.asarray(model(x), dtype=float).reshape(new.n_blocks, new.n).T
-            y_rows = fy if y_rows is None else np.vstack([y_rows, fy])
-            rows_done = n
-        assert y_rows is not None
-        y = y_rows[:n].T.ravel()
+            done.append(np.asarray(model(x), dtype=float).reshape(new.n_blocks, new.n).T)
+        y = np.vstack(done)[:n].T.ravel()
         res = analyze(design, y, names=names, bootstrap=bootstrap, confidence=confidence, seed=seed)
+        return res, 0, 0
+
+    def judge(res: SobolResult, n: int) -> GrowthStage:
         achieved, ok = sobol_achieved(res, rule)
-        stages.append(GrowthStage(n, design.n_evaluations, achieved, ok))
-        if ok or n >= int(max_samples):
-            return res, stages
-        n = next_size(n, max_samples)
+        return GrowthStage(n, res.n_evaluations, achieved, ok)
+
+    grown = grow(stage, judge, n_start=int(n_start), budget=int(max_samples), out=None, temporary=False)
+    return grown.result, list(grown.stages)
 
 
 R = TypeVar("R")
@@ -538,13 +540,14 @@ class Grown(Generic[R]):
 
 
 def grow(
-    stage: Callable[[int, str | Path, bool], tuple[R, int, int]],
+    stage: Callable[[int, str | Path | None, bool], tuple[R, int, int]],
     judge: Callable[[R, int], GrowthStage],
     *,
     n_start: int,
     budget: int,
     out: str | Path | None,
     overwrite: bool = False,
+    temporary: bool = True,
 ) -> Grown[R]:
     """Double a nested design from ``n_start`` until a stopping rule holds or ``budget`` is reached.
 
@@ -555,7 +558,8 @@ def grow(
     ----------
     stage : callable
         ``stage(n, folder, overwrite) -> (result, chunks computed, chunks resumed)``: the study of size ``n``
-        on ``folder`` (``overwrite`` is true for the first stage only, when asked for).
+        on ``folder`` (``overwrite`` is true for the first stage only, when asked for).  A stage that keeps
+        its earlier evaluations itself gets ``folder = None`` (``out = None, temporary = False``).
     judge : callable
         ``judge(result, n) -> GrowthStage``: the achieved measures of the rule and whether it holds.
     n_start, budget : int
@@ -564,6 +568,8 @@ def grow(
         Checkpoint folder.
     overwrite : bool
         Discard the checkpoints of another configuration (first stage).
+    temporary : bool
+        Without ``out``, run the stages on a temporary folder (default) rather than on none.
 
     Returns
     -------
@@ -571,8 +577,8 @@ def grow(
     """
     import tempfile
 
-    tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None else None
-    folder: str | Path = tmp.name if tmp is not None else out  # type: ignore[assignment]
+    tmp = tempfile.TemporaryDirectory(prefix="stewart-uq-grow-") if out is None and temporary else None
+    folder = tmp.name if tmp is not None else out
     stages: list[GrowthStage] = []
     computed = resumed = 0
     n = int(n_start)

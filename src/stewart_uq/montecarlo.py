@@ -502,7 +502,7 @@ def _monte_carlo_until(cfg: MonteCarloConfig, nominal: RobotParameters, executor
     rule = parse_until(str(cfg.until), kind="montecarlo", where="until")
     budget = budget_of(cfg.max_samples, cfg.n_samples)
 
-    def stage(n: int, folder: str | Path, fresh: bool) -> tuple[MonteCarloResult, int, int]:
+    def stage(n: int, folder: str | Path | None, fresh: bool) -> tuple[MonteCarloResult, int, int]:
         res, stats = _monte_carlo_fixed(cfg.replace(n_samples=n, until=None, max_samples=None), nominal, executor,
                                         folder, fresh, progress)
         return res, stats.computed, stats.resumed

@@ -423,7 +423,7 @@ def robot_sensitivity(
     rule = parse_until(cfg.until, kind="sobol", where="until")
     budget = budget_of(cfg.max_samples, cfg.n)
 
-    def stage(n: int, folder: str | Path, fresh: bool) -> tuple[SensitivityResult, int, int]:
+    def stage(n: int, folder: str | Path | None, fresh: bool) -> tuple[SensitivityResult, int, int]:
         res, stats = _sensitivity_fixed(cfg.replace(n=n, until=None, max_samples=None), nominal, executor,
                                         folder, fresh, label)
         return res, stats.computed, stats.resumed
