@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__, paper
+from . import paper
 from .trajectory import speed_text
 
 STRUCTURAL = ("rp", "phi_p", "rb", "phi_b", "s")
@@ -251,12 +251,9 @@ def _uncertainty_text(um: Any) -> str:
 
 
 def _versions() -> str:
-    import numba
-    import scipy
-    import xarray
+    from .studycore import software_versions
 
-    return (f"stewart-uq {__version__}, Python {platform.python_version()}, numpy {np.__version__}, "
-            f"scipy {scipy.__version__}, numba {numba.__version__}, xarray {xarray.__version__}")
+    return ", ".join(f"{name} {v}" for name, v in software_versions().items())
 
 
 def _indices_md(res: Any, title: str) -> list[str]:

@@ -49,6 +49,7 @@ __all__ = [
     "finished_keys",
     "refuse_lhs_growth",
     "robot_record",
+    "software_versions",
     "table_fields",
 ]
 
@@ -274,6 +275,17 @@ def refuse_lhs_growth(out: str | Path | None, hashed: Mapping[str, Any], overwri
 
 
 # ----------------------------------------------------------------------------- provenance
+def software_versions() -> dict[str, str]:
+    """Versions of this package, Python and the numerical libraries, by name (``stewart-uq``, ``Python``,
+    ``numpy``, ``scipy``, ``numba``, ``xarray``)."""
+    import numba
+    import scipy
+    import xarray
+
+    return {"stewart-uq": __version__, "Python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__, "xarray": xarray.__version__}
+
+
 @dataclass(frozen=True)
 class Provenance:
     """What a study was and where it ran: the record written into a result's attributes.
@@ -319,9 +331,7 @@ class Provenance:
 
         ``corrupt`` records ``chunks_recomputed_corrupt`` with the other chunk counts.
         """
-        import numba
-        import scipy
-
+        v = software_versions()
         attrs: dict[str, Any] = {
             "study": self.study,
             "trajectory_kind": self.trajectory.kind,
@@ -332,11 +342,11 @@ class Provenance:
             "outputs": ",".join(self.outputs),
             "config": json.dumps(dict(self.config)),
             "config_hash": config_hash(self.hashed),
-            "stewart_uq_version": __version__,
-            "numpy_version": np.__version__,
-            "scipy_version": scipy.__version__,
-            "numba_version": numba.__version__,
-            "python_version": platform.python_version(),
+            "stewart_uq_version": v["stewart-uq"],
+            "numpy_version": v["numpy"],
+            "scipy_version": v["scipy"],
+            "numba_version": v["numba"],
+            "python_version": v["Python"],
             "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
             "created": self.created,
             **self.extra,
