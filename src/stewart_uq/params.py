@@ -215,30 +215,30 @@ class RobotParameters:
     shared by the whole batch.
     """
 
-    rp: Any = _paper.ROBOT["rp"]
-    phi_p: Any = _paper.ROBOT["phi_p"]
-    rb: Any = _paper.ROBOT["rb"]
-    phi_b: Any = _paper.ROBOT["phi_b"]
-    s: Any = _paper.ROBOT["s"]
-    r_leg_u: Any = _paper.ROBOT["r_leg_u"]
-    r_leg_d: Any = _paper.ROBOT["r_leg_d"]
-    rho_p: Any = _paper.ROBOT["rho_p"]
-    rho_l: Any = _paper.ROBOT["rho_l"]
-    hp: Any = _paper.ROBOT["hp"]
-    cu: Any = _paper.ROBOT["cu"]
-    cp: Any = _paper.ROBOT["cp"]
-    cs: Any = _paper.ROBOT["cs"]
-    z0: Any = _paper.ROBOT["z0"]
-    g: Any = _paper.ROBOT["g"]
-    mp: Any = None
-    legs: Any = "solid"
-    leg_wall: Any = None
-    members: Any = "own"
-    len_lower: Any = None
-    len_upper: Any = None
-    base_offsets: Any = None
-    platform_offsets: Any = None
-    dq: Any = None
+    rp: float | NDArray[np.float64] = _paper.ROBOT["rp"]
+    phi_p: float | NDArray[np.float64] = _paper.ROBOT["phi_p"]
+    rb: float | NDArray[np.float64] = _paper.ROBOT["rb"]
+    phi_b: float | NDArray[np.float64] = _paper.ROBOT["phi_b"]
+    s: float | NDArray[np.float64] = _paper.ROBOT["s"]
+    r_leg_u: float | NDArray[np.float64] = _paper.ROBOT["r_leg_u"]
+    r_leg_d: float | NDArray[np.float64] = _paper.ROBOT["r_leg_d"]
+    rho_p: float | NDArray[np.float64] = _paper.ROBOT["rho_p"]
+    rho_l: float | NDArray[np.float64] = _paper.ROBOT["rho_l"]
+    hp: float | NDArray[np.float64] = _paper.ROBOT["hp"]
+    cu: float | NDArray[np.float64] = _paper.ROBOT["cu"]
+    cp: float | NDArray[np.float64] = _paper.ROBOT["cp"]
+    cs: float | NDArray[np.float64] = _paper.ROBOT["cs"]
+    z0: float | NDArray[np.float64] = _paper.ROBOT["z0"]
+    g: float | NDArray[np.float64] = _paper.ROBOT["g"]
+    mp: float | NDArray[np.float64] | None = None
+    legs: str = "solid"
+    leg_wall: float | NDArray[np.float64] | None = None
+    members: str = "own"
+    len_lower: float | NDArray[np.float64] | None = None
+    len_upper: float | NDArray[np.float64] | None = None
+    base_offsets: NDArray[np.float64] | None = None
+    platform_offsets: NDArray[np.float64] | None = None
+    dq: NDArray[np.float64] | None = None
     _n: int | None = field(default=None, init=False, repr=False)
     _pack_cache: Any = field(default=None, init=False, repr=False)
 
