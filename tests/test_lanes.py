@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 import stewart_uq as su
+from stewart_uq import _drivers as D
 from stewart_uq import _kernels as K
 from stewart_uq._batch import flat_inputs
 from stewart_uq._lanes import LANES, all_, any_, lane, ld, like, mand, mnot, mor, select, st, swap_slots
@@ -77,15 +78,15 @@ def test_dynamics_blocks_equal_one_sample_drivers() -> None:
     _, pk, (pf, Rf, vf, wf, ff) = flat_inputs(plants, [("p", p, (3,)), ("R", R, (3, 3)), ("v", v, (3,)),
                                                        ("w", w, (3,)), ("f", f, (6,))])
     acc = np.ascontiguousarray(np.concatenate([a, dw], axis=1))
-    for blocks, single, args in (
-        (K.forward_dynamics_blocks, K.forward_dynamics_batch, (pk, pf, Rf, vf, wf, ff)),
-        (K.inverse_dynamics_blocks, K.inverse_dynamics_batch, (pk, pf, Rf, vf, wf, acc)),
+    for drv, args in (
+        (D.forward_dynamics, (pk, pf, Rf, vf, wf, ff)),
+        (D.inverse_dynamics, (pk, pf, Rf, vf, wf, acc)),
     ):
         out1, st1 = np.empty((n, 6)), np.empty(n, dtype=np.int64)
-        single.serial(*args, out1, st1)
-        for drv in (blocks.serial, blocks.parallel):
+        drv.run(n, *args, out1, st1, blocks=False, parallel=False)
+        for par in (False, True):
             out2, st2 = np.empty((n, 6)), np.empty(n, dtype=np.int64)
-            drv(*args, out2, st2)
+            drv.run(n, *args, out2, st2, blocks=True, parallel=par)
             np.testing.assert_array_equal(out2, out1)
             np.testing.assert_array_equal(st2, st1)
 
@@ -106,10 +107,11 @@ def test_fk_blocks_equal_one_sample_driver() -> None:
     _, pk, (qf, pf, Rf) = flat_inputs(plants, [("q", q, (6,)), ("p", home_p, (3,)), ("R", home_R, (3, 3))])
     for max_iter in (50, 3):
         outs = []
-        for drv in (K.fk_batch.serial, K.fk_blocks.serial, K.fk_blocks.parallel, K.fk_batch.parallel):
+        for blocks, par in ((False, False), (True, False), (True, True), (False, True)):
             pos, rot = pf.copy(), Rf.copy()
             status, iters, resid = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)
-            drv(pk, qf, pos, rot, 1e-12, max_iter, status, iters, resid)
+            D.forward_kinematics.run(n, pk, qf, pos, rot, 1e-12, max_iter, status, iters, resid, blocks=blocks,
+                                     parallel=par)
             outs.append((pos, rot, status, iters, resid))
         for other in outs[1:]:
             for x, y in zip(outs[0], other, strict=True):

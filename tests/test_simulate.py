@@ -455,8 +455,7 @@ def test_workspace_violation_refused_before_simulating(monkeypatch):
     def trap(*args, **kwargs):
         raise AssertionError("the integrator ran")
 
-    for name in ("simulate_samples", "simulate_blocks"):
-        monkeypatch.setattr(_closedloop, name, SimpleNamespace(serial=trap, parallel=trap, parallel_min=1))
+    monkeypatch.setattr(_closedloop, "simulate", SimpleNamespace(run=trap))
     big = Circle(vmax=1.0, radius=0.4)
     with pytest.raises(WorkspaceError, match=r"leg \d is .* m long at t = .* s") as info:
         simulate(big)

@@ -16,7 +16,7 @@ import sys
 import pytest
 
 from stewart_uq import _closedloop as CL
-from stewart_uq import _kernels as K
+from stewart_uq import _drivers as D
 from stewart_uq import warmup
 
 _COUNT_MISSES = r"""
@@ -24,7 +24,7 @@ import json, sys
 import numpy as np
 import stewart_uq as su
 from numba.core.dispatcher import Dispatcher
-from stewart_uq import _closedloop, _kernels, warmup
+from stewart_uq import _closedloop, _drivers, _kernels, _linalg, warmup
 from stewart_uq.montecarlo import MonteCarloConfig, monte_carlo
 from stewart_uq.study import TrajectorySpec
 cold = warmup.cache_is_cold()
@@ -35,8 +35,9 @@ su.simulate(su.Circle(vmax=0.5), plants[:7], controller_model=su.RobotParameters
 su.simulate(su.Circle(vmax=0.6), su.RobotParameters.paper(), t_end=0.05)  # one robot: the one-sample path
 su.simulate(su.Rotation(wmax=1.0), plants[:2], controller_model=su.RobotParameters.paper(), t_end=0.05)
 monte_carlo(MonteCarloConfig(trajectory=TrajectorySpec(kind="circle"), speeds=(1.0,), n_samples=9, n_paths=2))
-disp = [d for m in (_kernels, _closedloop, warmup) for d in vars(m).values() if isinstance(d, Dispatcher)]
-disp += [d.jit for m in (_kernels, _closedloop) for d in vars(m).values() if isinstance(d, _kernels.Driver)]
+mods = (_kernels, _linalg, _drivers, _closedloop, warmup)
+disp = [d for m in mods for d in vars(m).values() if isinstance(d, Dispatcher)]
+disp += [d.jit for m in mods for d in vars(m).values() if isinstance(d, _drivers.Driver)]
 misses = {d.py_func.__qualname__: len(d.stats.cache_misses) for d in disp if d.stats.cache_misses}
 hits = sum(len(d.stats.cache_hits) for d in disp)
 print(json.dumps({"cold": cold, "misses": misses, "hits": hits}))
@@ -63,7 +64,7 @@ def test_warm_up_on_an_empty_cache_covers_a_batched_study(tmp_path) -> None:  # 
 
 def test_fk_blocks_threshold_is_the_closed_loops() -> None:
     # a batched simulation's initial forward kinematics must use the Newton kernel of its controller
-    assert K.FK_BLOCK_MIN == CL.LANES_MIN
+    assert D.forward_kinematics.block_min == CL.simulate.block_min
 
 
 def test_compile_group_names_and_warm_cache() -> None:

@@ -130,8 +130,3 @@ def mark_failed(out: NDArray[np.float64], status: NDArray[np.int64]) -> None:
             out[0] = np.nan
     elif status.any():
         out[status != K.OK] = np.nan
-
-
-def driver(pair, n: int):  # type: ignore[no-untyped-def]
-    """Serial or parallel compiled driver for a batch of ``n``."""
-    return K.pick(pair, n)

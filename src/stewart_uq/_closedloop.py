@@ -38,9 +38,13 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.core import types as nbtypes
+from numba.extending import overload
 
+from . import _drivers as D
 from . import _kernels as K
-from ._lanes import LANES, any_, lane, ld, like, mand, mnot, select, st
+from . import _linalg as LA
+from ._lanes import JIT, LANES, any_, buffer, lane, ld, like, mand, mnot, put, select, st, width, zeros
 from .geometry import PK_DQ
 
 # indices into the option vector ``opt``
@@ -89,7 +93,7 @@ W_ALIVE = W_EC + 6
 W_SIZE = W_ALIVE + 1
 
 
-@njit(**K.JIT)
+@njit(**JIT)
 def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, alive):  # type: ignore[no-untyped-def]
     """One evaluation of the closed loop at time ``t`` and the state at ``oy``.
 
@@ -127,7 +131,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
                 st(wk, W_PH + 3 + k, ld(wk, W_R + k))
             K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
             K.jac(wk, W_FK + K.FK_LEG, W_FK + K.FK_LU)
-            ok = K.lu_factor6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV)
+            ok = LA.lu_factor6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV)
             status = select(mnot(ok), K.F_SINGULAR, status)
         else:
             # warm start: last estimate advanced by its twist
@@ -141,7 +145,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
             status = select(fks != K.F_OK, select(fks == K.F_NOT_CONVERGED, K.F_NOT_CONVERGED, K.F_SINGULAR),
                             status)
             # twist estimate J_hat^-T qdot
-            K.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_LD, W_TWH)
+            LA.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_LD, W_TWH)
             # remember the estimate for the next warm start
             for k in range(3):
                 st(wk, W_CACHE + C_P + k, ld(wk, W_PH + k))
@@ -161,18 +165,18 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
             st(wk, W_WC + i, (ff * ref_qdd[j, i] + kp * ld(wk, W_EC + i) + kd * (ref_qd[j, i] - ld(wk, W_LD + i))
                               + ki * ld(wk, oy + 13 + i)) - ld(wk, W_UH + i))
         # xddot_hat = J_hat^-T (w_c - u_hat)
-        K.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_XH)
+        LA.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_XH)
         for r in range(6):
             acc = ld(wk, W_ETAH + r)
             for k in range(6):
                 acc += ld(wk, W_MH + 6 * r + k) * ld(wk, W_XH + k)
             st(wk, W_WC + r, acc)
         # f = J_hat^-1 (M_hat xddot_hat + eta_hat)
-        K.lu_solve6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_F)
+        LA.lu_solve6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_F)
 
     # plant forward dynamics: M [a; dw] = J f - eta
     K.fd_rhs(wk, W_LEG, W_F, W_ETA, W_RHS)
-    ok = K.chol_solve6(wk, W_M, W_CH, W_RHS, W_ACC)
+    ok = LA.chol_solve6(wk, W_M, W_CH, W_RHS, W_ACC)
     status = select(mand(status == K.F_OK, mnot(ok)), K.F_SINGULAR, status)
     qw, qx, qy, qz = ld(wk, oy + 3), ld(wk, oy + 4), ld(wk, oy + 5), ld(wk, oy + 6)
     w0, w1, w2 = ld(wk, oy + 10), ld(wk, oy + 11), ld(wk, oy + 12)
@@ -190,7 +194,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     return status
 
 
-@njit(**K.JIT)
+@njit(**JIT)
 def init_cache(wk, p0, R0):  # type: ignore[no-untyped-def]
     """Start the controller's memory at the pose (``p0``, ``R0``) at rest, ``t = 0``."""
     for k in range(3):
@@ -202,7 +206,7 @@ def init_cache(wk, p0, R0):  # type: ignore[no-untyped-def]
     st(wk, W_CACHE + C_T, 0.0)
 
 
-@njit(**K.JIT)
+@njit(**JIT)
 def new_work():  # type: ignore[no-untyped-def]
     """Work buffer of one sample (zeros; the sample alive)."""
     wk = np.zeros(W_SIZE)
@@ -210,7 +214,7 @@ def new_work():  # type: ignore[no-untyped-def]
     return wk
 
 
-@njit(inline="always", **K.JIT)
+@njit(inline="always", **JIT)
 def _fail(wk, failed, code, nl, samples, step, status, fail_step):  # type: ignore[no-untyped-def]
     """Record the failure ``code`` at ``step`` for the samples in ``failed`` and stop them."""
     for l in range(nl):
@@ -220,7 +224,7 @@ def _fail(wk, failed, code, nl, samples, step, status, fail_step):  # type: igno
     st(wk, W_ALIVE, select(failed, 0.0, ld(wk, W_ALIVE)))
 
 
-@njit(**K.JIT)
+@njit(**JIT)
 def simulate_lanes(  # type: ignore[no-untyped-def]
     pk_plant, pk_ctrl, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
     ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step,
@@ -323,78 +327,87 @@ def simulate_lanes(  # type: ignore[no-untyped-def]
                 return
 
 
-def _simulate_samples(  # type: ignore[no-untyped-def]
+def _simulate(  # type: ignore[no-untyped-def]
     pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step, counter,
+    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step, proto, counter,
 ):
-    """Integrate n samples one at a time."""
-    n = y0.shape[0]
-    pks = 1 if pk_plant.shape[0] > 1 else 0
-    # samples are handed out one at a time to the workers (dynamic load balancing)
-    i = K.fetch_add(counter)
-    while i < n:
-        if status[i] == K.OK:  # else failed before the start (initial forward kinematics)
-            wk = new_work()
-            for k in range(19):
-                wk[W_Y + k] = y0[i, k]
-            init_cache(wk, ctrl_p0, ctrl_R0)
-            simulate_lanes(pk_plant[i * pks], pk_ctrl, opt, wk, 1, np.array([i]), dt, n_steps, rec_every,
-                           zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status,
-                           fail_step)
-        i = K.fetch_add(counter)
+    """Integrate n samples one at a time (1-D ``proto``) or in SIMD blocks of LANES (the last one padded).
 
-
-def _simulate_blocks(  # type: ignore[no-untyped-def]
-    pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-    ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step, counter,
-):
-    """Integrate n samples in SIMD blocks of LANES (the last one padded)."""
+    Units (a sample or a block) are handed out one at a time to the workers (dynamic load balancing).
+    """
     n = y0.shape[0]
+    nw = width(proto)
     pks = 1 if pk_plant.shape[0] > 1 else 0
-    npk = pk_plant.shape[1]
-    nblk = (n + LANES - 1) // LANES
-    # the nominal robot as a block too: the controller's kernels (model terms, forward kinematics) then
-    # have the plant's argument types and are compiled once for both (the values are the same bits)
-    pkc = np.empty((npk, LANES))
-    for l in range(LANES):
-        for k in range(npk):
-            pkc[k, l] = pk_ctrl[k]
-    # blocks are handed out one at a time to the workers (dynamic load balancing)
-    b = K.fetch_add(counter)
-    while b < nblk:
-        samples = np.arange(b * LANES, min(n, (b + 1) * LANES))
+    nu = (n + nw - 1) // nw
+    # a block's nominal robot is a block too: the controller's kernels (model terms, forward kinematics)
+    # then have the plant's argument types and are compiled once for both (the values are the same bits)
+    pkc = _ctrl_robot(proto, pk_ctrl)
+    pkb = buffer(proto, pk_plant.shape[1])
+    u = D.fetch_add(counter)
+    while u < nu:
+        samples = np.arange(u * nw, min(n, (u + 1) * nw))
         nl = samples.shape[0]
-        wk = np.zeros((W_SIZE, LANES))
-        pkb = np.empty((npk, LANES))
+        wk = zeros(proto, W_SIZE)
         any_alive = False
-        for l in range(LANES):
+        for l in range(nw):
             # padding lanes repeat the block's first sample and are not alive
             i = samples[l] if l < nl else samples[0]
             alive = l < nl and status[i] == K.OK  # else failed before the start
             any_alive = any_alive or alive
-            for k in range(npk):
-                pkb[k, l] = pk_plant[i * pks, k]
             for k in range(19):
-                wk[W_Y + k, l] = y0[i, k]
-            wk[W_ALIVE, l] = 1.0 if alive else 0.0
-        init_cache(wk, ctrl_p0, ctrl_R0)
+                put(wk, W_Y + k, l, y0[i, k])
+            put(wk, W_ALIVE, l, 1.0 if alive else 0.0)
         if any_alive:
-            simulate_lanes(pkb, pkc, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
+            init_cache(wk, ctrl_p0, ctrl_R0)
+            pku = _plant_robot(wk, pk_plant, pks, samples, pkb)
+            simulate_lanes(pku, pkc, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
                            ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
-        b = K.fetch_add(counter)
+        u = D.fetch_add(counter)
+
+
+def _ctrl_robot(proto, pk_ctrl):  # type: ignore[no-untyped-def]
+    """The controller's packed robot for ``proto``'s kind: the row itself, or broadcast to a block."""
+    return pk_ctrl
+
+
+@overload(_ctrl_robot)
+def _ol_ctrl_robot(proto, pk_ctrl):  # type: ignore[no-untyped-def]
+    if isinstance(proto, nbtypes.Array) and proto.ndim == 2:
+        def impl_b(proto, pk_ctrl):  # type: ignore[no-untyped-def]
+            pkc = np.empty((pk_ctrl.shape[0], LANES))
+            for l in range(LANES):
+                for k in range(pk_ctrl.shape[0]):
+                    pkc[k, l] = pk_ctrl[k]
+            return pkc
+        return impl_b
+    return lambda proto, pk_ctrl: pk_ctrl
+
+
+def _plant_robot(wk, pk_plant, pks, samples, pkb):  # type: ignore[no-untyped-def]
+    """The plant's packed robot of a unit: its row of ``pk_plant``, or the block ``pkb`` filled with the rows."""
+    return pk_plant[samples[0] * pks]
+
+
+@overload(_plant_robot)
+def _ol_plant_robot(wk, pk_plant, pks, samples, pkb):  # type: ignore[no-untyped-def]
+    if isinstance(wk, nbtypes.Array) and wk.ndim == 2:
+        def impl_b(wk, pk_plant, pks, samples, pkb):  # type: ignore[no-untyped-def]
+            nl = samples.shape[0]
+            for l in range(LANES):
+                i = samples[l] if l < nl else samples[0]
+                for k in range(pk_plant.shape[1]):
+                    pkb[k, l] = pk_plant[i * pks, k]
+            return pkb
+        return impl_b
+    return lambda wk, pk_plant, pks, samples, pkb: pk_plant[samples[0] * pks]
 
 
 # One sample is ~5-10 ms of work: two samples already pay for the threads.
-#: Drivers: one sample at a time, and SIMD blocks of LANES samples.
-simulate_samples = K.Driver(_simulate_samples, 2)
-simulate_blocks = K.Driver(_simulate_blocks, 2)
-
-#: Batches at least this large are integrated in SIMD blocks: a block of 8 costs
-#: about 3 single samples, so on 2 cores blocks win from 6 or 7 samples on.
-LANES_MIN = 6
+#: The closed loop over a batch: one sample at a time, SIMD blocks from ``_drivers.LANES_MIN`` samples.
+simulate = D.Driver(_simulate, 2, block_min=D.LANES_MIN)
 
 
-@njit(**K.JIT)
+@njit(**JIT)
 def rhs_one(pk_plant, pk_ctrl, opt, t, y, qd, qd_dot, qd_ddot, wk, dy, f, err):  # type: ignore[no-untyped-def]
     """State derivative at (t, y) for an external (adaptive) integrator.
 

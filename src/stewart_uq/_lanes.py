@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import operator
 
+import numpy as np
 from llvmlite import ir
 from numba.core import cgutils, types
 from numba.core.typing.templates import AbstractTemplate, infer_global, signature
@@ -38,7 +39,17 @@ from numba.extending import intrinsic, lower_builtin, models, overload, register
 #: 256-bit operations in halves, the second register hides latency: ~10 % faster than 4).
 LANES = 8
 
-__all__ = ["LANES", "all_", "any_", "lane", "ld", "like", "mand", "mnot", "mor", "select", "st", "swap_slots"]
+#: Options of every compiled function: the on-disk cache, and IEEE semantics
+#: for float division (``x / 0`` gives inf or nan instead of raising
+#: ZeroDivisionError), which drops a zero test and branch before every
+#: division and lets the code vectorise.  Degenerate inputs then show up as
+#: non-finite values and failure codes, never as an exception from a kernel.
+JIT = {"cache": True, "error_model": "numpy"}
+
+__all__ = [
+    "JIT", "LANES", "all_", "any_", "buffer", "get", "lane", "ld", "like", "mand", "mnot", "mor", "put", "select",
+    "st", "swap_slots", "width", "zeros",
+]
 
 
 class F64LanesType(types.Type):
@@ -565,4 +576,79 @@ def _ol_swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
                     a[i + c] = a[jj + c]
                     a[jj + c] = t
         return impl
+    return None
+
+
+# ----------------------------------------------------------------------------- per-sample access (drivers)
+def width(a):  # type: ignore[no-untyped-def]
+    """Samples held by a buffer of ``a``'s kind: 1 (1-D) or ``LANES`` (block)."""
+    return 1
+
+
+def buffer(a, slots):  # type: ignore[no-untyped-def]
+    """A new uninitialised buffer of ``slots`` slots of ``a``'s kind: ``(slots,)`` or ``(slots, LANES)``."""
+    return np.empty(slots)
+
+
+def zeros(a, slots):  # type: ignore[no-untyped-def]
+    """A new zero buffer of ``slots`` slots of ``a``'s kind."""
+    return np.zeros(slots)
+
+
+def get(a, i, k):  # type: ignore[no-untyped-def]
+    """Slot ``i`` of sample ``k`` of a buffer (``a[i]`` for the one sample of a 1-D buffer)."""
+    return a[i]
+
+
+def put(a, i, k, x):  # type: ignore[no-untyped-def]
+    """Store the number ``x`` in slot ``i`` of sample ``k`` only."""
+    a[i] = x
+
+
+@overload(width)
+def _ol_width(a):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        return lambda a: LANES
+    if _is_flat(a):
+        return lambda a: 1
+    return None
+
+
+@overload(buffer)
+def _ol_buffer(a, slots):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        return lambda a, slots: np.empty((slots, LANES))
+    if _is_flat(a):
+        return lambda a, slots: np.empty(slots)
+    return None
+
+
+@overload(zeros)
+def _ol_zeros(a, slots):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        return lambda a, slots: np.zeros((slots, LANES))
+    if _is_flat(a):
+        return lambda a, slots: np.zeros(slots)
+    return None
+
+
+@overload(get)
+def _ol_get(a, i, k):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        return lambda a, i, k: a[i, k]
+    if _is_flat(a):
+        return lambda a, i, k: a[i]
+    return None
+
+
+@overload(put)
+def _ol_put(a, i, k, x):  # type: ignore[no-untyped-def]
+    if _is_block(a):
+        def impl_b(a, i, k, x):  # type: ignore[no-untyped-def]
+            a[i, k] = x
+        return impl_b
+    if _is_flat(a):
+        def impl_f(a, i, k, x):  # type: ignore[no-untyped-def]
+            a[i] = x
+        return impl_f
     return None

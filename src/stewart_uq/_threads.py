@@ -1,6 +1,6 @@
 """Threads of the compiled batch drivers: how many, and a light pool of helper threads.
 
-A driver (:class:`stewart_uq._kernels.Driver`) is compiled once with the GIL
+A driver (:class:`stewart_uq._drivers.Driver`) is compiled once with the GIL
 released; a parallel run calls it at the same time on the calling thread and
 on ``get_threads() - 1`` helper threads, which share its work counter.  The
 helpers are persistent threads, each started and joined by a pair of locks:

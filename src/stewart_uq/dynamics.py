@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _kernels as K
-from ._batch import driver, flat_inputs, mark_failed
+from . import _drivers as D
+from ._batch import flat_inputs, mark_failed
 from .kinematics import forward_kinematics
 from .params import RobotParameters
 
@@ -64,7 +64,7 @@ def model_terms(
     eta = np.empty((n, 6))
     u = np.empty((n, 6))
     J = np.empty((n, 6, 6))
-    driver(K.model_terms_batch, n)(pk, *flat, M, eta, u, J)
+    D.model_terms_batch.run(n, pk, *flat, M, eta, u, J)
     return M.reshape((*lead, 6, 6)), eta.reshape((*lead, 6)), u.reshape((*lead, 6)), J.reshape((*lead, 6, 6))
 
 
@@ -115,8 +115,7 @@ def inverse_dynamics(
     acc[:, 3:] = dwf
     f = np.empty((n, 6))
     status = np.empty(n, dtype=np.int64)
-    pair = K.inverse_dynamics_blocks if n >= K.BLOCK_MIN else K.inverse_dynamics_batch
-    driver(pair, n)(pk, pf, Rf, vf, wf, acc, f, status)
+    D.inverse_dynamics.run(n, pk, pf, Rf, vf, wf, acc, f, status)
     mark_failed(f, status)
     return f.reshape((*lead, 6))
 
@@ -149,8 +148,7 @@ def forward_dynamics(
     n = pf.shape[0]
     acc = np.empty((n, 6))
     status = np.empty(n, dtype=np.int64)
-    pair = K.forward_dynamics_blocks if n >= K.BLOCK_MIN else K.forward_dynamics_batch
-    driver(pair, n)(pk, pf, Rf, vf, wf, ff, acc, status)
+    D.forward_dynamics.run(n, pk, pf, Rf, vf, wf, ff, acc, status)
     mark_failed(acc, status)
     if not lead:  # one evaluation (the cheaper indexing matters at ~20 us a call)
         return acc[0, :3], acc[0, 3:]

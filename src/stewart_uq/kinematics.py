@@ -23,8 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _drivers as D
 from . import _kernels as K
-from ._batch import _ro, driver, flat_inputs
+from ._batch import _ro, flat_inputs
 from .params import RobotParameters
 from .status import Status
 
@@ -78,7 +79,7 @@ def leg_lengths(params: RobotParameters, p: ArrayLike, R: ArrayLike) -> NDArray[
     """
     lead, pk, (pf, Rf) = flat_inputs(params, [("p", p, _V3), ("R", R, _M33)])
     out = np.empty((pf.shape[0], 6))
-    driver(K.leg_lengths_batch, pf.shape[0])(pk, pf, Rf, out)
+    D.leg_lengths.run(pf.shape[0], pk, pf, Rf, out)
     return out.reshape((*lead, 6))
 
 
@@ -100,7 +101,7 @@ def jacobian(params: RobotParameters, p: ArrayLike, R: ArrayLike) -> NDArray[np.
     """
     lead, pk, (pf, Rf) = flat_inputs(params, [("p", p, _V3), ("R", R, _M33)])
     out = np.empty((pf.shape[0], 6, 6))
-    driver(K.jacobian_batch, pf.shape[0])(pk, pf, Rf, out)
+    D.jacobian.run(pf.shape[0], pk, pf, Rf, out)
     return out.reshape((*lead, 6, 6))
 
 
@@ -167,7 +168,7 @@ def leg_motion(
     wl = np.empty((n, 6, 3))
     ldd = np.empty((n, 6))
     dwl = np.empty((n, 6, 3))
-    driver(K.leg_motion_batch, n)(pk, *flat, with_acc, ld, wl, ldd, dwl)
+    D.leg_motion.run(n, pk, *flat, with_acc, ld, wl, ldd, dwl)
     if not with_acc:
         return LegMotion(ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)))
     return LegMotion(
@@ -268,8 +269,7 @@ def forward_kinematics(
     status = np.empty(n, dtype=np.int64)
     iters = np.empty(n, dtype=np.int64)
     resid = np.empty(n)
-    drv = K.fk_blocks if n >= K.FK_BLOCK_MIN else K.fk_batch
-    driver(drv, n)(pk, qf, pf, Rf, float(tol), int(max_iter), status, iters, resid)
+    D.forward_kinematics.run(n, pk, qf, pf, Rf, float(tol), int(max_iter), status, iters, resid)
     bad = status != K.OK
     if np.any(bad):
         pf[bad] = np.nan

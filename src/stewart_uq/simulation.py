@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _closedloop as CL
+from . import _drivers as D
 from . import _kernels as K
 from .geometry import pack
 from .kinematics import forward_kinematics
@@ -255,7 +256,7 @@ def matrix_to_quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
         flat = flat.view()
         flat.flags.writeable = False
     out = np.empty((flat.shape[0], 4))
-    K.rot_to_quat_batch(flat, out)
+    D.rot_to_quat_batch(flat, out)
     return out.reshape((*R.shape[:-2], 4))
 
 
@@ -572,10 +573,9 @@ def simulate(
     fail_step = np.full(n, -1, dtype=np.int64)
 
     if method == "rk4":
-        pair = CL.simulate_blocks if n >= CL.LANES_MIN else CL.simulate_samples
-        fn = K.pick(pair, n) if parallel is None else (pair.parallel if parallel else pair.serial)
-        fn(pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
-           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step)
+        CL.simulate.run(n, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, dt, n_steps, rec_every, zoh_every,
+                        ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step,
+                        parallel=parallel)
     else:
         _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,
                         rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step)

@@ -31,7 +31,9 @@ import numpy as np
 from numba import njit
 
 from . import _closedloop as CL
+from . import _drivers as D
 from . import _kernels as K
+from . import _linalg as LA
 from ._lanes import LANES
 from .geometry import PACK_SIZE
 
@@ -63,24 +65,31 @@ class WarmUp:
     wall_time: float
 
 
-def _cached_overloads(dispatcher: Any) -> int:
-    """Entries in a dispatcher's on-disk cache index (numba internals; -1 if they cannot be read)."""
+def _cached_overloads(dispatcher: Any, blocks: bool | None = None) -> int:
+    """Entries in a dispatcher's on-disk cache index (numba internals; -1 if they cannot be read).
+
+    ``blocks``: count only the entries compiled for SIMD blocks (True) or for one sample (False), told by the
+    driver's buffer prototype, its next-to-last argument.
+    """
     try:
-        return len(dispatcher._cache._cache_file._load_index())
+        keys = list(dispatcher._cache._cache_file._load_index())
+        if blocks is None:
+            return len(keys)
+        return sum(1 for sig, *_ in keys if (getattr(sig[-2], "ndim", 1) == 2) == blocks)
     except Exception:  # another numba version, or caching unavailable
         return -1
 
 
 def cache_is_cold() -> bool:
     """Whether numba's cache holds no compiled batched closed loop (a first run would compile)."""
-    return _cached_overloads(CL.simulate_blocks.jit) == 0
+    return _cached_overloads(CL.simulate.jit, blocks=True) == 0
 
 
 @njit(cache=True, error_model="numpy")
 def _dynamics_terms(pk, wk):  # type: ignore[no-untyped-def]
     # the closed loop's calls of the model terms and the Cholesky solve, with its argument types
     K.model_terms(pk, 0, wk, 0, 9, 12, 15, 57, 93, 99, 105)
-    K.chol_solve6(wk, 57, 111, 147, 153)
+    LA.chol_solve6(wk, 57, 111, 147, 153)
 
 
 def _plants(n: int) -> Any:
@@ -100,7 +109,7 @@ def compile_group(name: str) -> None:
 
     if name == "fk":
         # SIMD forward kinematics (the plants' initial poses): Newton solver and LU factorisation
-        plants = _plants(K.FK_BLOCK_MIN)
+        plants = _plants(D.LANES_MIN)
         p, R = home_pose(plants)
         forward_kinematics(plants, np.asarray(leg_lengths(plants, p, R)))
     elif name == "dynamics":
@@ -114,7 +123,7 @@ def compile_group(name: str) -> None:
         simulate(Circle(vmax=1.0), _plants(LANES), controller_model=nominal, t_end=2 * DEFAULT_DT,
                  workspace_check=False)
     elif name == "single":
-        # the one-sample path (fewer than _closedloop.LANES_MIN plants): its own 1-D kernels
+        # the one-sample path (fewer than _drivers.LANES_MIN plants): its own 1-D kernels
         simulate(Circle(vmax=1.0), nominal, t_end=2 * DEFAULT_DT, workspace_check=False)
     else:
         raise ValueError(f"warm-up group = {name!r} is not one of 'fk', 'dynamics', 'loop', 'single'")

@@ -1,0 +1,171 @@
+"""6x6 linear algebra of the kernels, in the lanes style: one source for one sample and for a SIMD block.
+
+Pivoting LU factorisation with its two triangular solves (``A x = b`` and
+``A^T x = b``) and a Cholesky solve, on 6x6 matrices stored row-major in a
+work buffer (``A[r, c]`` at ``o + 6 r + c``; the pivots, as floats, at their
+own offset).  They touch the buffer only through :mod:`stewart_uq._lanes`
+(``ld``/``st``, ``select``, ``swap_slots``, masks), so each compiles for one
+sample (1-D buffer) and for a block of ``LANES`` samples ((slots, LANES)
+buffer) with the same bits per sample.  A (near) singular matrix is reported
+per sample (false), never raised: its solves stay finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._lanes import JIT, all_, any_, ld, like, mand, mnot, mor, select, st, swap_slots
+
+#: Relative pivot size below which a 6x6 matrix is treated as singular.
+SINGULAR_TOL = 1e-10
+
+@njit(inline="always", **JIT)
+def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
+    """Column ``k`` of :func:`lu_factor6` (pivot search, row swap, elimination); true where the pivot is fine.
+
+    Called with a literal ``k`` so that, once inlined, every loop bound and
+    most offsets are constants and the compiler unrolls the step completely.
+    """
+    p = like(wk, float(k))
+    big = abs(ld(wk, o + 7 * k))
+    for i in range(k + 1, 6):
+        v = abs(ld(wk, o + 6 * i + k))
+        m = v > big
+        big = select(m, v, big)
+        p = select(m, float(i), p)
+    st(wk, opiv + k, p)
+    tiny = mor(big <= SINGULAR_TOL * scale, mnot(big == big))
+    swap_slots(wk, o + 6 * k, o + 6 * p, 6)  # rows k and p
+    # a tiny pivot is replaced by +-SINGULAR_TOL * scale (the solves stay finite)
+    bigt = SINGULAR_TOL * scale
+    pv = ld(wk, o + 7 * k)
+    st(wk, o + 7 * k, select(tiny, select(pv >= 0, bigt, -bigt), pv))
+    inv = 1.0 / ld(wk, o + 7 * k)
+    for i in range(k + 1, 6):
+        f = ld(wk, o + 6 * i + k) * inv
+        st(wk, o + 6 * i + k, f)
+        nz = f != 0.0
+        if all_(nz):  # the usual case; else some samples skip the update of row i
+            for j in range(k + 1, 6):
+                st(wk, o + 6 * i + j, ld(wk, o + 6 * i + j) - f * ld(wk, o + 6 * k + j))
+        elif any_(nz):
+            for j in range(k + 1, 6):
+                aij = ld(wk, o + 6 * i + j)
+                st(wk, o + 6 * i + j, select(nz, aij - f * ld(wk, o + 6 * k + j), aij))
+    return mnot(tiny)
+
+
+@njit(**JIT)
+def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
+    """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
+
+    Returns false (per sample) when the matrix is (near) singular: a zero
+    matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
+    """
+    scale = like(wk, 0.0)
+    for i in range(36):
+        v = abs(ld(wk, o + i))
+        scale = select(v > scale, v, scale)
+    ok = scale > 0.0
+    # the six column steps, unrolled
+    ok = mand(ok, _lu_step(wk, o, opiv, 0, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 1, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 2, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 3, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 4, scale))
+    ok = mand(ok, _lu_step(wk, o, opiv, 5, scale))
+    return ok
+
+
+@njit(inline="always", **JIT)
+def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
+    """Call :func:`_lu_factor6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    return _lu_factor6(wk, np.int64(o), np.int64(opiv))
+
+
+@njit(inline="always", **JIT)
+def _permute(wk, opiv, ox, k):  # type: ignore[no-untyped-def]
+    """Exchange ``x[k]`` and ``x[piv[k]]``."""
+    swap_slots(wk, ox + k, ox + ld(wk, opiv + k), 1)
+
+
+@njit(inline="always", **JIT)
+def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
+    for i in range(6):
+        st(wk, ox + i, ld(wk, ob + i))
+    for k in range(6):
+        _permute(wk, opiv, ox, k)
+    for i in range(1, 6):
+        acc = ld(wk, ox + i)
+        for j in range(i):
+            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
+        st(wk, ox + i, acc)
+    for i in range(5, -1, -1):
+        acc = ld(wk, ox + i)
+        for j in range(i + 1, 6):
+            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
+        st(wk, ox + i, acc / ld(wk, o + 7 * i))
+
+
+@njit(inline="always", **JIT)
+def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A^T x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
+    for i in range(6):
+        st(wk, ox + i, ld(wk, ob + i))
+    for i in range(6):  # U^T z = b
+        acc = ld(wk, ox + i)
+        for j in range(i):
+            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
+        st(wk, ox + i, acc / ld(wk, o + 7 * i))
+    for i in range(5, -1, -1):  # L^T y = z
+        acc = ld(wk, ox + i)
+        for j in range(i + 1, 6):
+            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
+        st(wk, ox + i, acc)
+    for k in range(5, -1, -1):
+        _permute(wk, opiv, ox, k)
+
+
+@njit(**JIT)
+def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A``.
+
+    ``A`` at ``oA`` (lower triangle read), its Cholesky factor written at
+    ``oC``, ``b`` at ``ob``, ``x`` at ``ox``.  Returns false (per sample) if
+    ``A`` is not positive definite (``x`` is then meaningless).
+    """
+    ok = like(wk, 0.0) == 0.0
+    for j in range(6):
+        d = ld(wk, oA + 7 * j)
+        for k in range(j):
+            d -= ld(wk, oC + 6 * j + k) * ld(wk, oC + 6 * j + k)
+        ok = mand(ok, d > 0.0)
+        d = math.sqrt(d)
+        st(wk, oC + 7 * j, d)
+        inv = 1.0 / d
+        for i in range(j + 1, 6):
+            acc = ld(wk, oA + 6 * i + j)
+            for k in range(j):
+                acc -= ld(wk, oC + 6 * i + k) * ld(wk, oC + 6 * j + k)
+            st(wk, oC + 6 * i + j, acc * inv)
+    for i in range(6):
+        acc = ld(wk, ob + i)
+        for k in range(i):
+            acc -= ld(wk, oC + 6 * i + k) * ld(wk, ox + k)
+        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
+    for i in range(5, -1, -1):
+        acc = ld(wk, ox + i)
+        for k in range(i + 1, 6):
+            acc -= ld(wk, oC + 6 * k + i) * ld(wk, ox + k)
+        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
+    return ok
+
+
+@njit(inline="always", **JIT)
+def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Call :func:`_chol_solve6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    return _chol_solve6(wk, np.int64(oA), np.int64(oC), np.int64(ob), np.int64(ox))
