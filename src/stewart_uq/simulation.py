@@ -34,6 +34,7 @@ from .geometry import pack
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
 from .resolution import check_resolution, trajectory_motion_rate
+from .rotations import matrix_to_quat, relative_angle
 from .status import Status
 from .trajectory import Trajectory, check_workspace, joint_reference
 from .uncertainty import Samples
@@ -175,14 +176,7 @@ class SimulationResult:
             raise ValueError("workspace_error needs the pose: simulate with record_pose=True")
         d = self.trajectory.evaluate(self.time)
         pos_err = np.linalg.norm(self.position - d.p, axis=-1)
-        # relative rotation r = conj(q_d) * q; its angle 2 atan2(|r_vec|, |r_w|) is accurate near zero
-        qd = matrix_to_quat(d.R)
-        q = self.quaternion / np.linalg.norm(self.quaternion, axis=-1, keepdims=True)
-        wd, vd = qd[:, 0], qd[:, 1:]
-        w, v = q[..., 0], q[..., 1:]
-        r_w = wd * w + np.sum(vd * v, axis=-1)
-        r_v = wd[:, None] * v - w[..., None] * vd - np.cross(vd, v)
-        return pos_err, 2.0 * np.arctan2(np.linalg.norm(r_v, axis=-1), np.abs(r_w))
+        return pos_err, relative_angle(matrix_to_quat(d.R), self.quaternion)
 
     def peak_workspace_error(self) -> tuple[NDArray[np.float64] | float, NDArray[np.float64] | float]:
         """Peak position [m] and orientation [rad] errors over time."""
@@ -227,36 +221,6 @@ class SimulationResult:
         from .plots import plot_simulation
 
         return plot_simulation(self, sample=sample, ax=ax)
-
-
-def quat_to_matrix(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4), scalar first."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty((*q.shape[:-1], 3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - w * z)
-    R[..., 0, 2] = 2 * (x * z + w * y)
-    R[..., 1, 0] = 2 * (x * y + w * z)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - w * x)
-    R[..., 2, 0] = 2 * (x * z - w * y)
-    R[..., 2, 1] = 2 * (y * z + w * x)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
-def matrix_to_quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Unit quaternions (..., 4), scalar first and w >= 0, of rotation matrices (..., 3, 3)."""
-    R = np.ascontiguousarray(R, dtype=float)
-    flat = R.reshape(-1, 3, 3)
-    if flat.flags.writeable:  # one compiled specialisation (read-only input)
-        flat = flat.view()
-        flat.flags.writeable = False
-    out = np.empty((flat.shape[0], 4))
-    K.rot_to_quat_batch(flat, out)
-    return out.reshape((*R.shape[:-2], 4))
 
 
 # ----------------------------------------------------------------------------- prepared references

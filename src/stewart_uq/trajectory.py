@@ -51,6 +51,7 @@ from scipy.interpolate import make_interp_spline
 from scipy.optimize import minimize_scalar
 
 from .params import ParameterError, RobotParameters
+from .rotations import euler_xyz_from_matrix, euler_xyz_kinematics
 
 __all__ = [
     "CSV_COLUMNS",
@@ -66,8 +67,6 @@ __all__ = [
     "WorkspaceError",
     "WorkspaceSummary",
     "check_workspace",
-    "euler_xyz_from_matrix",
-    "euler_xyz_kinematics",
     "joint_reference",
     "matched_rotation_speed",
     "quintic_time_law",
@@ -180,7 +179,7 @@ def _readonly(a: Any) -> FloatArray:
     return out
 
 
-# ---------------------------------------------------------------------------- time law and angles
+# ---------------------------------------------------------------------------- time law
 def quintic_time_law(t: ArrayLike, T: float) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Quintic rest-to-rest time law over one turn and its derivatives.
 
@@ -211,98 +210,6 @@ def quintic_time_law(t: ArrayLike, T: float) -> tuple[FloatArray, FloatArray, Fl
     theta_dot = two_pi * 30.0 * tau**2 * (1.0 - tau) ** 2 / T
     theta_ddot = two_pi * 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
     return theta, theta_dot, theta_ddot
-
-
-def euler_xyz_kinematics(
-    angles: ArrayLike, rates: ArrayLike | None = None, accs: ArrayLike | None = None
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Rotation, angular velocity and acceleration from fixed-axis XYZ angles.
-
-    Parameters
-    ----------
-    angles : array_like, shape (..., 3)
-        Angles ``(a, b, g)`` [rad] with ``R = Rz(g) Ry(b) Rx(a)`` (rotation
-        about the base x axis by ``a``, then base y by ``b``, then base z by
-        ``g``; scipy's ``Rotation.from_euler("xyz", ...)``).
-    rates : array_like, shape (..., 3), optional
-        Angle rates ``(a', b', g')`` [rad/s]; zero if omitted.
-    accs : array_like, shape (..., 3), optional
-        Angle accelerations ``(a'', b'', g'')`` [rad/s^2]; zero if omitted.
-
-    Returns
-    -------
-    R : ndarray, shape (..., 3, 3)
-        Rotation matrix mapping platform vectors to base vectors.
-    w : ndarray, shape (..., 3)
-        Angular velocity in the base frame [rad/s],
-        ``w = g' e_z + b' u_y + a' u_x`` with ``u_y = Rz(g) e_y`` and
-        ``u_x = Rz(g) Ry(b) e_x``, so that ``dR/dt = [w]x R``.
-    dw : ndarray, shape (..., 3)
-        Its exact time derivative in the base frame [rad/s^2],
-        ``dw = g'' e_z + b'' u_y + a'' u_x + b' g' (e_z x u_y)
-        + a' (g' e_z + b' u_y) x u_x``
-        (from ``du_y/dt = g' e_z x u_y`` and
-        ``du_x/dt = (g' e_z + b' u_y) x u_x``).
-    """
-    ang = np.asarray(angles, dtype=float)
-    if ang.shape[-1:] != (3,):
-        raise ValueError(f"angles must have shape (..., 3), got {ang.shape}")
-    rat = np.zeros_like(ang) if rates is None else np.broadcast_to(np.asarray(rates, dtype=float), ang.shape)
-    acc = np.zeros_like(ang) if accs is None else np.broadcast_to(np.asarray(accs, dtype=float), ang.shape)
-    ca, cb, cg = np.cos(ang[..., 0]), np.cos(ang[..., 1]), np.cos(ang[..., 2])
-    sa, sb, sg = np.sin(ang[..., 0]), np.sin(ang[..., 1]), np.sin(ang[..., 2])
-
-    R = np.empty((*ang.shape[:-1], 3, 3))
-    R[..., 0, 0] = cg * cb
-    R[..., 0, 1] = cg * sb * sa - sg * ca
-    R[..., 0, 2] = cg * sb * ca + sg * sa
-    R[..., 1, 0] = sg * cb
-    R[..., 1, 1] = sg * sb * sa + cg * ca
-    R[..., 1, 2] = sg * sb * ca - cg * sa
-    R[..., 2, 0] = -sb
-    R[..., 2, 1] = cb * sa
-    R[..., 2, 2] = cb * ca
-
-    zeros = np.zeros_like(ca)
-    u_z = np.stack([zeros, zeros, np.ones_like(ca)], axis=-1)
-    u_y = np.stack([-sg, cg, zeros], axis=-1)
-    u_x = np.stack([cg * cb, sg * cb, -sb], axis=-1)
-    da, db, dg = rat[..., 0:1], rat[..., 1:2], rat[..., 2:3]
-    dda, ddb, ddg = acc[..., 0:1], acc[..., 1:2], acc[..., 2:3]
-
-    w = dg * u_z + db * u_y + da * u_x
-    dw = (
-        ddg * u_z
-        + ddb * u_y
-        + dda * u_x
-        + db * dg * np.cross(u_z, u_y)
-        + da * np.cross(dg * u_z + db * u_y, u_x)
-    )
-    return R, w, dw
-
-
-def euler_xyz_from_matrix(R: ArrayLike) -> FloatArray:
-    """Fixed-axis XYZ angles of rotation matrices (inverse of :func:`euler_xyz_kinematics`).
-
-    Parameters
-    ----------
-    R : array_like, shape (..., 3, 3)
-        Rotation matrices.
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-        ``(a, b, g)`` [rad] with ``R = Rz(g) Ry(b) Rx(a)``, ``a, g`` in
-        ``(-pi, pi]`` and ``b`` in ``[-pi/2, pi/2]``.  Not unwrapped; near
-        ``|b| = pi/2`` (gimbal lock) ``a`` and ``g`` are ill-conditioned.
-    """
-    M = np.asarray(R, dtype=float)
-    if M.shape[-2:] != (3, 3):
-        raise ValueError(f"R must have shape (..., 3, 3), got {M.shape}")
-    a = np.arctan2(M[..., 2, 1], M[..., 2, 2])
-    b = np.arctan2(-M[..., 2, 0], np.hypot(M[..., 2, 1], M[..., 2, 2]))
-    g = np.arctan2(M[..., 1, 0], M[..., 0, 0])
-    return np.stack([a, b, g], axis=-1)
 
 
 # ---------------------------------------------------------------------------- samples and base class
@@ -517,7 +424,7 @@ def _rotation_speed_profile(tau: FloatArray, amplitude: float) -> FloatArray:
     """``T |w|`` as a function of ``tau = t/T`` for the rotation of amplitude ``A``.
 
     With all three angles equal to ``phi = A sin theta`` the unit vectors of
-    :func:`euler_xyz_kinematics` satisfy ``u_x . u_y = u_y . e_z = 0`` and
+    :func:`~stewart_uq.rotations.euler_xyz_kinematics` satisfy ``u_x . u_y = u_y . e_z = 0`` and
     ``u_x . e_z = -sin(phi)``, so ``|w| = |phi'| sqrt(3 - 2 sin phi)``.
     """
     theta = 2.0 * math.pi * tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
@@ -723,7 +630,7 @@ class CsvTrajectory(Trajectory):
     The interpolant is :func:`scipy.interpolate.make_interp_spline` with
     ``k = 5`` (C4 splines); velocity and acceleration are its analytic
     derivatives, and ``w``, ``dw`` follow from the angle derivatives with
-    :func:`euler_xyz_kinematics`.  Outside ``[0, t[-1]]`` the pose is held at
+    :func:`~stewart_uq.rotations.euler_xyz_kinematics`.  Outside ``[0, t[-1]]`` the pose is held at
     the end value and the twist and acceleration are zero, so ``duration`` is
     ``t[-1]``; a :class:`TrajectoryWarning` is issued when the spline is not
     at rest at an end (speed above ``1e-3`` of its peak, plus 1e-9).
@@ -1062,7 +969,7 @@ def to_csv(
 
     Notes
     -----
-    Angles are extracted from ``R`` with :func:`euler_xyz_from_matrix` and
+    Angles are extracted from ``R`` with :func:`~stewart_uq.rotations.euler_xyz_from_matrix` and
     unwrapped over time; values are written with 17 significant digits.
     """
     if isinstance(path, Trajectory) or not isinstance(trajectory, Trajectory):
