@@ -13,19 +13,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
+from ._checks import readonly_view
 from .geometry import pack
 from .params import RobotParameters
 
 _F64 = np.dtype(np.float64)
-
-
-def _ro(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """A read-only view: the compiled drivers then see one array type (read-only inputs) whatever
-    the caller passed, so numba compiles one specialisation per driver instead of two or three."""
-    if a.flags.writeable:
-        a = a.view()
-        a.setflags(write=False)  # cheaper than assigning flags.writeable
-    return a
 
 
 def _fast_flat(
@@ -65,8 +57,8 @@ def _fast_flat(
         else:
             if a.shape[1:] != core or a.shape[:1] != lead:
                 return None
-            flat.append(_ro(a))
-    return lead, _ro(pack(params)), flat
+            flat.append(readonly_view(a))
+    return lead, readonly_view(pack(params)), flat
 
 
 def flat_inputs(
@@ -116,11 +108,11 @@ def flat_inputs(
     for a, (_, _, core) in zip(conv, arrays, strict=True):
         if a.shape[: a.ndim - len(core)] != lead:
             a = np.broadcast_to(a, lead + core)
-        flat.append(_ro(np.ascontiguousarray(a.reshape((n, *core)))))
+        flat.append(readonly_view(np.ascontiguousarray(a.reshape((n, *core)))))
     pk = pack(params)
     if nb is not None and (len(lead) > 1 or lead != (nb,)):
         pk = np.ascontiguousarray(np.broadcast_to(pk, (*lead, pk.shape[1])).reshape(n, pk.shape[1]))
-    return lead, _ro(pk), flat
+    return lead, readonly_view(pk), flat
 
 
 def mark_failed(out: NDArray[np.float64], status: NDArray[np.int64]) -> None:

@@ -30,19 +30,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
+from ._checks import check_range
+
 __all__ = ["INTERVALS", "Exceedance", "binomial_interval", "compliance", "exceedance", "exceedance_curve"]
 
 #: Interval methods of :func:`binomial_interval`.
 INTERVALS: tuple[str, ...] = ("wilson", "clopper-pearson")
 
 Failed = Literal["exceed", "drop"]
-
-
-def _check_confidence(confidence: float, where: str) -> float:
-    c = float(confidence)
-    if not (math.isfinite(c) and 0.0 < c < 1.0):
-        raise ValueError(f"{where}: confidence = {confidence!r} is outside the allowed range (0, 1)")
-    return c
 
 
 def binomial_interval(k: ArrayLike, n: ArrayLike, confidence: float = 0.95,
@@ -64,7 +59,7 @@ def binomial_interval(k: ArrayLike, n: ArrayLike, confidence: float = 0.95,
     (low, high) : ndarrays
         Bounds in [0, 1] [-].
     """
-    c = _check_confidence(confidence, "binomial_interval")
+    c = check_range("binomial_interval: confidence", confidence, 0.0, 1.0)
     if method not in INTERVALS:
         raise ValueError(f"binomial_interval: method = {method!r} is not one of {', '.join(INTERVALS)}")
     k_arr, n_arr = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(n, dtype=float))

@@ -24,7 +24,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
-from ._batch import _ro, driver, flat_inputs
+from ._batch import driver, flat_inputs
+from ._checks import readonly_view
 from .params import RobotParameters
 from .status import Status
 
@@ -162,7 +163,7 @@ def leg_motion(
     lead, pk, flat = flat_inputs(params, arrs)
     n = flat[0].shape[0]
     if not with_acc:
-        flat += [_ro(np.zeros((n, 3))), _ro(np.zeros((n, 3)))]
+        flat += [readonly_view(np.zeros((n, 3))), readonly_view(np.zeros((n, 3)))]
     ld = np.empty((n, 6))
     wl = np.empty((n, 6, 3))
     ldd = np.empty((n, 6))

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from . import _closedloop as CL
 from . import _kernels as K
+from ._checks import check_range, readonly_contiguous
 from .geometry import pack
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
@@ -259,14 +260,6 @@ def _prep_key(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps:
     return (type(trajectory), trajectory, pack(ctrl).tobytes(), float(dt), int(n_steps))
 
 
-def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    a = np.ascontiguousarray(a)
-    if a.flags.writeable:
-        a = a.copy()
-        a.setflags(write=False)
-    return a
-
-
 def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: int, n_out: int,
              workspace_check: bool) -> _Prepared:
     """Reference on the half-step grid and the workspace check, cached (see above)."""
@@ -282,8 +275,8 @@ def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: 
         t_half = 0.5 * dt * np.arange(2 * n_steps + 1)
         ref = joint_reference(trajectory, ctrl, t_half)
         d0 = trajectory.evaluate(np.array([0.0]))
-        prep = _Prepared(_readonly(ref.q), _readonly(ref.qdot), _readonly(ref.qddot),
-                         _readonly(d0.p[0]), _readonly(d0.R[0]), [False],
+        prep = _Prepared(readonly_contiguous(ref.q), readonly_contiguous(ref.qdot), readonly_contiguous(ref.qddot),
+                         readonly_contiguous(d0.p[0]), readonly_contiguous(d0.R[0]), [False],
                          trajectory_motion_rate(trajectory, ctrl, dt))
     if workspace_check and not prep.checked[0]:
         check_workspace(trajectory, ctrl, np.linspace(0.0, n_steps * dt, 2 * n_out - 1))
@@ -329,13 +322,6 @@ def _plant_and_model(plant: Any, controller_model: RobotParameters | None
     if controller_model.is_batch:
         raise ValueError("simulate: controller_model must be a single robot (the controller's model)")
     return plant, controller_model, valid
-
-
-def _check_positive(name: str, value: float) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"simulate: {name} = {value!r} is outside the allowed range (0, inf)")
-    return value
 
 
 #: Largest memory one :func:`simulate` call may need [bytes]; ``None``: the smaller of 8 GiB and half
@@ -471,9 +457,9 @@ def simulate(
     t_wall = _time.perf_counter()
     plant, ctrl, valid = _plant_and_model(plant, controller_model)
     gains = Gains.paper() if gains is None else gains
-    dt = _check_positive("dt", dt)
-    output_dt = _check_positive("output_dt", output_dt)
-    _check_positive("divergence_threshold", divergence_threshold)
+    dt = check_range("simulate: dt", dt, 0.0, math.inf)
+    output_dt = check_range("simulate: output_dt", output_dt, 0.0, math.inf)
+    check_range("simulate: divergence_threshold", divergence_threshold, 0.0, math.inf)
     rec_every = round(output_dt / dt)
     if rec_every < 1 or abs(rec_every * dt - output_dt) > 1e-9 * output_dt:
         raise ValueError(f"simulate: output_dt = {output_dt!r} s must be a whole multiple of dt = {dt!r} s")
@@ -481,12 +467,12 @@ def simulate(
         raise ValueError(f"simulate: controller_pose = {controller_pose!r} is not one of 'estimated', 'true'")
     if method not in ("rk4", "scipy"):
         raise ValueError(f"simulate: method = {method!r} is not one of 'rk4', 'scipy'")
-    t_end = trajectory.t_end if t_end is None else _check_positive("t_end", t_end)
+    t_end = trajectory.t_end if t_end is None else check_range("simulate: t_end", t_end, 0.0, math.inf)
     n_out = math.ceil(t_end / output_dt - 1e-9) + 1
     n_steps = (n_out - 1) * rec_every
     zoh_every = 0
     if control_period is not None:
-        cp = _check_positive("control_period", control_period)
+        cp = check_range("simulate: control_period", control_period, 0.0, math.inf)
         zoh_every = round(cp / dt)
         if zoh_every < 1 or abs(zoh_every * dt - cp) > 1e-9 * cp:
             raise ValueError(f"simulate: control_period = {cp!r} s must be a whole multiple of dt = {dt!r} s")
@@ -523,7 +509,7 @@ def simulate(
     opt[CL.O_KI] = gains.ki
     opt[CL.O_FF] = 1.0 if feedforward else 0.0
     opt[CL.O_TRUE_POSE] = 1.0 if controller_pose == "true" else 0.0
-    opt[CL.O_FK_TOL] = _check_positive("fk_tol", fk_tol)
+    opt[CL.O_FK_TOL] = check_range("simulate: fk_tol", fk_tol, 0.0, math.inf)
     opt[CL.O_FK_ITERS] = 20
     opt[CL.O_ERR_MAX] = divergence_threshold
 

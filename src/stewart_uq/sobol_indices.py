@@ -116,6 +116,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
 from . import sampling as _sampling
+from ._checks import check_range, readonly_copy
 
 __all__ = [
     "MIN_BOOTSTRAP_ROWS",
@@ -214,13 +215,6 @@ _stream = _sampling.stream
 
 def _seed_record(seed: SeedLike) -> int | None:
     return None if isinstance(seed, np.random.Generator) else int(seed)
-
-
-def _check_confidence(confidence: Any) -> float:
-    c = float(confidence)
-    if not (0.0 < c < 1.0):
-        raise ValueError(f"confidence = {confidence!r} is outside the allowed range (0, 1)")
-    return c
 
 
 def _check_bootstrap(bootstrap: Any) -> int:
@@ -743,14 +737,6 @@ def evaluate_design(
 
 
 # ====================================================================== results
-def _readonly(a: Any) -> Any:
-    if a is None:
-        return None
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
-
-
 @dataclass(frozen=True, eq=False)
 class SobolResult:
     """First-order and total-effect Sobol' indices with bootstrap confidence intervals.
@@ -823,7 +809,7 @@ class SobolResult:
     def __post_init__(self) -> None:
         object.__setattr__(self, "names", tuple(self.names))
         for name in ("total", "total_conf", "first", "first_conf", "total_interval", "first_interval"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly_copy(getattr(self, name)))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SobolResult:
@@ -1022,7 +1008,7 @@ class SobolConvergence:
 
     def __post_init__(self) -> None:
         for name in ("total", "total_conf", "first", "first_conf"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly_copy(getattr(self, name)))
         for name in ("sizes", "n_failed_rows"):
             arr = np.array(getattr(self, name), dtype=np.int64)
             arr.setflags(write=False)
@@ -1323,7 +1309,7 @@ def analyze(
         raise TypeError(f"analyze: design must be a SobolDesign, got {type(design).__name__}")
     nm = _default_names(design.k) if names is None else _check_names(names, design.k, "analyze")
     b = _check_bootstrap(bootstrap)
-    c = _check_confidence(confidence)
+    c = check_range("confidence", confidence, 0.0, 1.0)
     _check_seed(seed, "analyze")
     return _analyze(design, y, nm, b, c, seed, warn=True)
 
@@ -1418,7 +1404,7 @@ def sobol(
     _check_seed(seed, "sobol")
     _, nm = _resolve_uncertainty(uncertainty, names, "sobol")
     b = _check_bootstrap(bootstrap)
-    c = _check_confidence(confidence)
+    c = check_range("confidence", confidence, 0.0, 1.0)
     if batch_size is not None:
         _integer(batch_size, "batch_size", 1)
     design_seed: SeedLike
@@ -1492,7 +1478,7 @@ def index_convergence(
         raise TypeError(f"index_convergence: design must be a SobolDesign, got {type(design).__name__}")
     nm = _default_names(design.k) if names is None else _check_names(names, design.k, "index_convergence")
     b = _check_bootstrap(bootstrap)
-    c = _check_confidence(confidence)
+    c = check_range("confidence", confidence, 0.0, 1.0)
     _check_seed(seed, "index_convergence")
     if sizes is None:
         grid = [32 * 2**i for i in range(max(0, design.n.bit_length())) if 32 * 2**i < design.n]

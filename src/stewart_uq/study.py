@@ -37,7 +37,6 @@ user wrote it.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import math
 import numbers
@@ -51,7 +50,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from . import paper
+from . import _checks, paper
+from ._checks import did_you_mean as _suggest
 from .outputs import OUTPUTS
 from .params import (
     FIELD_RANGES,
@@ -155,11 +155,6 @@ def _show(value: Any) -> str:
     return repr(value) if not isinstance(value, float) else f"{value!r}"
 
 
-def _suggest(word: str, choices: Any) -> str:
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 #: Keys that moved to another table, with where they live now.
 _MOVED = {
     ("simulation", "wr"): "[controller] wr", ("simulation", "xi"): "[controller] xi",
@@ -178,17 +173,16 @@ def check_keys(table: str, data: Mapping[str, Any], allowed: Any) -> None:
     SpecError
         The first unknown key, with a suggestion or the list of allowed keys.
     """
-    if not isinstance(data, Mapping):
-        raise SpecError(f"must be a table (key = value lines under [{table}]), got {type(data).__name__}",
-                        table=table, value=data, label=f"[{table}]")
-    allowed = list(allowed)
-    for key in data:
-        if key not in allowed:
-            moved = _MOVED.get((table, str(key)))
-            hint = (f"; it now lives in {moved}" if moved else _suggest(key, allowed)
-                    or f"; allowed keys: {', '.join(allowed)}")
-            raise SpecError(f"is not a key of [{table}]{hint}", table=table, key=str(key),
-                            value=data[key], label=f"[{table}] {key}", has_value=False)
+    def unknown(key: str, allowed: list[str]) -> SpecError:
+        moved = _MOVED.get((table, str(key)))
+        hint = (f"; it now lives in {moved}" if moved else _suggest(key, allowed)
+                or f"; allowed keys: {', '.join(allowed)}")
+        return SpecError(f"is not a key of [{table}]{hint}", table=table, key=str(key), value=data[key],
+                         label=f"[{table}] {key}", has_value=False)
+
+    _checks.check_keys(data, allowed, unknown=unknown, not_a_table=lambda: SpecError(
+        f"must be a table (key = value lines under [{table}]), got {type(data).__name__}", table=table,
+        value=data, label=f"[{table}]"))
 
 
 # ============================================================================================== values

@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import minimize_scalar
 
+from ._checks import check_range, readonly_copy
 from .params import ParameterError, RobotParameters
 from .rotations import euler_xyz_from_matrix, euler_xyz_kinematics
 
@@ -126,33 +127,6 @@ class WorkspaceError(ValueError):
 
 
 # ---------------------------------------------------------------------------- validation helpers
-def _check_scalar(
-    owner: str,
-    name: str,
-    value: Any,
-    lo: float,
-    hi: float,
-    *,
-    lo_open: bool = True,
-    hi_open: bool = True,
-    unit: str = "",
-) -> float:
-    """Return ``value`` as a float, or raise ParameterError naming field, value and range."""
-    left = "(" if lo_open else "["
-    right = ")" if hi_open else "]"
-    allowed = f"{left}{lo:g}, {hi:g}{right}" + (f" {unit}" if unit else "")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{owner}.{name} = {value!r} is not a number; allowed range {allowed}") from None
-    ok = math.isfinite(x)
-    ok = ok and ((x > lo) if lo_open else (x >= lo))
-    ok = ok and ((x < hi) if hi_open else (x <= hi))
-    if not ok:
-        raise ParameterError(f"{owner}.{name} = {value!r} is outside the allowed range {allowed}")
-    return x
-
-
 def _check_center(owner: str, center: Any, z0: float) -> tuple[float, float, float]:
     if center is None:
         return (0.0, 0.0, z0)
@@ -171,12 +145,6 @@ def _as_times(t: ArrayLike) -> FloatArray:
     if not np.all(np.isfinite(arr)):
         raise ValueError("times must be finite (found NaN or inf)")
     return arr
-
-
-def _readonly(a: Any) -> FloatArray:
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
 
 
 # ---------------------------------------------------------------------------- time law
@@ -203,7 +171,7 @@ def quintic_time_law(t: ArrayLike, T: float) -> tuple[FloatArray, FloatArray, Fl
     ``theta_dot`` peaks at ``tau = 1/2`` with ``15 pi / (4 T)``; the jerk jumps
     at 0 and ``T``.
     """
-    T = _check_scalar("quintic_time_law", "T", T, 0.0, math.inf, unit="s")
+    T = check_range("quintic_time_law.T", T, 0.0, math.inf, unit="s", error=ParameterError)
     tau = np.clip(np.asarray(t, dtype=float) / T, 0.0, 1.0)
     two_pi = 2.0 * math.pi
     theta = two_pi * tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
@@ -245,7 +213,7 @@ class TrajectorySample:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _readonly(getattr(self, f.name)))
+            object.__setattr__(self, f.name, readonly_copy(getattr(self, f.name)))
         n = self.t.shape[0]
         for f in dataclasses.fields(self):
             shape = getattr(self, f.name).shape
@@ -294,7 +262,7 @@ class Trajectory(abc.ABC):
         ``t_end`` itself is included when it is a multiple of ``dt`` (to a
         relative 1e-9); otherwise the grid stops at the last multiple below it.
         """
-        dt = _check_scalar(type(self).__name__ + ".time_grid", "dt", dt, 0.0, math.inf, unit="s")
+        dt = check_range(type(self).__name__ + ".time_grid" + ".dt", dt, 0.0, math.inf, unit="s", error=ParameterError)
         n = math.floor(self.t_end / dt * (1.0 + 1e-9) + 1e-9) + 1
         return dt * np.arange(n, dtype=float)
 
@@ -348,19 +316,19 @@ class Circle(Trajectory):
 
     def __post_init__(self) -> None:
         own = "Circle"
-        radius = _check_scalar(own, "radius", self.radius, 0.0, math.inf, unit="m")
-        tilt = _check_scalar(own, "tilt", self.tilt, -math.pi, math.pi, lo_open=False, hi_open=False,
-                             unit="rad")
-        z0 = _check_scalar(own, "z0", self.z0, 0.0, math.inf, unit="m")
-        settle = _check_scalar(own, "settle", self.settle, 0.0, math.inf, lo_open=False, unit="s")
+        radius = check_range(f"{own}.radius", self.radius, 0.0, math.inf, unit="m", error=ParameterError)
+        tilt = check_range(f"{own}.tilt", self.tilt, -math.pi, math.pi, lo_open=False, hi_open=False,
+                             unit="rad", error=ParameterError)
+        z0 = check_range(f"{own}.z0", self.z0, 0.0, math.inf, unit="m", error=ParameterError)
+        settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
         center = _check_center(own, self.center, z0)
         if self.vmax is None and self.duration is None:
             raise ParameterError("Circle: give exactly one of vmax [m/s] or duration [s], got neither")
         if self.duration is not None:
-            duration = _check_scalar(own, "duration", self.duration, 0.0, math.inf, unit="s")
+            duration = check_range(f"{own}.duration", self.duration, 0.0, math.inf, unit="s", error=ParameterError)
             vmax_from_t = radius * _CIRCLE_PEAK / duration
             if self.vmax is not None:
-                vmax = _check_scalar(own, "vmax", self.vmax, 0.0, math.inf, unit="m/s")
+                vmax = check_range(f"{own}.vmax", self.vmax, 0.0, math.inf, unit="m/s", error=ParameterError)
                 if not math.isclose(vmax, vmax_from_t, rel_tol=1e-12):
                     raise ParameterError(
                         f"Circle: give exactly one of vmax [m/s] or duration [s]; got vmax = {vmax!r} "
@@ -368,7 +336,7 @@ class Circle(Trajectory):
                     )
             vmax = vmax_from_t
         else:
-            vmax = _check_scalar(own, "vmax", self.vmax, 0.0, math.inf, unit="m/s")
+            vmax = check_range(f"{own}.vmax", self.vmax, 0.0, math.inf, unit="m/s", error=ParameterError)
             duration = radius * _CIRCLE_PEAK / vmax
         for name, value in (("vmax", vmax), ("duration", duration), ("radius", radius), ("tilt", tilt),
                             ("center", center), ("z0", z0), ("settle", settle)):
@@ -487,18 +455,18 @@ class Rotation(Trajectory):
 
     def __post_init__(self) -> None:
         own = "Rotation"
-        amplitude = _check_scalar(own, "amplitude", self.amplitude, 0.0, math.pi / 2.0, unit="rad")
-        z0 = _check_scalar(own, "z0", self.z0, 0.0, math.inf, unit="m")
-        settle = _check_scalar(own, "settle", self.settle, 0.0, math.inf, lo_open=False, unit="s")
+        amplitude = check_range(f"{own}.amplitude", self.amplitude, 0.0, math.pi / 2.0, unit="rad", error=ParameterError)
+        z0 = check_range(f"{own}.z0", self.z0, 0.0, math.inf, unit="m", error=ParameterError)
+        settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
         center = _check_center(own, self.center, z0)
         c = _rotation_peak_constant(amplitude)
         if self.wmax is None and self.duration is None:
             raise ParameterError("Rotation: give exactly one of wmax [rad/s] or duration [s], got neither")
         if self.duration is not None:
-            duration = _check_scalar(own, "duration", self.duration, 0.0, math.inf, unit="s")
+            duration = check_range(f"{own}.duration", self.duration, 0.0, math.inf, unit="s", error=ParameterError)
             wmax_from_t = c / duration
             if self.wmax is not None:
-                wmax = _check_scalar(own, "wmax", self.wmax, 0.0, math.inf, unit="rad/s")
+                wmax = check_range(f"{own}.wmax", self.wmax, 0.0, math.inf, unit="rad/s", error=ParameterError)
                 if not math.isclose(wmax, wmax_from_t, rel_tol=1e-12):
                     raise ParameterError(
                         f"Rotation: give exactly one of wmax [rad/s] or duration [s]; got wmax = {wmax!r} "
@@ -506,7 +474,7 @@ class Rotation(Trajectory):
                     )
             wmax = wmax_from_t
         else:
-            wmax = _check_scalar(own, "wmax", self.wmax, 0.0, math.inf, unit="rad/s")
+            wmax = check_range(f"{own}.wmax", self.wmax, 0.0, math.inf, unit="rad/s", error=ParameterError)
             duration = c / wmax
         for name, value in (("wmax", wmax), ("duration", duration), ("amplitude", amplitude),
                             ("center", center), ("z0", z0), ("settle", settle)):
@@ -693,16 +661,16 @@ class CsvTrajectory(Trajectory):
             raise ValueError(f"{own}.bc = {bc!r} must be 'not-a-knot' or 'rest'")
         if on_check_failure not in ("raise", "warn", "ignore"):
             raise ValueError(f"{own}.on_check_failure = {on_check_failure!r} must be 'raise', 'warn' or 'ignore'")
-        self.settle = _check_scalar(own, "settle", settle, 0.0, math.inf, lo_open=False, unit="s")
-        self.derivative_rtol = _check_scalar(own, "derivative_rtol", derivative_rtol, 0.0, math.inf,
-                                             unit="-")
+        self.settle = check_range(f"{own}.settle", settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
+        self.derivative_rtol = check_range(f"{own}.derivative_rtol", derivative_rtol, 0.0, math.inf,
+                                             unit="-", error=ParameterError)
         self.duration = float(t_arr[-1])
         self.bc = bc
         self._name = str(name)
         ang = np.unwrap(ang, axis=0)
-        self._t = _readonly(t_arr)
-        self._p = _readonly(p_arr)
-        self._angles = _readonly(ang)
+        self._t = readonly_copy(t_arr)
+        self._p = readonly_copy(p_arr)
+        self._angles = readonly_copy(ang)
         bc_type: Any = None
         if bc == "rest":
             zero = [(1, np.zeros(3)), (2, np.zeros(3))]
@@ -1039,7 +1007,7 @@ def joint_reference(
     twist = np.concatenate([s.v, s.w], axis=-1)
     qdot = np.einsum("...ji,...j->...i", J, twist)
     qddot = np.asarray(leg_accelerations(params, s.p, s.R, s.v, s.w, s.a, s.dw))
-    return JointReference(t=_readonly(t_arr), q=_readonly(q), qdot=_readonly(qdot), qddot=_readonly(qddot))
+    return JointReference(t=readonly_copy(t_arr), q=readonly_copy(q), qdot=readonly_copy(qdot), qddot=readonly_copy(qddot))
 
 
 @dataclass(frozen=True, eq=False)
@@ -1110,8 +1078,8 @@ def check_workspace(
 
     if params.is_batch:
         raise ValueError("check_workspace takes a single robot; loop over params.sample(i) for a batch")
-    max_condition = _check_scalar("check_workspace", "max_condition", max_condition, 1.0, math.inf,
-                                  lo_open=False)
+    max_condition = check_range("check_workspace.max_condition", max_condition, 1.0, math.inf,
+                                  lo_open=False, error=ParameterError)
     if leg_range is None:
         l_home = np.asarray(leg_lengths(params, np.array([0.0, 0.0, float(params.z0)]), np.eye(3)),
                             dtype=float).reshape(6)
@@ -1150,9 +1118,9 @@ def check_workspace(
         )
     k = int(np.argmax(cond))
     return WorkspaceSummary(
-        leg_range=_readonly(np.stack([lo, hi], axis=1)),
-        q_min=_readonly(q.min(axis=0)),
-        q_max=_readonly(q.max(axis=0)),
+        leg_range=readonly_copy(np.stack([lo, hi], axis=1)),
+        q_min=readonly_copy(q.min(axis=0)),
+        q_max=readonly_copy(q.max(axis=0)),
         max_condition=float(cond[k]),
         t_max_condition=float(t_arr[k]),
     )

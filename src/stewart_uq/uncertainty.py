@@ -32,7 +32,6 @@ References
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import numbers
 import re
@@ -47,6 +46,7 @@ from scipy import stats
 
 from . import paper as _paper
 from . import sampling as _sampling
+from ._checks import check_keys, did_you_mean
 from .params import FIELD_RANGES, JOINT_ERRORS, OFFSET_FIELDS, ParameterError, RobotParameters
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -158,8 +158,7 @@ def expand_parameter_table(table: Mapping[str, Any], where: str = "parameters") 
 
 def _suggest(word: str, choices: Iterable[str]) -> str:
     """A ``" Did you mean 'x'?"`` hint, or an empty string."""
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
-    return f" Did you mean {close[0]!r}?" if close else ""
+    return did_you_mean(word, choices, form=" Did you mean {!r}?")
 
 
 def _range_text(name: str) -> str:
@@ -521,13 +520,9 @@ _MODEL_KEYS = ("parameters", "base")
 
 
 def _check_keys(where: str, data: Mapping[str, Any], allowed: Sequence[str]) -> None:
-    if not isinstance(data, Mapping):
-        raise TypeError(f"{where}: expected a table (mapping), got {type(data).__name__}")
-    for key in data:
-        if key not in allowed:
-            raise ValueError(
-                f"{where}: unknown key {key!r}.{_suggest(key, allowed)} Valid keys: {', '.join(allowed)}"
-            )
+    check_keys(data, allowed, not_a_table=lambda: TypeError(
+        f"{where}: expected a table (mapping), got {type(data).__name__}"), unknown=lambda key, allowed: ValueError(
+        f"{where}: unknown key {key!r}.{_suggest(key, allowed)} Valid keys: {', '.join(allowed)}"))
 
 
 # ---------------------------------------------------------------------------------------------- model
