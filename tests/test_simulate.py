@@ -29,13 +29,12 @@ from scipy.spatial.transform import Rotation as SciRotation
 import stewart_uq as su
 from stewart_uq import Gains, RobotParameters
 from stewart_uq import simulate as _simulate
+from stewart_uq.joint_space import WorkspaceError, joint_reference
 from stewart_uq.trajectory import (
     Circle,
     Rotation,
     Trajectory,
     TrajectorySample,
-    WorkspaceError,
-    joint_reference,
 )
 
 

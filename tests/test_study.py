@@ -22,7 +22,7 @@ from stewart_uq.study import (
     reference_markdown,
     template_toml,
 )
-from stewart_uq.trajectory import to_csv
+from stewart_uq.trajectory_csv import to_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 YOUR_ROBOT = ROOT / "examples" / "your_robot" / "study.toml"

@@ -17,20 +17,16 @@ import pytest
 from scipy.spatial.transform import Rotation as SciRotation
 
 from stewart_uq import ParameterError, RobotParameters
+from stewart_uq.joint_space import WorkspaceError, check_workspace, joint_reference
+from stewart_uq.rotations import euler_xyz_from_matrix, euler_xyz_kinematics
 from stewart_uq.trajectory import (
     Circle,
-    CsvFormatError,
     CsvTrajectory,
     Rotation,
     TrajectoryWarning,
-    WorkspaceError,
-    check_workspace,
-    euler_xyz_from_matrix,
-    euler_xyz_kinematics,
-    joint_reference,
     quintic_time_law,
-    to_csv,
 )
+from stewart_uq.trajectory_csv import CsvFormatError, to_csv
 
 H = 1e-6  # FD step [s]
 

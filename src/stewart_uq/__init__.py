@@ -2,7 +2,8 @@
 
 The public API is re-exported here; the submodules hold the details, from the numerics up:
 :mod:`~stewart_uq.params`, :mod:`~stewart_uq.uncertainty`, :mod:`~stewart_uq.geometry`,
-:mod:`~stewart_uq.kinematics`, :mod:`~stewart_uq.dynamics`, :mod:`~stewart_uq.trajectory`,
+:mod:`~stewart_uq.kinematics`, :mod:`~stewart_uq.dynamics`, :mod:`~stewart_uq.trajectory` (and its files
+:mod:`~stewart_uq.trajectory_csv`, in leg space :mod:`~stewart_uq.joint_space`),
 :mod:`~stewart_uq.simulation`, :mod:`~stewart_uq.outputs`, :mod:`~stewart_uq.sobol_indices`, the study specification
 :mod:`~stewart_uq.study`, the studies :mod:`~stewart_uq.montecarlo` and :mod:`~stewart_uq.sensitivity`,
 :mod:`~stewart_uq.workflow` (a study run into a folder), :mod:`~stewart_uq.reproduction` and
@@ -76,9 +77,9 @@ _EXPORTS: dict[str, str] = {
     "CsvTrajectory": "trajectory",
     "Rotation": "trajectory",
     "Trajectory": "trajectory",
-    "WorkspaceError": "trajectory",
-    "check_workspace": "trajectory",
-    "joint_reference": "trajectory",
+    "WorkspaceError": "joint_space",
+    "check_workspace": "joint_space",
+    "joint_reference": "joint_space",
     "Samples": "uncertainty",
     "UncertainParameter": "uncertainty",
     "UncertaintyModel": "uncertainty",
@@ -113,6 +114,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
         model_terms,
     )
     from .geometry import base_points, home_leg_length, inertial_properties, platform_points
+    from .joint_space import WorkspaceError, check_workspace, joint_reference
     from .kinematics import (
         ForwardKinematicsResult,
         LegMotion,
@@ -158,9 +160,6 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
         CsvTrajectory,
         Rotation,
         Trajectory,
-        WorkspaceError,
-        check_workspace,
-        joint_reference,
     )
     from .uncertainty import Samples, UncertainParameter, UncertaintyModel, sample, sample_unit
     from .workflow import run_all

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "as_times",
     "check_keys",
     "check_range",
     "did_you_mean",
@@ -63,6 +64,18 @@ def check_range(label: str, value: Any, lo: float, hi: float, *, lo_open: bool =
     if not ok:
         raise error(f"{label} = {value!r} is outside the allowed range {allowed}")
     return x
+
+
+def as_times(t: Any) -> NDArray[np.float64]:
+    """Times [s] as a finite 1-D float array (a scalar becomes one time); a ValueError otherwise."""
+    arr = np.asarray(t, dtype=float)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ValueError(f"times must be a 1-D array of shape (n_t,), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("times must be finite (found NaN or inf)")
+    return arr
 
 
 def readonly_copy(a: Any) -> Any:

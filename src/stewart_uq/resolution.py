@@ -125,7 +125,7 @@ def trajectory_motion_rate(trajectory: Any, controller_model: Any, dt: float) ->
     float
         0 for a trajectory at rest or without a positive finite ``duration``.
     """
-    from .trajectory import joint_reference
+    from .joint_space import joint_reference
 
     T = float(getattr(trajectory, "duration", 0.0) or 0.0)
     if not (math.isfinite(T) and T > 0):

@@ -32,12 +32,13 @@ from . import _closedloop as CL
 from . import _kernels as K
 from ._checks import check_range, readonly_contiguous
 from .geometry import pack
+from .joint_space import check_workspace, joint_reference
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
 from .resolution import check_resolution, trajectory_motion_rate
 from .rotations import matrix_to_quat, relative_angle
 from .status import Status
-from .trajectory import Trajectory, check_workspace, joint_reference
+from .trajectory import Trajectory
 from .uncertainty import Samples
 
 __all__ = ["DEFAULT_DT", "SimulationResult", "Status", "simulate"]

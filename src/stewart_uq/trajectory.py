@@ -19,9 +19,11 @@ over ``[0, T + settle]``:
   ``A sin theta``; peak angular speed ``wmax = 2.41577 / T`` for the default
   ``A = 0.11831 rad``.
 
-:class:`CsvTrajectory` interpolates user data with a quintic spline.
-:func:`joint_reference` and :func:`check_workspace` map a trajectory to leg
-space with :mod:`stewart_uq.kinematics`.
+:class:`CsvTrajectory` interpolates user data with a quintic spline; the file
+format (reading, and :func:`~stewart_uq.trajectory_csv.to_csv` for writing any
+trajectory) is :mod:`stewart_uq.trajectory_csv`.  The rotation formulas are
+:mod:`stewart_uq.rotations`; :mod:`stewart_uq.joint_space` maps a trajectory to
+the legs (the reference the controller tracks, the workspace check).
 
 References
 ----------
@@ -32,47 +34,41 @@ References
 from __future__ import annotations
 
 import abc
-import csv
 import dataclasses
-import difflib
 import functools
 import math
 import os
 import re
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import minimize_scalar
 
-from ._checks import check_range, readonly_copy
-from .params import ParameterError, RobotParameters
-from .rotations import euler_xyz_from_matrix, euler_xyz_kinematics
+from ._checks import as_times, check_range, readonly_copy
+from .params import ParameterError
+from .rotations import euler_xyz_from_matrix as euler_xyz_from_matrix
+from .rotations import euler_xyz_kinematics
+from .trajectory_csv import CSV_COLUMNS as CSV_COLUMNS
+from .trajectory_csv import CSV_COLUMNS_DEG as CSV_COLUMNS_DEG
+from .trajectory_csv import CsvFormatError, read_csv
+from .trajectory_csv import to_csv as to_csv
 
 __all__ = [
-    "CSV_COLUMNS",
-    "CSV_COLUMNS_DEG",
     "Circle",
-    "CsvFormatError",
     "CsvTrajectory",
-    "JointReference",
     "Rotation",
     "Trajectory",
     "TrajectorySample",
     "TrajectoryWarning",
-    "WorkspaceError",
-    "WorkspaceSummary",
-    "check_workspace",
-    "joint_reference",
     "matched_rotation_speed",
     "quintic_time_law",
     "speed_text",
-    "to_csv",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -88,42 +84,8 @@ DEFAULT_TILT = math.pi / 4.0
 #: Default rotation amplitude A [rad] (docs/conventions.md: equal peak leg speeds with the circle).
 DEFAULT_AMPLITUDE = 0.11831
 
-#: Columns of a trajectory CSV file with angles in radians (or in degrees with ``angles="deg"``).
-CSV_COLUMNS: tuple[str, ...] = ("t", "x", "y", "z", "roll", "pitch", "yaw")
-#: Columns of a trajectory CSV file with angles in degrees.
-CSV_COLUMNS_DEG: tuple[str, ...] = ("t", "x", "y", "z", "roll_deg", "pitch_deg", "yaw_deg")
-
-
-class CsvFormatError(ValueError):
-    """A trajectory CSV file that cannot be read (a :class:`ValueError`)."""
-
-
 class TrajectoryWarning(UserWarning):
     """A usable but suspicious trajectory (e.g. not at rest at its ends)."""
-
-
-class WorkspaceError(ValueError):
-    """A trajectory leaving the workspace or passing near a singular pose.
-
-    Attributes
-    ----------
-    time : float
-        First time [s] of the violation.
-    leg : int or None
-        Leg (1-based) whose length leaves the allowed range, or ``None`` for a
-        singular pose.
-    kind : {"leg_length", "singular"}
-        What was violated.
-    value : float
-        The leg length [m] or the condition number [-] at that time.
-    """
-
-    def __init__(self, message: str, *, time: float, leg: int | None, kind: str, value: float) -> None:
-        super().__init__(message)
-        self.time = time
-        self.leg = leg
-        self.kind = kind
-        self.value = value
 
 
 # ---------------------------------------------------------------------------- validation helpers
@@ -134,17 +96,6 @@ def _check_center(owner: str, center: Any, z0: float) -> tuple[float, float, flo
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ParameterError(f"{owner}.center = {center!r} must be 3 finite coordinates [m] (or None for home)")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
-
-
-def _as_times(t: ArrayLike) -> FloatArray:
-    arr = np.asarray(t, dtype=float)
-    if arr.ndim == 0:
-        arr = arr.reshape(1)
-    if arr.ndim != 1:
-        raise ValueError(f"times must be a 1-D array of shape (n_t,), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError("times must be finite (found NaN or inf)")
-    return arr
 
 
 # ---------------------------------------------------------------------------- time law
@@ -267,12 +218,53 @@ class Trajectory(abc.ABC):
         return dt * np.arange(n, dtype=float)
 
 
+# ---------------------------------------------------------------------------- peak speed or duration
+class _QuinticTrajectory(Trajectory):
+    """A trajectory on the quintic time law given by its peak speed or by its duration (:class:`Circle`,
+    :class:`Rotation`): ``speed = c / T`` with ``c`` the trajectory's peak constant, the peak of
+    ``T |velocity|`` over the motion."""
+
+    #: Name and unit of the peak-speed field (``("vmax", "m/s")``).
+    SPEED: ClassVar[tuple[str, str]]
+
+    def _speed_and_duration(self, c: float) -> tuple[float, float]:
+        """The peak speed and the duration [s] from the one of them that was given (both only if they agree)."""
+        own = type(self).__name__
+        name, unit = self.SPEED
+        speed, duration = getattr(self, name), self.duration
+        if speed is None and duration is None:
+            raise ParameterError(f"{own}: give exactly one of {name} [{unit}] or duration [s], got neither")
+        if duration is None:
+            speed = check_range(f"{own}.{name}", speed, 0.0, math.inf, unit=unit, error=ParameterError)
+            return speed, c / speed
+        duration = check_range(f"{own}.duration", duration, 0.0, math.inf, unit="s", error=ParameterError)
+        implied = c / duration
+        if speed is not None:
+            speed = check_range(f"{own}.{name}", speed, 0.0, math.inf, unit=unit, error=ParameterError)
+            if not math.isclose(speed, implied, rel_tol=1e-12):
+                raise ParameterError(
+                    f"{own}: give exactly one of {name} [{unit}] or duration [s]; got {name} = {speed!r} "
+                    f"and duration = {duration!r}, which implies {name} = {implied!r}"
+                )
+        return implied, duration
+
+    def replace(self, **changes: Any) -> Self:
+        """A copy with some fields changed; keeps ``duration`` unless the peak speed (``vmax`` of a circle,
+        ``wmax`` of a rotation) is given."""
+        name = self.SPEED[0]
+        if name in changes and "duration" not in changes:
+            changes["duration"] = None
+        elif name not in changes:
+            changes[name] = None
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+
 # ---------------------------------------------------------------------------- circle
 _CIRCLE_PEAK = 15.0 * math.pi / 4.0  # max of theta_dot * T
 
 
 @dataclass(frozen=True)
-class Circle(Trajectory):
+class Circle(_QuinticTrajectory):
     """Circle of radius ``Rc`` in a plane tilted by ``beta`` about the x axis, ``R = I``.
 
     ``p(t) = p0 + Rc [cos theta - 1, sin theta cos beta, sin theta sin beta]``
@@ -306,6 +298,8 @@ class Circle(Trajectory):
     copy: it keeps ``duration`` unless ``vmax`` is given.
     """
 
+    SPEED: ClassVar[tuple[str, str]] = ("vmax", "m/s")
+
     vmax: float | None = None
     duration: float | None = None  # type: ignore[assignment]
     radius: float = DEFAULT_RADIUS
@@ -322,22 +316,7 @@ class Circle(Trajectory):
         z0 = check_range(f"{own}.z0", self.z0, 0.0, math.inf, unit="m", error=ParameterError)
         settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
         center = _check_center(own, self.center, z0)
-        if self.vmax is None and self.duration is None:
-            raise ParameterError("Circle: give exactly one of vmax [m/s] or duration [s], got neither")
-        if self.duration is not None:
-            duration = check_range(f"{own}.duration", self.duration, 0.0, math.inf, unit="s", error=ParameterError)
-            vmax_from_t = radius * _CIRCLE_PEAK / duration
-            if self.vmax is not None:
-                vmax = check_range(f"{own}.vmax", self.vmax, 0.0, math.inf, unit="m/s", error=ParameterError)
-                if not math.isclose(vmax, vmax_from_t, rel_tol=1e-12):
-                    raise ParameterError(
-                        f"Circle: give exactly one of vmax [m/s] or duration [s]; got vmax = {vmax!r} "
-                        f"and duration = {duration!r}, which implies vmax = {vmax_from_t!r}"
-                    )
-            vmax = vmax_from_t
-        else:
-            vmax = check_range(f"{own}.vmax", self.vmax, 0.0, math.inf, unit="m/s", error=ParameterError)
-            duration = radius * _CIRCLE_PEAK / vmax
+        vmax, duration = self._speed_and_duration(radius * _CIRCLE_PEAK)
         for name, value in (("vmax", vmax), ("duration", duration), ("radius", radius), ("tilt", tilt),
                             ("center", center), ("z0", z0), ("settle", settle)):
             object.__setattr__(self, name, value)
@@ -346,14 +325,6 @@ class Circle(Trajectory):
     def from_degrees(cls, *, tilt_deg: float = 45.0, **kwargs: Any) -> Circle:
         """Build with the tilt in degrees [deg]; other fields as in the constructor."""
         return cls(tilt=math.radians(float(tilt_deg)), **kwargs)
-
-    def replace(self, **changes: Any) -> Circle:
-        """A copy with some fields changed; keeps ``duration`` unless ``vmax`` is given."""
-        if "vmax" in changes and "duration" not in changes:
-            changes["duration"] = None
-        elif "vmax" not in changes:
-            changes["vmax"] = None
-        return dataclasses.replace(self, **changes)
 
     @property
     def name(self) -> str:
@@ -371,7 +342,7 @@ class Circle(Trajectory):
 
     def evaluate(self, t: ArrayLike) -> TrajectorySample:
         """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
-        t = _as_times(t)
+        t = as_times(t)
         th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
         c, s = np.cos(th)[:, None], np.sin(th)[:, None]
         cb, sb = math.cos(self.tilt), math.sin(self.tilt)
@@ -415,7 +386,7 @@ def _rotation_peak_constant(amplitude: float) -> float:
 
 
 @dataclass(frozen=True)
-class Rotation(Trajectory):
+class Rotation(_QuinticTrajectory):
     """Pure rotation at fixed position: all XYZ angles equal ``A sin theta(t)``.
 
     ``p = p0``, ``R = Rz(phi) Ry(phi) Rx(phi)`` with ``phi = A sin theta`` and
@@ -446,6 +417,8 @@ class Rotation(Trajectory):
     1e-12); ``c(0.11831) = 2.41577`` to the digits of docs/conventions.md.
     """
 
+    SPEED: ClassVar[tuple[str, str]] = ("wmax", "rad/s")
+
     wmax: float | None = None
     duration: float | None = None  # type: ignore[assignment]
     amplitude: float = DEFAULT_AMPLITUDE
@@ -459,23 +432,7 @@ class Rotation(Trajectory):
         z0 = check_range(f"{own}.z0", self.z0, 0.0, math.inf, unit="m", error=ParameterError)
         settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
         center = _check_center(own, self.center, z0)
-        c = _rotation_peak_constant(amplitude)
-        if self.wmax is None and self.duration is None:
-            raise ParameterError("Rotation: give exactly one of wmax [rad/s] or duration [s], got neither")
-        if self.duration is not None:
-            duration = check_range(f"{own}.duration", self.duration, 0.0, math.inf, unit="s", error=ParameterError)
-            wmax_from_t = c / duration
-            if self.wmax is not None:
-                wmax = check_range(f"{own}.wmax", self.wmax, 0.0, math.inf, unit="rad/s", error=ParameterError)
-                if not math.isclose(wmax, wmax_from_t, rel_tol=1e-12):
-                    raise ParameterError(
-                        f"Rotation: give exactly one of wmax [rad/s] or duration [s]; got wmax = {wmax!r} "
-                        f"and duration = {duration!r}, which implies wmax = {wmax_from_t!r}"
-                    )
-            wmax = wmax_from_t
-        else:
-            wmax = check_range(f"{own}.wmax", self.wmax, 0.0, math.inf, unit="rad/s", error=ParameterError)
-            duration = c / wmax
+        wmax, duration = self._speed_and_duration(_rotation_peak_constant(amplitude))
         for name, value in (("wmax", wmax), ("duration", duration), ("amplitude", amplitude),
                             ("center", center), ("z0", z0), ("settle", settle)):
             object.__setattr__(self, name, value)
@@ -484,14 +441,6 @@ class Rotation(Trajectory):
     def from_degrees(cls, *, amplitude_deg: float, **kwargs: Any) -> Rotation:
         """Build with the amplitude in degrees [deg]; other fields as in the constructor."""
         return cls(amplitude=math.radians(float(amplitude_deg)), **kwargs)
-
-    def replace(self, **changes: Any) -> Rotation:
-        """A copy with some fields changed; keeps ``duration`` unless ``wmax`` is given."""
-        if "wmax" in changes and "duration" not in changes:
-            changes["duration"] = None
-        elif "wmax" not in changes:
-            changes["wmax"] = None
-        return dataclasses.replace(self, **changes)
 
     @property
     def name(self) -> str:
@@ -509,7 +458,7 @@ class Rotation(Trajectory):
 
     def evaluate(self, t: ArrayLike) -> TrajectorySample:
         """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
-        t = _as_times(t)
+        t = as_times(t)
         th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
         A = self.amplitude
         phi = A * np.sin(th)
@@ -523,17 +472,7 @@ class Rotation(Trajectory):
         return TrajectorySample(t=t, p=p, R=R, v=zeros, w=w, a=zeros, dw=dw)
 
 
-# ---------------------------------------------------------------------------- CSV trajectories
-def _fd_derivatives(t: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Three-point first and second derivatives of ``y (n, m)`` at the interior points of ``t``."""
-    h1 = (t[1:-1] - t[:-2])[:, None]
-    h2 = (t[2:] - t[1:-1])[:, None]
-    y0, y1, y2 = y[:-2], y[1:-1], y[2:]
-    d1 = -h2 / (h1 * (h1 + h2)) * y0 + (h2 - h1) / (h1 * h2) * y1 + h1 / (h2 * (h1 + h2)) * y2
-    d2 = 2.0 * (y0 / (h1 * (h1 + h2)) - y1 / (h1 * h2) + y2 / (h2 * (h1 + h2)))
-    return d1, d2
-
-
+# ---------------------------------------------------------------------------- speeds
 def speed_text(speed_name: str, value: float) -> str:
     """``"Vmax = 1.2 m/s"`` from a speed name ``"Vmax [m/s]"`` and a value (``"time scale = 2"`` for ``[-]``)."""
     m = re.fullmatch(r"\s*(.*?)\s*\[(.*)\]\s*", str(speed_name))
@@ -566,6 +505,17 @@ def matched_rotation_speed(circle_speed: float, *, radius: float = DEFAULT_RADIU
     wmax = Rotation(duration=T, amplitude=amplitude).wmax
     assert wmax is not None
     return float(wmax)
+
+
+# ---------------------------------------------------------------------------- CSV trajectories
+def _fd_derivatives(t: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Three-point first and second derivatives of ``y (n, m)`` at the interior points of ``t``."""
+    h1 = (t[1:-1] - t[:-2])[:, None]
+    h2 = (t[2:] - t[1:-1])[:, None]
+    y0, y1, y2 = y[:-2], y[1:-1], y[2:]
+    d1 = -h2 / (h1 * (h1 + h2)) * y0 + (h2 - h1) / (h1 * h2) * y1 + h1 / (h2 * (h1 + h2)) * y2
+    d2 = 2.0 * (y0 / (h1 * (h1 + h2)) - y1 / (h1 * h2) + y2 / (h2 * (h1 + h2)))
+    return d1, d2
 
 
 class CsvTrajectory(Trajectory):
@@ -734,51 +684,10 @@ class CsvTrajectory(Trajectory):
             times, or a spline that fails the derivative check.
         """
         path = Path(path)
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            rows = [(i + 1, row) for i, row in enumerate(csv.reader(fh))]
-        rows = [(line, row) for line, row in rows if any(cell.strip() for cell in row)]
-        if not rows:
-            raise CsvFormatError(f"{path}: empty file; expected a header row {','.join(CSV_COLUMNS)}")
-        _, header_raw = rows[0]
-        header = [h.strip() for h in header_raw]
-        if columns:
-            allowed = set(CSV_COLUMNS) | set(CSV_COLUMNS_DEG)
-            for ours, theirs in columns.items():
-                if ours not in allowed:
-                    close = difflib.get_close_matches(str(ours), sorted(allowed), n=1)
-                    hint = f"; did you mean {close[0]!r}?" if close else ""
-                    raise CsvFormatError(f"columns: {ours!r} is not a column name{hint} (names: "
-                                         f"{', '.join(CSV_COLUMNS)}, or {', '.join(CSV_COLUMNS_DEG[4:])})")
-                if theirs not in header:
-                    raise CsvFormatError(f"{path}: columns maps {ours!r} to {theirs!r}, which is not in the "
-                                         f"header ({', '.join(header)})")
-            rename = {theirs: ours for ours, theirs in columns.items()}
-            header = [rename.get(h, h) for h in header]
-        names, in_degrees = _resolve_columns(header, angles, path)
-        data = np.empty((len(rows) - 1, 7))
-        for r, (line, row) in enumerate(rows[1:]):
-            if len(row) != len(header):
-                raise CsvFormatError(f"{path}, line {line}: expected {len(header)} values, got {len(row)}")
-            for j, col in enumerate(names):
-                cell = row[header.index(col)].strip()
-                try:
-                    value = float(cell)
-                except ValueError:
-                    raise CsvFormatError(f"{path}, line {line}, column {col!r}: {cell!r} is not a number") \
-                        from None
-                if not math.isfinite(value):
-                    raise CsvFormatError(f"{path}, line {line}, column {col!r}: value {cell!r} is not finite")
-                data[r, j] = value
-        if data.shape[0] < 6:
-            raise CsvFormatError(
-                f"{path}: a quintic spline needs at least 6 data rows, got {data.shape[0]}"
-            )
-        ang = data[:, 4:7]
-        if in_degrees:
-            ang = np.radians(ang)
+        t, p, ang = read_csv(path, angles=angles, columns=columns)
         kwargs.setdefault("name", path.stem)
         try:
-            return cls(data[:, 0], data[:, 1:4], ang, settle=settle, **kwargs)
+            return cls(t, p, ang, settle=settle, **kwargs)
         except CsvFormatError as exc:
             raise CsvFormatError(f"{path}: {exc}") from None
 
@@ -858,7 +767,7 @@ class CsvTrajectory(Trajectory):
 
     def evaluate(self, t: ArrayLike) -> TrajectorySample:
         """Pose, twist and acceleration from the splines at times ``t`` [s], shape (n_t,)."""
-        t = _as_times(t)
+        t = as_times(t)
         tc = np.clip(t, 0.0, self.duration)
         inside = ((t >= 0.0) & (t <= self.duration))[:, None]
         p = self._spline_p(tc)
@@ -869,258 +778,3 @@ class CsvTrajectory(Trajectory):
         accs = np.where(inside, self._spline_a(tc, 2), 0.0)
         R, w, dw = euler_xyz_kinematics(ang, rates, accs)
         return TrajectorySample(t=t, p=p, R=R, v=v, w=w, a=a, dw=dw)
-
-
-def _resolve_columns(
-    header: Sequence[str], angles: str | None, path: Path
-) -> tuple[tuple[str, ...], bool]:
-    """Pick the column set of a CSV header; return it and whether angles are in degrees."""
-    if angles not in (None, "deg", "rad"):
-        raise ValueError(f"angles = {angles!r} must be 'deg', 'rad' or None")
-    dupes = sorted({h for h in header if header.count(h) > 1})
-    if dupes:
-        raise CsvFormatError(f"{path}: duplicated column(s) {', '.join(map(repr, dupes))}")
-    has_deg = any(h in CSV_COLUMNS_DEG[4:] for h in header)
-    has_rad = any(h in CSV_COLUMNS[4:] for h in header)
-    if has_deg and has_rad:
-        raise CsvFormatError(
-            f"{path}: mixed angle columns; use either roll,pitch,yaw or roll_deg,pitch_deg,yaw_deg"
-        )
-    columns = CSV_COLUMNS_DEG if has_deg else CSV_COLUMNS
-    if has_deg and angles == "rad":
-        raise CsvFormatError(f"{path}: angles='rad' contradicts the column names {', '.join(CSV_COLUMNS_DEG[4:])}")
-    missing = [c for c in columns if c not in header]
-    unknown = [h for h in header if h not in columns]
-    if missing or unknown:
-        parts = []
-        for m in missing:
-            close = difflib.get_close_matches(m, [u for u in unknown], n=1, cutoff=0.5)
-            close += [u for u in unknown if u.lower() == m.lower() and u not in close]
-            hint = f" (found {close[0]!r}: misspelt?)" if close else ""
-            parts.append(f"missing column {m!r}{hint}")
-        for u in unknown:
-            close = difflib.get_close_matches(u.lower(), list(columns), n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            parts.append(f"unknown column {u!r}{hint}")
-        raise CsvFormatError(
-            f"{path}: {'; '.join(parts)}. Expected the header {','.join(CSV_COLUMNS)} "
-            f"(or {','.join(CSV_COLUMNS_DEG)})"
-        )
-    return columns, has_deg or angles == "deg"
-
-
-def to_csv(
-    path: str | os.PathLike[str],
-    trajectory: Trajectory,
-    times: ArrayLike | None = None,
-    *,
-    angles: Literal["deg", "rad"] = "rad",
-) -> Path:
-    """Write samples of any trajectory in the format read by :meth:`CsvTrajectory.from_csv`.
-
-    Parameters
-    ----------
-    path : str or path-like
-        Output file (overwritten).
-    trajectory : Trajectory
-        Trajectory to sample.
-    times : array_like, shape (n_t,), optional
-        Sample times [s]; default ``trajectory.time_grid(1e-3)`` (1 ms over
-        ``[0, t_end]``).  To be readable back they must start at 0.
-    angles : {"rad", "deg"}
-        Write ``roll,pitch,yaw`` [rad] (default) or ``roll_deg,...`` [deg].
-
-    Returns
-    -------
-    pathlib.Path
-        The written file.
-
-    Notes
-    -----
-    Angles are extracted from ``R`` with :func:`~stewart_uq.rotations.euler_xyz_from_matrix` and
-    unwrapped over time; values are written with 17 significant digits.
-    """
-    if isinstance(path, Trajectory) or not isinstance(trajectory, Trajectory):
-        raise TypeError(f"to_csv(path, trajectory): expected a file path and a Trajectory, got "
-                        f"{type(path).__name__} and {type(trajectory).__name__}")
-    if angles not in ("deg", "rad"):
-        raise ValueError(f"angles = {angles!r} must be 'deg' or 'rad'")
-    t = trajectory.time_grid(1e-3) if times is None else _as_times(times)
-    sample = trajectory.evaluate(t)
-    ang = np.unwrap(euler_xyz_from_matrix(sample.R), axis=0)
-    columns = CSV_COLUMNS
-    if angles == "deg":
-        ang = np.degrees(ang)
-        columns = CSV_COLUMNS_DEG
-    data = np.column_stack([t, sample.p, ang])
-    path = Path(path)
-    np.savetxt(path, data, fmt="%.17g", delimiter=",", header=",".join(columns), comments="")
-    return path
-
-
-# ---------------------------------------------------------------------------- leg space
-@dataclass(frozen=True, eq=False)
-class JointReference:
-    """Desired leg lengths and their derivatives.
-
-    Attributes
-    ----------
-    t : ndarray, shape (n_t,)
-        Times [s].
-    q, qdot, qddot : ndarray, shape (n_t, 6) for a single robot
-        Leg lengths [m], rates [m/s] and accelerations [m/s^2] (a batch of
-        robots adds the axes of :mod:`stewart_uq.kinematics`).
-    """
-
-    t: FloatArray
-    q: FloatArray
-    qdot: FloatArray
-    qddot: FloatArray
-
-
-def joint_reference(
-    trajectory: Trajectory, params: RobotParameters, t: ArrayLike | None = None
-) -> JointReference:
-    """Desired leg lengths, rates and accelerations of a trajectory (inverse kinematics).
-
-    Parameters
-    ----------
-    trajectory : Trajectory
-        Desired platform motion.
-    params : RobotParameters
-        Geometry used for the inverse kinematics (normally the nominal one).
-    t : array_like, shape (n_t,), optional
-        Times [s]; default ``trajectory.time_grid(1e-3)``.
-
-    Returns
-    -------
-    JointReference
-        ``q = leg_lengths(p, R)``, ``qdot = J^T [v; w]`` and ``qddot`` from
-        :func:`stewart_uq.kinematics.leg_accelerations`.
-    """
-    from .kinematics import jacobian, leg_accelerations, leg_lengths
-
-    t_arr = trajectory.time_grid(1e-3) if t is None else _as_times(t)
-    s = trajectory.evaluate(t_arr)
-    q = np.asarray(leg_lengths(params, s.p, s.R))
-    J = np.asarray(jacobian(params, s.p, s.R))
-    twist = np.concatenate([s.v, s.w], axis=-1)
-    qdot = np.einsum("...ji,...j->...i", J, twist)
-    qddot = np.asarray(leg_accelerations(params, s.p, s.R, s.v, s.w, s.a, s.dw))
-    return JointReference(t=readonly_copy(t_arr), q=readonly_copy(q), qdot=readonly_copy(qdot), qddot=readonly_copy(qddot))
-
-
-@dataclass(frozen=True, eq=False)
-class WorkspaceSummary:
-    """Result of a passed :func:`check_workspace`.
-
-    Attributes
-    ----------
-    leg_range : ndarray, shape (6, 2)
-        Allowed ``[min, max]`` length of each leg [m].
-    q_min, q_max : ndarray, shape (6,)
-        Extreme leg lengths over the grid [m].
-    max_condition : float
-        Largest condition number of the Jacobian over the grid [-].
-    t_max_condition : float
-        Time of ``max_condition`` [s].
-    """
-
-    leg_range: FloatArray
-    q_min: FloatArray
-    q_max: FloatArray
-    max_condition: float
-    t_max_condition: float
-
-
-def check_workspace(
-    trajectory: Trajectory,
-    params: RobotParameters,
-    t: ArrayLike | None = None,
-    *,
-    leg_range: tuple[ArrayLike, ArrayLike] | None = None,
-    max_condition: float = 1e4,
-) -> WorkspaceSummary:
-    """Check that a trajectory keeps the legs in range and away from singular poses.
-
-    Parameters
-    ----------
-    trajectory : Trajectory
-        Desired platform motion.
-    params : RobotParameters
-        A single robot (not a batch).
-    t : array_like, shape (n_t,), optional
-        Times [s]; default ``trajectory.time_grid(1e-3)`` (1 ms over ``[0, t_end]``).
-    leg_range : (low, high), optional
-        Allowed leg lengths [m], scalars or arrays of 6 (one per leg).  Default
-        ``(0.6 l_home, 1.4 l_home)`` with ``l_home`` the leg lengths of
-        ``params`` at its home pose ``p = [0, 0, params.z0]``, ``R = I``
-        (0.53247 m for :meth:`RobotParameters.paper`).
-    max_condition : float
-        Largest allowed 2-norm condition number of the Jacobian
-        ``J = [[s_i], [P_i x s_i]]`` (default 1e4).  ``J`` mixes unitless and
-        [m] rows, so this number depends on the unit of length.
-
-    Returns
-    -------
-    WorkspaceSummary
-        Extreme leg lengths and the worst condition number.
-
-    Raises
-    ------
-    WorkspaceError
-        At the first time of the grid where a leg length leaves ``leg_range``
-        (naming that time [s] and the leg, 1-based) or the condition number
-        exceeds ``max_condition``; a leg-length violation is reported first
-        when both happen at the same time.
-    """
-    from .kinematics import jacobian, leg_lengths
-
-    if params.is_batch:
-        raise ValueError("check_workspace takes a single robot; loop over params.sample(i) for a batch")
-    max_condition = check_range("check_workspace.max_condition", max_condition, 1.0, math.inf,
-                                  lo_open=False, error=ParameterError)
-    if leg_range is None:
-        l_home = np.asarray(leg_lengths(params, np.array([0.0, 0.0, float(params.z0)]), np.eye(3)),
-                            dtype=float).reshape(6)
-        lo, hi = 0.6 * l_home, 1.4 * l_home
-    else:
-        lo = np.broadcast_to(np.asarray(leg_range[0], dtype=float), (6,))
-        hi = np.broadcast_to(np.asarray(leg_range[1], dtype=float), (6,))
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo >= 0.0)
-                and np.all(lo < hi)):
-            raise ValueError(f"check_workspace: leg_range = {leg_range!r} must satisfy 0 <= low < high [m]")
-    t_arr = trajectory.time_grid(1e-3) if t is None else _as_times(t)
-    s = trajectory.evaluate(t_arr)
-    q = np.asarray(leg_lengths(params, s.p, s.R), dtype=float).reshape(-1, 6)
-    J = np.asarray(jacobian(params, s.p, s.R), dtype=float).reshape(-1, 6, 6)
-    sv = np.linalg.svd(J, compute_uv=False)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cond = np.where(sv[:, -1] > 0.0, sv[:, 0] / sv[:, -1], np.inf)
-    out_of_range = (q < lo) | (q > hi) | ~np.isfinite(q)
-    singular = ~(cond <= max_condition)
-    bad_len = np.flatnonzero(out_of_range.any(axis=1))
-    bad_sing = np.flatnonzero(singular)
-    k_len = int(bad_len[0]) if bad_len.size else None
-    k_sing = int(bad_sing[0]) if bad_sing.size else None
-    if k_len is not None and (k_sing is None or k_len <= k_sing):
-        leg = int(np.flatnonzero(out_of_range[k_len])[0])
-        raise WorkspaceError(
-            f"{trajectory.name}: leg {leg + 1} is {q[k_len, leg]:.6g} m long at t = {t_arr[k_len]:.6g} s, "
-            f"outside the allowed range [{lo[leg]:.6g}, {hi[leg]:.6g}] m",
-            time=float(t_arr[k_len]), leg=leg + 1, kind="leg_length", value=float(q[k_len, leg]),
-        )
-    if k_sing is not None:
-        raise WorkspaceError(
-            f"{trajectory.name}: near-singular pose at t = {t_arr[k_sing]:.6g} s, condition number of the "
-            f"Jacobian {cond[k_sing]:.6g} > max_condition = {max_condition:g}",
-            time=float(t_arr[k_sing]), leg=None, kind="singular", value=float(cond[k_sing]),
-        )
-    k = int(np.argmax(cond))
-    return WorkspaceSummary(
-        leg_range=readonly_copy(np.stack([lo, hi], axis=1)),
-        q_min=readonly_copy(q.min(axis=0)),
-        q_max=readonly_copy(q.max(axis=0)),
-        max_condition=float(cond[k]),
-        t_max_condition=float(t_arr[k]),
-    )

@@ -80,8 +80,8 @@ def check_reachable(study: Study) -> None:
     SpecError
         Naming ``[trajectory]`` (its kind and geometry) and ``[robot]``, with what fails and where.
     """
+    from .joint_space import WorkspaceError, check_workspace
     from .study import SpecError
-    from .trajectory import WorkspaceError, check_workspace
 
     tr = study.trajectory
     try:
