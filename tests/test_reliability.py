@@ -160,7 +160,7 @@ def test_convergence_with_some_failures_counts_them() -> None:
     base = MonteCarloConfig(speeds=(1.0,), n_samples=6, chunk_size=6, n_paths=0, seed=3)
     peak = np.asarray(monte_carlo(base).dataset["peak_error"].values[0])
     thr = float(np.sort(peak)[3] * 1.0001)  # the 2 largest exceed it
-    cfg = base.replace(simulation=su.study.SimulationOptions(divergence_threshold=thr))
+    cfg = base.replace(simulation=su.study.SimulationSpec(divergence_threshold=thr))
     conv = convergence_study(cfg, n_max=6, tol=0.05)
     assert conv.n_failed == 2 and "2 diverged" in conv.attrs["failures"]
     assert "2 of 6 runs failed (2 diverged)" in conv.summary()

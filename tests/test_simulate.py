@@ -445,6 +445,50 @@ def test_invalid_inputs_raise_naming_field_and_value(kwargs, pattern, fast_circl
         simulate(fast_circle, **kwargs)
 
 
+@pytest.mark.parametrize(("kwargs", "pattern"), [
+    ({"dt": 0.0}, r"^SimulationOptions\.dt = 0\.0 is outside the allowed range \(0, inf\) s$"),
+    ({"rtol": -1.0}, r"^SimulationOptions\.rtol = -1\.0 is outside the allowed range \(0, inf\)$"),
+    ({"fk_tol": "tiny"}, r"^SimulationOptions\.fk_tol = 'tiny' is not a number; allowed range \(0, inf\) m$"),
+    ({"output_dt": 1.5e-3}, r"^SimulationOptions\.output_dt = 0\.0015 s must be a whole multiple of dt = 0\.001 s$"),
+    ({"method": "euler"}, r"^SimulationOptions\.method = 'euler' is not one of 'rk4', 'scipy'$"),
+    ({"controller_pose": "measured"}, r"^SimulationOptions\.controller_pose = 'measured' is not one of 'estimated', 'true'$"),
+    ({"feedforward": "yes"}, r"^SimulationOptions\.feedforward = 'yes' must be True or False$"),
+    ({"control_period": 1.5e-3}, r"^SimulationOptions\.control_period = 0\.0015 s must be a whole multiple of dt"),
+    ({"method": "scipy", "control_period": 2e-3}, r"control_period \(zero-order hold\) needs method='rk4'"),
+])
+def test_options_are_validated_at_construction(kwargs, pattern):
+    # Checks SimulationOptions' docstring: a field outside its range is refused when the options are built
+    # (before any simulation), naming the field as written, the value and the allowed range or choices.
+    with pytest.raises(ValueError, match=pattern):
+        su.SimulationOptions(**kwargs)
+
+
+def test_keyword_shorthand_is_the_options_object(fast_circle):
+    # Checks simulate's docstring: fields given as keywords are SimulationOptions fields (alone, or changing the
+    # options passed), bit for bit the same run; any other keyword is a TypeError that suggests the field.
+    plant = mp_plant(1.02)
+    opts = su.SimulationOptions(dt=5e-4, output_dt=2e-3, feedforward=False)
+    a = simulate(fast_circle, plant, t_end=0.1, options=opts)
+    b = simulate(fast_circle, plant, t_end=0.1, dt=5e-4, output_dt=2e-3, feedforward=False)
+    c = simulate(fast_circle, plant, t_end=0.1, options=su.SimulationOptions(dt=5e-4, feedforward=False),
+                 output_dt=2e-3)
+    for other in (b, c):
+        np.testing.assert_array_equal(other.error, a.error)
+        np.testing.assert_array_equal(other.forces, a.forces)
+    assert a.stats["dt"] == 5e-4 and a.stats["output_dt"] == 2e-3 and a.stats["feedforward"] is False
+    with pytest.raises(TypeError, match=r"SimulationOptions has no field 'dtt'; did you mean 'dt'\?"):
+        simulate(fast_circle, plant, dtt=1e-3)
+    with pytest.raises(TypeError, match=r"options must be a SimulationOptions, got dict"):
+        simulate(fast_circle, plant, options={"dt": 1e-3})
+
+
+def test_one_home_of_the_simulation_defaults():
+    # Checks that a study's defaults ([simulation] and the control law of [controller]) are SimulationOptions'
+    # defaults, which are simulate's (DEFAULT_DT, docs/conventions.md "Integration and output": dt = 1 ms).
+    assert su.Study().simulation_options == su.SimulationOptions()
+    assert su.SimulationOptions().dt == su.DEFAULT_DT == 1e-3
+
+
 def test_workspace_violation_refused_before_simulating(monkeypatch):
     # Checks that a trajectory leaving the nominal workspace (a 0.4 m circle: leg 6 exceeds 1.4 x the home
     # length 0.53247 m, the default range of check_workspace) raises WorkspaceError naming the time and the

@@ -68,7 +68,7 @@ _EXPORTS: dict[str, str] = {
     "sobol": "sobol_indices",
     "sobol_design": "sobol_indices",
     "ControllerSpec": "study",
-    "SimulationOptions": "study",
+    "SimulationOptions": "simulation",
     "SpecError": "study",
     "Study": "study",
     "TrajectorySpec": "study",
@@ -137,7 +137,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from .params import Gains, ParameterError, RobotParameters
     from .reproduction import ReproduceResult, reproduce
     from .sensitivity import SensitivityConfig, SensitivityResult, robot_sensitivity
-    from .simulation import DEFAULT_DT, SimulationResult, Status, simulate
+    from .simulation import DEFAULT_DT, SimulationOptions, SimulationResult, Status, simulate
     from .sobol_indices import (
         SobolConvergence,
         SobolDesign,
@@ -149,7 +149,6 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     )
     from .study import (
         ControllerSpec,
-        SimulationOptions,
         SpecError,
         Study,
         TrajectorySpec,

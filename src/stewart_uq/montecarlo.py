@@ -34,7 +34,7 @@ from .params import RobotParameters
 from .runner import Task, chunk_ranges, run_study
 from .simulation import simulate
 from .status import Status
-from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
+from .study import ControllerSpec, SimulationSpec, Study, TrajectorySpec
 from .trajectory import speed_text
 from .uncertainty import UncertaintyModel, sample
 
@@ -71,7 +71,7 @@ class MonteCarloConfig:
         robot).
     sampling : {"lhs", "random", "sobol"}
         Design of the unit hypercube.
-    simulation : SimulationOptions
+    simulation : SimulationSpec
         Integrator settings.
     controller : ControllerSpec
         Gains and options of the controller; its model is ``controller.model_for(uncertainty.base)``.
@@ -112,7 +112,7 @@ class MonteCarloConfig:
     seed: int = paper.SEED
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
     sampling: str = "lhs"
-    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     outputs: tuple[str, ...] = SCALAR_OUTPUTS
     series_speed: int = -1
@@ -278,11 +278,10 @@ def _mc_chunk(payload: dict[str, Any]) -> dict[str, NDArray[Any]]:
     traj = spec.at_speed(payload["speed"], um.base)
     values = payload["values"]
     plants, valid = um.to_parameters(values, on_invalid="flag")
-    opts: SimulationOptions = payload["simulation"]
+    opts: SimulationSpec = payload["simulation"]
     ctrl: ControllerSpec = payload["controller"]
     series = payload["series"]
-    res = simulate(traj, plants, controller_model=payload["nominal"], record_pose=True,
-                   **opts.simulate_kwargs(), **ctrl.simulate_kwargs())
+    res = simulate(traj, plants, payload["nominal"], gains=ctrl.gains, options=opts.options(ctrl), record_pose=True)
     status = np.where(valid, res.status, Status.INVALID)
     res = dataclasses.replace(res, status=status)
     out = _chunk_outputs(res)

@@ -50,7 +50,7 @@ from .sobol_indices import (
     sobol_design,
 )
 from .status import Status
-from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
+from .study import ControllerSpec, SimulationSpec, Study, TrajectorySpec
 from .uncertainty import UncertaintyModel
 
 __all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
@@ -83,7 +83,7 @@ class SensitivityConfig:
         Confidence level of the intervals.
     uncertainty : UncertaintyModel
         Uncertain parameters around the nominal robot ``uncertainty.base``.
-    simulation : SimulationOptions
+    simulation : SimulationSpec
     controller : ControllerSpec
         Gains and options of the controller; its model is ``controller.model_for(uncertainty.base)``.
     chunk_size : int
@@ -127,7 +127,7 @@ class SensitivityConfig:
     bootstrap: int = paper.BOOTSTRAP
     confidence: float = 0.95
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
-    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     chunk_size: int = 195
     until: str | None = None

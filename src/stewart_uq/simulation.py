@@ -17,6 +17,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import threading
@@ -30,7 +31,7 @@ from numpy.typing import NDArray
 
 from . import _closedloop as CL
 from . import _kernels as K
-from ._checks import check_range, readonly_contiguous
+from ._checks import check_range, did_you_mean, readonly_contiguous
 from .geometry import pack
 from .joint_space import check_workspace, joint_reference
 from .kinematics import forward_kinematics
@@ -41,7 +42,7 @@ from .status import Status
 from .trajectory import Trajectory
 from .uncertainty import Samples
 
-__all__ = ["DEFAULT_DT", "SimulationResult", "Status", "simulate"]
+__all__ = ["DEFAULT_DT", "SimulationOptions", "SimulationResult", "Status", "simulate"]
 
 #: Default RK4 step [s], from the convergence study in docs/validation.md.
 DEFAULT_DT = 1e-3
@@ -368,26 +369,125 @@ def _check_memory(n: int, n_out: int, n_steps: int, record_pose: bool, dt: float
         )
 
 
+#: Integrators of :func:`simulate`.
+METHODS: tuple[str, ...] = ("rk4", "scipy")
+#: Poses the controller may evaluate its model at.
+CONTROLLER_POSES: tuple[str, ...] = ("estimated", "true")
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """How :func:`simulate` integrates the closed loop and runs the controller: the one home of the defaults.
+
+    Frozen and validated at construction: a field outside its range raises a :class:`ValueError` naming the
+    field, the value and the allowed range.  A study builds one from its ``[simulation]`` and ``[controller]``
+    tables (:meth:`stewart_uq.study.Study.simulation_options`).
+
+    Parameters
+    ----------
+    dt : float
+        RK4 step [s], > 0 (default 1 ms, from the convergence study in docs/validation.md).  A step that does not
+        resolve the loop or the desired motion (:func:`stewart_uq.resolution.check_resolution`) flags every
+        sample that finished with status ``unresolved`` and issues an
+        :class:`~stewart_uq.resolution.UnresolvedStepWarning`.
+    output_dt : float
+        Output sampling interval [s] (default 1 ms, the RMSE grid), a whole multiple of ``dt``.
+    divergence_threshold : float
+        A sample whose joint error exceeds this [m] (> 0, default 0.05) is flagged ``diverged``.
+    method : {"rk4", "scipy"}
+        Fixed-step compiled RK4 (default) or SciPy's adaptive DOP853 per sample (slow; for validation).
+    rtol, atol : float
+        Relative and absolute tolerances of the ``"scipy"`` method (> 0; defaults 1e-10 and 1e-12).
+    feedforward : bool
+        Include ``qddot_d`` in ``w_c`` (default); ``False`` is the paper's literal eq. (7).
+    controller_pose : {"estimated", "true"}
+        The pose the controller evaluates its model at: its own forward kinematics of the measured leg lengths
+        with the nominal geometry (default), or the plant's true pose and twist.
+    control_period : float or None
+        Zero-order hold: the controller runs every ``control_period`` [s] (a whole multiple of ``dt``; RK4
+        only), its integral updated discretely.  Default ``None``: continuous time (evaluated at every
+        integrator stage).
+    fk_tol : float
+        Tolerance of the controller's forward kinematics [m] (> 0, default 1e-12).
+    workspace_check : bool
+        Refuse a trajectory that leaves the nominal workspace before simulating (default).
+    """
+
+    dt: float = DEFAULT_DT
+    output_dt: float = 1e-3
+    divergence_threshold: float = 0.05
+    method: Literal["rk4", "scipy"] = "rk4"
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    feedforward: bool = True
+    controller_pose: Literal["estimated", "true"] = "estimated"
+    control_period: float | None = None
+    fk_tol: float = 1e-12
+    workspace_check: bool = True
+
+    def __post_init__(self) -> None:
+        own = "SimulationOptions"
+        checked: dict[str, Any] = {}
+        for name, unit in (("dt", "s"), ("output_dt", "s"), ("divergence_threshold", "m"), ("rtol", ""),
+                           ("atol", ""), ("fk_tol", "m")):
+            checked[name] = check_range(f"{own}.{name}", getattr(self, name), 0.0, math.inf, unit=unit)
+        dt, output_dt = checked["dt"], checked["output_dt"]
+        k = round(output_dt / dt)
+        if k < 1 or abs(k * dt - output_dt) > 1e-9 * output_dt:
+            raise ValueError(f"{own}.output_dt = {output_dt!r} s must be a whole multiple of dt = {dt!r} s")
+        for name, choices in (("method", METHODS), ("controller_pose", CONTROLLER_POSES)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{own}.{name} = {getattr(self, name)!r} is not one of "
+                                 f"{', '.join(map(repr, choices))}")
+        for name in ("feedforward", "workspace_check"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{own}.{name} = {getattr(self, name)!r} must be True or False")
+            checked[name] = bool(getattr(self, name))
+        if self.control_period is not None:
+            cp = check_range(f"{own}.control_period", self.control_period, 0.0, math.inf, unit="s")
+            k = round(cp / dt)
+            if k < 1 or abs(k * dt - cp) > 1e-9 * cp:
+                raise ValueError(f"{own}.control_period = {cp!r} s must be a whole multiple of dt = {dt!r} s")
+            if self.method == "scipy":
+                raise ValueError(f"{own}.control_period (zero-order hold) needs method='rk4'")
+            checked["control_period"] = cp
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    def replace(self, **changes: Any) -> SimulationOptions:
+        """A copy with some fields changed (validated again); an unknown field is a :class:`TypeError`."""
+        fields = [f.name for f in dataclasses.fields(self)]
+        for key in changes:
+            if key not in fields:
+                raise TypeError(f"SimulationOptions has no field {key!r}{did_you_mean(key, fields)}; fields: "
+                                f"{', '.join(fields)}")
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def record_every(self) -> int:
+        """RK4 steps per output sample, ``output_dt / dt``."""
+        return round(self.output_dt / self.dt)
+
+    @property
+    def hold_every(self) -> int:
+        """RK4 steps per control period (0: continuous control)."""
+        return 0 if self.control_period is None else round(self.control_period / self.dt)
+
+
+_DEFAULT_OPTIONS = SimulationOptions()
+
+
 def simulate(
     trajectory: Trajectory,
     plant: RobotParameters | Samples | None = None,
-    *,
     controller_model: RobotParameters | None = None,
+    *,
     gains: Gains | None = None,
-    dt: float = DEFAULT_DT,
+    options: SimulationOptions | None = None,
     t_end: float | None = None,
-    output_dt: float = 1e-3,
-    feedforward: bool = True,
-    controller_pose: Literal["estimated", "true"] = "estimated",
-    control_period: float | None = None,
-    method: Literal["rk4", "scipy"] = "rk4",
-    rtol: float = 1e-10,
-    atol: float = 1e-12,
-    divergence_threshold: float = 0.05,
     record_pose: bool = True,
-    workspace_check: bool = True,
-    fk_tol: float = 1e-12,
     parallel: bool | None = None,
+    **changes: Any,
 ) -> SimulationResult:
     """Simulate the PID computed-torque loop for one plant or a batch of plants.
 
@@ -408,42 +508,20 @@ def simulate(
         model); required for a batch of ``RobotParameters``.
     gains : Gains, optional
         PID gains; default ``Gains.paper()`` (wr = 80 rad/s, xi = 1).
-    dt : float
-        RK4 step [s]; ``output_dt`` must be a whole multiple of it.  A step
-        that does not resolve the loop or the desired motion
-        (:func:`stewart_uq.resolution.check_resolution`) flags every sample
-        that finished with status ``unresolved`` and issues an
-        :class:`~stewart_uq.resolution.UnresolvedStepWarning`.
+    options : SimulationOptions, optional
+        Integrator and controller settings (step, output grid, method, feed-forward, pose, zero-order hold,
+        ...); default ``SimulationOptions()``.
     t_end : float, optional
         End of the simulation [s]; default ``trajectory.t_end`` (T + settle),
         rounded up to a whole number of ``output_dt``.
-    output_dt : float
-        Output sampling interval [s] (default 1 ms, the RMSE grid).
-    feedforward : bool
-        Include ``qddot_d`` in ``w_c`` (default); ``False`` is the paper's literal eq. (7).
-    controller_pose : {"estimated", "true"}
-        The pose the controller evaluates its model at: its own forward
-        kinematics of the measured leg lengths with the nominal geometry
-        (default), or the plant's true pose and twist.
-    control_period : float, optional
-        Zero-order hold: the controller runs every ``control_period`` [s] (a
-        whole multiple of ``dt``), its integral updated discretely.  Default
-        ``None``: continuous time (evaluated at every integrator stage).
-    method : {"rk4", "scipy"}
-        Fixed-step compiled RK4 (default) or SciPy's adaptive DOP853 per
-        sample (slow; for validation).
-    rtol, atol : float
-        Tolerances of the ``"scipy"`` method.
-    divergence_threshold : float
-        A sample whose joint error exceeds this [m] is flagged ``diverged``.
     record_pose : bool
         Keep the platform pose time series.
-    workspace_check : bool
-        Refuse a trajectory that leaves the nominal workspace before simulating.
-    fk_tol : float
-        Tolerance of the controller's forward kinematics [m].
     parallel : bool, optional
         Force the parallel (or serial) driver; default by batch size.
+    **changes
+        Fields of :class:`SimulationOptions` changed for this call, a shorthand:
+        ``simulate(traj, plant, dt=5e-4)`` is ``simulate(traj, plant, options=SimulationOptions(dt=5e-4))``,
+        and with ``options`` given they change those options.  Any other name is a :class:`TypeError`.
 
     Returns
     -------
@@ -456,31 +534,20 @@ def simulate(
         :data:`MAX_MEMORY` (the message gives the estimate).
     """
     t_wall = _time.perf_counter()
+    opts = _DEFAULT_OPTIONS if options is None else options
+    if not isinstance(opts, SimulationOptions):
+        raise TypeError(f"simulate: options must be a SimulationOptions, got {type(opts).__name__}")
+    if changes:
+        opts = opts.replace(**changes)
     plant, ctrl, valid = _plant_and_model(plant, controller_model)
     gains = Gains.paper() if gains is None else gains
-    dt = check_range("simulate: dt", dt, 0.0, math.inf)
-    output_dt = check_range("simulate: output_dt", output_dt, 0.0, math.inf)
-    check_range("simulate: divergence_threshold", divergence_threshold, 0.0, math.inf)
-    rec_every = round(output_dt / dt)
-    if rec_every < 1 or abs(rec_every * dt - output_dt) > 1e-9 * output_dt:
-        raise ValueError(f"simulate: output_dt = {output_dt!r} s must be a whole multiple of dt = {dt!r} s")
-    if controller_pose not in ("estimated", "true"):
-        raise ValueError(f"simulate: controller_pose = {controller_pose!r} is not one of 'estimated', 'true'")
-    if method not in ("rk4", "scipy"):
-        raise ValueError(f"simulate: method = {method!r} is not one of 'rk4', 'scipy'")
-    t_end = trajectory.t_end if t_end is None else check_range("simulate: t_end", t_end, 0.0, math.inf)
+    dt, output_dt, method = opts.dt, opts.output_dt, opts.method
+    rec_every, zoh_every = opts.record_every, opts.hold_every
+    t_end = trajectory.t_end if t_end is None else check_range("simulate: t_end", t_end, 0.0, math.inf, unit="s")
     n_out = math.ceil(t_end / output_dt - 1e-9) + 1
     n_steps = (n_out - 1) * rec_every
-    zoh_every = 0
-    if control_period is not None:
-        cp = check_range("simulate: control_period", control_period, 0.0, math.inf)
-        zoh_every = round(cp / dt)
-        if zoh_every < 1 or abs(zoh_every * dt - cp) > 1e-9 * cp:
-            raise ValueError(f"simulate: control_period = {cp!r} s must be a whole multiple of dt = {dt!r} s")
-        if method == "scipy":
-            raise ValueError("simulate: control_period (zero-order hold) needs method='rk4'")
     _check_memory(len(plant) if plant.is_batch else 1, n_out, n_steps, record_pose, dt, t_end, output_dt)
-    prep = _prepare(trajectory, ctrl, dt, n_steps, n_out, workspace_check)
+    prep = _prepare(trajectory, ctrl, dt, n_steps, n_out, opts.workspace_check)
 
     single = not plant.is_batch
     n = 1 if single else len(plant)
@@ -508,11 +575,11 @@ def simulate(
     opt[CL.O_KP] = gains.kp
     opt[CL.O_KD] = gains.kd
     opt[CL.O_KI] = gains.ki
-    opt[CL.O_FF] = 1.0 if feedforward else 0.0
-    opt[CL.O_TRUE_POSE] = 1.0 if controller_pose == "true" else 0.0
-    opt[CL.O_FK_TOL] = check_range("simulate: fk_tol", fk_tol, 0.0, math.inf)
+    opt[CL.O_FF] = 1.0 if opts.feedforward else 0.0
+    opt[CL.O_TRUE_POSE] = 1.0 if opts.controller_pose == "true" else 0.0
+    opt[CL.O_FK_TOL] = opts.fk_tol
     opt[CL.O_FK_ITERS] = 20
-    opt[CL.O_ERR_MAX] = divergence_threshold
+    opt[CL.O_ERR_MAX] = opts.divergence_threshold
 
     pk_plant = np.ascontiguousarray(pack(plant))
     pk_ctrl = np.ascontiguousarray(pack(ctrl)[0])
@@ -529,7 +596,7 @@ def simulate(
            ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, record_pose, status, fail_step)
     else:
         _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,
-                        rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step)
+                        opts.rtol, opts.atol, out_err, out_f, out_pose, record_pose, status, fail_step)
         rec_every = 1
     # mark everything from the failing output sample on as invalid
     fail_time = np.full(n, np.nan)
@@ -558,9 +625,9 @@ def simulate(
         "dt_motion": resolution.z_motion,  # dt * rate of the desired leg motion [-]
         "wall_time": _time.perf_counter() - t_wall,
         "simulated_seconds": float(n * n_steps * dt),
-        "feedforward": bool(feedforward),
-        "controller_pose": controller_pose,
-        "control_period": float("nan") if control_period is None else float(control_period),
+        "feedforward": opts.feedforward,
+        "controller_pose": opts.controller_pose,
+        "control_period": float("nan") if opts.control_period is None else float(opts.control_period),
     }
     pos = out_pose[..., 0:3] if record_pose else None
     quat = out_pose[..., 3:7] if record_pose else None

@@ -13,7 +13,7 @@ work starts, and :meth:`Study.to_toml` writes back a file that :func:`load_study
     [controller.model]   #   fields in which the controller's model differs from [robot]
     [plant]              # for `simulate`: the true robot = [robot] with these fields changed
     [trajectory]         # TrajectorySpec: kind = "circle" | "rotation" | "csv" and its geometry / file
-    [simulation]         # SimulationOptions: dt, output_dt, divergence_threshold
+    [simulation]         # SimulationSpec: dt, output_dt, divergence_threshold
     [uncertainty.parameters]  # any RobotParameters field: {dispersion | std | low, high, distribution, mean};
                               #   joint errors b1_x .. p6_z, dq1 .. dq6 and shorthands "b*_xyz", "dq*"
     [outputs]            # OutputsSpec: names of the scalar outputs reported
@@ -62,7 +62,7 @@ from .params import (
     RobotParameters,
     _check_field,
 )
-from .simulation import DEFAULT_DT
+from .simulation import CONTROLLER_POSES, SimulationOptions
 from .trajectory import (
     DEFAULT_AMPLITUDE,
     DEFAULT_RADIUS,
@@ -95,7 +95,7 @@ __all__ = [
     "RunSpec",
     "SensitivitySpec",
     "SimulateSpec",
-    "SimulationOptions",
+    "SimulationSpec",
     "SpecError",
     "Study",
     "TolerancesSpec",
@@ -514,9 +514,9 @@ class ControllerSpec(_Table):
     kp: float | None = opt(None, unit="1/s^2", lo=0.0, doc="proportional gain (instead of wr, xi)")
     kd: float | None = opt(None, unit="1/s", lo=0.0, doc="derivative gain (instead of wr, xi)")
     ki: float | None = opt(None, unit="1/s^3", lo=0.0, doc="integral gain (instead of wr, xi)")
-    feedforward: bool = opt(True, doc="add the desired joint acceleration to the outer loop (false: the "
+    feedforward: bool = opt(SimulationOptions.feedforward, doc="add the desired joint acceleration to the outer loop (false: the "
                                       "paper's literal eq. (7))")
-    pose: str = opt("estimated", choices=("estimated", "true"),
+    pose: str = opt(SimulationOptions.controller_pose, choices=CONTROLLER_POSES,
                     doc="pose at which the model is evaluated: forward kinematics of the measured legs "
                         "with the model's geometry, or the plant's true pose")
     control_period: float | None = opt(None, unit="s", lo=0.0, lo_open=True,
@@ -580,11 +580,6 @@ class ControllerSpec(_Table):
         if changes.get("legs", robot.legs) != "hollow" and robot.leg_wall is not None:
             changes.setdefault("leg_wall", None)
         return robot_from("controller.model", changes, robot)
-
-    def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (gains, feedforward, pose, period)."""
-        return {"gains": self.gains, "feedforward": self.feedforward, "controller_pose": self.pose,
-                "control_period": self.control_period}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> ControllerSpec:
@@ -808,14 +803,18 @@ class TrajectorySpec(_Table):
 
 # ============================================================================================== simulation
 @dataclass(frozen=True)
-class SimulationOptions(_Table):
-    """``[simulation]``: integrator settings of every closed-loop simulation (see :func:`~stewart_uq.simulation`)."""
+class SimulationSpec(_Table):
+    """``[simulation]``: integrator settings of every closed-loop simulation.
+
+    The defaults are those of :class:`~stewart_uq.simulation.SimulationOptions`; :meth:`options` gives the
+    options :func:`~stewart_uq.simulation.simulate` takes, with the control law of ``[controller]``.
+    """
 
     TABLE: ClassVar[str] = "simulation"
-    dt: float = opt(DEFAULT_DT, unit="s", lo=0.0, lo_open=True, doc="RK4 step")
-    output_dt: float = opt(1e-3, unit="s", lo=0.0, lo_open=True,
+    dt: float = opt(SimulationOptions.dt, unit="s", lo=0.0, lo_open=True, doc="RK4 step")
+    output_dt: float = opt(SimulationOptions.output_dt, unit="s", lo=0.0, lo_open=True,
                            doc="output sampling (the RMSE grid), a whole multiple of dt")
-    divergence_threshold: float = opt(0.05, unit="m", lo=0.0, lo_open=True,
+    divergence_threshold: float = opt(SimulationOptions.divergence_threshold, unit="m", lo=0.0, lo_open=True,
                                       doc="joint error beyond which a sample is flagged diverged")
 
     def _check(self) -> None:
@@ -825,9 +824,13 @@ class SimulationOptions(_Table):
                             "dt; give [simulation] output_dt or --output-dt too)", table=self.TABLE, key="dt",
                             value=self.dt)
 
-    def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (dt, output_dt, divergence_threshold)."""
-        return {"dt": self.dt, "output_dt": self.output_dt, "divergence_threshold": self.divergence_threshold}
+    def options(self, controller: ControllerSpec | None = None) -> SimulationOptions:
+        """The :class:`~stewart_uq.simulation.SimulationOptions` of these settings and of the control law of
+        ``controller`` (feed-forward, pose, zero-order hold; default ``ControllerSpec()``)."""
+        c = ControllerSpec() if controller is None else controller
+        return SimulationOptions(dt=self.dt, output_dt=self.output_dt, divergence_threshold=self.divergence_threshold,
+                                 feedforward=c.feedforward, controller_pose=c.pose,  # type: ignore[arg-type]
+                                 control_period=c.control_period)
 
 
 # ============================================================================================== outputs
@@ -1101,7 +1104,7 @@ class TolerancesSpec(_Table):
 
 # ============================================================================================== the study
 _TABLES: dict[str, Any] = {
-    "controller": ControllerSpec, "trajectory": TrajectorySpec, "simulation": SimulationOptions,
+    "controller": ControllerSpec, "trajectory": TrajectorySpec, "simulation": SimulationSpec,
     "outputs": OutputsSpec, "simulate": SimulateSpec, "montecarlo": MonteCarloSpec,
     "convergence": ConvergenceSpec, "sensitivity": SensitivitySpec, "reproduce": ReproduceSpec, "run": RunSpec,
     "tolerances": TolerancesSpec,
@@ -1164,7 +1167,7 @@ class Study:
     plant : PlantSpec
         The true robot of ``stewart-uq simulate``.
     trajectory : TrajectorySpec
-    simulation : SimulationOptions
+    simulation : SimulationSpec
     uncertainty : UncertaintyModel or None
         The uncertain parameters; their nominal values come from ``robot`` (the model's base is always
         ``robot``).  Default: the paper's Table 2 around ``robot``.
@@ -1180,7 +1183,7 @@ class Study:
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     plant: PlantSpec = field(default_factory=PlantSpec)
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
-    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
     uncertainty: UncertaintyModel | None = None
     outputs: OutputsSpec = field(default_factory=OutputsSpec)
     simulate: SimulateSpec = field(default_factory=SimulateSpec)
@@ -1203,6 +1206,9 @@ class Study:
             um = um.with_base(self.robot)
         object.__setattr__(self, "uncertainty", um)
         object.__setattr__(self, "tables", frozenset(self.tables))
+        if not isinstance(self.simulation, SimulationSpec):
+            raise TypeError(f"Study.simulation must be a SimulationSpec (the [simulation] table), got "
+                            f"{type(self.simulation).__name__}")
         self.series_speed  # noqa: B018 - validates [montecarlo] series_speed against the speeds
         self.controller_model  # noqa: B018 - validates the controller's model options against [robot]
         self.plant_robot  # noqa: B018 - and [plant]
@@ -1230,6 +1236,12 @@ class Study:
         """The uncertainty model around ``robot`` (never None after construction)."""
         assert self.uncertainty is not None
         return self.uncertainty
+
+    @property
+    def simulation_options(self) -> SimulationOptions:
+        """The options of every :func:`~stewart_uq.simulation.simulate` call of the study: ``[simulation]`` and
+        the control law of ``[controller]``."""
+        return self.simulation.options(self.controller)
 
     @property
     def controller_model(self) -> RobotParameters:
@@ -1551,7 +1563,7 @@ _TABLE_DOCS: list[tuple[str, str, Any]] = [
     ("trajectory", "The reference trajectory.", TrajectorySpec),
     ("trajectory.columns", "CSV column names of the file, by our name: t, x, y, z, roll, pitch, yaw (or "
                            "roll_deg, ...), e.g. { t = \"time\", x = \"px\" }.", None),
-    ("simulation", "Integrator settings.", SimulationOptions),
+    ("simulation", "Integrator settings.", SimulationSpec),
     ("uncertainty.parameters", "One entry per uncertain field of [robot] (any field), e.g. "
                                "mp = { dispersion = 0.02 }: dispersion [-] (eq. 8, relative) or std [field unit] "
                                "or low/high [field unit]; distribution = normal | uniform | truncnormal | "

@@ -221,8 +221,7 @@ def run_simulation(study: Study, out: str | Path | None = None, *, fmt: str = "n
     else:
         perturbed = sample(study.uncertain, 1, seed=study.simulate.seed).params
         plants, labels = RobotParameters.stack([study.robot, perturbed]), ("nominal", "perturbed")
-    res = simulate(traj, plants, controller_model=ctrl, **study.simulation.simulate_kwargs(),
-                   **study.controller.simulate_kwargs())
+    res = simulate(traj, plants, ctrl, gains=study.controller.gains, options=study.simulation_options)
     run = SimulationRun(res, labels, float(speed), study.trajectory.speed_name)
     if folder is None:
         return run

@@ -14,7 +14,7 @@ from ..study import (
     RunSpec,
     SensitivitySpec,
     SimulateSpec,
-    SimulationOptions,
+    SimulationSpec,
     Study,
     TolerancesSpec,
     load_study,
@@ -114,8 +114,8 @@ def join_negative_values(argv: list[str]) -> list[str]:
 # ----------------------------------------------------------------------------- shared options
 def _run_flags(seed_table: Any, chunk_table: Any) -> list[Flag]:
     flags = [
-        _flag("--dt", SimulationOptions, "dt", type=float),
-        _flag("--output-dt", SimulationOptions, "output_dt", type=float),
+        _flag("--dt", SimulationSpec, "dt", type=float),
+        _flag("--output-dt", SimulationSpec, "output_dt", type=float),
         _flag("--executor", RunSpec, "executor", choices=["serial", "threads", "processes", "dask"], metavar=None),
         _flag("--workers", RunSpec, "workers", type=int),
         _flag("--scheduler", RunSpec, "scheduler", metavar="ADDRESS",
@@ -318,8 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     flags = _trajectory_flags(p)
     flags += [_flag("--speed", SimulateSpec, "speed", type=float,
                     text="peak speed: Vmax [m/s] (circle), wmax [rad/s] (rotation), or the CSV speed"),
-              _flag("--seed", SimulateSpec, "seed", type=int), _flag("--dt", SimulationOptions, "dt", type=float),
-              _flag("--output-dt", SimulationOptions, "output_dt", type=float)]
+              _flag("--seed", SimulateSpec, "seed", type=int), _flag("--dt", SimulationSpec, "dt", type=float),
+              _flag("--output-dt", SimulationSpec, "output_dt", type=float)]
     p.add_argument("--format", choices=["netcdf", "csv"], default="netcdf",
                    help="format of the time series (default: netcdf)")
     p.add_argument("--overwrite", action="store_true", help="write into a folder that holds another study's results")
