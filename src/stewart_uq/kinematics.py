@@ -18,6 +18,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
 from ._batch import driver, flat_inputs
-from ._checks import readonly_view
+from ._checks import check_range, readonly_view
 from .params import RobotParameters
 from .status import Status
 
@@ -256,8 +257,7 @@ def forward_kinematics(
     Newton's method finds the assembly mode nearest the guess; a 6-6 platform
     has several, so give a guess near the intended one.
     """
-    if not (np.isfinite(tol) and tol > 0):
-        raise ValueError(f"forward_kinematics: tol = {tol!r} is outside the allowed range (0, inf) m")
+    tol = check_range("forward_kinematics: tol", tol, 0.0, math.inf, unit="m")
     if int(max_iter) < 1:
         raise ValueError(f"forward_kinematics: max_iter = {max_iter!r} is outside the allowed range [1, inf)")
     if guess is None:
