@@ -93,7 +93,8 @@ def joint_reference(
     twist = np.concatenate([s.v, s.w], axis=-1)
     qdot = np.einsum("...ji,...j->...i", J, twist)
     qddot = np.asarray(leg_accelerations(params, s.p, s.R, s.v, s.w, s.a, s.dw))
-    return JointReference(t=readonly_copy(t_arr), q=readonly_copy(q), qdot=readonly_copy(qdot), qddot=readonly_copy(qddot))
+    return JointReference(t=readonly_copy(t_arr), q=readonly_copy(q), qdot=readonly_copy(qdot),
+                          qddot=readonly_copy(qddot))
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +164,7 @@ def check_workspace(
     if params.is_batch:
         raise ValueError("check_workspace takes a single robot; loop over params.sample(i) for a batch")
     max_condition = check_range("check_workspace.max_condition", max_condition, 1.0, math.inf,
-                                  lo_open=False, error=ParameterError)
+                                lo_open=False, error=ParameterError)
     if leg_range is None:
         l_home = np.asarray(leg_lengths(params, np.array([0.0, 0.0, float(params.z0)]), np.eye(3)),
                             dtype=float).reshape(6)

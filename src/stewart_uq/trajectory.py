@@ -84,6 +84,7 @@ DEFAULT_TILT = math.pi / 4.0
 #: Default rotation amplitude A [rad] (docs/conventions.md: equal peak leg speeds with the circle).
 DEFAULT_AMPLITUDE = 0.11831
 
+
 class TrajectoryWarning(UserWarning):
     """A usable but suspicious trajectory (e.g. not at rest at its ends)."""
 
@@ -213,7 +214,8 @@ class Trajectory(abc.ABC):
         ``t_end`` itself is included when it is a multiple of ``dt`` (to a
         relative 1e-9); otherwise the grid stops at the last multiple below it.
         """
-        dt = check_range(type(self).__name__ + ".time_grid" + ".dt", dt, 0.0, math.inf, unit="s", error=ParameterError)
+        dt = check_range(f"{type(self).__name__}.time_grid.dt", dt, 0.0, math.inf, unit="s",
+                         error=ParameterError)
         n = math.floor(self.t_end / dt * (1.0 + 1e-9) + 1e-9) + 1
         return dt * np.arange(n, dtype=float)
 
@@ -312,9 +314,10 @@ class Circle(_QuinticTrajectory):
         own = "Circle"
         radius = check_range(f"{own}.radius", self.radius, 0.0, math.inf, unit="m", error=ParameterError)
         tilt = check_range(f"{own}.tilt", self.tilt, -math.pi, math.pi, lo_open=False, hi_open=False,
-                             unit="rad", error=ParameterError)
+                           unit="rad", error=ParameterError)
         z0 = check_range(f"{own}.z0", self.z0, 0.0, math.inf, unit="m", error=ParameterError)
-        settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
+        settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s",
+                             error=ParameterError)
         center = _check_center(own, self.center, z0)
         vmax, duration = self._speed_and_duration(radius * _CIRCLE_PEAK)
         for name, value in (("vmax", vmax), ("duration", duration), ("radius", radius), ("tilt", tilt),
@@ -428,9 +431,11 @@ class Rotation(_QuinticTrajectory):
 
     def __post_init__(self) -> None:
         own = "Rotation"
-        amplitude = check_range(f"{own}.amplitude", self.amplitude, 0.0, math.pi / 2.0, unit="rad", error=ParameterError)
+        amplitude = check_range(f"{own}.amplitude", self.amplitude, 0.0, math.pi / 2.0, unit="rad",
+                                error=ParameterError)
         z0 = check_range(f"{own}.z0", self.z0, 0.0, math.inf, unit="m", error=ParameterError)
-        settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
+        settle = check_range(f"{own}.settle", self.settle, 0.0, math.inf, lo_open=False, unit="s",
+                             error=ParameterError)
         center = _check_center(own, self.center, z0)
         wmax, duration = self._speed_and_duration(_rotation_peak_constant(amplitude))
         for name, value in (("wmax", wmax), ("duration", duration), ("amplitude", amplitude),
@@ -611,9 +616,10 @@ class CsvTrajectory(Trajectory):
             raise ValueError(f"{own}.bc = {bc!r} must be 'not-a-knot' or 'rest'")
         if on_check_failure not in ("raise", "warn", "ignore"):
             raise ValueError(f"{own}.on_check_failure = {on_check_failure!r} must be 'raise', 'warn' or 'ignore'")
-        self.settle = check_range(f"{own}.settle", settle, 0.0, math.inf, lo_open=False, unit="s", error=ParameterError)
+        self.settle = check_range(f"{own}.settle", settle, 0.0, math.inf, lo_open=False, unit="s",
+                                  error=ParameterError)
         self.derivative_rtol = check_range(f"{own}.derivative_rtol", derivative_rtol, 0.0, math.inf,
-                                             unit="-", error=ParameterError)
+                                           unit="-", error=ParameterError)
         self.duration = float(t_arr[-1])
         self.bc = bc
         self._name = str(name)
