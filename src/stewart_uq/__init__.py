@@ -1,7 +1,7 @@
 """stewart-uq: dynamics, control and uncertainty analysis of 6-UPS Stewart-Gough robots.
 
 The public API is re-exported here; the submodules hold the details, from the numerics up:
-:mod:`~stewart_uq.params`, :mod:`~stewart_uq.uncertainty`, :mod:`~stewart_uq.geometry`,
+:mod:`~stewart_uq.params`, :mod:`~stewart_uq.rotations`, :mod:`~stewart_uq.uncertainty`, :mod:`~stewart_uq.geometry`,
 :mod:`~stewart_uq.kinematics`, :mod:`~stewart_uq.dynamics`, :mod:`~stewart_uq.trajectory` (and its files
 :mod:`~stewart_uq.trajectory_csv`, in leg space :mod:`~stewart_uq.joint_space`),
 :mod:`~stewart_uq.simulation`, :mod:`~stewart_uq.outputs`, :mod:`~stewart_uq.sobol_indices`, the study specification
