@@ -41,7 +41,6 @@ from ._kernels import (
     leg_rates,
     legs,
     model_terms,
-    rot_to_quat,
 )
 from ._lanes import JIT, LANES, buffer, get, lane, ld, like, put, select, st, width
 from ._linalg import chol_solve6, lu_factor6, lu_solve6
@@ -406,15 +405,6 @@ def _forward_kinematics(pk, q, pos, R, tol, max_iter, status, iters, resid, prot
                         iters[i] = int(lane(it, l))
                         resid[i] = lane(res, l)
             c = fetch_add(counter)
-
-
-@njit(**JIT)
-def rot_to_quat_batch(R, q):  # type: ignore[no-untyped-def]
-    """Unit quaternions ``q`` (n, 4) of the rotation matrices ``R`` (n, 3, 3), C-contiguous."""
-    Rf = R.reshape(R.size)
-    qf = q.reshape(q.size)
-    for i in range(R.shape[0]):
-        rot_to_quat(Rf, 9 * i, qf, 4 * i)
 
 
 # Thresholds from serial/parallel and one-sample/block timings on 2 cores (BENCHMARKS.md; a parallel run costs

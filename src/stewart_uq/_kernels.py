@@ -132,48 +132,6 @@ def quat_to_rot(wk, oq, oR):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **JIT)
-def rot_to_quat(R, oR, q, oq):  # type: ignore[no-untyped-def]
-    """Unit quaternion (w >= 0, 4 at ``q[oq:]``) of the rotation matrix at ``R[oR:]`` (Shepperd's method).
-
-    One sample only (1-D arrays); used to set up initial states.
-    """
-    r00, r01, r02 = R[oR], R[oR + 1], R[oR + 2]
-    r10, r11, r12 = R[oR + 3], R[oR + 4], R[oR + 5]
-    r20, r21, r22 = R[oR + 6], R[oR + 7], R[oR + 8]
-    tr = r00 + r11 + r22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q0 = 0.25 * s
-        q1 = (r21 - r12) / s
-        q2 = (r02 - r20) / s
-        q3 = (r10 - r01) / s
-    elif r00 > r11 and r00 > r22:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        q0 = (r21 - r12) / s
-        q1 = 0.25 * s
-        q2 = (r01 + r10) / s
-        q3 = (r02 + r20) / s
-    elif r11 > r22:
-        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        q0 = (r02 - r20) / s
-        q1 = (r01 + r10) / s
-        q2 = 0.25 * s
-        q3 = (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        q0 = (r10 - r01) / s
-        q1 = (r02 + r20) / s
-        q2 = (r12 + r21) / s
-        q3 = 0.25 * s
-    if q0 < 0.0:
-        q0, q1, q2, q3 = -q0, -q1, -q2, -q3
-    q[oq] = q0
-    q[oq + 1] = q1
-    q[oq + 2] = q2
-    q[oq + 3] = q3
-
-
-@njit(inline="always", **JIT)
 def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
     """``R_out = exp([phi]x) R`` (rotation vector ``phi`` in the base frame, Rodrigues); ``oo`` may be ``oR``."""
     x, y, z = ld(wk, ophi), ld(wk, ophi + 1), ld(wk, ophi + 2)

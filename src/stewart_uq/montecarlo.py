@@ -31,7 +31,7 @@ from .outputs import OUTPUTS
 from .params import RobotParameters
 from .runner import Executor, RunStats, Task, chunk_ranges, run_study
 from .status import Status
-from .study import ControllerSpec, SimulationOptions, Study, TrajectorySpec
+from .study import ControllerSpec, SimulationSpec, Study, TrajectorySpec
 from .studycore import (
     SCALAR_OUTPUTS,
     ChunkSpec,
@@ -78,7 +78,7 @@ class MonteCarloConfig(StudyConfig):
         robot).
     sampling : {"lhs", "random", "sobol"}
         Design of the unit hypercube.
-    simulation : SimulationOptions
+    simulation : SimulationSpec
         Integrator settings.
     controller : ControllerSpec
         Gains and options of the controller; its model is ``controller.model_for(uncertainty.base)``.
@@ -119,7 +119,7 @@ class MonteCarloConfig(StudyConfig):
     seed: int = paper.SEED
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
     sampling: str = "lhs"
-    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     outputs: tuple[str, ...] = SCALAR_OUTPUTS
     series_speed: int = -1

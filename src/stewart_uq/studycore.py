@@ -34,7 +34,7 @@ from .params import RobotParameters
 from .runner import CheckpointError, ChunkStore, RunStats, config_hash
 from .simulation import SimulationResult, simulate
 from .status import Status
-from .study import ControllerSpec, SimulationOptions, TrajectorySpec
+from .study import ControllerSpec, SimulationSpec, TrajectorySpec
 from .uncertainty import UncertaintyModel
 
 __all__ = [
@@ -152,7 +152,7 @@ class ChunkSpec:
         Maps the rows of ``values`` to robots.
     values : ndarray (m, k)
         Physical values of the uncertain parameters, one row per simulation.
-    simulation : SimulationOptions
+    simulation : SimulationSpec
         Integrator settings.
     controller : ControllerSpec
         Gains and options of the controller.
@@ -166,7 +166,7 @@ class ChunkSpec:
     speed: float
     uncertainty: UncertaintyModel
     values: NDArray[np.float64]
-    simulation: SimulationOptions
+    simulation: SimulationSpec
     controller: ControllerSpec
     nominal: RobotParameters
     series: SeriesSpec | None = None
@@ -195,8 +195,8 @@ def evaluate_chunk(spec: ChunkSpec) -> dict[str, NDArray[Any]]:
     um = spec.uncertainty
     traj = spec.trajectory.at_speed(spec.speed, um.base)
     plants, valid = um.to_parameters(spec.values, on_invalid="flag")
-    res = simulate(traj, plants, controller_model=spec.nominal, record_pose=True,
-                   **spec.simulation.simulate_kwargs(), **spec.controller.simulate_kwargs())
+    res = simulate(traj, plants, controller_model=spec.nominal, gains=spec.controller.gains,
+                   options=spec.simulation.options(spec.controller), record_pose=True)
     res = dataclasses.replace(res, status=np.where(valid, res.status, Status.INVALID))
     out = _chunk_outputs(res)
     s = spec.series
