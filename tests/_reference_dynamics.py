@@ -4,9 +4,11 @@ Nothing here uses :mod:`stewart_uq`'s kinematics or dynamics: the robot is
 rebuilt from the *raw* fields of a ``RobotParameters`` (Table 1 of the seed
 paper plus the docs/conventions.md defaults) and from the modelling description of
 docs/conventions.md only (paper eq. 1 for the attachment points; solid cylinders, or hollow tubes
-as the outer minus the inner cylinder, or massless members (``legs``); member
-lengths fixed by the robot's own home leg length; no spin of the legs about
-their axes; viscous joint friction).  The package's analytic Newton-Euler
+as the outer minus the inner cylinder, or massless members, or the given mass
+properties (``legs``); member lengths fixed by the robot's own home leg length;
+no spin of the legs about their axes, or (``leg_spin = "universal"``) the
+members' orientation of a universal joint RX(t1) RY(t2) about the base x axis
+then the member's, built from its joint angles; viscous joint friction).  The package's analytic Newton-Euler
 assembly (``_kernels.py``) is validated against it.
 
 Contents
@@ -133,6 +135,8 @@ class RefRobot:
     cp: float
     cs: float
     g: float
+    #: first axis of the universal joints (fixed in the base) with leg_spin = "universal"; None: no spin
+    spin_axis: np.ndarray | None = None
 
     @property
     def gvec(self) -> np.ndarray:
@@ -190,10 +194,20 @@ class RefRobot:
         given = getattr(prm, "len_lower", None) is not None
         L1 = float(prm.len_lower) if given else s * l0
         L2 = float(prm.len_upper) if given else (1 - s) * l0
-        m1, c1, I1n, I1a = member(float(prm.r_leg_d), L1)
-        m2, c2, I2n, I2a = member(float(prm.r_leg_u), L2)
+        if legs == "given":
+            def fld(name):
+                v = getattr(prm, name)
+                return 0.0 if v is None else float(v)
+
+            m1, c1, I1n, I1a = fld("m_lower"), fld("c_lower"), fld("i_lower"), fld("ia_lower")
+            m2, c2, I2n, I2a = fld("m_upper"), fld("c_upper"), fld("i_upper"), fld("ia_upper")
+        else:
+            m1, c1, I1n, I1a = member(float(prm.r_leg_d), L1)
+            m2, c2, I2n, I2a = member(float(prm.r_leg_u), L2)
+        # docs/conventions.md: the first axis of every universal joint is the base x axis
+        axis = np.array([1.0, 0.0, 0.0]) if getattr(prm, "leg_spin", "none") == "universal" else None
         return cls(b, pp, z0, mp, Ip, m1, c1, I1n, I1a, m2, c2, I2n, I2a,
-                   float(prm.cu), float(prm.cp), float(prm.cs), float(prm.g))
+                   float(prm.cu), float(prm.cp), float(prm.cs), float(prm.g), axis)
 
     def replace_friction(self, cu=0.0, cp=0.0, cs=0.0) -> RefRobot:
         d = dict(self.__dict__)
@@ -238,21 +252,44 @@ def quadratic_path(p, R, v, w, a, dw):
     return path
 
 
+def joint_frame(axis):
+    """Rotation C whose first column is the U joint's first axis and whose third is e_z made normal to it."""
+    u = np.asarray(axis, dtype=float)
+    e3 = np.array([0.0, 0.0, 1.0]) - u[2] * u
+    e3 = e3 / np.linalg.norm(e3)
+    return np.stack([u, np.cross(e3, u), e3], axis=1)
+
+
+def member_orientation(rob: RefRobot, s):
+    """Orientation (6, 3, 3) of the members of a universal joint: C Rx(t1) Ry(t2), the member axis C^T s = Rx Ry e_z.
+
+    The joint angles come from the leg direction (leg_joint_angles; complex allowed, for complex steps).
+    """
+    C = joint_frame(rob.spin_axis)
+    t1, t2 = leg_joint_angles(np.einsum("ji,...kj->...ki", C, s))
+    return np.einsum("ij,...kjl->...kil", C, rot_x(t1) @ rot_y(t2))
+
+
 def body_velocities(rob: RefRobot, path, t):
     """Centre-of-mass velocities (13, 3), angular velocities (13, 3) and leg rates (6,) at time t.
 
     First derivatives by complex step of the explicit configuration; the
     platform's angular velocity is vee(dR/dt R^T), each member's s x ds/dt
-    (no spin about the leg axis, docs/conventions.md).
+    (no spin about the leg axis, docs/conventions.md), or with a universal
+    joint (``rob.spin_axis``) vee(dRm/dt Rm^T) of its orientation Rm.
     """
     pc, Rc = path(t + 1j * CS_STEP)
     com, Rz, s, l = body_configuration(rob, pc, Rc)
     vcom = com.imag / CS_STEP
     Rdot = Rz.imag / CS_STEP
     sdot = s.imag / CS_STEP
+    if rob.spin_axis is not None:
+        Rm = member_orientation(rob, s)
+        w_leg = vee((Rm.imag / CS_STEP) @ np.swapaxes(Rm.real, -1, -2))
     R, s = Rz.real, s.real
     w_p = vee(Rdot @ R.T)
-    w_leg = np.cross(s, sdot)
+    if rob.spin_axis is None:
+        w_leg = np.cross(s, sdot)
     omega = np.concatenate([w_p[None, :], w_leg, w_leg], axis=0)
     return vcom, omega, l.imag / CS_STEP
 
@@ -344,6 +381,10 @@ def energy(rob: RefRobot, p, R, v, w):
                 T = 1/2 m |v_c|^2 + 1/2 I_transverse |w_leg|^2
       V = g * (mp z_p + sum_i m1 z_c1 + m2 z_c2)
       D = sum_i cu |w_leg|^2 + cp ldot^2 + cs |w_leg - w|^2.
+    With a universal joint (``rob.spin_axis``) the members also spin: sigma = Omega . s = dt1/dt (u . s) for the
+    joint angle t1 of leg_joint_angles in the joint frame, dt1/dt = (s'_y ds'_z - s'_z ds'_y) / (s'_y^2 + s'_z^2)
+    (the derivative of t1 = atan(-s'_y / s'_z), s' = C^T s, ds/dt = w_leg x s); T gains 1/2 (I1a + I2a) sigma^2 and
+    w_leg becomes w_leg + sigma s in D.
     """
     p, R, v, w = (np.asarray(x, dtype=float) for x in (p, R, v, w))
     P, _, l, s = legs(rob, p, R)
@@ -358,6 +399,15 @@ def energy(rob: RefRobot, p, R, v, w):
     wl2 = np.sum(w_leg * w_leg, -1)
     T = T + np.sum(0.5 * rob.m1 * np.sum(v1 * v1, -1) + 0.5 * rob.m2 * np.sum(v2 * v2, -1)
                    + 0.5 * (rob.I1n + rob.I2n) * wl2, -1)
+    if rob.spin_axis is not None:
+        C = joint_frame(rob.spin_axis)
+        sp = np.einsum("ji,...kj->...ki", C, s)
+        dsp = np.einsum("ji,...kj->...ki", C, np.cross(w_leg, s))
+        dt1 = (sp[..., 1] * dsp[..., 2] - sp[..., 2] * dsp[..., 1]) / (sp[..., 1] ** 2 + sp[..., 2] ** 2)
+        sigma = dt1 * np.sum(s * rob.spin_axis, -1)
+        T = T + np.sum(0.5 * (rob.I1a + rob.I2a) * sigma**2, -1)
+        w_leg = w_leg + sigma[..., None] * s
+        wl2 = np.sum(w_leg * w_leg, -1)
     z1 = rob.b[:, 2] + rob.c1 * s[..., 2]
     z2 = p[..., None, 2] + P[..., 2] - rob.c2 * s[..., 2]
     V = rob.g * (rob.mp * p[..., 2] + np.sum(rob.m1 * z1 + rob.m2 * z2, -1))

@@ -108,14 +108,15 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     """
     K.quat_to_rot(wk, oy + 3, W_R)
     K.legs(pkp, 0, wk, oy, W_R, W_LEG)
-    K.model_terms(pkp, 0, wk, W_R, oy + 7, oy + 10, W_LEG, W_M, W_ETA, W_U, W_LD)
+    # a universal joint at its singularity (leg_spin = "universal") makes the plant singular
+    plant_ok = K.model_terms(pkp, 0, wk, W_R, oy + 7, oy + 10, W_LEG, W_M, W_ETA, W_U, W_LD)
     for i in range(6):
         li = ld(wk, W_LEG + K.LEG_L + i)
         st(wk, W_ERR + i, ref_q[j, i] - li)
         # the encoder of leg i reads q_i + dq_i; the controller subtracts the offset its model believes in
         st(wk, W_QM + i, li + ld(pkp, PK_DQ + i) - ld(pkc, PK_DQ + i))
         st(wk, W_EC + i, ref_q[j, i] - ld(wk, W_QM + i))
-    status = like(wk, K.F_OK)
+    status = select(plant_ok, like(wk, K.F_OK), K.F_SINGULAR)
 
     if use_ctrl:
         if opt[O_TRUE_POSE] != 0.0:
@@ -151,7 +152,9 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
                 st(wk, W_CACHE + C_R + k, ld(wk, W_PH + 3 + k))
             st(wk, W_CACHE + C_T, t)
         # nominal model at the estimated state
-        K.model_terms(pkc, 0, wk, W_PH + 3, W_TWH, W_TWH + 3, W_FK + K.FK_LEG, W_MH, W_ETAH, W_UH, W_LDH)
+        model_ok = K.model_terms(pkc, 0, wk, W_PH + 3, W_TWH, W_TWH + 3, W_FK + K.FK_LEG, W_MH, W_ETAH, W_UH,
+                                 W_LDH)
+        status = select(mand(status == K.F_OK, mnot(model_ok)), K.F_SINGULAR, status)
         kp = opt[O_KP]
         kd = opt[O_KD]
         ki = opt[O_KI]

@@ -73,11 +73,14 @@ from .geometry import (
     PK_G,
     PK_I1,
     PK_I2,
+    PK_IA,
     PK_IP,
     PK_M1,
     PK_M2,
     PK_MP,
     PK_P,
+    PK_SPIN,
+    PK_UA,
 )
 from .status import Status
 
@@ -97,6 +100,11 @@ F_INVALID = 4.0
 
 #: Relative pivot size below which a 6x6 matrix is treated as singular.
 SINGULAR_TOL = 1e-10
+
+#: ``|a_i x s_i|^2`` (the squared sine of the angle between a leg and the first axis of its universal joint)
+#: at or below which the joint is singular (gimbal lock, within 1 mrad of the axis): the spin of
+#: ``leg_spin = "universal"`` grows as ``1 / |a_i x s_i|^2`` there, so the sample is flagged SINGULAR.
+SPIN_SINGULAR_TOL = 1e-6
 
 #: Options of every compiled function: the on-disk cache, and IEEE semantics
 #: for float division (``x / 0`` gives inf or nan instead of raising
@@ -536,6 +544,74 @@ def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no
     return _leg_accel(wk, i8(ol), i8(ov), i8(ow), i8(oa), i8(odw), i8(old), i8(owl), i8(oldd), i8(odwl))
 
 
+@njit(inline="always", **JIT)
+def spin_terms(ux, uy, uz, sx, sy, sz, wx, wy, wz, il, ldi):  # type: ignore[no-untyped-def]
+    """Spin of a leg about its axis imposed by a universal joint with first axis ``u`` (docs/conventions.md).
+
+    With ``c = u . s``, ``k = c / |u x s|^2`` and ``w`` the leg's angular velocity without spin (``s x v_i / l``):
+    the spin rate ``sigma = k (u . w)``; ``sigma = gamma . v_i`` with ``gamma = k (u x s) / l``; its derivative
+    ``dsigma = gamma . a_i + dsigma0`` with ``dsigma0 = (u . w) (k' u . (w x s) - 2 k ldot / l)``,
+    ``k' = (1 + c^2) / |u x s|^4``.  Returns ``sigma, gamma (3), dsigma0`` and the mask of the samples whose
+    joint is regular (``|u x s|^2 > SPIN_SINGULAR_TOL``); the others get NaN.
+    """
+    c = ux * sx + uy * sy + uz * sz
+    crx = uy * sz - uz * sy
+    cry = uz * sx - ux * sz
+    crz = ux * sy - uy * sx
+    q2 = crx * crx + cry * cry + crz * crz
+    ok = q2 > SPIN_SINGULAR_TOL
+    k = select(ok, c / q2, math.nan)
+    uw = ux * wx + uy * wy + uz * wz
+    sig = k * uw
+    kl = k * il
+    # u . (w x s): the rate of c
+    cdot = ux * (wy * sz - wz * sy) + uy * (wz * sx - wx * sz) + uz * (wx * sy - wy * sx)
+    kp = (1.0 + c * c) / (q2 * q2)
+    sd0 = uw * (kp * cdot - 2.0 * k * ldi * il)
+    return sig, kl * crx, kl * cry, kl * crz, sd0, ok
+
+
+@njit(**JIT)
+def _leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type: ignore[no-untyped-def]
+    """Spin rates ``sigma_i`` (6 at ``osig``) and their derivatives (6 at ``odsig``) of ``leg_spin = "universal"``.
+
+    Requires :func:`leg_rates` (``ldot`` at ``old``, ``w_i`` at ``owl``) at the same state.  Returns the mask
+    of the samples whose six joints are regular.
+    """
+    w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
+    a0, a1, a2 = ld(wk, oa), ld(wk, oa + 1), ld(wk, oa + 2)
+    d0, d1, d2 = ld(wk, odw), ld(wk, odw + 1), ld(wk, odw + 2)
+    ok = like(wk, 0.0) == 0.0
+    for i in range(6):
+        Px = ld(wk, ol + LEG_P + 3 * i)
+        Py = ld(wk, ol + LEG_P + 3 * i + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+        cx = w1 * Pz - w2 * Py
+        cy = w2 * Px - w0 * Pz
+        cz = w0 * Py - w1 * Px
+        # a_i = a + dw x P + w x (w x P)
+        ax = a0 + d1 * Pz - d2 * Py + w1 * cz - w2 * cy
+        ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
+        az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
+        sig, gx, gy, gz, sd0, oki = spin_terms(
+            ld(pk, opk + PK_UA + 3 * i), ld(pk, opk + PK_UA + 3 * i + 1), ld(pk, opk + PK_UA + 3 * i + 2),
+            ld(wk, ol + LEG_S + 3 * i), ld(wk, ol + LEG_S + 3 * i + 1), ld(wk, ol + LEG_S + 3 * i + 2),
+            ld(wk, owl + 3 * i), ld(wk, owl + 3 * i + 1), ld(wk, owl + 3 * i + 2),
+            1.0 / ld(wk, ol + LEG_L + i), ld(wk, old + i))
+        ok = mand(ok, oki)
+        st(wk, osig + i, sig)
+        st(wk, odsig + i, gx * ax + gy * ay + gz * az + sd0)
+    return ok
+
+
+@njit(inline="always", **JIT)
+def leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type: ignore[no-untyped-def]
+    """Call :func:`_leg_spin` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    return _leg_spin(pk, i8(opk), wk, i8(ol), i8(ov), i8(ow), i8(oa), i8(odw), i8(old), i8(owl), i8(osig),
+                     i8(odsig))
+
+
 # ----------------------------------------------------------------------------- dynamics
 @njit(**JIT)
 def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
@@ -545,6 +621,10 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     these, ``J f = M [a; dw] + eta`` and ``qddot = J^T [a; dw] + u``.  The 21
     independent entries of ``M`` are accumulated in locals and stored (both
     triangles) at the end.
+
+    With ``leg_spin = "universal"`` (``PK_SPIN``) each leg adds the terms of its
+    spin (docs/conventions.md, "Spin of the legs"); returns the mask of the
+    samples whose universal joints are regular (always true without spin).
     """
     mp = ld(pk, opk + PK_MP)
     m1 = ld(pk, opk + PK_M1)
@@ -589,6 +669,10 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     e5 = w0 * Iw1 - w1 * Iw0
     m1c1 = m1 * c1
     i12 = i1 + i2 + m1c1 * c1
+    spin = any_(ld(pk, opk + PK_SPIN) != 0.0)  # one model for a whole batch
+    ia = ld(pk, opk + PK_IA)
+    cucs = cu + cs
+    ok = like(wk, 0.0) == 0.0
     for i in range(6):
         Px = ld(wk, ol + LEG_P + 3 * i)
         Py = ld(wk, ol + LEG_P + 3 * i + 1)
@@ -672,6 +756,53 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
         e3 += Py * Qz - Pz * Qy - cs * rx
         e4 += Pz * Qx - Px * Qz - cs * ry
         e5 += Px * Qy - Py * Qx - cs * rz
+        if spin:
+            # the spin sigma = gamma . v_i of the universal joint: the members' angular velocity is w_i + sigma s
+            sig, gx, gy, gz, sd0, oki = spin_terms(
+                ld(pk, opk + PK_UA + 3 * i), ld(pk, opk + PK_UA + 3 * i + 1), ld(pk, opk + PK_UA + 3 * i + 2),
+                sx, sy, sz, wx, wy, wz, il, ldi)
+            ok = mand(ok, oki)
+            # dQ = ia gamma gamma^T a_i - ia sigma w_i / l + (ia dsigma0 + (cu + cs) sigma - M0 . s) gamma:
+            # the spin's inertia, the joint friction of the spin, and the axial moment of the leg carried by
+            # the joint's reaction torque (normal to both of its axes)
+            M0s = M0x * sx + M0y * sy + M0z * sz
+            kq = ia * (sd0 + gx * cx + gy * cy + gz * cz) + cucs * sig - M0s
+            k1 = ia * sig * il
+            dQx = kq * gx - k1 * wx
+            dQy = kq * gy - k1 * wy
+            dQz = kq * gz - k1 * wz
+            e0 += dQx
+            e1 += dQy
+            e2 += dQz
+            # the platform side of the spherical friction's spin part, -cs sigma s
+            e3 += Py * dQz - Pz * dQy - cs * sig * sx
+            e4 += Pz * dQx - Px * dQz - cs * sig * sy
+            e5 += Px * dQy - Py * dQx - cs * sig * sz
+            # M += ia h h^T, h = G^T gamma = [gamma; P x gamma]
+            hx = Py * gz - Pz * gy
+            hy = Pz * gx - Px * gz
+            hz = Px * gy - Py * gx
+            m00 += ia * gx * gx
+            m01 += ia * gx * gy
+            m02 += ia * gx * gz
+            m11 += ia * gy * gy
+            m12 += ia * gy * gz
+            m22 += ia * gz * gz
+            m03 += ia * gx * hx
+            m04 += ia * gx * hy
+            m05 += ia * gx * hz
+            m13 += ia * gy * hx
+            m14 += ia * gy * hy
+            m15 += ia * gy * hz
+            m23 += ia * gz * hx
+            m24 += ia * gz * hy
+            m25 += ia * gz * hz
+            m33 += ia * hx * hx
+            m34 += ia * hx * hy
+            m35 += ia * hx * hz
+            m44 += ia * hy * hy
+            m45 += ia * hy * hz
+            m55 += ia * hz * hz
     st(wk, oM + 0, m00)
     st(wk, oM + 1, m01)
     st(wk, oM + 6, m01)
@@ -714,6 +845,7 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     st(wk, oeta + 3, e3)
     st(wk, oeta + 4, e4)
     st(wk, oeta + 5, e5)
+    return ok
 
 
 @njit(inline="always", **JIT)
@@ -969,6 +1101,39 @@ def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl, coun
             c = fetch_add(counter)
 
 
+def _leg_spin_batch(pk, pos, R, v, w, a, dw, sig, dsig, status, counter):  # type: ignore[no-untyped-def]
+    n = pos.shape[0]
+    pks = PACK_SIZE if pk.shape[0] > 1 else 0
+    pkf = pk.reshape(pk.size)
+    posf = pos.reshape(pos.size)
+    Rf = R.reshape(R.size)
+    vf = v.reshape(v.size)
+    wf = w.reshape(w.size)
+    af = a.reshape(a.size)
+    dwf = dw.reshape(dw.size)
+    sigf = sig.reshape(sig.size)
+    dsigf = dsig.reshape(dsig.size)
+    nchunk = min(n, NCHUNK)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = np.empty(D_SIZE)
+        while c < nchunk:
+            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+                _copy(posf, 3 * i, wk, D_P, 3)
+                _copy(Rf, 9 * i, wk, D_R, 9)
+                _copy(vf, 3 * i, wk, D_V, 3)
+                _copy(wf, 3 * i, wk, D_W, 3)
+                _copy(af, 3 * i, wk, D_ACC, 3)
+                _copy(dwf, 3 * i, wk, D_ACC + 3, 3)
+                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
+                leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
+                ok = leg_spin(pkf, i * pks, wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_RHS)
+                _copy(wk, D_LDD, sigf, 6 * i, 6)
+                _copy(wk, D_RHS, dsigf, 6 * i, 6)
+                status[i] = OK if ok else SINGULAR
+            c = fetch_add(counter)
+
+
 @njit(inline="always", **JIT)
 def _load_state(posf, Rf, vf, wf, i, wk):  # type: ignore[no-untyped-def]
     _copy(posf, 3 * i, wk, D_P, 3)
@@ -1025,7 +1190,7 @@ def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status, counter):  # type:
                 _load_state(posf, Rf, vf, wf, i, wk)
                 _copy(accf, 6 * i, wk, D_ACC, 6)
                 legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                mok = model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
                 for r in range(6):  # M [a; dw] + eta
                     acc_r = wk[D_ETA + r]
                     for k in range(6):
@@ -1035,7 +1200,7 @@ def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status, counter):  # type:
                 ok = lu_factor6(wk, D_LU, D_PIV)
                 lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
                 _copy(wk, D_X, ff, 6 * i, 6)
-                status[i] = OK if ok else SINGULAR
+                status[i] = OK if ok and mok else SINGULAR
             c = fetch_add(counter)
 
 
@@ -1058,11 +1223,11 @@ def _forward_dynamics_batch(pk, pos, R, v, w, f, acc, status, counter):  # type:
                 _load_state(posf, Rf, vf, wf, i, wk)
                 _copy(ff, 6 * i, wk, D_F, 6)
                 legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                mok = model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
                 fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
                 ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
                 _copy(wk, D_X, accf, 6 * i, 6)
-                status[i] = OK if ok else SINGULAR
+                status[i] = OK if ok and mok else SINGULAR
             c = fetch_add(counter)
 
 
@@ -1140,14 +1305,14 @@ def _inverse_dynamics_blocks(pk, pos, R, v, w, acc, f, status, counter):  # type
                 for k in range(6):
                     wk[D_ACC + k, l] = accf[6 * i + k]
             legs(pkb, 0, wk, D_P, D_R, D_LEG)
-            model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+            mok = model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
             for r in range(6):  # M [a; dw] + eta
                 acc_r = ld(wk, D_ETA + r)
                 for k in range(6):
                     acc_r += ld(wk, D_M + 6 * r + k) * ld(wk, D_ACC + k)
                 st(wk, D_RHS + r, acc_r)
             jac(wk, D_LEG, D_LU)
-            ok = lu_factor6(wk, D_LU, D_PIV)
+            ok = mand(lu_factor6(wk, D_LU, D_PIV), mok)
             lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
             _store_block(wk, D_X, 6, ff, n, b, ok, status)
             b = fetch_add(counter)
@@ -1175,9 +1340,9 @@ def _forward_dynamics_blocks(pk, pos, R, v, w, f, acc, status, counter):  # type
                 for k in range(6):
                     wk[D_F + k, l] = ff[6 * i + k]
             legs(pkb, 0, wk, D_P, D_R, D_LEG)
-            model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+            mok = model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
             fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
-            ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
+            ok = mand(chol_solve6(wk, D_M, D_LU, D_RHS, D_X), mok)
             _store_block(wk, D_X, 6, accf, n, b, ok, status)
             b = fetch_add(counter)
 
@@ -1236,6 +1401,7 @@ def rot_to_quat_batch(R, q):  # type: ignore[no-untyped-def]
 leg_lengths_batch = Driver(_leg_lengths_batch, 4096)
 jacobian_batch = Driver(_jacobian_batch, 4096)
 leg_motion_batch = Driver(_leg_motion_batch, 2048)
+leg_spin_batch = Driver(_leg_spin_batch, 2048)
 model_terms_batch = Driver(_model_terms_batch, 512)
 inverse_dynamics_batch = Driver(_inverse_dynamics_batch, 512)
 forward_dynamics_batch = Driver(_forward_dynamics_batch, 512)

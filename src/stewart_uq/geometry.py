@@ -20,11 +20,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .params import RobotParameters
+from .params import RobotParameters, home_leg_length_of
 
 __all__ = [
     "PACK_SIZE",
     "PK_DQ",
+    "PK_IA",
+    "PK_SPIN",
+    "PK_UA",
+    "U_AXIS",
     "InertialProperties",
     "attachment_angles",
     "base_points",
@@ -95,12 +99,7 @@ def home_leg_length(params: RobotParameters) -> NDArray[np.float64] | float:
     lengths, masses and inertias of a robot with joint errors are those of
     its nominal design (docs/conventions.md).
     """
-    l0 = np.sqrt(
-        np.square(params.z0)
-        + np.square(params.rp)
-        + np.square(params.rb)
-        - 2.0 * params.rp * params.rb * np.cos(0.5 * (params.phi_p - params.phi_b))
-    )
+    l0 = home_leg_length_of(params.rp, params.rb, params.phi_p, params.phi_b, params.z0)
     return float(l0) if np.ndim(l0) == 0 else l0
 
 
@@ -125,7 +124,11 @@ class InertialProperties:
         Distance of the upper member's centre of mass from ``P_i`` [m].
     i_lower, i_upper : float or ndarray
         Transverse moments of inertia of the members about their own centres
-        of mass [kg m^2] (the axial ones never enter: the legs do not spin).
+        of mass [kg m^2].
+    ia_lower, ia_upper : float or ndarray
+        Axial moments of inertia of the members about their axes [kg m^2]; they
+        enter the dynamics only with ``leg_spin = "universal"`` (without it the
+        legs do not spin about their axes).
     l0 : float or ndarray
         Home leg length [m].
     """
@@ -140,42 +143,56 @@ class InertialProperties:
     c_upper: NDArray[np.float64] | float
     i_lower: NDArray[np.float64] | float
     i_upper: NDArray[np.float64] | float
+    ia_lower: NDArray[np.float64] | float
+    ia_upper: NDArray[np.float64] | float
     l0: NDArray[np.float64] | float
 
 
-def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any]:
-    """Mass [kg] and transverse inertia about the centre of mass [kg m^2] of a solid cylinder."""
+def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any, Any]:
+    """Mass [kg], transverse and axial inertia about the centre of mass [kg m^2] of a solid cylinder.
+
+    ``m = rho pi r^2 L``, ``I = m (3 r^2 + L^2) / 12`` across and ``m r^2 / 2`` along the axis.
+    """
     r2 = np.square(radius)
     m = density * math.pi * r2 * length  # type: ignore[operator]
     i_t = m * (3.0 * r2 + np.square(length)) / 12.0
-    return m, i_t
+    return m, i_t, m * r2 / 2.0
 
 
-def _tube(radius: Any, wall: Any, length: Any, density: Any) -> tuple[Any, Any]:
-    """Mass [kg] and transverse inertia [kg m^2] of a hollow tube of outer ``radius`` and ``wall`` thickness.
+def _tube(radius: Any, wall: Any, length: Any, density: Any) -> tuple[Any, Any, Any]:
+    """Mass [kg], transverse and axial inertia [kg m^2] of a hollow tube of outer ``radius`` and ``wall`` thickness.
 
-    ``m = rho pi (r^2 - ri^2) L`` and ``I = m (3 (r^2 + ri^2) + L^2) / 12`` with ``ri = r - wall``.
+    ``m = rho pi (r^2 - ri^2) L``, ``I = m (3 (r^2 + ri^2) + L^2) / 12`` and ``I_axial = m (r^2 + ri^2) / 2``
+    with ``ri = r - wall``.
     """
     r2 = np.square(radius)
     ri2 = np.square(np.asarray(radius) - wall)
     m = density * math.pi * (r2 - ri2) * length  # type: ignore[operator]
     i_t = m * (3.0 * (r2 + ri2) + np.square(length)) / 12.0
-    return m, i_t
+    return m, i_t, m * (r2 + ri2) / 2.0
 
 
-def _members(params: RobotParameters, len_lower: Any, len_upper: Any) -> tuple[Any, Any, Any, Any]:
-    """``m_lower, i_lower, m_upper, i_upper`` of the leg model ``params.legs`` [kg, kg m^2]."""
+def _members(params: RobotParameters, len_lower: Any, len_upper: Any) -> tuple[Any, ...]:
+    """``m_lower, i_lower, ia_lower, m_upper, i_upper, ia_upper`` of the leg model ``params.legs`` [kg, kg m^2]."""
     if params.legs == "massless":
         z = np.zeros_like(np.asarray(len_lower * params.rho_l * params.r_leg_d, dtype=float))
         zero = float(z) if z.ndim == 0 else z
-        return zero, zero, zero, zero
+        return zero, zero, zero, zero, zero, zero
     if params.legs == "hollow":
-        m1, i1 = _tube(params.r_leg_d, params.leg_wall, len_lower, params.rho_l)
-        m2, i2 = _tube(params.r_leg_u, params.leg_wall, len_upper, params.rho_l)
-        return m1, i1, m2, i2
-    m1, i1 = _cylinder(params.r_leg_d, len_lower, params.rho_l)
-    m2, i2 = _cylinder(params.r_leg_u, len_upper, params.rho_l)
-    return m1, i1, m2, i2
+        return (*_tube(params.r_leg_d, params.leg_wall, len_lower, params.rho_l),
+                *_tube(params.r_leg_u, params.leg_wall, len_upper, params.rho_l))
+    return (*_cylinder(params.r_leg_d, len_lower, params.rho_l), *_cylinder(params.r_leg_u, len_upper, params.rho_l))
+
+
+def _given(params: RobotParameters, like: Any) -> dict[str, Any]:
+    """The member fields of ``legs = "given"`` as floats or arrays shaped like ``like`` (axial inertias 0 if left out)."""
+    ones = np.ones_like(np.asarray(like, dtype=float))
+    out: dict[str, Any] = {}
+    for name in ("m_lower", "m_upper", "c_lower", "c_upper", "i_lower", "i_upper", "ia_lower", "ia_upper"):
+        value = getattr(params, name)
+        arr = (0.0 if value is None else np.asarray(value, dtype=float)) * ones
+        out[name] = float(arr) if arr.ndim == 0 else arr
+    return out
 
 
 def inertial_properties(params: RobotParameters) -> InertialProperties:
@@ -190,7 +207,9 @@ def inertial_properties(params: RobotParameters) -> InertialProperties:
     home leg length.  ``params.legs`` chooses the members: ``"solid"`` (the
     above), ``"hollow"`` (tubes of outer radii ``r_leg_d``, ``r_leg_u`` and wall
     ``leg_wall``: ``m = rho_l pi (r^2 - ri^2) L``, ``I = m (3 (r^2 + ri^2) + L^2) / 12``,
-    ``ri = r - leg_wall``) or ``"massless"`` (masses and inertias zero).  With
+    ``ri = r - leg_wall``), ``"massless"`` (masses and inertias zero) or ``"given"``
+    (the fields ``m_lower`` .. ``ia_upper`` as they are).  The axial inertias are
+    ``m r^2 / 2`` (solid) and ``m (r^2 + ri^2) / 2`` (tube).  With
     ``params.members = "nominal"`` and given ``len_lower``, ``len_upper`` the members
     have those lengths instead of ``s l0`` and ``(1 - s) l0``.
     """
@@ -207,18 +226,23 @@ def inertial_properties(params: RobotParameters) -> InertialProperties:
     else:
         len_lower = params.s * l0
         len_upper = (1.0 - params.s) * l0
-    m_lower, i_lower, m_upper, i_upper = _members(params, len_lower, len_upper)
+    if params.legs == "given":
+        return InertialProperties(mp=mp, platform_inertia=platform_inertia, len_lower=len_lower,
+                                  len_upper=len_upper, l0=l0, **_given(params, l0))
+    m_lower, i_lower, ia_lower, m_upper, i_upper, ia_upper = _members(params, len_lower, len_upper)
     return InertialProperties(
         mp=mp,
         platform_inertia=platform_inertia,
-        m_lower=m_lower,  # type: ignore[arg-type]
-        m_upper=m_upper,  # type: ignore[arg-type]
+        m_lower=m_lower,
+        m_upper=m_upper,
         len_lower=len_lower,
         len_upper=len_upper,
         c_lower=0.5 * len_lower,
         c_upper=0.5 * len_upper,
-        i_lower=i_lower,  # type: ignore[arg-type]
-        i_upper=i_upper,  # type: ignore[arg-type]
+        i_lower=i_lower,
+        i_upper=i_upper,
+        ia_lower=ia_lower,
+        ia_upper=ia_upper,
         l0=l0,
     )
 
@@ -232,7 +256,13 @@ PK_M1, PK_C1, PK_I1, PK_M2, PK_C2, PK_I2 = 40, 41, 42, 43, 44, 45
 PK_CU, PK_CP, PK_CS, PK_G = 46, 47, 48, 49
 PK_L0 = 50  # home leg length; z0 at PK_L0 + 1
 PK_DQ = 52  # 6 values: encoder zero offsets dq_i (the sensor of leg i reads q_i + dq_i)
-PACK_SIZE = 58
+PK_SPIN = 58  # 1.0 with leg_spin = "universal", 0.0 without spin
+PK_IA = 59  # axial inertia of a leg, ia_lower + ia_upper (both members spin together)
+PK_UA = 60  # 18 values: the first axis a_i of the universal joint of leg i, a unit vector in {B}
+PACK_SIZE = 78
+
+#: The first axis of every universal joint with ``leg_spin = "universal"``: the base x axis (docs/conventions.md).
+U_AXIS = (1.0, 0.0, 0.0)
 
 
 def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
@@ -287,4 +317,7 @@ def _pack(params: RobotParameters) -> NDArray[np.float64]:
     out[:, PK_L0] = ip.l0
     out[:, PK_L0 + 1] = params.z0
     out[:, PK_DQ : PK_DQ + 6] = 0.0 if params.dq is None else np.broadcast_to(params.dq, (rows, 6))
+    out[:, PK_SPIN] = 1.0 if params.leg_spin == "universal" else 0.0
+    out[:, PK_IA] = ip.ia_lower + ip.ia_upper
+    out[:, PK_UA : PK_UA + 18] = np.tile(U_AXIS, 6)
     return out

@@ -113,17 +113,26 @@ class LegMotion:
     qdot : ndarray (..., 6)
         Leg extension rates [m/s].
     w_leg : ndarray (..., 6, 3)
-        Leg angular velocities in {B} [rad/s] (no spin about the leg axis).
+        Leg angular velocities in {B} [rad/s], their part normal to the leg, ``s_i x ds_i/dt`` (all of it
+        without spin about the leg axis).
     qddot : ndarray (..., 6) or None
         Leg extension accelerations [m/s^2].
     dw_leg : ndarray (..., 6, 3) or None
-        Leg angular accelerations in {B} [rad/s^2].
+        Derivatives of ``w_leg`` in {B} [rad/s^2].
+    spin : ndarray (..., 6) or None
+        With ``params.leg_spin = "universal"``: the spin rate ``sigma_i`` of each leg about its axis [rad/s];
+        the members' angular velocity is ``w_leg + sigma_i s_i`` (docs/conventions.md, "Spin of the legs").
+        NaN where a universal joint is singular.  ``None`` without spin.
+    spin_rate : ndarray (..., 6) or None
+        Its time derivative ``dsigma_i / dt`` [rad/s^2], given ``a`` and ``dw`` (else ``None``).
     """
 
     qdot: NDArray[np.float64]
     w_leg: NDArray[np.float64]
     qddot: NDArray[np.float64] | None = None
     dw_leg: NDArray[np.float64] | None = None
+    spin: NDArray[np.float64] | None = None
+    spin_rate: NDArray[np.float64] | None = None
 
 
 def leg_motion(
@@ -152,7 +161,8 @@ def leg_motion(
     LegMotion
         ``ldot_i = s_i . v_i``, ``w_i = s_i x v_i / l_i``,
         ``lddot_i = s_i . a_i + l_i |w_i|^2``,
-        ``dw_i = (s_i x a_i - 2 ldot_i w_i) / l_i`` (docs/conventions.md).
+        ``dw_i = (s_i x a_i - 2 ldot_i w_i) / l_i`` (docs/conventions.md); with
+        ``params.leg_spin = "universal"`` also the spin rates and their derivatives.
     """
     with_acc = a is not None or dw is not None
     zero = np.zeros(3)
@@ -168,10 +178,16 @@ def leg_motion(
     ldd = np.empty((n, 6))
     dwl = np.empty((n, 6, 3))
     driver(K.leg_motion_batch, n)(pk, *flat, with_acc, ld, wl, ldd, dwl)
+    spin: dict[str, NDArray[np.float64] | None] = {}
+    if params.leg_spin == "universal":
+        sig, dsig, status = np.empty((n, 6)), np.empty((n, 6)), np.empty(n, dtype=np.int64)
+        driver(K.leg_spin_batch, n)(pk, *flat, sig, dsig, status)
+        spin = {"spin": sig.reshape((*lead, 6)), "spin_rate": dsig.reshape((*lead, 6)) if with_acc else None}
     if not with_acc:
-        return LegMotion(ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)))
+        return LegMotion(ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)), **spin)
     return LegMotion(
-        ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)), ldd.reshape((*lead, 6)), dwl.reshape((*lead, 6, 3))
+        ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)), ldd.reshape((*lead, 6)), dwl.reshape((*lead, 6, 3)),
+        **spin,
     )
 
 

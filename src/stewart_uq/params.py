@@ -22,8 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import paper as _paper
 
-__all__ = ["FIELD_RANGES", "JOINT_ERRORS", "LEG_MODELS", "MEMBER_MODELS", "MODEL_OPTIONS", "OFFSET_FIELDS", "Gains", "ParameterError",
-           "RobotParameters"]
+__all__ = ["FIELD_RANGES", "GIVEN_MEMBER_FIELDS", "JOINT_ERRORS", "LEG_MODELS", "LEG_SPIN_MODELS", "MEMBER_MODELS",
+           "MODEL_OPTIONS", "OFFSET_FIELDS", "Gains", "ParameterError", "RobotParameters", "unused_leg_fields"]
 
 
 class ParameterError(ValueError):
@@ -53,11 +53,35 @@ FIELD_RANGES: dict[str, tuple[float, float, bool, bool, str]] = {
     "leg_wall": (0.0, math.inf, True, True, "m"),
     "len_lower": (0.0, math.inf, True, True, "m"),
     "len_upper": (0.0, math.inf, True, True, "m"),
+    "m_lower": (0.0, math.inf, True, True, "kg"),
+    "m_upper": (0.0, math.inf, True, True, "kg"),
+    "c_lower": (0.0, math.inf, False, True, "m"),
+    "c_upper": (0.0, math.inf, False, True, "m"),
+    "i_lower": (0.0, math.inf, False, True, "kg m^2"),
+    "i_upper": (0.0, math.inf, False, True, "kg m^2"),
+    "ia_lower": (0.0, math.inf, False, True, "kg m^2"),
+    "ia_upper": (0.0, math.inf, False, True, "kg m^2"),
 }
 
 #: The leg-member models (``RobotParameters.legs``): solid cylinders (the default), hollow tubes of wall
-#: thickness ``leg_wall``, or massless members (the platform alone carries inertia).
-LEG_MODELS: tuple[str, ...] = ("solid", "hollow", "massless")
+#: thickness ``leg_wall``, massless members (the platform alone carries inertia), or members whose mass, centre
+#: of mass and inertias the user gives (:data:`GIVEN_MEMBER_FIELDS`).
+LEG_MODELS: tuple[str, ...] = ("solid", "hollow", "massless", "given")
+
+#: The fields of ``legs = "given"``: mass [kg], distance of the centre of mass from the member's joint (``B_i``
+#: for the lower member, ``P_i`` for the upper one) [m], transverse and axial moments of inertia about the centre
+#: of mass [kg m^2], of the lower and the upper member.  The axial ones are optional (0 when left out) unless
+#: ``leg_spin = "universal"``, the only model they enter.
+GIVEN_MEMBER_FIELDS: tuple[str, ...] = ("m_lower", "m_upper", "c_lower", "c_upper", "i_lower", "i_upper",
+                                        "ia_lower", "ia_upper")
+
+#: The fields each leg model uses beyond the geometry (the others are refused with it).
+_LEG_FIELDS: dict[str, tuple[str, ...]] = {"hollow": ("leg_wall",), "given": GIVEN_MEMBER_FIELDS}
+
+#: The spin of the legs about their own axes (``RobotParameters.leg_spin``): none (the default, ``w_i . s_i = 0``),
+#: or the spin a universal joint imposes whose first axis is fixed in the base (the base x axis), with which the
+#: members' axial inertia enters the dynamics (docs/conventions.md, "Spin of the legs").
+LEG_SPIN_MODELS: tuple[str, ...] = ("none", "universal")
 
 #: The model-form options: fields that name a modelling choice (a string shared by a whole batch; never
 #: batched, never uncertain) -> their allowed values, the default first.
@@ -65,9 +89,28 @@ LEG_MODELS: tuple[str, ...] = ("solid", "hollow", "massless")
 #: kept at the nominal robot's (``len_lower``, ``len_upper``, stamped on every sample by the uncertainty model).
 MEMBER_MODELS: tuple[str, ...] = ("own", "nominal")
 
-MODEL_OPTIONS: dict[str, tuple[str, ...]] = {"legs": LEG_MODELS, "members": MEMBER_MODELS}
+MODEL_OPTIONS: dict[str, tuple[str, ...]] = {"legs": LEG_MODELS, "members": MEMBER_MODELS, "leg_spin": LEG_SPIN_MODELS}
 _OPTION_DEFAULTS: dict[str, Any] = {"legs": "solid", "leg_wall": None, "members": "own", "len_lower": None,
-                                    "len_upper": None}
+                                    "len_upper": None, "leg_spin": "none", **dict.fromkeys(GIVEN_MEMBER_FIELDS)}
+
+#: The fields whose default ``None`` means "not given" (each with its own meaning, see the class docstring).
+_OPTIONAL_FIELDS: tuple[str, ...] = ("mp", "leg_wall", "len_lower", "len_upper", *GIVEN_MEMBER_FIELDS)
+
+
+def unused_leg_fields(robot: RobotParameters, legs: str) -> dict[str, None]:
+    """``{field: None}`` for the fields of ``robot``'s leg model that the leg model ``legs`` does not use.
+
+    For switching a robot's leg model: ``robot.replace(legs="massless", **unused_leg_fields(robot, "massless"))``
+    drops ``leg_wall`` of a hollow robot, or the member fields of ``legs = "given"``.
+    """
+    keep = _LEG_FIELDS.get(legs, ())
+    return {name: None for name in _LEG_FIELDS.get(robot.legs, ()) if name not in keep and
+            getattr(robot, name) is not None}
+
+
+def home_leg_length_of(rp: Any, rb: Any, phi_p: Any, phi_b: Any, z0: Any) -> Any:
+    """``l0 = sqrt(z0^2 + rp^2 + rb^2 - 2 rp rb cos((phi_p - phi_b) / 2))`` [m] (``geometry.home_leg_length``)."""
+    return np.sqrt(np.square(z0) + np.square(rp) + np.square(rb) - 2.0 * rp * rb * np.cos(0.5 * (phi_p - phi_b)))
 
 
 #: The per-joint error fields: name -> (shape for one robot, unit).  ``None`` means zeros.
@@ -192,11 +235,12 @@ class RobotParameters:
         Platform mass [kg].  ``None`` takes the mass of the platform cylinder,
         ``rho_p * pi * rp**2 * hp``; a given value scales the platform inertia
         by ``mp / (rho_p * pi * rp**2 * hp)``.
-    legs : {"solid", "hollow", "massless"}
+    legs : {"solid", "hollow", "massless", "given"}
         Model of the leg members (a modelling choice shared by a whole batch, never an array):
         solid cylinders of radius ``r_leg_d`` / ``r_leg_u`` (the default), hollow tubes of those outer
-        radii and wall thickness ``leg_wall``, or massless members (mass and inertia zero; the joint
-        friction stays).  See docs/conventions.md.
+        radii and wall thickness ``leg_wall``, massless members (mass and inertia zero; the joint
+        friction stays), or the members' mass properties as given by ``m_lower`` .. ``ia_upper`` (the
+        radii and ``rho_l`` then play no part).  See docs/conventions.md.
     leg_wall : float, array or None
         Wall thickness of the hollow members [m], in (0, min(r_leg_u, r_leg_d)]; required with
         ``legs = "hollow"`` and refused with the other leg models.
@@ -207,6 +251,25 @@ class RobotParameters:
     len_lower, len_upper : float, array or None
         Lengths of the lower and upper members [m] with ``members = "nominal"``; ``None``: the robot's own
         ``s l0``, ``(1 - s) l0``.  Refused with ``members = "own"``.
+    leg_spin : {"none", "universal"}
+        Spin of the legs about their axes: none (the default, ``w_i . s_i = 0``) or the spin imposed by a
+        universal joint at ``B_i`` whose first axis is the base x axis (fixed in the base) and whose second axis
+        is fixed in the lower member, normal to the first axis and to the leg; the members' axial inertia then
+        enters the dynamics (docs/conventions.md, "Spin of the legs").  One value per batch.
+    m_lower, m_upper : float, array or None
+        With ``legs = "given"`` (required there, refused otherwise): masses of the lower (base side) and upper
+        (platform side) members [kg], > 0, the same for the six legs.
+    c_lower, c_upper : float, array or None
+        With ``legs = "given"``: distance of the lower member's centre of mass from ``B_i`` and of the upper
+        member's from ``P_i``, along the leg [m], within the member (at most ``len_lower`` / ``len_upper``, by
+        default ``s l0`` / ``(1 - s) l0``).
+    i_lower, i_upper : float, array or None
+        With ``legs = "given"``: transverse moments of inertia of the members about their centres of mass
+        [kg m^2], >= 0.
+    ia_lower, ia_upper : float, array or None
+        With ``legs = "given"``: axial moments of inertia of the members about their axes [kg m^2], in
+        ``[0, 2 i_lower]`` (resp. ``2 i_upper``; the triangle inequality of a rotationally symmetric body).
+        Optional (``None``: 0) unless ``leg_spin = "universal"``.
 
     Notes
     -----
@@ -236,6 +299,15 @@ class RobotParameters:
     members: Any = "own"
     len_lower: Any = None
     len_upper: Any = None
+    leg_spin: Any = "none"
+    m_lower: Any = None
+    m_upper: Any = None
+    c_lower: Any = None
+    c_upper: Any = None
+    i_lower: Any = None
+    i_upper: Any = None
+    ia_lower: Any = None
+    ia_upper: Any = None
     base_offsets: Any = None
     platform_offsets: Any = None
     dq: Any = None
@@ -257,7 +329,7 @@ class RobotParameters:
             if f.name in MODEL_OPTIONS:
                 _check_option(f.name, value)
                 continue
-            if f.name in ("mp", "leg_wall", "len_lower", "len_upper") and value is None:
+            if f.name in _OPTIONAL_FIELDS and value is None:
                 continue
             checked = _check_field(f.name, value)
             object.__setattr__(self, f.name, checked)
@@ -277,12 +349,51 @@ class RobotParameters:
                                          "with members = 'nominal'; leave it out")
         elif (self.len_lower is None) != (self.len_upper is None):
             raise ParameterError("RobotParameters.len_lower, len_upper: give both member lengths [m] or neither")
+        self._check_given()
+
+    def _check_given(self) -> None:
+        """The member fields of ``legs = "given"``: all required but the axial inertias (those too with
+        ``leg_spin = "universal"``), an admissible inertia, the centre of mass within the member."""
+        if self.legs != "given":
+            return
+        required = [n for n in GIVEN_MEMBER_FIELDS if not n.startswith("ia_") or self.leg_spin == "universal"]
+        missing = [n for n in required if getattr(self, n) is None]
+        if missing:
+            why = " (leg_spin = 'universal' needs the axial inertias)" if all(n.startswith("ia_") for n in missing) \
+                else ""
+            raise ParameterError(f"RobotParameters.{missing[0]}: legs = 'given' needs {', '.join(missing)}{why}; "
+                                 "see the RobotParameters docstring for units and ranges")
+        if self.members == "nominal" and self.len_lower is not None:
+            lengths = {"lower": self.len_lower, "upper": self.len_upper}
+        else:
+            l0 = home_leg_length_of(self.rp, self.rb, self.phi_p, self.phi_b, self.z0)
+            lengths = {"lower": self.s * l0, "upper": (1.0 - self.s) * l0}
+        for member in ("lower", "upper"):
+            ia = getattr(self, f"ia_{member}")
+            checks = [(f"c_{member}", getattr(self, f"c_{member}"), lengths[member],
+                       f"longer than the {member} member, {{limit!r}} m; allowed [0, {{limit!r}}] m")]
+            if ia is not None:
+                checks.append((f"ia_{member}", ia, 2.0 * np.asarray(getattr(self, f"i_{member}")),
+                               f"more than twice the transverse inertia i_{member} (2 i_{member} = {{limit!r}} "
+                               "kg m^2), which no rigid body of revolution has; allowed [0, {limit!r}] kg m^2"))
+            for name, value, limit, text in checks:
+                bad = np.asarray(value) > limit
+                if np.any(bad):
+                    i = int(np.flatnonzero(np.atleast_1d(bad))[0])
+                    v = float(np.atleast_1d(value)[i % np.size(value)])
+                    lim = float(np.atleast_1d(limit)[i % np.size(limit)])
+                    where = "" if not bad.ndim else f" (sample {i})"
+                    raise ParameterError(f"RobotParameters.{name} = {v!r}{where} is " + text.format(limit=lim))
 
     def _check_legs(self) -> None:
+        for legs, names in _LEG_FIELDS.items():
+            if self.legs == legs:
+                continue
+            for name in names:
+                if getattr(self, name) is not None:
+                    raise ParameterError(f"RobotParameters.{name} = {_show_value(getattr(self, name))} is only "
+                                         f"used with legs = {legs!r} (legs = {self.legs!r}); leave it out")
         if self.legs != "hollow":
-            if self.leg_wall is not None:
-                raise ParameterError(f"RobotParameters.leg_wall = {_show_value(self.leg_wall)} is only used with "
-                                     f"legs = 'hollow' (legs = {self.legs!r}); leave it out")
             return
         if self.leg_wall is None:
             raise ParameterError("RobotParameters.leg_wall: legs = 'hollow' needs the wall thickness leg_wall [m], "
@@ -393,7 +504,13 @@ class RobotParameters:
     def recorded_dict(self) -> dict[str, Any]:
         """:meth:`as_dict` without the model-form fields that are at their defaults (``legs = "solid"``, no
         ``leg_wall``): what outputs record and checkpoints hash, unchanged for robots that use no model option."""
-        return {k: v for k, v in self.as_dict().items() if not (k in _OPTION_DEFAULTS and v == _OPTION_DEFAULTS[k])}
+        def default(k: str, v: Any) -> bool:
+            if k not in _OPTION_DEFAULTS:
+                return False
+            d = _OPTION_DEFAULTS[k]
+            return v is None if d is None else isinstance(v, str) and v == d
+
+        return {k: v for k, v in self.as_dict().items() if not default(k, v)}
 
     def broadcast(self, n: int) -> RobotParameters:
         """A batch of ``n`` robots: scalar fields repeated, batched fields checked."""
@@ -427,7 +544,7 @@ class RobotParameters:
                                          f"({', '.join(sorted(set(map(repr, vals))))}); a batch shares one {name}")
                 out[name] = vals[0]
                 continue
-            if name in ("leg_wall", "len_lower", "len_upper") and any(v is None for v in vals):
+            if name in _OPTIONAL_FIELDS and name != "mp" and any(v is None for v in vals):
                 if not all(v is None for v in vals):
                     raise ParameterError(f"RobotParameters.stack: {name} is given for some robots only")
                 out[name] = None
@@ -476,7 +593,7 @@ class RobotParameters:
             return f"{v!r}"
 
         parts = [f"{name}={show(getattr(self, name))}" for name in self.field_names()
-                 if name != "mp" and not (name in ("leg_wall", "len_lower", "len_upper") and getattr(self, name) is None)]
+                 if name != "mp" and not (name in _OPTIONAL_FIELDS and getattr(self, name) is None)]
         if self.mp is None:
             mass = self.platform_cylinder_mass()
             parts.append(f"mp={show(mass)} (the platform cylinder)")
