@@ -202,8 +202,9 @@ def test_mass_matrix_against_kane_generalized_inertia():
             assert rel_err(M[k], M_ref) < 1e-13
 
 
-@pytest.mark.parametrize("axial", [False, True], ids=["no-axial-inertia", "axial-inertia"])
-def test_inverse_dynamics_against_pinocchio(axial):
+@pytest.mark.parametrize(("axial", "spin"), [(False, "none"), (True, "none"), (True, "universal")],
+                         ids=["no-axial-inertia", "axial-inertia", "axial-inertia-leg-spin"])
+def test_inverse_dynamics_against_pinocchio(axial, spin):
     # Optional independent engine: Pinocchio's RNEA on an open tree (free-flyer platform; per leg
     # RX-RY universal joint at B_i carrying the lower member, PZ prismatic carrying the upper member),
     # closed by virtual power, J f = Phi^T tau_tree with Phi = dQdot/dnu (friction off: Pinocchio has
@@ -211,20 +212,23 @@ def test_inverse_dynamics_against_pinocchio(axial):
     # axis (w_leg . s = dt1 s_x != 0) while the package assumes w_i . s_i = 0 (the U-joint reaction
     # absorbs the axial moment).  With zero axial member inertia the two models are identical (measured
     # ~1e-14 relative); with the members' true axial inertia m r^2 / 2 the difference is the spin
-    # dynamics the package neglects (measured 1.1e-4 relative, 0.03 N).
+    # dynamics the package neglects by default (measured 1.1e-4 relative, 0.03 N).  With leg_spin = "universal"
+    # (the U joint's first axis the base x axis, as the tree's RX) the package has that spin: measured 9e-15
+    # relative with the true axial inertia.
     pytest.importorskip("pinocchio")
+    prm = NO_FRICTION.replace(leg_spin=spin)
     rob = RefRobot.from_params(NO_FRICTION)
     model = build_pinocchio_model(rob, axial_inertia=axial)
     p, R, v, w, a, dw = random_states(np.random.default_rng(32), 10)
-    f = dynamics.inverse_dynamics(NO_FRICTION, p, R, v, w, a, dw)
-    J = kinematics.jacobian(NO_FRICTION, p, R)
+    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+    J = kinematics.jacobian(prm, p, R)
     f_pin = np.array([np.linalg.solve(J[k], pinocchio_generalized_force(model, rob, p[k], R[k], v[k], w[k],
                                                                           a[k], dw[k])) for k in range(10)])
     err = rel_err(f, f_pin)
-    if axial:
+    if axial and spin == "none":
         assert 1e-6 < err < 2e-3
     else:
-        assert err < 1e-11
+        assert err < 1e-12
 
 
 # ================================================================================== joint space

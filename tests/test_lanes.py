@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from numba import njit
 
 import stewart_uq as su
@@ -68,12 +69,20 @@ def _states(rng, n):  # type: ignore[no-untyped-def]
             rng.normal(0, 10, (n, 3)), rng.normal(70, 30, (n, 6)))
 
 
-def test_dynamics_blocks_equal_one_sample_drivers() -> None:
+#: the model options whose kernels take other branches: the spin of the legs, members of given mass properties
+_GIVEN = su.RobotParameters(legs="given", leg_spin="universal", m_lower=3.2, m_upper=1.7, c_lower=0.11,
+                            c_upper=0.05, i_lower=0.021, i_upper=0.008, ia_lower=0.03, ia_upper=0.002)
+_BASES = [su.RobotParameters.paper(), su.RobotParameters(leg_spin="universal"), _GIVEN]
+_BASE_IDS = ["default", "leg-spin", "given-members-leg-spin"]
+
+
+@pytest.mark.parametrize("base", _BASES, ids=_BASE_IDS)
+def test_dynamics_blocks_equal_one_sample_drivers(base) -> None:  # type: ignore[no-untyped-def]
     # n not a multiple of LANES: the last block is padded
     n = 3 * LANES + 3
     rng = np.random.default_rng(11)
     p, R, v, w, a, dw, f = _states(rng, n)
-    plants = su.sample(su.UncertaintyModel.paper(), n, seed=2).params
+    plants = su.sample(su.UncertaintyModel.paper(base), n, seed=2).params
     _, pk, (pf, Rf, vf, wf, ff) = flat_inputs(plants, [("p", p, (3,)), ("R", R, (3, 3)), ("v", v, (3,)),
                                                        ("w", w, (3,)), ("f", f, (6,))])
     acc = np.ascontiguousarray(np.concatenate([a, dw], axis=1))
@@ -122,21 +131,54 @@ def test_fk_blocks_equal_one_sample_driver() -> None:
             assert np.any(status == K.NOT_CONVERGED)
 
 
-def test_simulate_blocks_equal_single_samples() -> None:
+@pytest.mark.parametrize("base", _BASES, ids=_BASE_IDS)
+def test_simulate_blocks_equal_single_samples(base) -> None:  # type: ignore[no-untyped-def]
     # a batch of LANES + 3 plants runs as SIMD blocks (one padded); each plant alone runs one at a time.
     # A low divergence threshold makes some samples of a block fail at different steps.
     n = LANES + 3
-    plants = su.sample(su.UncertaintyModel.paper(), n, seed=1).params
+    plants = su.sample(su.UncertaintyModel.paper(base), n, seed=1).params
     traj = Circle(vmax=0.6)
     for kwargs in ({}, {"divergence_threshold": 1.2e-6}):
-        batch = su.simulate(traj, plants, record_pose=True, controller_model=su.RobotParameters.paper(), **kwargs)
+        batch = su.simulate(traj, plants, record_pose=True, controller_model=base, **kwargs)
         assert batch.stats["n_samples"] == n
         for i in range(n):
-            one = su.simulate(traj, plants.sample(i), record_pose=True, controller_model=su.RobotParameters.paper(),
-                              **kwargs)
+            one = su.simulate(traj, plants.sample(i), record_pose=True, controller_model=base, **kwargs)
             assert int(one.status) == int(batch.status[i])
             np.testing.assert_array_equal(one.error, batch.error[i])
             np.testing.assert_array_equal(one.forces, batch.forces[i])
             np.testing.assert_array_equal(one.position, batch.position[i])
             np.testing.assert_array_equal(one.fail_time, batch.fail_time[i])
     assert np.any(batch.status != 0) and np.any(batch.status == 0)
+
+
+def test_singular_universal_joint_in_one_lane() -> None:
+    # leg_spin = "universal": one plant of a block has leg 1 along the first axis of its universal joint (the base
+    # x axis; B_1 moved to P_1 - 0.45 m e_x at home), the others not: the block flags that lane alone (SINGULAR),
+    # with the same bits and status as one sample at a time.
+    from stewart_uq import geometry
+
+    spin = su.RobotParameters(leg_spin="universal")
+    off = np.zeros((6, 3))
+    off[0] = np.array([0.0, 0.0, 0.5]) + geometry.platform_points(spin)[0] - [0.45, 0.0, 0.0] - \
+        geometry.base_points(spin)[0]
+    n = LANES + 2
+    robots = [spin.replace(base_offsets=off if i == 3 else np.zeros((6, 3))) for i in range(n)]
+    plants = su.RobotParameters.stack(robots)
+    rng = np.random.default_rng(13)
+    _, _, v, w, a, dw, f = _states(rng, n)
+    p = np.tile([0.0, 0.0, 0.5], (n, 1))
+    R = np.tile(np.eye(3), (n, 1, 1))
+    _, pk, (pf, Rf, vf, wf, ff) = flat_inputs(plants, [("p", p, (3,)), ("R", R, (3, 3)), ("v", v, (3,)),
+                                                       ("w", w, (3,)), ("f", f, (6,))])
+    acc = np.ascontiguousarray(np.concatenate([a, dw], axis=1))
+    for blocks, single, args in (
+        (K.forward_dynamics_blocks, K.forward_dynamics_batch, (pk, pf, Rf, vf, wf, ff)),
+        (K.inverse_dynamics_blocks, K.inverse_dynamics_batch, (pk, pf, Rf, vf, wf, acc)),
+    ):
+        out1, st1 = np.empty((n, 6)), np.empty(n, dtype=np.int64)
+        single.serial(*args, out1, st1)
+        assert st1[3] == K.SINGULAR and np.count_nonzero(st1 == K.OK) == n - 1
+        out2, st2 = np.empty((n, 6)), np.empty(n, dtype=np.int64)
+        blocks.serial(*args, out2, st2)
+        np.testing.assert_array_equal(out2, out1)
+        np.testing.assert_array_equal(st2, st1)

@@ -31,6 +31,7 @@ from _reference_dynamics import (
     kane_inverse_dynamics,
     partial_velocities,
     pinocchio_generalized_force,
+    quadratic_path,
     random_states,
     rel_err,
 )
@@ -322,3 +323,221 @@ def test_monte_carlo_with_the_model_options():
     light = rmse({"robot": {"legs": "massless"}, "controller": {"compensate_friction": False}})
     assert np.all(np.isfinite(own)) and np.all(np.isfinite(nominal)) and np.all(np.isfinite(light))
     assert not np.array_equal(own, nominal) and not np.array_equal(own, light)
+
+
+# ================================================================================== legs = "given"
+#: Table 1's solid members as given values, taken from the package's own cylinder formulas (the test of
+#: test_member_masses_and_inertias checks those against the hand formulas): given them, "given" is "solid".
+_SOLID = inertial_properties(PAPER)
+GIVEN_SOLID = PAPER.replace(legs="given", m_lower=_SOLID.m_lower, m_upper=_SOLID.m_upper, c_lower=_SOLID.c_lower,
+                            c_upper=_SOLID.c_upper, i_lower=_SOLID.i_lower, i_upper=_SOLID.i_upper,
+                            ia_lower=_SOLID.ia_lower, ia_upper=_SOLID.ia_upper)
+#: given members far from any cylinder: unequal, centres of mass off the middle, a large axial inertia
+GIVEN = HOLLOW_PERTURBED.replace(legs="given", leg_wall=None, m_lower=3.2, m_upper=1.7, c_lower=0.11,
+                                 c_upper=0.05, i_lower=0.021, i_upper=0.008, ia_lower=0.03, ia_upper=0.002)
+
+
+def test_given_solid_values_are_the_solid_model_to_the_bit():
+    # The given fields feed the same packed slots as the solid cylinders: with the solid values the packed robot
+    # and every output are bit-identical (assert_array_equal), with and without the spin of the legs.
+    from stewart_uq.geometry import pack
+
+    np.testing.assert_array_equal(pack(GIVEN_SOLID), pack(PAPER))
+    p, R, v, w, a, dw = random_states(np.random.default_rng(60), 9)
+    for spin in ("none", "universal"):
+        solid, given = PAPER.replace(leg_spin=spin), GIVEN_SOLID.replace(leg_spin=spin)
+        np.testing.assert_array_equal(dynamics.inverse_dynamics(given, p, R, v, w, a, dw),
+                                      dynamics.inverse_dynamics(solid, p, R, v, w, a, dw))
+        for x, y in zip(dynamics.model_terms(given, p, R, v, w), dynamics.model_terms(solid, p, R, v, w),
+                        strict=True):
+            np.testing.assert_array_equal(x, y)
+    # the axial inertias of the cylinders: m r^2 / 2 (solid), m (r^2 + ri^2) / 2 (tube, ri = r - wall)
+    assert _SOLID.ia_lower == pytest.approx(_SOLID.m_lower * 0.03**2 / 2, rel=1e-14)
+    tube = inertial_properties(HOLLOW)
+    assert tube.ia_upper == pytest.approx(tube.m_upper * (0.03**2 + 0.027**2) / 2, rel=1e-14)
+
+
+@pytest.mark.parametrize(("changes", "needle"), [
+    ({"legs": "given"}, r"m_lower: legs = 'given' needs m_lower, m_upper, c_lower, c_upper, i_lower, i_upper;"),
+    ({"leg_spin": "universal", "ia_lower": None},
+     r"ia_lower: legs = 'given' needs ia_lower \(leg_spin = 'universal' needs the axial inertias\)"),
+    ({"m_lower": 0.0}, r"m_lower = 0.0 is outside the allowed range \(0, inf\) kg"),
+    ({"i_upper": -1e-3}, r"i_upper = -0.001 is outside the allowed range \[0, inf\) kg m\^2"),
+    # s l0 = 0.3 sqrt(0.55^2 + 0.25^2 + 0.31^2 - 2 0.25 0.31 cos(30 deg)) = 0.171517 m (the perturbed robot)
+    ({"c_lower": 0.3}, r"c_lower = 0.3 is longer than the lower member, 0.171516.* m; allowed \[0, 0.171516"),
+    ({"members": "nominal", "len_lower": 0.1, "len_upper": 0.4}, r"c_lower = 0.11 is longer than the lower member, "
+                                                                  r"0.1 m"),
+    ({"ia_lower": 0.05}, r"ia_lower = 0.05 is more than twice the transverse inertia i_lower \(2 i_lower = 0.042"),
+    ({"c_upper": np.array([0.05, 0.5])}, r"c_upper = 0.5 \(sample 1\) is longer than the upper member"),
+    ({"legs": "solid"}, r"m_lower = 3.2 is only used with legs = 'given' \(legs = 'solid'\); leave it out"),
+    ({"leg_spin": "spinning"}, r"leg_spin = 'spinning' is not one of 'none', 'universal'"),
+])
+def test_given_members_are_validated(changes, needle):
+    if "legs" in changes and changes["legs"] == "given":
+        base = GIVEN.replace(**dict.fromkeys(("m_lower", "m_upper", "c_lower", "c_upper", "i_lower", "i_upper",
+                                              "ia_lower", "ia_upper")), legs="solid")
+    else:
+        base = GIVEN
+    with pytest.raises(ParameterError, match=needle):
+        base.replace(**changes)
+
+
+def test_given_members_against_kane_reference_and_power_balance():
+    # The Kane rebuild takes the given masses, centres of mass and inertias as they are (tests/_reference_dynamics);
+    # measured 1e-14 relative, the same as for the cylinders.  Power balance along a smooth motion with the spin of
+    # the legs (so that the given axial inertias act) and strong friction: < 1e-12 of the peak power measured.
+    for prm in (GIVEN, GIVEN.replace(leg_spin="universal")):
+        rob = RefRobot.from_params(prm)
+        assert (rob.m1, rob.c2, rob.I1n, rob.I1a) == (3.2, 0.05, 0.021, 0.03)
+        p, R, v, w, a, dw = random_states(np.random.default_rng(61), 6, z0=float(prm.z0))
+        f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+        f_ref = np.array([kane_inverse_dynamics(rob, p[k], R[k], v[k], w[k], a[k], dw[k]) for k in range(6)])
+        assert rel_err(f, f_ref) < 1e-11
+    assert _power_residual(GIVEN.replace(leg_spin="universal"), seed=62) < 1e-9
+
+
+def test_given_members_in_a_study_file_and_uncertain():
+    # [robot] takes the given fields; they round-trip through the resolved study.toml, are recorded, and an
+    # uncertain m_lower reaches the packed plants (sample i carries its own member mass).
+    from stewart_uq.geometry import PK_M1, pack
+    from stewart_uq.uncertainty import UncertaintyModel
+
+    text = ('[robot]\nlegs = "given"\nleg_spin = "universal"\nm_lower = 3.2\nm_upper = 1.7\nc_lower = 0.11\n'
+            'c_upper = 0.05\ni_lower = 0.021\ni_upper = 0.008\nia_lower = 0.03\nia_upper = 0.002\n'
+            '[uncertainty.parameters]\nm_lower = { std = 0.1 }\n')
+    study = Study.from_dict(tomllib.loads(text))
+    assert study.robot == PAPER.replace(**{k: getattr(GIVEN, k) for k in ("legs", "m_lower", "m_upper", "c_lower",
+                                           "c_upper", "i_lower", "i_upper", "ia_lower", "ia_upper")},
+                                        leg_spin="universal")
+    back = Study.from_dict(tomllib.loads(study.to_toml()))
+    assert back.robot == study.robot and 'leg_spin = "universal"' in study.to_toml()
+    assert study.uncertain.to_dict()["base"]["m_upper"] == 1.7
+    plants = study.uncertain.to_parameters(np.array([[3.0], [3.4]]))
+    np.testing.assert_array_equal(pack(plants)[:, PK_M1], [3.0, 3.4])
+    # errors name the table and the field
+    with pytest.raises(SpecError, match=r"\[robot\] m_upper: legs = 'given' needs m_upper"):
+        Study.from_dict({"robot": {"legs": "given", "m_lower": 1.0}})
+    # the lower member of Table 1 is s l0 = 0.266234 m long (docs/validation.md "Geometry")
+    with pytest.raises(SpecError, match=r"\[robot\] c_lower: c_lower = 2.0 is longer than the lower member, 0.26623"):
+        Study.from_dict(tomllib.loads(text.replace("c_lower = 0.11", "c_lower = 2.0")))
+    with pytest.raises(ParameterError, match=r"UncertainParameter\(m_lower\): the base robot does not set m_lower"):
+        _ = UncertaintyModel.from_dict({"parameters": {"m_lower": {"std": 0.1}}}).means
+    # a controller's model with other legs drops the given fields
+    model = ControllerSpec(model_legs="massless").model_for(study.robot)
+    assert model.legs == "massless" and model.m_lower is None and model.leg_spin == "universal"
+
+
+# ================================================================================== leg_spin = "universal"
+SPIN = PAPER.replace(leg_spin="universal")
+Z3 = np.zeros(3)
+SPIN_PERTURBED = HOLLOW_PERTURBED.replace(leg_spin="universal")
+
+
+def _power_residual(prm, seed, n=51):
+    """max |sum f ldot - d(T + V)/dt - D| / max |sum f ldot| along a smooth motion (as in test_power_balance)."""
+    rob = RefRobot.from_params(prm)
+    mo = SinesMotion(np.random.default_rng(seed), [0.0, 0.0, float(prm.z0)], amp_p=0.04, amp_r=0.15)
+    t = np.linspace(0.0, 1.0, n)
+    p, R, v, w, a, dw = mo(t)
+    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+    _T, _V, D, ldot = energy(rob, p, R, v, w)
+    power = np.sum(f * ldot, axis=-1)
+
+    def total_energy(tt):
+        e = energy(rob, *mo(tt)[:4])
+        return e[0] + e[1]
+
+    return float(np.max(np.abs(power - fd8(total_energy, t, 1e-3) - D)) / np.max(np.abs(power)))
+
+
+@pytest.mark.parametrize("prm", [SPIN, SPIN.replace(cu=0.0, cp=0.0, cs=0.0), SPIN_PERTURBED],
+                         ids=["paper", "no-friction", "hollow-perturbed"])
+def test_leg_spin_against_kane_reference(prm):
+    # The Kane rebuild with the members' orientation of the universal joint, C Rx(t1) Ry(t2) from the joint angles
+    # of the leg direction, its angular velocity by complex step (no formula of the package's spin); measured
+    # 6e-15 .. 7e-15 relative for the forces and 1e-16 .. 4e-16 for Kane's generalised mass matrix.  The spin
+    # changes the forces by 9e-5 (friction off) to 7e-3 (strong friction: the spherical joint's axial torque is
+    # carried by the universal joint's reaction) relative.
+    rob = RefRobot.from_params(prm)
+    p, R, v, w, a, dw = random_states(np.random.default_rng(63), 6, z0=float(prm.z0))
+    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
+    f_ref = np.array([kane_inverse_dynamics(rob, p[k], R[k], v[k], w[k], a[k], dw[k]) for k in range(6)])
+    assert rel_err(f, f_ref) < 1e-11
+    assert rel_err(dynamics.inverse_dynamics(prm.replace(leg_spin="none"), p, R, v, w, a, dw), f_ref) > 1e-6
+    a2, dw2 = dynamics.forward_dynamics(prm, p, R, v, w, f)
+    assert rel_err(np.hstack([a2, dw2]), np.hstack([a, dw])) < 1e-11
+    M = dynamics.mass_matrix(prm, p, R)
+    for k in range(3):
+        V, Om, _ = partial_velocities(rob, p[k], R[k])
+        _, _, s, _ = body_configuration(rob, p[k], R[k])
+        Ib = body_inertias(rob, R[k], s)
+        M_ref = np.einsum("b,kbi,lbi->kl", body_masses(rob), V, V) + np.einsum("kbi,bij,lbj->kl", Om, Ib, Om)
+        assert rel_err(M[k], M_ref) < 1e-13
+
+
+@pytest.mark.parametrize("prm", [SPIN, SPIN_PERTURBED.replace(cu=2.0, cs=3.0)], ids=["paper", "strong-friction"])
+def test_leg_spin_power_balance(prm):
+    # sum f ldot = d(T + V)/dt + D with T including 1/2 (I1a + I2a) sigma^2 and D the friction of the spinning
+    # legs, sigma from the joint angle t1 of the reference (tests/_reference_dynamics.energy); measured < 1e-12.
+    assert _power_residual(prm, seed=64) < 1e-9
+
+
+def test_leg_spin_rate_against_finite_differences_and_joint_angles():
+    # LegMotion.spin is Omega . s of the reference's universal joint (dt1/dt (u . s), t1 = atan(-s_y / s_z), the
+    # derivative by complex step of the explicit joint angle) and LegMotion.spin_rate its time derivative (8th-order
+    # central difference of spin along a smooth motion, h = 1e-3 s); measured 1e-15 and 2e-11 relative.
+    from _reference_dynamics import CS_STEP, leg_joint_angles, legs
+
+    mo = SinesMotion(np.random.default_rng(65), [0.0, 0.0, 0.5], amp_p=0.04, amp_r=0.15)
+    t = np.linspace(0.0, 1.0, 41)
+    p, R, v, w, a, dw = mo(t)
+    lm = kinematics.leg_motion(SPIN, p, R, v, w, a, dw)
+    assert lm.spin is not None and lm.spin_rate is not None
+    assert kinematics.leg_motion(PAPER, p, R, v, w).spin is None
+    rob = RefRobot.from_params(SPIN)
+    _, _, _, s = legs(rob, p, R)
+    dt1 = np.array([leg_joint_angles(legs(rob, *quadratic_path(*x)(1j * CS_STEP))[3])[0].imag / CS_STEP
+                    for x in zip(p, R, v, w, a, dw, strict=True)])
+    assert rel_err(lm.spin, dt1 * s[..., 0]) < 1e-12
+    fd = fd8(lambda tt: kinematics.leg_motion(SPIN, *mo(tt)[:4]).spin, t, 1e-3)
+    assert rel_err(lm.spin_rate, fd) < 1e-9
+
+
+def test_leg_spin_singular_joint_is_flagged():
+    # A universal joint is singular when its leg lies along its first axis (the base x axis): moving B_1 so that
+    # leg 1 points along +x at home, the dynamics give NaN (status SINGULAR) instead of numbers that grow as
+    # 1 / |a x s|^2; 1 mrad further the joint is regular again (SPIN_SINGULAR_TOL = 1e-6 on |a x s|^2).
+    from stewart_uq import geometry
+    from stewart_uq._kernels import SPIN_SINGULAR_TOL
+
+    p0 = np.array([0.0, 0.0, 0.5])
+    P1 = p0 + geometry.platform_points(PAPER)[0]
+    b1 = geometry.base_points(PAPER)[0]
+    for angle, singular in ((0.0, True), (2e-3, False)):
+        target = P1 - 0.45 * np.array([np.cos(angle), 0.0, np.sin(angle)])
+        off = np.zeros((6, 3))
+        off[0] = target - b1
+        prm = SPIN.replace(base_offsets=off)
+        s1 = (P1 - target) / np.linalg.norm(P1 - target)
+        assert (np.sum(np.cross([1.0, 0.0, 0.0], s1) ** 2) <= SPIN_SINGULAR_TOL) == singular
+        f = dynamics.inverse_dynamics(prm, p0, np.eye(3), [0.1, 0.0, 0.2], [0.3, -0.2, 0.1], Z3, Z3)
+        a, _ = dynamics.forward_dynamics(prm, p0, np.eye(3), [0.1, 0.0, 0.2], [0.3, -0.2, 0.1], np.full(6, 70.0))
+        lm = kinematics.leg_motion(prm, p0, np.eye(3), [0.1, 0.0, 0.2], [0.3, -0.2, 0.1])
+        assert np.all(np.isnan(f)) == singular and np.all(np.isnan(a)) == singular
+        assert np.isnan(lm.spin[0]) == singular and np.all(np.isfinite(lm.spin[1:]))
+        # without spin the same robot has no such singularity
+        assert np.all(np.isfinite(dynamics.inverse_dynamics(prm.replace(leg_spin="none"), p0, np.eye(3),
+                                                            [0.1, 0.0, 0.2], [0.3, -0.2, 0.1], Z3, Z3)))
+
+
+def test_closed_loop_with_leg_spin():
+    # The loop cancels the plant's dynamics when its model spins the legs too (joint errors at the integrator's
+    # 1e-9 m level); a model without spin of a spinning plant leaves a larger error, the spin's 1e-4 of the forces.
+    from stewart_uq.simulation import simulate
+    from stewart_uq.trajectory import Circle
+
+    traj = Circle(radius=0.1, vmax=0.5, center=(0.0, 0.0, 0.5))
+    exact = simulate(traj, SPIN, controller_model=SPIN, output_dt=1e-2)
+    other = simulate(traj, SPIN, controller_model=PAPER, output_dt=1e-2)
+    assert exact.ok and other.ok
+    assert float(exact.rmse()) < 1e-7 and float(other.rmse()) > 10 * float(exact.rmse())

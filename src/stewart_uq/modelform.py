@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from . import paper
-from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters
+from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters, unused_leg_fields
 from .study import Study
 
 __all__ = ["CONTROLLER_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
@@ -118,8 +118,8 @@ def apply_reading(study: Study, reading: Mapping[str, Any]) -> Study:
     ctrl_changes = {k: v for k, v in reading.items() if k in CONTROLLER_SWITCHES}
     robot = study.robot
     if robot_changes:
-        if robot_changes.get("legs", robot.legs) != "hollow" and robot.leg_wall is not None:
-            robot_changes.setdefault("leg_wall", None)
+        for name, value in unused_leg_fields(robot, robot_changes.get("legs", robot.legs)).items():
+            robot_changes.setdefault(name, value)
         robot = robot.replace(**{k: (float(v) if k not in MODEL_OPTIONS and v is not None else v)
                                  for k, v in robot_changes.items()})
     controller = study.controller.replace(**ctrl_changes) if ctrl_changes else study.controller

@@ -172,7 +172,7 @@ def _check_field(name: str, value: Any) -> float | NDArray[np.float64]:
     bad |= (arr >= hi) if hi_open else (arr > hi)
     if np.any(bad):
         idx = np.flatnonzero(np.atleast_1d(bad))
-        bad_val = np.atleast_1d(arr)[idx[0]]
+        bad_val = float(np.atleast_1d(arr)[idx[0]])
         where = "" if arr.ndim == 0 else f" (sample {idx[0]} of {arr.size}; {idx.size} invalid)"
         raise ParameterError(
             f"RobotParameters.{name} = {bad_val!r}{where} is outside the allowed range "

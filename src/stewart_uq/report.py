@@ -181,9 +181,14 @@ _MEMBERS = {"solid": "solid cylinders", "massless": "massless members"}
 
 
 def _members_text(robot: Any) -> str:
+    spin = "; the legs spin with their universal joints (leg_spin = 'universal')" if robot.leg_spin == "universal" \
+        else ""
     if robot.legs in _MEMBERS:
-        return _MEMBERS[robot.legs]
-    return f"hollow tubes of wall {float(np.mean(robot.leg_wall)) * 1e3:g} mm"
+        return _MEMBERS[robot.legs] + spin
+    if robot.legs == "given":
+        return (f"members of given mass properties (m_lower = {float(np.mean(robot.m_lower)):.4g} kg, "
+                f"m_upper = {float(np.mean(robot.m_upper)):.4g} kg)" + spin)
+    return f"hollow tubes of wall {float(np.mean(robot.leg_wall)) * 1e3:g} mm" + spin
 
 
 def _controller_lines(study: Any) -> list[str]:

@@ -55,12 +55,14 @@ from . import paper
 from .outputs import OUTPUTS
 from .params import (
     FIELD_RANGES,
+    GIVEN_MEMBER_FIELDS,
     LEG_MODELS,
     MODEL_OPTIONS,
     Gains,
     ParameterError,
     RobotParameters,
     _check_field,
+    unused_leg_fields,
 )
 from .simulation import DEFAULT_DT
 from .trajectory import (
@@ -449,7 +451,8 @@ def robot_from(table: str, changes: Mapping[str, Any], base: RobotParameters | N
         return RobotParameters(**changes) if base is None else base.replace(**changes)
     except ParameterError as exc:
         text = str(exc)
-        key = "leg_wall" if "leg_wall" in text else next((k for k in changes if f".{k}" in text), "")
+        key = next((k for k in (*GIVEN_MEMBER_FIELDS, "leg_wall") if f"RobotParameters.{k}" in text), "") or next(
+            (k for k in changes if f".{k}" in text), "")
         reason = text.split(": ", 1)[-1] if text.startswith(f"RobotParameters.{key}:") else text.replace(
             "RobotParameters.", "")
         raise SpecError(reason, table=table, key=key, has_value=False) from None
@@ -577,14 +580,15 @@ class ControllerSpec(_Table):
     def model_for(self, robot: RobotParameters) -> RobotParameters:
         """The controller's model of ``robot``: ``robot`` with :meth:`model_changes` applied.
 
-        A model with massless legs drops ``leg_wall`` (it describes no member); a model made hollow by
-        ``model_legs`` takes the wall thickness of ``[controller.model] leg_wall``.
+        A model with another leg model drops the fields of the robot's one that it does not use (``leg_wall``
+        of hollow members, the member fields of ``legs = "given"``); a model made hollow by ``model_legs`` takes
+        the wall thickness of ``[controller.model] leg_wall``.
         """
         changes = self.model_changes()
         if not changes:
             return robot
-        if changes.get("legs", robot.legs) != "hollow" and robot.leg_wall is not None:
-            changes.setdefault("leg_wall", None)
+        for name, value in unused_leg_fields(robot, changes.get("legs", robot.legs)).items():
+            changes.setdefault(name, value)
         return robot_from("controller.model", changes, robot)
 
     def simulate_kwargs(self) -> dict[str, Any]:
@@ -1531,15 +1535,32 @@ def _robot_rows() -> list[tuple[str, str, str, str]]:
         "leg_wall": "wall thickness of the hollow leg members (legs = 'hollow' only), at most the member radius",
         "len_lower": "length of the lower member (members = 'nominal' only; default: the nominal robot's s l0)",
         "len_upper": "length of the upper member (members = 'nominal' only; default: the nominal robot's (1 - s) l0)",
+        "m_lower": "mass of the lower member (legs = 'given' only, then required)",
+        "m_upper": "mass of the upper member (legs = 'given' only, then required)",
+        "c_lower": "distance of the lower member's centre of mass from its base joint B_i, at most its length "
+                   "(legs = 'given' only, then required)",
+        "c_upper": "distance of the upper member's centre of mass from its platform joint P_i, at most its length "
+                   "(legs = 'given' only, then required)",
+        "i_lower": "transverse moment of inertia of the lower member about its centre of mass (legs = 'given' only, "
+                   "then required)",
+        "i_upper": "transverse moment of inertia of the upper member about its centre of mass (legs = 'given' only, "
+                   "then required)",
+        "ia_lower": "axial moment of inertia of the lower member, at most 2 i_lower (legs = 'given' only; default 0, "
+                    "required with leg_spin = 'universal')",
+        "ia_upper": "axial moment of inertia of the upper member, at most 2 i_upper (legs = 'given' only; default 0, "
+                    "required with leg_spin = 'universal')",
     }  # fmt: skip
     rows = []
     for name in RobotParameters.scalar_field_names():
         default = paper.ROBOT.get(name)
-        text = "(none)" if name in ("leg_wall", "len_lower", "len_upper") else "cylinder" if default is None else _toml_value(default)
+        text = "cylinder" if name == "mp" else "(none)" if default is None else _toml_value(default)
         rows.append((name, text, FIELD_RANGES[name][4], docs[name]))
     rows.append(("legs", '"solid"', "", "leg members: 'solid' cylinders, 'hollow' tubes (outer radii r_leg_d, "
-                 "r_leg_u, wall leg_wall) or 'massless' (the platform alone carries inertia); one value for "
-                 "every sample, never uncertain"))
+                 "r_leg_u, wall leg_wall), 'massless' (the platform alone carries inertia) or 'given' (the mass "
+                 "properties m_lower .. ia_upper); one value for every sample, never uncertain"))
+    rows.append(("leg_spin", '"none"', "", "spin of the legs about their axes: 'none' (w_i . s_i = 0) or "
+                 "'universal' (the spin of a universal joint whose first axis is the base x axis; the members' "
+                 "axial inertia enters); one value for every sample"))
     rows.append(("members", '"own"', "", "member lengths: 'own' (s l0 and (1 - s) l0 of each robot's own home leg "
                  "length, so a sample with another geometry has other members) or 'nominal' (every sample keeps "
                  "the members of [robot]); one value for every sample"))

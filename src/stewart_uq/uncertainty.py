@@ -405,8 +405,14 @@ class UncertainParameter:
         if self.is_joint_error:
             return float(base.joint_error(self.name))
         value = getattr(base, self.name)
-        if value is None:  # mp = None: the platform cylinder
+        if value is None and self.name == "mp":  # mp = None: the platform cylinder
             value = base.platform_cylinder_mass()
+        if value is None:  # leg_wall, len_lower, m_lower, ...: a field of a model option the base does not use
+            raise ParameterError(
+                f"UncertainParameter({self.name}): the base robot does not set {self.name} (it belongs to a model "
+                "option the base robot does not use, e.g. legs = 'given' for m_lower, legs = 'hollow' for "
+                "leg_wall); set it on the robot or give the parameter a mean"
+            )
         return float(value)
 
     def xi(self, u: ArrayLike) -> NDArray[np.float64]:
