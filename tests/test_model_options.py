@@ -48,6 +48,7 @@ HOLLOW_PERTURBED = PAPER.replace(rp=0.25, phi_p=math.radians(100), rb=0.31, phi_
                                  r_leg_u=0.02, r_leg_d=0.035, mp=7.5, cu=0.5, cp=2.0, cs=0.8, z0=0.55,
                                  legs="hollow", leg_wall=0.008)
 MASSLESS_FRICTION = MASSLESS.replace(cu=0.5, cp=2.0, cs=0.8)
+Z3 = np.zeros(3)
 ROBOTS = [HOLLOW, MASSLESS, HOLLOW_PERTURBED, MASSLESS_FRICTION]
 IDS = ["hollow", "massless", "hollow-perturbed", "massless-strong-friction"]
 
@@ -382,6 +383,21 @@ def test_given_members_are_validated(changes, needle):
         base.replace(**changes)
 
 
+def test_given_members_static_check_by_hand():
+    # docs/conventions.md "Static check": at home f = g / (6 s_z) [mp + 6 m2 + 6 (m1 c1 - m2 c2)(1 - s_z^2) / l0],
+    # s_z = z0 / l0, here with the given members of docs/your-robot.md's example on Table 1's geometry
+    # (m1 = 1.9 kg, c1 = 0.08 m, m2 = 0.6 kg, c2 = 0.06 m): 15.0348 N per leg.
+    prm = PAPER.replace(legs="given", m_lower=1.9, m_upper=0.6, c_lower=0.08, c_upper=0.06, i_lower=4.1e-3,
+                        i_upper=9.0e-4)
+    l0 = float(np.sqrt(0.5**2 + 0.24**2 + 0.29**2 - 2 * 0.24 * 0.29 * np.cos(np.radians(110 - 32) / 2)))
+    sz = 0.5 / l0
+    mp = 2697 * math.pi * 0.24**2 * 0.01
+    f_hand = 9.81 / (6 * sz) * (mp + 6 * 0.6 + 6 * (1.9 * 0.08 - 0.6 * 0.06) * (1 - sz**2) / l0)
+    f = dynamics.inverse_dynamics(prm, [0.0, 0.0, 0.5], np.eye(3), Z3, Z3, Z3, Z3)
+    np.testing.assert_allclose(f, f_hand, rtol=1e-13)
+    assert round(f_hand, 4) == 15.0348
+
+
 def test_given_members_against_kane_reference_and_power_balance():
     # The Kane rebuild takes the given masses, centres of mass and inertias as they are (tests/_reference_dynamics);
     # measured 1e-14 relative, the same as for the cylinders.  Power balance along a smooth motion with the spin of
@@ -429,7 +445,6 @@ def test_given_members_in_a_study_file_and_uncertain():
 
 # ================================================================================== leg_spin = "universal"
 SPIN = PAPER.replace(leg_spin="universal")
-Z3 = np.zeros(3)
 SPIN_PERTURBED = HOLLOW_PERTURBED.replace(leg_spin="universal")
 
 

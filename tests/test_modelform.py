@@ -167,6 +167,22 @@ def test_cli_model_form(tmp_path) -> None:  # type: ignore[no-untyped-def]
     assert main(["model-form", "--out", str(out), "--switches", "legs,mass"]) == 2
 
 
+def test_cli_model_form_leg_spin_on_request(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    # leg_spin is a switch on request only (modelform.EXTRA_SWITCHES): the default product keeps its three switches,
+    # --switches accepts leg_spin, and an unknown name lists it among the allowed ones.
+    from stewart_uq.modelform import EXTRA_SWITCHES, SWITCHES
+
+    assert "leg_spin" not in SWITCHES and EXTRA_SWITCHES["leg_spin"] == ("none", "universal")
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY_TOML + '\n[run]\nexecutor = "serial"\n')
+    out = tmp_path / "mf"
+    assert main(["model-form", "--config", str(cfg), "--out", str(out), "--quiet", "--switches", "leg_spin"]) == 0
+    rows = list(csv.reader((out / "model_form.csv").open()))
+    assert rows[0] == ["claim", "leg_spin=none", "leg_spin=universal"]
+    assert main(["model-form", "--out", str(out), "--switches", "leg_spin,mass"]) == 2
+    assert "allowed: legs, compensate_friction, cs, leg_spin" in capsys.readouterr().err
+
+
 def test_verdict_indices_by_hand() -> None:
     # Two binary switches a, b (readings in product order (a0 b0), (a0 b1), (a1 b0), (a1 b1)):
     # Y = a (holds exactly when a is its second value): S_1(a) = S_T(a) = 1, b has none.

@@ -24,6 +24,9 @@ The default readings (:data:`SWITCHES`) are the product of
 * ``cs`` in {0.2, 0.002} [N m s/rad]: Table 1's number read as a rotational damping in N m s/rad, or a hundred
   times smaller (the order of 0.2 N s/m acting at a lever arm of 0.1 m, 0.2 x 0.1^2 N m s/rad).
 
+``leg_spin`` in {"none", "universal"} (the legs' spin about their axes; :data:`EXTRA_SWITCHES`) is a switch on
+request only: at the paper's sizes it flips no claim.
+
 Runs are shared between readings only where they are the same runs: the kernels compile once, one executor
 serves every reading, and a reading equal to another is run once; every switch changes the simulated plant or
 its controller, so no simulation is shared beyond that.
@@ -46,7 +49,7 @@ from . import paper
 from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters, unused_leg_fields
 from .study import Study
 
-__all__ = ["CONTROLLER_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
+__all__ = ["CONTROLLER_SWITCHES", "EXTRA_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
            "verdict_indices"]
 
 #: The default switches and their values, the study's reading first: the model-form study runs their product.
@@ -55,6 +58,11 @@ SWITCHES: dict[str, tuple[Any, ...]] = {
     "compensate_friction": (True, False),
     "cs": (paper.ROBOT["cs"], paper.ROBOT["cs"] / 100.0),
 }
+
+#: Switches ``--switches`` also accepts, outside the default product: ``leg_spin`` (docs/conventions.md, "Spin of
+#: the legs") flips no claim at the paper's sizes (docs/validation.md, "Model-form study"; every deciding number
+#: within 2 %), so it would double the default study for nothing; ask for it by name to check another robot.
+EXTRA_SWITCHES: dict[str, tuple[Any, ...]] = {"leg_spin": ("none", "universal")}
 
 #: Switches that are options of ``[controller]`` (the others are fields of ``[robot]``).
 CONTROLLER_SWITCHES: tuple[str, ...] = ("compensate_friction", "model_legs")

@@ -262,17 +262,18 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_model_form(args: argparse.Namespace) -> int:
-    from ..modelform import SWITCHES, model_form
+    from ..modelform import EXTRA_SWITCHES, SWITCHES, model_form
     from ..workflow import output_folder
 
     switches = None
     if args.switches is not None:
+        known = {**SWITCHES, **EXTRA_SWITCHES}
         names = [n.strip() for n in args.switches.split(",") if n.strip()]
-        bad = [n for n in names if n not in SWITCHES]
+        bad = [n for n in names if n not in known]
         if bad or not names:
             raise ValueError(f"--switches {args.switches}: {bad[0] if bad else 'no name'} is not a switch; "
-                             f"allowed: {', '.join(SWITCHES)}")
-        switches = {n: SWITCHES[n] for n in names}
+                             f"allowed: {', '.join(known)}")
+        switches = {n: known[n] for n in names}
     study = study_from(args)
     out = output_folder(args.out)
     res = model_form(out, study, switches=switches, progress=_progress(args), overwrite=args.overwrite,
@@ -403,7 +404,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also draw every reading's figures and write its reproduction report (slower)")
     p.add_argument("--switches", default=None, metavar="NAMES",
                    help="comma-separated subset of the switches legs, compensate_friction, cs (default: all three; "
-                        "the readings are the product of their values)")
+                        "the readings are the product of their values), or leg_spin (none, universal; on request "
+                        "only)")
     flags = [_flag("--quick", ReproduceSpec, "quick", action="store_true"), *_run_flags(ReproduceSpec, ReproduceSpec)]
     _add(p, flags)
     p.set_defaults(func=_cmd_model_form)
