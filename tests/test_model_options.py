@@ -470,7 +470,7 @@ def _power_residual(prm, seed, n=51):
 def test_leg_spin_against_kane_reference(prm):
     # The Kane rebuild with the members' orientation of the universal joint, C Rx(t1) Ry(t2) from the joint angles
     # of the leg direction, its angular velocity by complex step (no formula of the package's spin); measured
-    # 6e-15 .. 7e-15 relative for the forces and 1e-16 .. 4e-16 for Kane's generalised mass matrix.  The spin
+    # 7e-15 .. 1.3e-14 relative for the forces and 3e-16 .. 5e-16 for Kane's generalised mass matrix.  The spin
     # changes the forces by 9e-5 (friction off) to 7e-3 (strong friction: the spherical joint's axial torque is
     # carried by the universal joint's reaction) relative.
     rob = RefRobot.from_params(prm)

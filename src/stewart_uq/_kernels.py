@@ -80,7 +80,7 @@ from .geometry import (
     PK_MP,
     PK_P,
     PK_SPIN,
-    PK_UA,
+    U_AXIS,
 )
 from .status import Status
 
@@ -100,6 +100,9 @@ F_INVALID = 4.0
 
 #: Relative pivot size below which a 6x6 matrix is treated as singular.
 SINGULAR_TOL = 1e-10
+
+#: The first axis ``u`` of the universal joints with ``leg_spin = "universal"`` (compile-time constants).
+UX, UY, UZ = U_AXIS
 
 #: ``|a_i x s_i|^2`` (the squared sine of the angle between a leg and the first axis of its universal joint)
 #: at or below which the joint is singular (gimbal lock, within 1 mrad of the axis): the spin of
@@ -594,8 +597,7 @@ def _leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type:
         ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
         az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
         sig, gx, gy, gz, sd0, oki = spin_terms(
-            ld(pk, opk + PK_UA + 3 * i), ld(pk, opk + PK_UA + 3 * i + 1), ld(pk, opk + PK_UA + 3 * i + 2),
-            ld(wk, ol + LEG_S + 3 * i), ld(wk, ol + LEG_S + 3 * i + 1), ld(wk, ol + LEG_S + 3 * i + 2),
+            UX, UY, UZ, ld(wk, ol + LEG_S + 3 * i), ld(wk, ol + LEG_S + 3 * i + 1), ld(wk, ol + LEG_S + 3 * i + 2),
             ld(wk, owl + 3 * i), ld(wk, owl + 3 * i + 1), ld(wk, owl + 3 * i + 2),
             1.0 / ld(wk, ol + LEG_L + i), ld(wk, old + i))
         ok = mand(ok, oki)
@@ -756,16 +758,37 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
         e3 += Py * Qz - Pz * Qy - cs * rx
         e4 += Pz * Qx - Px * Qz - cs * ry
         e5 += Px * Qy - Py * Qx - cs * rz
-        if spin:
-            # the spin sigma = gamma . v_i of the universal joint: the members' angular velocity is w_i + sigma s
-            sig, gx, gy, gz, sd0, oki = spin_terms(
-                ld(pk, opk + PK_UA + 3 * i), ld(pk, opk + PK_UA + 3 * i + 1), ld(pk, opk + PK_UA + 3 * i + 2),
-                sx, sy, sz, wx, wy, wz, il, ldi)
+    if spin:
+        # the spin of the universal joints, leg by leg after the legs' other terms (docs/conventions.md, "Spin of
+        # the legs"): the members' angular velocity is w_i + sigma s, sigma = gamma . v_i
+        for i in range(6):
+            Px = ld(wk, ol + LEG_P + 3 * i)
+            Py = ld(wk, ol + LEG_P + 3 * i + 1)
+            Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+            sx = ld(wk, ol + LEG_S + 3 * i)
+            sy = ld(wk, ol + LEG_S + 3 * i + 1)
+            sz = ld(wk, ol + LEG_S + 3 * i + 2)
+            il = 1.0 / ld(wk, ol + LEG_L + i)
+            wPx = w1 * Pz - w2 * Py
+            wPy = w2 * Px - w0 * Pz
+            wPz = w0 * Py - w1 * Px
+            vx = v0 + wPx
+            vy = v1 + wPy
+            vz = v2 + wPz
+            ldi = sx * vx + sy * vy + sz * vz
+            wx = (sy * vz - sz * vy) * il
+            wy = (sz * vx - sx * vz) * il
+            wz = (sx * vy - sy * vx) * il
+            cx = w1 * wPz - w2 * wPy
+            cy = w2 * wPx - w0 * wPz
+            cz = w0 * wPy - w1 * wPx
+            sig, gx, gy, gz, sd0, oki = spin_terms(UX, UY, UZ, sx, sy, sz, wx, wy, wz, il, ldi)
             ok = mand(ok, oki)
-            # dQ = ia gamma gamma^T a_i - ia sigma w_i / l + (ia dsigma0 + (cu + cs) sigma - M0 . s) gamma:
-            # the spin's inertia, the joint friction of the spin, and the axial moment of the leg carried by
-            # the joint's reaction torque (normal to both of its axes)
-            M0s = M0x * sx + M0y * sy + M0z * sz
+            # dQ = ia gamma gamma^T a_i - ia sigma w_i / l + (ia dsigma0 + (cu + cs) sigma - M0 . s) gamma: the
+            # spin's inertia, the joint friction of the spin, and the axial moment of the leg equation, carried by
+            # the joint's reaction torque (normal to both of its axes); M0 . s = cs (w . s), the other terms of
+            # the leg's moment being normal to s
+            M0s = cs * (w0 * sx + w1 * sy + w2 * sz)
             kq = ia * (sd0 + gx * cx + gy * cy + gz * cz) + cucs * sig - M0s
             k1 = ia * sig * il
             dQx = kq * gx - k1 * wx

@@ -27,7 +27,6 @@ __all__ = [
     "PK_DQ",
     "PK_IA",
     "PK_SPIN",
-    "PK_UA",
     "U_AXIS",
     "InertialProperties",
     "attachment_angles",
@@ -258,10 +257,10 @@ PK_L0 = 50  # home leg length; z0 at PK_L0 + 1
 PK_DQ = 52  # 6 values: encoder zero offsets dq_i (the sensor of leg i reads q_i + dq_i)
 PK_SPIN = 58  # 1.0 with leg_spin = "universal", 0.0 without spin
 PK_IA = 59  # axial inertia of a leg, ia_lower + ia_upper (both members spin together)
-PK_UA = 60  # 18 values: the first axis a_i of the universal joint of leg i, a unit vector in {B}
-PACK_SIZE = 78
+PACK_SIZE = 60
 
-#: The first axis of every universal joint with ``leg_spin = "universal"``: the base x axis (docs/conventions.md).
+#: The first axis of every universal joint with ``leg_spin = "universal"``: the base x axis, a unit vector in {B}
+#: (docs/conventions.md, "Spin of the legs"); a constant of the kernels.
 U_AXIS = (1.0, 0.0, 0.0)
 
 
@@ -319,5 +318,4 @@ def _pack(params: RobotParameters) -> NDArray[np.float64]:
     out[:, PK_DQ : PK_DQ + 6] = 0.0 if params.dq is None else np.broadcast_to(params.dq, (rows, 6))
     out[:, PK_SPIN] = 1.0 if params.leg_spin == "universal" else 0.0
     out[:, PK_IA] = ip.ia_lower + ip.ia_upper
-    out[:, PK_UA : PK_UA + 18] = np.tile(U_AXIS, 6)
     return out
