@@ -54,6 +54,8 @@ def robot_summary(study: Any = None) -> str:
         f"I_transverse = {float(ip.i_lower):.5f} kg m^2",
         f"  upper member: {float(ip.m_upper):.4f} kg, length {float(ip.len_upper):.5f} m, "
         f"I_transverse = {float(ip.i_upper):.5f} kg m^2",
+        *([f"  legs spin with their universal joints (leg_spin = 'universal', first axis base x): axial inertia "
+           f"{float(ip.ia_lower):.5g} + {float(ip.ia_upper):.5g} kg m^2 per leg"] if p.leg_spin == "universal" else []),
         f"  friction: cu = {p.cu:g} N m s/rad, cp = {p.cp:g} N s/m, cs = {p.cs:g} N m s/rad",
         f"  static actuator forces at home [N] = {np.array2string(f, precision=4)}",
         f"  Jacobian condition number at home = {np.linalg.cond(J):.4g}",
