@@ -19,6 +19,10 @@ so that ``J f = M [a; dw] + eta`` with
     M   = diag(mp E, I_p) + sum_i alpha_i G_i^T G_i + J diag(m2 - alpha_i) J^T,
     eta = [-mp g; w x I_p w - sum_i cs (w_i - w)] + sum_i G_i^T (K_i w x (w x P_i) + Q0_i).
 
+With ``leg_spin = "universal"`` each leg also spins, ``sigma_i = gamma_i . v_i``, and adds
+``I_a gamma_i gamma_i^T`` to ``K_i`` and the spin's velocity, friction and axial-moment terms to
+``Q0_i`` (docs/conventions.md "Spin of the legs"; :func:`spin_terms`).
+
 See ``docs/validation.md`` for the derivation checks.
 
 Calling convention (performance).  Every kernel takes the packed robot
