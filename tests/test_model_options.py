@@ -95,6 +95,9 @@ def test_leg_options_batch_and_stack():
     # a batch shares its leg model; indexing, broadcasting and stacking keep it (and the wall thickness)
     batch = HOLLOW.replace(leg_wall=np.array([0.002, 0.003, 0.004]))
     assert batch.legs == "hollow" and batch[1].leg_wall == 0.003 and batch.broadcast(3).legs == "hollow"
+    # a batched option field is recorded as it is (the test against the default None must not compare arrays)
+    np.testing.assert_array_equal(batch.recorded_dict()["leg_wall"], [0.002, 0.003, 0.004])
+    assert "m_lower" not in batch.recorded_dict() and "leg_spin" not in batch.recorded_dict()
     st = RobotParameters.stack([MASSLESS, MASSLESS.replace(rp=0.25)])
     assert st.legs == "massless" and st.batch_size == 2
     assert np.array_equal(inertial_properties(batch).m_lower,
@@ -263,11 +266,14 @@ def test_default_options_are_not_recorded():
 
     text = json.dumps(MonteCarloConfig.from_study(Study()).to_dict()) + json.dumps(
         {k: str(v) for k, v in _robot_dict(PAPER).items()}) + Study().to_toml()
-    for key in ("legs", "leg_wall", "compensate_friction", "model_legs", "members", "len_lower", "len_upper"):
+    for key in ("legs", "leg_wall", "compensate_friction", "model_legs", "members", "len_lower", "len_upper",
+                "leg_spin", "m_lower", "ia_upper"):
         assert key not in text
     mf = Study.from_dict({"robot": {"legs": "massless"}, "controller": {"compensate_friction": False}})
     text = json.dumps(MonteCarloConfig.from_study(mf).to_dict())
     assert '"legs": "massless"' in text and '"compensate_friction": false' in text
+    spin = Study.from_dict({"robot": {"leg_spin": "universal"}})
+    assert '"leg_spin": "universal"' in json.dumps(MonteCarloConfig.from_study(spin).to_dict())
 
 
 # ================================================================================== member lengths
