@@ -23,7 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 from . import paper as _paper
 
 __all__ = ["FIELD_RANGES", "GIVEN_MEMBER_FIELDS", "JOINT_ERRORS", "LEG_MODELS", "LEG_SPIN_MODELS", "MEMBER_MODELS",
-           "MODEL_OPTIONS", "OFFSET_FIELDS", "Gains", "ParameterError", "RobotParameters", "unused_leg_fields"]
+           "MODEL_OPTIONS", "OFFSET_FIELDS", "Gains", "ParameterError", "RobotParameters", "home_leg_length_of",
+           "unused_leg_fields"]
 
 
 class ParameterError(ValueError):
