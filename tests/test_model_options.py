@@ -549,6 +549,17 @@ def test_leg_spin_singular_joint_is_flagged():
         # without spin the same robot has no such singularity
         assert np.all(np.isfinite(dynamics.inverse_dynamics(prm.replace(leg_spin="none"), p0, np.eye(3),
                                                             [0.1, 0.0, 0.2], [0.3, -0.2, 0.1], Z3, Z3)))
+    # the closed loop flags it, in the plant (and the model) or in the controller's model alone: the robot starts
+    # at home, where leg 1 lies on the axis
+    from stewart_uq.simulation import simulate
+    from stewart_uq.status import Status
+    from stewart_uq.trajectory import Circle
+
+    off[0] = P1 - 0.45 * np.array([1.0, 0.0, 0.0]) - b1
+    prm = SPIN.replace(base_offsets=off)
+    for plant in (prm, prm.replace(leg_spin="none")):
+        res = simulate(Circle(duration=1.0), plant, controller_model=prm, output_dt=1e-2)
+        assert int(res.status) == Status.SINGULAR and float(res.fail_time) == 0.0
 
 
 def test_closed_loop_with_leg_spin():
