@@ -39,10 +39,11 @@ from ._kernels import (
     jac,
     leg_accel,
     leg_rates,
+    leg_spin,
     legs,
     model_terms,
 )
-from ._lanes import JIT, LANES, buffer, get, lane, ld, like, put, select, st, width
+from ._lanes import JIT, LANES, buffer, get, lane, ld, like, mand, put, select, st, width
 from ._linalg import chol_solve6, lu_factor6, lu_solve6
 from ._threads import get_threads, run_parallel
 from .geometry import PACK_SIZE
@@ -202,16 +203,19 @@ def units(n, wk):  # type: ignore[no-untyped-def]
 # ----------------------------------------------------------------------------- the open-loop recipes
 @njit(inline="always", **JIT)
 def inverse_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
-    """``f = J^-1 (M [a; dw] + eta)`` at the state in ``D_P ..``, ``D_ACC``; forces at ``D_X``; false if singular."""
+    """``f = J^-1 (M [a; dw] + eta)`` at the state in ``D_P ..``, ``D_ACC``; forces at ``D_X``; false if singular.
+
+    Singular: the Jacobian, or a universal joint in gimbal lock (``leg_spin = "universal"``).
+    """
     legs(pk, opk, wk, D_P, D_R, D_LEG)
-    model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+    mok = model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
     for r in range(6):  # M [a; dw] + eta
         acc_r = ld(wk, D_ETA + r)
         for k in range(6):
             acc_r += ld(wk, D_M + 6 * r + k) * ld(wk, D_ACC + k)
         st(wk, D_RHS + r, acc_r)
     jac(wk, D_LEG, D_LU)
-    ok = lu_factor6(wk, D_LU, D_PIV)
+    ok = mand(lu_factor6(wk, D_LU, D_PIV), mok)
     lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
     return ok
 
@@ -220,9 +224,9 @@ def inverse_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
 def forward_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
     """``M [a; dw] = J f - eta`` at the state in ``D_P ..``, forces ``D_F``; acceleration at ``D_X``."""
     legs(pk, opk, wk, D_P, D_R, D_LEG)
-    model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+    mok = model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
     fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
-    return chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
+    return mand(chol_solve6(wk, D_M, D_LU, D_RHS, D_X), mok)
 
 
 # ----------------------------------------------------------------------------- drivers
@@ -297,6 +301,33 @@ def _leg_motion(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl, proto, cou
                     leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
                 store(wk, D_LD, 6, ldf, i0, n)
                 store(wk, D_WL, 18, wlf, i0, n)
+            c = fetch_add(counter)
+
+
+def _leg_spin(pk, pos, R, v, w, a, dw, sig, dsig, status, proto, counter):  # type: ignore[no-untyped-def]
+    n = pos.shape[0]
+    pks = PACK_SIZE if pk.shape[0] > 1 else 0
+    pkf, posf, Rf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size)
+    vf, wf, af, dwf = v.reshape(v.size), w.reshape(w.size), a.reshape(a.size), dw.reshape(dw.size)
+    sigf, dsigf = sig.reshape(sig.size), dsig.reshape(dsig.size)
+    nu, nchunk = units(n, proto)
+    c = fetch_add(counter)
+    if c < nchunk:
+        wk = buffer(proto, D_SIZE)
+        pkb = buffer(proto, PACK_SIZE)
+        while c < nchunk:
+            for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
+                i0 = u * width(wk)
+                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
+                _load_state(posf, Rf, vf, wf, wk, i0, n)
+                load(af, 3, wk, D_ACC, i0, n)
+                load(dwf, 3, wk, D_ACC + 3, i0, n)
+                legs(pku, opk, wk, D_P, D_R, D_LEG)
+                leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
+                ok = leg_spin(pku, opk, wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_RHS)
+                store(wk, D_LDD, 6, sigf, i0, n)
+                store(wk, D_RHS, 6, dsigf, i0, n)
+                store_status(ok, wk, status, i0, n)
             c = fetch_add(counter)
 
 
@@ -414,6 +445,7 @@ def _forward_kinematics(pk, q, pos, R, tol, max_iter, status, iters, resid, prot
 leg_lengths = Driver(_leg_lengths, 4096)
 jacobian = Driver(_jacobian, 4096)
 leg_motion = Driver(_leg_motion, 2048)
+leg_spin_batch = Driver(_leg_spin, 2048)
 model_terms_batch = Driver(_model_terms, 512)
 inverse_dynamics = Driver(_inverse_dynamics, 512, block_min=16)
 forward_dynamics = Driver(_forward_dynamics, 512, block_min=16)

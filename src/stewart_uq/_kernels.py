@@ -21,6 +21,10 @@ so that ``J f = M [a; dw] + eta`` with
     M   = diag(mp E, I_p) + sum_i alpha_i G_i^T G_i + J diag(m2 - alpha_i) J^T,
     eta = [-mp g; w x I_p w - sum_i cs (w_i - w)] + sum_i G_i^T (K_i w x (w x P_i) + Q0_i).
 
+With ``leg_spin = "universal"`` each leg also spins, ``sigma_i = gamma_i . v_i``, and adds
+``I_a gamma_i gamma_i^T`` to ``K_i`` and the spin's velocity, friction and axial-moment terms to
+``Q0_i`` (docs/conventions.md "Spin of the legs"; :func:`spin_terms`).
+
 See ``docs/validation.md`` for the derivation checks.
 
 Calling convention (performance).  Every kernel takes the packed robot
@@ -70,11 +74,14 @@ from .geometry import (
     PK_G,
     PK_I1,
     PK_I2,
+    PK_IA,
     PK_IP,
     PK_M1,
     PK_M2,
     PK_MP,
     PK_P,
+    PK_SPIN,
+    U_AXIS,
 )
 from .status import Status
 
@@ -91,6 +98,14 @@ F_NOT_CONVERGED = 1.0
 F_SINGULAR = 2.0
 F_DIVERGED = 3.0
 F_INVALID = 4.0
+
+#: The first axis ``u`` of the universal joints with ``leg_spin = "universal"`` (compile-time constants).
+UX, UY, UZ = U_AXIS
+
+#: ``|a_i x s_i|^2`` (the squared sine of the angle between a leg and the first axis of its universal joint)
+#: at or below which the joint is singular (gimbal lock, within 1 mrad of the axis): the spin of
+#: ``leg_spin = "universal"`` grows as ``1 / |a_i x s_i|^2`` there, so the sample is flagged SINGULAR.
+SPIN_SINGULAR_TOL = 1e-6
 
 # ----------------------------------------------------------------------------- buffer layouts
 # leg block (see the module docstring)
@@ -273,6 +288,73 @@ def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no
     return _leg_accel(wk, i8(ol), i8(ov), i8(ow), i8(oa), i8(odw), i8(old), i8(owl), i8(oldd), i8(odwl))
 
 
+@njit(inline="always", **JIT)
+def spin_terms(ux, uy, uz, sx, sy, sz, wx, wy, wz, il, ldi):  # type: ignore[no-untyped-def]
+    """Spin of a leg about its axis imposed by a universal joint with first axis ``u`` (docs/conventions.md).
+
+    With ``c = u . s``, ``k = c / |u x s|^2`` and ``w`` the leg's angular velocity without spin (``s x v_i / l``):
+    the spin rate ``sigma = k (u . w)``; ``sigma = gamma . v_i`` with ``gamma = k (u x s) / l``; its derivative
+    ``dsigma = gamma . a_i + dsigma0`` with ``dsigma0 = (u . w) (k' u . (w x s) - 2 k ldot / l)``,
+    ``k' = (1 + c^2) / |u x s|^4``.  Returns ``sigma, gamma (3), dsigma0`` and the mask of the samples whose
+    joint is regular (``|u x s|^2 > SPIN_SINGULAR_TOL``); the others get NaN.
+    """
+    c = ux * sx + uy * sy + uz * sz
+    crx = uy * sz - uz * sy
+    cry = uz * sx - ux * sz
+    crz = ux * sy - uy * sx
+    q2 = crx * crx + cry * cry + crz * crz
+    ok = q2 > SPIN_SINGULAR_TOL
+    k = select(ok, c / q2, math.nan)
+    uw = ux * wx + uy * wy + uz * wz
+    sig = k * uw
+    kl = k * il
+    # u . (w x s): the rate of c
+    cdot = ux * (wy * sz - wz * sy) + uy * (wz * sx - wx * sz) + uz * (wx * sy - wy * sx)
+    kp = (1.0 + c * c) / (q2 * q2)
+    sd0 = uw * (kp * cdot - 2.0 * k * ldi * il)
+    return sig, kl * crx, kl * cry, kl * crz, sd0, ok
+
+
+@njit(**JIT)
+def _leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type: ignore[no-untyped-def]
+    """Spin rates ``sigma_i`` (6 at ``osig``) and their derivatives (6 at ``odsig``) of ``leg_spin = "universal"``.
+
+    Requires :func:`leg_rates` (``ldot`` at ``old``, ``w_i`` at ``owl``) at the same state.  Returns the mask
+    of the samples whose six joints are regular.
+    """
+    w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
+    a0, a1, a2 = ld(wk, oa), ld(wk, oa + 1), ld(wk, oa + 2)
+    d0, d1, d2 = ld(wk, odw), ld(wk, odw + 1), ld(wk, odw + 2)
+    ok = like(wk, 0.0) == 0.0
+    for i in range(6):
+        Px = ld(wk, ol + LEG_P + 3 * i)
+        Py = ld(wk, ol + LEG_P + 3 * i + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+        cx = w1 * Pz - w2 * Py
+        cy = w2 * Px - w0 * Pz
+        cz = w0 * Py - w1 * Px
+        # a_i = a + dw x P + w x (w x P)
+        ax = a0 + d1 * Pz - d2 * Py + w1 * cz - w2 * cy
+        ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
+        az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
+        sig, gx, gy, gz, sd0, oki = spin_terms(
+            UX, UY, UZ, ld(wk, ol + LEG_S + 3 * i), ld(wk, ol + LEG_S + 3 * i + 1), ld(wk, ol + LEG_S + 3 * i + 2),
+            ld(wk, owl + 3 * i), ld(wk, owl + 3 * i + 1), ld(wk, owl + 3 * i + 2),
+            1.0 / ld(wk, ol + LEG_L + i), ld(wk, old + i))
+        ok = mand(ok, oki)
+        st(wk, osig + i, sig)
+        st(wk, odsig + i, gx * ax + gy * ay + gz * az + sd0)
+    return ok
+
+
+@njit(inline="always", **JIT)
+def leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type: ignore[no-untyped-def]
+    """Call :func:`_leg_spin` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    return _leg_spin(pk, i8(opk), wk, i8(ol), i8(ov), i8(ow), i8(oa), i8(odw), i8(old), i8(owl), i8(osig),
+                     i8(odsig))
+
+
 # ----------------------------------------------------------------------------- dynamics
 @njit(**JIT)
 def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
@@ -282,6 +364,10 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     these, ``J f = M [a; dw] + eta`` and ``qddot = J^T [a; dw] + u``.  The 21
     independent entries of ``M`` are accumulated in locals and stored (both
     triangles) at the end.
+
+    With ``leg_spin = "universal"`` (``PK_SPIN``) each leg adds the terms of its
+    spin (docs/conventions.md, "Spin of the legs"); returns the mask of the
+    samples whose universal joints are regular (always true without spin).
     """
     mp = ld(pk, opk + PK_MP)
     m1 = ld(pk, opk + PK_M1)
@@ -326,6 +412,10 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     e5 = w0 * Iw1 - w1 * Iw0
     m1c1 = m1 * c1
     i12 = i1 + i2 + m1c1 * c1
+    spin = any_(ld(pk, opk + PK_SPIN) != 0.0)  # one model for a whole batch
+    ia = ld(pk, opk + PK_IA)
+    cucs = cu + cs
+    ok = like(wk, 0.0) == 0.0
     for i in range(6):
         Px = ld(wk, ol + LEG_P + 3 * i)
         Py = ld(wk, ol + LEG_P + 3 * i + 1)
@@ -409,6 +499,74 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
         e3 += Py * Qz - Pz * Qy - cs * rx
         e4 += Pz * Qx - Px * Qz - cs * ry
         e5 += Px * Qy - Py * Qx - cs * rz
+    if spin:
+        # the spin of the universal joints, leg by leg after the legs' other terms (docs/conventions.md, "Spin of
+        # the legs"): the members' angular velocity is w_i + sigma s, sigma = gamma . v_i
+        for i in range(6):
+            Px = ld(wk, ol + LEG_P + 3 * i)
+            Py = ld(wk, ol + LEG_P + 3 * i + 1)
+            Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+            sx = ld(wk, ol + LEG_S + 3 * i)
+            sy = ld(wk, ol + LEG_S + 3 * i + 1)
+            sz = ld(wk, ol + LEG_S + 3 * i + 2)
+            il = 1.0 / ld(wk, ol + LEG_L + i)
+            wPx = w1 * Pz - w2 * Py
+            wPy = w2 * Px - w0 * Pz
+            wPz = w0 * Py - w1 * Px
+            vx = v0 + wPx
+            vy = v1 + wPy
+            vz = v2 + wPz
+            ldi = sx * vx + sy * vy + sz * vz
+            wx = (sy * vz - sz * vy) * il
+            wy = (sz * vx - sx * vz) * il
+            wz = (sx * vy - sy * vx) * il
+            cx = w1 * wPz - w2 * wPy
+            cy = w2 * wPx - w0 * wPz
+            cz = w0 * wPy - w1 * wPx
+            sig, gx, gy, gz, sd0, oki = spin_terms(UX, UY, UZ, sx, sy, sz, wx, wy, wz, il, ldi)
+            ok = mand(ok, oki)
+            # dQ = ia gamma gamma^T a_i - ia sigma w_i / l + (ia dsigma0 + (cu + cs) sigma - M0 . s) gamma: the
+            # spin's inertia, the joint friction of the spin, and the axial moment of the leg equation, carried by
+            # the joint's reaction torque (normal to both of its axes); M0 . s = cs (w . s), the other terms of
+            # the leg's moment being normal to s
+            M0s = cs * (w0 * sx + w1 * sy + w2 * sz)
+            kq = ia * (sd0 + gx * cx + gy * cy + gz * cz) + cucs * sig - M0s
+            k1 = ia * sig * il
+            dQx = kq * gx - k1 * wx
+            dQy = kq * gy - k1 * wy
+            dQz = kq * gz - k1 * wz
+            e0 += dQx
+            e1 += dQy
+            e2 += dQz
+            # the platform side of the spherical friction's spin part, -cs sigma s
+            e3 += Py * dQz - Pz * dQy - cs * sig * sx
+            e4 += Pz * dQx - Px * dQz - cs * sig * sy
+            e5 += Px * dQy - Py * dQx - cs * sig * sz
+            # M += ia h h^T, h = G^T gamma = [gamma; P x gamma]
+            hx = Py * gz - Pz * gy
+            hy = Pz * gx - Px * gz
+            hz = Px * gy - Py * gx
+            m00 += ia * gx * gx
+            m01 += ia * gx * gy
+            m02 += ia * gx * gz
+            m11 += ia * gy * gy
+            m12 += ia * gy * gz
+            m22 += ia * gz * gz
+            m03 += ia * gx * hx
+            m04 += ia * gx * hy
+            m05 += ia * gx * hz
+            m13 += ia * gy * hx
+            m14 += ia * gy * hy
+            m15 += ia * gy * hz
+            m23 += ia * gz * hx
+            m24 += ia * gz * hy
+            m25 += ia * gz * hz
+            m33 += ia * hx * hx
+            m34 += ia * hx * hy
+            m35 += ia * hx * hz
+            m44 += ia * hy * hy
+            m45 += ia * hy * hz
+            m55 += ia * hz * hz
     st(wk, oM + 0, m00)
     st(wk, oM + 1, m01)
     st(wk, oM + 6, m01)
@@ -451,6 +609,7 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     st(wk, oeta + 3, e3)
     st(wk, oeta + 4, e4)
     st(wk, oeta + 5, e5)
+    return ok
 
 
 @njit(inline="always", **JIT)
