@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from _reference_dynamics import RefRobot, expso3, kane_inverse_dynamics
-from stewart_uq import RobotParameters, dynamics, geometry, kinematics
+from stewart_uq import RobotParameters, _packing, dynamics, geometry, kinematics
 from stewart_uq import simulate as _simulate
 from stewart_uq.params import ParameterError
 from stewart_uq.trajectory import Circle
@@ -36,7 +36,7 @@ def test_zero_offsets_equal_none_and_batching():
     # None means zeros: equal robots, the same pack to the bit
     z = PAPER.replace(base_offsets=np.zeros((6, 3)), platform_offsets=np.zeros((6, 3)), dq=np.zeros(6))
     assert z == PAPER
-    np.testing.assert_array_equal(geometry.pack(z), geometry.pack(PAPER))
+    np.testing.assert_array_equal(_packing.pack(z), _packing.pack(PAPER))
     assert not PAPER.has_joint_errors and z.has_joint_errors
     # a batch along the first axis: indexing, stacking, broadcasting, pickling
     b = np.stack([DB, 2 * DB, 3 * DB])
@@ -52,7 +52,7 @@ def test_zero_offsets_equal_none_and_batching():
     # shared (6, 3) offsets in a batch of other fields stay shared
     shared = PAPER.replace(rp=np.array([0.24, 0.25]), dq=np.arange(6) * 1e-5)
     np.testing.assert_array_equal(shared[1].dq, np.arange(6) * 1e-5)
-    np.testing.assert_array_equal(geometry.pack(shared)[:, geometry.PK_DQ:geometry.PK_DQ + 6],
+    np.testing.assert_array_equal(_packing.pack(shared)[:, _packing.PK_DQ:_packing.PK_DQ + 6],
                                   np.tile(np.arange(6) * 1e-5, (2, 1)))
 
 
@@ -202,7 +202,7 @@ def test_a_per_joint_design_draws_the_same_bits_whatever_the_chunking():
     whole = s.params
     parts = RobotParameters.stack([whole[0:10], whole[10:24]])
     np.testing.assert_array_equal(parts.base_offsets, whole.base_offsets)
-    np.testing.assert_array_equal(geometry.pack(parts), geometry.pack(whole))
+    np.testing.assert_array_equal(_packing.pack(parts), _packing.pack(whole))
 
 
 def test_monte_carlo_with_joint_errors_is_the_same_whatever_the_chunking():

@@ -348,7 +348,7 @@ GIVEN = HOLLOW_PERTURBED.replace(legs="given", leg_wall=None, m_lower=3.2, m_upp
 def test_given_solid_values_are_the_solid_model_to_the_bit():
     # The given fields feed the same packed slots as the solid cylinders: with the solid values the packed robot
     # and every output are bit-identical (assert_array_equal), with and without the spin of the legs.
-    from stewart_uq.geometry import pack
+    from stewart_uq._packing import pack
 
     np.testing.assert_array_equal(pack(GIVEN_SOLID), pack(PAPER))
     p, R, v, w, a, dw = random_states(np.random.default_rng(60), 9)
@@ -422,7 +422,7 @@ def test_given_members_against_kane_reference_and_power_balance():
 def test_given_members_in_a_study_file_and_uncertain():
     # [robot] takes the given fields; they round-trip through the resolved study.toml, are recorded, and an
     # uncertain m_lower reaches the packed plants (sample i carries its own member mass).
-    from stewart_uq.geometry import PK_M1, pack
+    from stewart_uq._packing import PK_M1, pack
     from stewart_uq.uncertainty import UncertaintyModel
 
     text = ('[robot]\nlegs = "given"\nleg_spin = "universal"\nm_lower = 3.2\nm_upper = 1.7\nc_lower = 0.11\n'

@@ -15,7 +15,7 @@ import re
 import numpy as np
 import pytest
 
-from stewart_uq import Gains, ParameterError, RobotParameters, geometry
+from stewart_uq import Gains, ParameterError, RobotParameters, _packing, geometry
 
 TWO_THIRDS_PI = 2 * math.pi / 3
 
@@ -219,8 +219,8 @@ def test_replace_validates_and_keeps_original():
     np.testing.assert_array_equal(rb2.rb, batch.rb)
     assert rb2.batch_size == 2
     # replace drops the packed-kernel cache: the new robot's kernels see the new values
-    assert geometry.pack(prm)[0, geometry.PK_CU] == 0.1
-    assert geometry.pack(new)[0, geometry.PK_CU] == 0.0
+    assert _packing.pack(prm)[0, _packing.PK_CU] == 0.1
+    assert _packing.pack(new)[0, _packing.PK_CU] == 0.0
 
 
 def test_equality_and_as_dict():

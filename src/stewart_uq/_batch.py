@@ -14,7 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
 from ._checks import readonly_view
-from .geometry import pack
+from ._packing import pack
 from .params import RobotParameters
 
 _F64 = np.dtype(np.float64)

@@ -45,7 +45,7 @@ from . import _drivers as D
 from . import _kernels as K
 from . import _linalg as LA
 from ._lanes import JIT, LANES, any_, buffer, lane, ld, like, mand, mnot, put, select, st, width, zeros
-from .geometry import PK_DQ
+from ._packing import PK_DQ
 
 # indices into the option vector ``opt``
 O_KP, O_KD, O_KI, O_FF, O_TRUE_POSE, O_FK_TOL, O_FK_ITERS, O_ERR_MAX = range(8)

@@ -45,8 +45,8 @@ from ._kernels import (
 )
 from ._lanes import JIT, LANES, buffer, get, lane, ld, like, mand, put, select, st, width
 from ._linalg import chol_solve6, lu_factor6, lu_solve6
+from ._packing import PACK_SIZE
 from ._threads import get_threads, run_parallel
-from .geometry import PACK_SIZE
 
 #: Number of chunks a driver splits a batch into (workers take them one at a time).
 NCHUNK = 64

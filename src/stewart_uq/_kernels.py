@@ -28,7 +28,7 @@ With ``leg_spin = "universal"`` each leg also spins, ``sigma_i = gamma_i . v_i``
 See ``docs/validation.md`` for the derivation checks.
 
 Calling convention (performance).  Every kernel takes the packed robot
-``pk`` (a row of :func:`stewart_uq.geometry.pack`, fields at ``opk + PK_*``)
+``pk`` (a row of :func:`stewart_uq._packing.pack`, fields at ``opk + PK_*``)
 and one work buffer ``wk`` holding all of a sample's data at integer
 offsets, ``f(pk, opk, wk, offsets...)``: a call moves two arrays and creates
 no array views (each array argument and each view costs reference
@@ -64,7 +64,7 @@ from numba import njit
 
 from ._lanes import JIT, all_, any_, ld, like, mand, mnot, mor, select, st
 from ._linalg import lu_factor6, lu_solve6_t
-from .geometry import (
+from ._packing import (
     PK_B,
     PK_C1,
     PK_C2,
@@ -81,8 +81,8 @@ from .geometry import (
     PK_MP,
     PK_P,
     PK_SPIN,
-    U_AXIS,
 )
+from .geometry import U_AXIS
 from .status import Status
 
 # ----------------------------------------------------------------------------- status codes

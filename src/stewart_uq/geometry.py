@@ -23,17 +23,12 @@ from numpy.typing import NDArray
 from .params import RobotParameters, home_leg_length_of
 
 __all__ = [
-    "PACK_SIZE",
-    "PK_DQ",
-    "PK_IA",
-    "PK_SPIN",
     "U_AXIS",
     "InertialProperties",
     "attachment_angles",
     "base_points",
     "home_leg_length",
     "inertial_properties",
-    "pack",
     "platform_points",
 ]
 
@@ -246,76 +241,6 @@ def inertial_properties(params: RobotParameters) -> InertialProperties:
     )
 
 
-# Layout of the packed per-robot vector read by the compiled kernels (_kernels.py).
-PK_B = 0  # 18 values: b_i, row-major (6, 3)
-PK_P = 18  # 18 values: p_i in {P}
-PK_MP = 36
-PK_IP = 37  # 3 values: principal platform inertia in {P}
-PK_M1, PK_C1, PK_I1, PK_M2, PK_C2, PK_I2 = 40, 41, 42, 43, 44, 45
-PK_CU, PK_CP, PK_CS, PK_G = 46, 47, 48, 49
-PK_L0 = 50  # home leg length; z0 at PK_L0 + 1
-PK_DQ = 52  # 6 values: encoder zero offsets dq_i (the sensor of leg i reads q_i + dq_i)
-PK_SPIN = 58  # 1.0 with leg_spin = "universal", 0.0 without spin
-PK_IA = 59  # axial inertia of a leg, ia_lower + ia_upper (both members spin together)
-PACK_SIZE = 60
-
 #: The first axis of every universal joint with ``leg_spin = "universal"``: the base x axis, a unit vector in {B}
 #: (docs/conventions.md, "Spin of the legs"); a constant of the kernels.
 U_AXIS = (1.0, 0.0, 0.0)
-
-
-def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
-    """Pack a (batch of) robot(s) into the ``(n, PACK_SIZE)`` array the kernels read.
-
-    Parameters
-    ----------
-    params : RobotParameters
-        One robot or a batch.
-    n : int, optional
-        Broadcast a single robot to ``n`` rows.
-
-    Returns
-    -------
-    ndarray of shape (n, PACK_SIZE), read-only
-        One row per robot (``n = 1`` for a single robot and no ``n``); cached
-        on the (immutable) parameter object.
-    """
-    cached = params._pack_cache
-    if cached is None:
-        cached = _pack(params)
-        cached.setflags(write=False)
-        object.__setattr__(params, "_pack_cache", cached)
-    out = cached
-    rows = out.shape[0]
-    if n is not None and rows != n:
-        if rows != 1:
-            raise ValueError(f"cannot broadcast a batch of {rows} robots to {n}")
-        out = np.broadcast_to(out, (n, PACK_SIZE))
-    return out
-
-
-def _pack(params: RobotParameters) -> NDArray[np.float64]:
-    nb = params.batch_size
-    rows = nb if nb is not None else 1
-    ip = inertial_properties(params)
-    out = np.empty((rows, PACK_SIZE))
-    out[:, PK_B : PK_B + 18] = np.broadcast_to(base_points(params), (rows, 6, 3)).reshape(rows, 18)
-    out[:, PK_P : PK_P + 18] = np.broadcast_to(platform_points(params), (rows, 6, 3)).reshape(rows, 18)
-    out[:, PK_MP] = ip.mp
-    out[:, PK_IP : PK_IP + 3] = np.broadcast_to(ip.platform_inertia, (rows, 3))
-    out[:, PK_M1] = ip.m_lower
-    out[:, PK_C1] = ip.c_lower
-    out[:, PK_I1] = ip.i_lower
-    out[:, PK_M2] = ip.m_upper
-    out[:, PK_C2] = ip.c_upper
-    out[:, PK_I2] = ip.i_upper
-    out[:, PK_CU] = params.cu
-    out[:, PK_CP] = params.cp
-    out[:, PK_CS] = params.cs
-    out[:, PK_G] = params.g
-    out[:, PK_L0] = ip.l0
-    out[:, PK_L0 + 1] = params.z0
-    out[:, PK_DQ : PK_DQ + 6] = 0.0 if params.dq is None else np.broadcast_to(params.dq, (rows, 6))
-    out[:, PK_SPIN] = 1.0 if params.leg_spin == "universal" else 0.0
-    out[:, PK_IA] = ip.ia_lower + ip.ia_upper
-    return out

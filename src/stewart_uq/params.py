@@ -313,7 +313,6 @@ class RobotParameters:
     platform_offsets: NDArray[np.float64] | None = None
     dq: NDArray[np.float64] | None = None
     _n: int | None = field(default=None, init=False, repr=False)
-    _pack_cache: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         sizes: dict[str, int] = {}
@@ -605,16 +604,6 @@ class RobotParameters:
         head = "RobotParameters" + (f"[batch of {self._n}]" if self._n is not None else "")
         return f"{head}({', '.join(parts)})"
 
-    def __getstate__(self) -> dict[str, Any]:
-        # the packed-kernel cache is derived data: rebuilt (read-only) after unpickling, so that
-        # worker processes see the same array types as the main process (one numba specialisation)
-        state = dict(self.__dict__)
-        state["_pack_cache"] = None
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        for key, value in state.items():
-            object.__setattr__(self, key, value)
 
 
 @dataclass(frozen=True)

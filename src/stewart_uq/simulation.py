@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from . import _closedloop as CL
 from . import _kernels as K
 from ._checks import check_range, did_you_mean, readonly_contiguous
-from .geometry import pack
+from ._packing import pack
 from .joint_space import check_workspace, joint_reference
 from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters

@@ -35,7 +35,7 @@ from . import _drivers as D
 from . import _kernels as K
 from . import _linalg as LA
 from ._lanes import LANES
-from .geometry import PACK_SIZE
+from ._packing import PACK_SIZE
 
 __all__ = ["WarmUp", "cache_is_cold", "warm_up"]
 
