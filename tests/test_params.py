@@ -232,3 +232,19 @@ def test_equality_and_as_dict():
     names = RobotParameters.field_names()
     assert names[:5] == ("rp", "phi_p", "rb", "phi_b", "s") and "_n" not in names
     assert set(a.as_dict()) == set(names)
+
+
+def test_packed_rows_kept_per_parameter_object_and_dropped_with_it() -> None:
+    # _packing's docstring: the rows are built once per (frozen) parameter object, read-only, and forgotten
+    # when the object is collected (the parameter object itself holds no cache).
+    import gc
+
+    prm = RobotParameters(cu=0.3)
+    first = _packing.pack(prm)
+    assert _packing.pack(prm) is first and not first.flags.writeable
+    assert first[0, _packing.PK_CU] == 0.3
+    key = id(prm)
+    assert key in _packing._CACHE
+    del prm, first
+    gc.collect()
+    assert key not in _packing._CACHE

@@ -32,8 +32,9 @@ PK_SPIN = 58  # 1.0 with leg_spin = "universal", 0.0 without spin
 PK_IA = 59  # axial inertia of a leg, ia_lower + ia_upper (both members spin together)
 PACK_SIZE = 60
 
-#: Packed rows of the parameter objects alive (a parameter object is frozen, so its rows never change).
-_CACHE: weakref.WeakKeyDictionary[RobotParameters, NDArray[np.float64]] = weakref.WeakKeyDictionary()
+#: Packed rows of the parameter objects alive, by ``id`` (a parameter object is frozen, so its rows never
+#: change; it compares by value, so it is not hashable); an entry goes when its object is collected.
+_CACHE: dict[int, NDArray[np.float64]] = {}
 
 
 def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
@@ -52,11 +53,13 @@ def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
         One row per robot (``n = 1`` for a single robot and no ``n``); kept
         while the (immutable) parameter object lives.
     """
-    out = _CACHE.get(params)
+    key = id(params)
+    out = _CACHE.get(key)
     if out is None:
         out = _pack(params)
         out.setflags(write=False)
-        _CACHE[params] = out
+        _CACHE[key] = out
+        weakref.finalize(params, _CACHE.pop, key, None)
     rows = out.shape[0]
     if n is not None and rows != n:
         if rows != 1:
