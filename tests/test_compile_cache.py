@@ -19,7 +19,8 @@ from pathlib import Path
 import pytest
 
 from stewart_uq import _compile_cache as CC
-from stewart_uq import _kernels as K
+from stewart_uq import _drivers as D
+from stewart_uq import _linalg as LA
 
 PKG = Path(CC.__file__).resolve().parent
 
@@ -35,7 +36,7 @@ def _module_level_package_imports(path: Path) -> set[str]:
 
 def test_kernel_sources_cover_the_compiled_modules_and_their_imports() -> None:
     compiled = {p.stem for p in PKG.glob("*.py") if "njit" in p.read_text() or "Driver(" in p.read_text()}
-    assert {"_kernels", "_closedloop", "warmup"} <= compiled  # the modules that define compiled functions
+    assert {"_linalg", "_kernels", "_drivers", "_closedloop", "warmup"} <= compiled  # modules with compiled functions
     needed = set(compiled)
     for name in compiled:
         needed |= _module_level_package_imports(PKG / f"{name}.py")
@@ -59,7 +60,7 @@ def test_the_package_kernels_use_the_content_stamped_folder() -> None:
     folder = CC.cache_dir()
     assert folder is not None and CC.stamp() is not None
     assert folder.name.endswith(CC.stamp()[:16])  # type: ignore[index]
-    for disp in (K.leg_lengths_batch.jit, K._lu_factor6):
+    for disp in (D.leg_lengths.jit, LA._lu_factor6):
         assert Path(disp._cache.cache_path) == folder
         assert disp._cache._cache_file._source_stamp == CC.stamp()
 
@@ -86,13 +87,13 @@ def test_fill_copies_only_a_build_cache_of_the_same_stamp(tmp_path, monkeypatch)
 _RUN = r"""
 import json, sys
 import numpy as np
-from stewart_uq import _compile_cache, _kernels as K
+from stewart_uq import _compile_cache, _drivers
 from stewart_uq.kinematics import home_pose, leg_lengths
 from stewart_uq.params import RobotParameters
 robot = RobotParameters.paper()
 p, R = home_pose(robot)
 leg_lengths(robot, p, R)
-d = K.leg_lengths_batch.jit
+d = _drivers.leg_lengths.jit
 if len(sys.argv) > 1:
     _compile_cache.export(sys.argv[1])
 print(json.dumps({"hits": len(d.stats.cache_hits), "misses": len(d.stats.cache_misses),

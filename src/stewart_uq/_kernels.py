@@ -1,9 +1,11 @@
 """Compiled per-sample kernels: the one implementation of the robot's physics.
 
 Everything here works on one robot at a time with preallocated buffers and is
-compiled by numba; :mod:`stewart_uq.kinematics`, :mod:`stewart_uq.dynamics`
-and the closed-loop simulator call these functions from batched drivers that
-loop over samples in compiled code (in parallel for large batches).
+compiled by numba; the batch drivers (:mod:`stewart_uq._drivers`) and the
+closed loop (:mod:`stewart_uq._closedloop`) call these functions in compiled
+loops over samples, for :mod:`stewart_uq.kinematics`,
+:mod:`stewart_uq.dynamics` and :mod:`stewart_uq.simulation`.  The 6x6 solves
+are in :mod:`stewart_uq._linalg`.
 
 Formulation (docs/conventions.md "Formulation of the dynamics"),
 assembled analytically.  With ``G_i = [E, -[P_i]x]`` (so that the
@@ -19,10 +21,14 @@ so that ``J f = M [a; dw] + eta`` with
     M   = diag(mp E, I_p) + sum_i alpha_i G_i^T G_i + J diag(m2 - alpha_i) J^T,
     eta = [-mp g; w x I_p w - sum_i cs (w_i - w)] + sum_i G_i^T (K_i w x (w x P_i) + Q0_i).
 
+With ``leg_spin = "universal"`` each leg also spins, ``sigma_i = gamma_i . v_i``, and adds
+``I_a gamma_i gamma_i^T`` to ``K_i`` and the spin's velocity, friction and axial-moment terms to
+``Q0_i`` (docs/conventions.md "Spin of the legs"; :func:`spin_terms`).
+
 See ``docs/validation.md`` for the derivation checks.
 
 Calling convention (performance).  Every kernel takes the packed robot
-``pk`` (a row of :func:`stewart_uq.geometry.pack`, fields at ``opk + PK_*``)
+``pk`` (a row of :func:`stewart_uq._packing.pack`, fields at ``opk + PK_*``)
 and one work buffer ``wk`` holding all of a sample's data at integer
 offsets, ``f(pk, opk, wk, offsets...)``: a call moves two arrays and creates
 no array views (each array argument and each view costs reference
@@ -52,19 +58,13 @@ Layouts in ``wk`` (row-major throughout):
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numba import njit
-from numba.core import cgutils
-from numba.core import types as nbtypes
-from numba.extending import intrinsic
 
-from . import _compile_cache
-from ._lanes import LANES, all_, any_, lane, ld, like, mand, mnot, mor, select, st, swap_slots
-from ._threads import get_threads, run_parallel
-from .geometry import (
-    PACK_SIZE,
+from ._lanes import JIT, all_, any_, ld, like, mand, mnot, mor, select, st
+from ._linalg import lu_factor6, lu_solve6_t
+from ._packing import (
     PK_B,
     PK_C1,
     PK_C2,
@@ -74,12 +74,15 @@ from .geometry import (
     PK_G,
     PK_I1,
     PK_I2,
+    PK_IA,
     PK_IP,
     PK_M1,
     PK_M2,
     PK_MP,
     PK_P,
+    PK_SPIN,
 )
+from .geometry import U_AXIS
 from .status import Status
 
 # ----------------------------------------------------------------------------- status codes
@@ -96,71 +99,13 @@ F_SINGULAR = 2.0
 F_DIVERGED = 3.0
 F_INVALID = 4.0
 
-#: Relative pivot size below which a 6x6 matrix is treated as singular.
-SINGULAR_TOL = 1e-10
+#: The first axis ``u`` of the universal joints with ``leg_spin = "universal"`` (compile-time constants).
+UX, UY, UZ = U_AXIS
 
-#: Options of every compiled function: the on-disk cache, and IEEE semantics
-#: for float division (``x / 0`` gives inf or nan instead of raising
-#: ZeroDivisionError), which drops a zero test and branch before every
-#: division and lets the code vectorise.  Degenerate inputs then show up as
-#: non-finite values and failure codes, never as an exception from a kernel.
-JIT = {"cache": True, "error_model": "numpy"}
-_compile_cache.install()  # where the cache lives and when it is valid (before the first compiled function)
-
-
-class Driver:
-    """A batch driver, compiled once (serial, GIL released) and run on one or several threads.
-
-    ``py_func(*args, counter)`` is a worker: it takes chunks of the batch by
-    :func:`fetch_add` on the shared int64 ``counter`` until none is left.
-    :meth:`serial` runs one worker on the calling thread; :meth:`parallel`
-    runs :func:`get_threads` workers at once (the calling thread and pool
-    threads), which balance the load dynamically: a thread slowed down by
-    other processes takes fewer chunks.  Each sample is computed the same
-    way whichever thread takes it, so both give the same bits.
-
-    Python threads (:mod:`stewart_uq._threads`) rather than numba's
-    ``parallel=True``: a parallel copy of a driver costs seconds of extra
-    compilation (its gufunc wrapper and threading layer), which dominated a
-    first run; starting the helper threads costs ~20 us instead of ~4 us,
-    hence the larger ``parallel_min``.
-
-    ``parallel_min``: the batch size from which :func:`pick` takes the
-    parallel run (where it beats the serial one by a margin, on 2 cores).
-    """
-
-    def __init__(self, py_func: Any, parallel_min: int) -> None:
-        self.jit = njit(nogil=True, **JIT)(py_func)
-        self.parallel_min = parallel_min
-
-    def serial(self, *args: Any) -> None:
-        """Run the driver on the calling thread."""
-        self.jit(*args, np.zeros(1, dtype=np.int64))
-
-    def parallel(self, *args: Any) -> None:
-        """Run the driver on :func:`get_threads` threads sharing its work counter."""
-        run_parallel(self.jit, (*args, np.zeros(1, dtype=np.int64)))
-
-
-def pick(driver: Driver, n: int) -> Any:
-    """The serial or the parallel run of a driver, by batch size ``n``."""
-    return driver.parallel if n >= driver.parallel_min and get_threads() > 1 else driver.serial
-
-
-@intrinsic
-def fetch_add(typingctx, counter):  # type: ignore[no-untyped-def]
-    """Atomically ``counter[0] += 1`` (int64 array) and return the previous value."""
-    if not (isinstance(counter, nbtypes.Array) and counter.dtype == nbtypes.int64):
-        return None
-
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-        aryty = signature.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [context.get_constant(nbtypes.intp, 0)])
-        return builder.atomic_rmw("add", ptr, context.get_constant(nbtypes.int64, 1), "seq_cst")
-
-    return nbtypes.int64(counter), codegen
-
+#: ``|a_i x s_i|^2`` (the squared sine of the angle between a leg and the first axis of its universal joint)
+#: at or below which the joint is singular (gimbal lock, within 1 mrad of the axis): the spin of
+#: ``leg_spin = "universal"`` grows as ``1 / |a_i x s_i|^2`` there, so the sample is flagged SINGULAR.
+SPIN_SINGULAR_TOL = 1e-6
 
 # ----------------------------------------------------------------------------- buffer layouts
 # leg block (see the module docstring)
@@ -178,9 +123,6 @@ FK_DX = FK_RES + 6  # Newton step [dp; dphi] (6)
 FK_RTMP = FK_DX + 6  # rotation before the step (9)
 FK_RNEW = FK_RTMP + 9  # rotation of a trial step (9)
 FK_SIZE = FK_RNEW + 9
-
-#: Number of chunks the batch drivers split a batch into (one work buffer per worker).
-NCHUNK = 64
 
 
 # ----------------------------------------------------------------------------- rotations
@@ -202,48 +144,6 @@ def quat_to_rot(wk, oq, oR):  # type: ignore[no-untyped-def]
     st(wk, oR + 6, 2.0 * (x * z - w * y))
     st(wk, oR + 7, 2.0 * (y * z + w * x))
     st(wk, oR + 8, 1.0 - 2.0 * (x * x + y * y))
-
-
-@njit(inline="always", **JIT)
-def rot_to_quat(R, oR, q, oq):  # type: ignore[no-untyped-def]
-    """Unit quaternion (w >= 0, 4 at ``q[oq:]``) of the rotation matrix at ``R[oR:]`` (Shepperd's method).
-
-    One sample only (1-D arrays); used to set up initial states.
-    """
-    r00, r01, r02 = R[oR], R[oR + 1], R[oR + 2]
-    r10, r11, r12 = R[oR + 3], R[oR + 4], R[oR + 5]
-    r20, r21, r22 = R[oR + 6], R[oR + 7], R[oR + 8]
-    tr = r00 + r11 + r22
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q0 = 0.25 * s
-        q1 = (r21 - r12) / s
-        q2 = (r02 - r20) / s
-        q3 = (r10 - r01) / s
-    elif r00 > r11 and r00 > r22:
-        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
-        q0 = (r21 - r12) / s
-        q1 = 0.25 * s
-        q2 = (r01 + r10) / s
-        q3 = (r02 + r20) / s
-    elif r11 > r22:
-        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
-        q0 = (r02 - r20) / s
-        q1 = (r01 + r10) / s
-        q2 = 0.25 * s
-        q3 = (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
-        q0 = (r10 - r01) / s
-        q1 = (r02 + r20) / s
-        q2 = (r12 + r21) / s
-        q3 = 0.25 * s
-    if q0 < 0.0:
-        q0, q1, q2, q3 = -q0, -q1, -q2, -q3
-    q[oq] = q0
-    q[oq + 1] = q1
-    q[oq + 2] = q2
-    q[oq + 3] = q3
 
 
 @njit(inline="always", **JIT)
@@ -270,156 +170,6 @@ def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
         st(wk, oo + c, e00 * r0 + e01 * r1 + e02 * r2)
         st(wk, oo + 3 + c, e10 * r0 + e11 * r1 + e12 * r2)
         st(wk, oo + 6 + c, e20 * r0 + e21 * r1 + e22 * r2)
-
-
-# ----------------------------------------------------------------------------- 6x6 linear algebra
-@njit(inline="always", **JIT)
-def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
-    """Column ``k`` of :func:`lu_factor6` (pivot search, row swap, elimination); true where the pivot is fine.
-
-    Called with a literal ``k`` so that, once inlined, every loop bound and
-    most offsets are constants and the compiler unrolls the step completely.
-    """
-    p = like(wk, float(k))
-    big = abs(ld(wk, o + 7 * k))
-    for i in range(k + 1, 6):
-        v = abs(ld(wk, o + 6 * i + k))
-        m = v > big
-        big = select(m, v, big)
-        p = select(m, float(i), p)
-    st(wk, opiv + k, p)
-    tiny = mor(big <= SINGULAR_TOL * scale, mnot(big == big))
-    swap_slots(wk, o + 6 * k, o + 6 * p, 6)  # rows k and p
-    # a tiny pivot is replaced by +-SINGULAR_TOL * scale (the solves stay finite)
-    bigt = SINGULAR_TOL * scale
-    pv = ld(wk, o + 7 * k)
-    st(wk, o + 7 * k, select(tiny, select(pv >= 0, bigt, -bigt), pv))
-    inv = 1.0 / ld(wk, o + 7 * k)
-    for i in range(k + 1, 6):
-        f = ld(wk, o + 6 * i + k) * inv
-        st(wk, o + 6 * i + k, f)
-        nz = f != 0.0
-        if all_(nz):  # the usual case; else some samples skip the update of row i
-            for j in range(k + 1, 6):
-                st(wk, o + 6 * i + j, ld(wk, o + 6 * i + j) - f * ld(wk, o + 6 * k + j))
-        elif any_(nz):
-            for j in range(k + 1, 6):
-                aij = ld(wk, o + 6 * i + j)
-                st(wk, o + 6 * i + j, select(nz, aij - f * ld(wk, o + 6 * k + j), aij))
-    return mnot(tiny)
-
-
-@njit(**JIT)
-def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
-    """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
-
-    Returns false (per sample) when the matrix is (near) singular: a zero
-    matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
-    """
-    scale = like(wk, 0.0)
-    for i in range(36):
-        v = abs(ld(wk, o + i))
-        scale = select(v > scale, v, scale)
-    ok = scale > 0.0
-    # the six column steps, unrolled
-    ok = mand(ok, _lu_step(wk, o, opiv, 0, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 1, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 2, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 3, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 4, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 5, scale))
-    return ok
-
-
-@njit(inline="always", **JIT)
-def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
-    """Call :func:`_lu_factor6` with its offsets typed int64 (one compiled kernel for every call site)."""
-    return _lu_factor6(wk, np.int64(o), np.int64(opiv))
-
-
-@njit(inline="always", **JIT)
-def _permute(wk, opiv, ox, k):  # type: ignore[no-untyped-def]
-    """Exchange ``x[k]`` and ``x[piv[k]]``."""
-    swap_slots(wk, ox + k, ox + ld(wk, opiv + k), 1)
-
-
-@njit(inline="always", **JIT)
-def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
-    for i in range(6):
-        st(wk, ox + i, ld(wk, ob + i))
-    for k in range(6):
-        _permute(wk, opiv, ox, k)
-    for i in range(1, 6):
-        acc = ld(wk, ox + i)
-        for j in range(i):
-            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
-        st(wk, ox + i, acc)
-    for i in range(5, -1, -1):
-        acc = ld(wk, ox + i)
-        for j in range(i + 1, 6):
-            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
-        st(wk, ox + i, acc / ld(wk, o + 7 * i))
-
-
-@njit(inline="always", **JIT)
-def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A^T x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
-    for i in range(6):
-        st(wk, ox + i, ld(wk, ob + i))
-    for i in range(6):  # U^T z = b
-        acc = ld(wk, ox + i)
-        for j in range(i):
-            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
-        st(wk, ox + i, acc / ld(wk, o + 7 * i))
-    for i in range(5, -1, -1):  # L^T y = z
-        acc = ld(wk, ox + i)
-        for j in range(i + 1, 6):
-            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
-        st(wk, ox + i, acc)
-    for k in range(5, -1, -1):
-        _permute(wk, opiv, ox, k)
-
-
-@njit(**JIT)
-def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A``.
-
-    ``A`` at ``oA`` (lower triangle read), its Cholesky factor written at
-    ``oC``, ``b`` at ``ob``, ``x`` at ``ox``.  Returns false (per sample) if
-    ``A`` is not positive definite (``x`` is then meaningless).
-    """
-    ok = like(wk, 0.0) == 0.0
-    for j in range(6):
-        d = ld(wk, oA + 7 * j)
-        for k in range(j):
-            d -= ld(wk, oC + 6 * j + k) * ld(wk, oC + 6 * j + k)
-        ok = mand(ok, d > 0.0)
-        d = math.sqrt(d)
-        st(wk, oC + 7 * j, d)
-        inv = 1.0 / d
-        for i in range(j + 1, 6):
-            acc = ld(wk, oA + 6 * i + j)
-            for k in range(j):
-                acc -= ld(wk, oC + 6 * i + k) * ld(wk, oC + 6 * j + k)
-            st(wk, oC + 6 * i + j, acc * inv)
-    for i in range(6):
-        acc = ld(wk, ob + i)
-        for k in range(i):
-            acc -= ld(wk, oC + 6 * i + k) * ld(wk, ox + k)
-        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
-    for i in range(5, -1, -1):
-        acc = ld(wk, ox + i)
-        for k in range(i + 1, 6):
-            acc -= ld(wk, oC + 6 * k + i) * ld(wk, ox + k)
-        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
-    return ok
-
-
-@njit(inline="always", **JIT)
-def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
-    """Call :func:`_chol_solve6` with its offsets typed int64 (one compiled kernel for every call site)."""
-    return _chol_solve6(wk, np.int64(oA), np.int64(oC), np.int64(ob), np.int64(ox))
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -538,6 +288,73 @@ def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no
     return _leg_accel(wk, i8(ol), i8(ov), i8(ow), i8(oa), i8(odw), i8(old), i8(owl), i8(oldd), i8(odwl))
 
 
+@njit(inline="always", **JIT)
+def spin_terms(ux, uy, uz, sx, sy, sz, wx, wy, wz, il, ldi):  # type: ignore[no-untyped-def]
+    """Spin of a leg about its axis imposed by a universal joint with first axis ``u`` (docs/conventions.md).
+
+    With ``c = u . s``, ``k = c / |u x s|^2`` and ``w`` the leg's angular velocity without spin (``s x v_i / l``):
+    the spin rate ``sigma = k (u . w)``; ``sigma = gamma . v_i`` with ``gamma = k (u x s) / l``; its derivative
+    ``dsigma = gamma . a_i + dsigma0`` with ``dsigma0 = (u . w) (k' u . (w x s) - 2 k ldot / l)``,
+    ``k' = (1 + c^2) / |u x s|^4``.  Returns ``sigma, gamma (3), dsigma0`` and the mask of the samples whose
+    joint is regular (``|u x s|^2 > SPIN_SINGULAR_TOL``); the others get NaN.
+    """
+    c = ux * sx + uy * sy + uz * sz
+    crx = uy * sz - uz * sy
+    cry = uz * sx - ux * sz
+    crz = ux * sy - uy * sx
+    q2 = crx * crx + cry * cry + crz * crz
+    ok = q2 > SPIN_SINGULAR_TOL
+    k = select(ok, c / q2, math.nan)
+    uw = ux * wx + uy * wy + uz * wz
+    sig = k * uw
+    kl = k * il
+    # u . (w x s): the rate of c
+    cdot = ux * (wy * sz - wz * sy) + uy * (wz * sx - wx * sz) + uz * (wx * sy - wy * sx)
+    kp = (1.0 + c * c) / (q2 * q2)
+    sd0 = uw * (kp * cdot - 2.0 * k * ldi * il)
+    return sig, kl * crx, kl * cry, kl * crz, sd0, ok
+
+
+@njit(**JIT)
+def _leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type: ignore[no-untyped-def]
+    """Spin rates ``sigma_i`` (6 at ``osig``) and their derivatives (6 at ``odsig``) of ``leg_spin = "universal"``.
+
+    Requires :func:`leg_rates` (``ldot`` at ``old``, ``w_i`` at ``owl``) at the same state.  Returns the mask
+    of the samples whose six joints are regular.
+    """
+    w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
+    a0, a1, a2 = ld(wk, oa), ld(wk, oa + 1), ld(wk, oa + 2)
+    d0, d1, d2 = ld(wk, odw), ld(wk, odw + 1), ld(wk, odw + 2)
+    ok = like(wk, 0.0) == 0.0
+    for i in range(6):
+        Px = ld(wk, ol + LEG_P + 3 * i)
+        Py = ld(wk, ol + LEG_P + 3 * i + 1)
+        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+        cx = w1 * Pz - w2 * Py
+        cy = w2 * Px - w0 * Pz
+        cz = w0 * Py - w1 * Px
+        # a_i = a + dw x P + w x (w x P)
+        ax = a0 + d1 * Pz - d2 * Py + w1 * cz - w2 * cy
+        ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
+        az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
+        sig, gx, gy, gz, sd0, oki = spin_terms(
+            UX, UY, UZ, ld(wk, ol + LEG_S + 3 * i), ld(wk, ol + LEG_S + 3 * i + 1), ld(wk, ol + LEG_S + 3 * i + 2),
+            ld(wk, owl + 3 * i), ld(wk, owl + 3 * i + 1), ld(wk, owl + 3 * i + 2),
+            1.0 / ld(wk, ol + LEG_L + i), ld(wk, old + i))
+        ok = mand(ok, oki)
+        st(wk, osig + i, sig)
+        st(wk, odsig + i, gx * ax + gy * ay + gz * az + sd0)
+    return ok
+
+
+@njit(inline="always", **JIT)
+def leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type: ignore[no-untyped-def]
+    """Call :func:`_leg_spin` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    return _leg_spin(pk, i8(opk), wk, i8(ol), i8(ov), i8(ow), i8(oa), i8(odw), i8(old), i8(owl), i8(osig),
+                     i8(odsig))
+
+
 # ----------------------------------------------------------------------------- dynamics
 @njit(**JIT)
 def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
@@ -547,6 +364,10 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     these, ``J f = M [a; dw] + eta`` and ``qddot = J^T [a; dw] + u``.  The 21
     independent entries of ``M`` are accumulated in locals and stored (both
     triangles) at the end.
+
+    With ``leg_spin = "universal"`` (``PK_SPIN``) each leg adds the terms of its
+    spin (docs/conventions.md, "Spin of the legs"); returns the mask of the
+    samples whose universal joints are regular (always true without spin).
     """
     mp = ld(pk, opk + PK_MP)
     m1 = ld(pk, opk + PK_M1)
@@ -591,6 +412,10 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     e5 = w0 * Iw1 - w1 * Iw0
     m1c1 = m1 * c1
     i12 = i1 + i2 + m1c1 * c1
+    spin = any_(ld(pk, opk + PK_SPIN) != 0.0)  # one model for a whole batch
+    ia = ld(pk, opk + PK_IA)
+    cucs = cu + cs
+    ok = like(wk, 0.0) == 0.0
     for i in range(6):
         Px = ld(wk, ol + LEG_P + 3 * i)
         Py = ld(wk, ol + LEG_P + 3 * i + 1)
@@ -674,6 +499,74 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
         e3 += Py * Qz - Pz * Qy - cs * rx
         e4 += Pz * Qx - Px * Qz - cs * ry
         e5 += Px * Qy - Py * Qx - cs * rz
+    if spin:
+        # the spin of the universal joints, leg by leg after the legs' other terms (docs/conventions.md, "Spin of
+        # the legs"): the members' angular velocity is w_i + sigma s, sigma = gamma . v_i
+        for i in range(6):
+            Px = ld(wk, ol + LEG_P + 3 * i)
+            Py = ld(wk, ol + LEG_P + 3 * i + 1)
+            Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+            sx = ld(wk, ol + LEG_S + 3 * i)
+            sy = ld(wk, ol + LEG_S + 3 * i + 1)
+            sz = ld(wk, ol + LEG_S + 3 * i + 2)
+            il = 1.0 / ld(wk, ol + LEG_L + i)
+            wPx = w1 * Pz - w2 * Py
+            wPy = w2 * Px - w0 * Pz
+            wPz = w0 * Py - w1 * Px
+            vx = v0 + wPx
+            vy = v1 + wPy
+            vz = v2 + wPz
+            ldi = sx * vx + sy * vy + sz * vz
+            wx = (sy * vz - sz * vy) * il
+            wy = (sz * vx - sx * vz) * il
+            wz = (sx * vy - sy * vx) * il
+            cx = w1 * wPz - w2 * wPy
+            cy = w2 * wPx - w0 * wPz
+            cz = w0 * wPy - w1 * wPx
+            sig, gx, gy, gz, sd0, oki = spin_terms(UX, UY, UZ, sx, sy, sz, wx, wy, wz, il, ldi)
+            ok = mand(ok, oki)
+            # dQ = ia gamma gamma^T a_i - ia sigma w_i / l + (ia dsigma0 + (cu + cs) sigma - M0 . s) gamma: the
+            # spin's inertia, the joint friction of the spin, and the axial moment of the leg equation, carried by
+            # the joint's reaction torque (normal to both of its axes); M0 . s = cs (w . s), the other terms of
+            # the leg's moment being normal to s
+            M0s = cs * (w0 * sx + w1 * sy + w2 * sz)
+            kq = ia * (sd0 + gx * cx + gy * cy + gz * cz) + cucs * sig - M0s
+            k1 = ia * sig * il
+            dQx = kq * gx - k1 * wx
+            dQy = kq * gy - k1 * wy
+            dQz = kq * gz - k1 * wz
+            e0 += dQx
+            e1 += dQy
+            e2 += dQz
+            # the platform side of the spherical friction's spin part, -cs sigma s
+            e3 += Py * dQz - Pz * dQy - cs * sig * sx
+            e4 += Pz * dQx - Px * dQz - cs * sig * sy
+            e5 += Px * dQy - Py * dQx - cs * sig * sz
+            # M += ia h h^T, h = G^T gamma = [gamma; P x gamma]
+            hx = Py * gz - Pz * gy
+            hy = Pz * gx - Px * gz
+            hz = Px * gy - Py * gx
+            m00 += ia * gx * gx
+            m01 += ia * gx * gy
+            m02 += ia * gx * gz
+            m11 += ia * gy * gy
+            m12 += ia * gy * gz
+            m22 += ia * gz * gz
+            m03 += ia * gx * hx
+            m04 += ia * gx * hy
+            m05 += ia * gx * hz
+            m13 += ia * gy * hx
+            m14 += ia * gy * hy
+            m15 += ia * gy * hz
+            m23 += ia * gz * hx
+            m24 += ia * gz * hy
+            m25 += ia * gz * hz
+            m33 += ia * hx * hx
+            m34 += ia * hx * hy
+            m35 += ia * hx * hz
+            m44 += ia * hy * hy
+            m45 += ia * hy * hz
+            m55 += ia * hz * hz
     st(wk, oM + 0, m00)
     st(wk, oM + 1, m01)
     st(wk, oM + 6, m01)
@@ -716,6 +609,7 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     st(wk, oeta + 3, e3)
     st(wk, oeta + 4, e4)
     st(wk, oeta + 5, e5)
+    return ok
 
 
 @njit(inline="always", **JIT)
@@ -855,402 +749,3 @@ def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ign
     """Call :func:`_fk_newton` with its offsets typed int64 (one compiled kernel for every call site)."""
     i8 = np.int64
     return _fk_newton(pk, i8(opk), wk, i8(oq), i8(opos), i8(oR), i8(ow), tol, i8(max_iter), alive)
-
-
-# ----------------------------------------------------------------------------- batch drivers
-# Each driver takes C-contiguous arrays with a leading sample axis of length n
-# (pk has n rows or one shared row), views them flat, and hands out NCHUNK
-# chunks of samples to its workers (threads sharing ``counter``).  A worker
-# has one work buffer (layout D_*): each sample's inputs are copied in, the
-# kernels run on the buffer, and the outputs are copied out.
-D_P = 0  # position p (3)
-D_R = D_P + 3  # rotation R (9)
-D_V = D_R + 9  # velocity v (3)
-D_W = D_V + 3  # angular velocity w (3)
-D_ACC = D_W + 3  # [a; dw] (6)
-D_F = D_ACC + 6  # actuator forces f (6)
-D_Q = D_F + 6  # leg lengths q (6)
-D_LEG = D_Q + 6  # leg block (LEG_SIZE)
-D_M = D_LEG + LEG_SIZE  # mass matrix (36)
-D_LU = D_M + 36  # Jacobian, LU factors of J, or Cholesky factor of M (36)
-D_PIV = D_LU + 36  # LU pivots (6)
-D_ETA = D_PIV + 6  # eta (6)
-D_U = D_ETA + 6  # u (6)
-D_LD = D_U + 6  # leg rates (6)
-D_WL = D_LD + 6  # leg angular velocities (18)
-D_LDD = D_WL + 18  # leg accelerations (6)
-D_DWL = D_LDD + 6  # leg angular accelerations (18)
-D_RHS = D_DWL + 18  # right-hand side (6)
-D_X = D_RHS + 6  # solution (6)
-D_FK = D_X + 6  # forward-kinematics work area (FK_SIZE)
-D_SIZE = D_FK + FK_SIZE
-
-
-@njit(inline="always", **JIT)
-def _copy(src, osrc, dst, odst, m):  # type: ignore[no-untyped-def]
-    for k in range(m):
-        dst[odst + k] = src[osrc + k]
-
-
-def _leg_lengths_batch(pk, pos, R, out, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    outf = out.reshape(out.size)
-    nchunk = min(n, NCHUNK)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = np.empty(D_SIZE)
-        while c < nchunk:
-            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                _copy(posf, 3 * i, wk, D_P, 3)
-                _copy(Rf, 9 * i, wk, D_R, 9)
-                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                _copy(wk, D_LEG + LEG_L, outf, 6 * i, 6)
-            c = fetch_add(counter)
-
-
-def _jacobian_batch(pk, pos, R, out, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    outf = out.reshape(out.size)
-    nchunk = min(n, NCHUNK)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = np.empty(D_SIZE)
-        while c < nchunk:
-            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                _copy(posf, 3 * i, wk, D_P, 3)
-                _copy(Rf, 9 * i, wk, D_R, 9)
-                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                jac(wk, D_LEG, D_LU)
-                _copy(wk, D_LU, outf, 36 * i, 36)
-            c = fetch_add(counter)
-
-
-def _leg_motion_batch(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    vf = v.reshape(v.size)
-    wf = w.reshape(w.size)
-    af = a.reshape(a.size)
-    dwf = dw.reshape(dw.size)
-    ldf = ld_.reshape(ld_.size)
-    wlf = wl.reshape(wl.size)
-    lddf = ldd.reshape(ldd.size)
-    dwlf = dwl.reshape(dwl.size)
-    nchunk = min(n, NCHUNK)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = np.empty(D_SIZE)
-        while c < nchunk:
-            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                _copy(posf, 3 * i, wk, D_P, 3)
-                _copy(Rf, 9 * i, wk, D_R, 9)
-                _copy(vf, 3 * i, wk, D_V, 3)
-                _copy(wf, 3 * i, wk, D_W, 3)
-                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                if with_acc:
-                    _copy(af, 3 * i, wk, D_ACC, 3)
-                    _copy(dwf, 3 * i, wk, D_ACC + 3, 3)
-                    leg_accel(wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_DWL)
-                    _copy(wk, D_LDD, lddf, 6 * i, 6)
-                    _copy(wk, D_DWL, dwlf, 18 * i, 18)
-                else:
-                    leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
-                _copy(wk, D_LD, ldf, 6 * i, 6)
-                _copy(wk, D_WL, wlf, 18 * i, 18)
-            c = fetch_add(counter)
-
-
-@njit(inline="always", **JIT)
-def _load_state(posf, Rf, vf, wf, i, wk):  # type: ignore[no-untyped-def]
-    _copy(posf, 3 * i, wk, D_P, 3)
-    _copy(Rf, 9 * i, wk, D_R, 9)
-    _copy(vf, 3 * i, wk, D_V, 3)
-    _copy(wf, 3 * i, wk, D_W, 3)
-
-
-def _model_terms_batch(pk, pos, R, v, w, Mout, eta, u, Jout, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    vf = v.reshape(v.size)
-    wf = w.reshape(w.size)
-    Mf = Mout.reshape(Mout.size)
-    etaf = eta.reshape(eta.size)
-    uf = u.reshape(u.size)
-    Jf = Jout.reshape(Jout.size)
-    nchunk = min(n, NCHUNK)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = np.empty(D_SIZE)
-        while c < nchunk:
-            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                _load_state(posf, Rf, vf, wf, i, wk)
-                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                jac(wk, D_LEG, D_LU)
-                _copy(wk, D_LU, Jf, 36 * i, 36)
-                _copy(wk, D_M, Mf, 36 * i, 36)
-                _copy(wk, D_ETA, etaf, 6 * i, 6)
-                _copy(wk, D_U, uf, 6 * i, 6)
-            c = fetch_add(counter)
-
-
-def _inverse_dynamics_batch(pk, pos, R, v, w, acc, f, status, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    vf = v.reshape(v.size)
-    wf = w.reshape(w.size)
-    accf = acc.reshape(acc.size)
-    ff = f.reshape(f.size)
-    nchunk = min(n, NCHUNK)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = np.empty(D_SIZE)
-        while c < nchunk:
-            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                _load_state(posf, Rf, vf, wf, i, wk)
-                _copy(accf, 6 * i, wk, D_ACC, 6)
-                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                for r in range(6):  # M [a; dw] + eta
-                    acc_r = wk[D_ETA + r]
-                    for k in range(6):
-                        acc_r += wk[D_M + 6 * r + k] * wk[D_ACC + k]
-                    wk[D_RHS + r] = acc_r
-                jac(wk, D_LEG, D_LU)
-                ok = lu_factor6(wk, D_LU, D_PIV)
-                lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
-                _copy(wk, D_X, ff, 6 * i, 6)
-                status[i] = OK if ok else SINGULAR
-            c = fetch_add(counter)
-
-
-def _forward_dynamics_batch(pk, pos, R, v, w, f, acc, status, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    vf = v.reshape(v.size)
-    wf = w.reshape(w.size)
-    ff = f.reshape(f.size)
-    accf = acc.reshape(acc.size)
-    nchunk = min(n, NCHUNK)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = np.empty(D_SIZE)
-        while c < nchunk:
-            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                _load_state(posf, Rf, vf, wf, i, wk)
-                _copy(ff, 6 * i, wk, D_F, 6)
-                legs(pkf, i * pks, wk, D_P, D_R, D_LEG)
-                model_terms(pkf, i * pks, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
-                ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
-                _copy(wk, D_X, accf, 6 * i, 6)
-                status[i] = OK if ok else SINGULAR
-            c = fetch_add(counter)
-
-
-def _fk_batch(pk, q, pos, R, tol, max_iter, status, iters, resid, counter):  # type: ignore[no-untyped-def]
-    n = q.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    qf = q.reshape(q.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    nchunk = min(n, NCHUNK)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = np.empty(D_SIZE)
-        while c < nchunk:
-            for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-                _copy(qf, 6 * i, wk, D_Q, 6)
-                _copy(posf, 3 * i, wk, D_P, 3)
-                _copy(Rf, 9 * i, wk, D_R, 9)
-                # alive: a bool, not the literal True (a literal would compile _fk_newton once more)
-                st_, it, res = fk_newton(pkf, i * pks, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, np.bool_(True))
-                _copy(wk, D_P, posf, 3 * i, 3)
-                _copy(wk, D_R, Rf, 9 * i, 9)
-                status[i] = int(st_)
-                iters[i] = int(it)
-                resid[i] = res
-            c = fetch_add(counter)
-
-
-# SIMD block drivers: LANES samples per kernel call, one column of a (D_SIZE, LANES)
-# work buffer each (the same kernels as above, compiled for lanes).  The last block
-# repeats its last sample in the unused lanes.
-@njit(inline="always", **JIT)
-def _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb):  # type: ignore[no-untyped-def]
-    for l in range(LANES):
-        i = min(b * LANES + l, n - 1)
-        for k in range(PACK_SIZE):
-            pkb[k, l] = pkf[i * pks + k]
-        for k in range(3):
-            wk[D_P + k, l] = posf[3 * i + k]
-            wk[D_V + k, l] = vf[3 * i + k]
-            wk[D_W + k, l] = wf[3 * i + k]
-        for k in range(9):
-            wk[D_R + k, l] = Rf[9 * i + k]
-
-
-@njit(inline="always", **JIT)
-def _store_block(wk, o, m, out, n, b, ok, status):  # type: ignore[no-untyped-def]
-    for l in range(LANES):
-        i = b * LANES + l
-        if i < n:
-            for k in range(m):
-                out[m * i + k] = wk[o + k, l]
-            status[i] = OK if lane(select(ok, 1.0, 0.0), l) != 0.0 else SINGULAR
-
-
-def _inverse_dynamics_blocks(pk, pos, R, v, w, acc, f, status, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    vf = v.reshape(v.size)
-    wf = w.reshape(w.size)
-    accf = acc.reshape(acc.size)
-    ff = f.reshape(f.size)
-    nblk = (n + LANES - 1) // LANES
-    b = fetch_add(counter)
-    if b < nblk:
-        wk = np.empty((D_SIZE, LANES))
-        pkb = np.empty((PACK_SIZE, LANES))
-        while b < nblk:
-            _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
-            for l in range(LANES):
-                i = min(b * LANES + l, n - 1)
-                for k in range(6):
-                    wk[D_ACC + k, l] = accf[6 * i + k]
-            legs(pkb, 0, wk, D_P, D_R, D_LEG)
-            model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-            for r in range(6):  # M [a; dw] + eta
-                acc_r = ld(wk, D_ETA + r)
-                for k in range(6):
-                    acc_r += ld(wk, D_M + 6 * r + k) * ld(wk, D_ACC + k)
-                st(wk, D_RHS + r, acc_r)
-            jac(wk, D_LEG, D_LU)
-            ok = lu_factor6(wk, D_LU, D_PIV)
-            lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
-            _store_block(wk, D_X, 6, ff, n, b, ok, status)
-            b = fetch_add(counter)
-
-
-def _forward_dynamics_blocks(pk, pos, R, v, w, f, acc, status, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    vf = v.reshape(v.size)
-    wf = w.reshape(w.size)
-    ff = f.reshape(f.size)
-    accf = acc.reshape(acc.size)
-    nblk = (n + LANES - 1) // LANES
-    b = fetch_add(counter)
-    if b < nblk:
-        wk = np.empty((D_SIZE, LANES))
-        pkb = np.empty((PACK_SIZE, LANES))
-        while b < nblk:
-            _load_block(pkf, pks, posf, Rf, vf, wf, n, b, wk, pkb)
-            for l in range(LANES):
-                i = min(b * LANES + l, n - 1)
-                for k in range(6):
-                    wk[D_F + k, l] = ff[6 * i + k]
-            legs(pkb, 0, wk, D_P, D_R, D_LEG)
-            model_terms(pkb, 0, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-            fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
-            ok = chol_solve6(wk, D_M, D_LU, D_RHS, D_X)
-            _store_block(wk, D_X, 6, accf, n, b, ok, status)
-            b = fetch_add(counter)
-
-
-def _fk_blocks(pk, q, pos, R, tol, max_iter, status, iters, resid, counter):  # type: ignore[no-untyped-def]
-    n = q.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
-    qf = q.reshape(q.size)
-    posf = pos.reshape(pos.size)
-    Rf = R.reshape(R.size)
-    nblk = (n + LANES - 1) // LANES
-    b = fetch_add(counter)
-    if b < nblk:
-        wk = np.empty((D_SIZE, LANES))
-        pkb = np.empty((PACK_SIZE, LANES))
-        while b < nblk:
-            for l in range(LANES):
-                i = min(b * LANES + l, n - 1)
-                for k in range(PACK_SIZE):
-                    pkb[k, l] = pkf[i * pks + k]
-                for k in range(6):
-                    wk[D_Q + k, l] = qf[6 * i + k]
-                for k in range(3):
-                    wk[D_P + k, l] = posf[3 * i + k]
-                for k in range(9):
-                    wk[D_R + k, l] = Rf[9 * i + k]
-            # every lane solved (the padding lanes repeat the last sample): the same call, with the
-            # same argument types, as the controller's in the closed loop, so one compiled kernel serves both
-            st_, it, res = fk_newton(pkb, 0, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, like(wk, 0.0) == 0.0)
-            for l in range(LANES):
-                i = b * LANES + l
-                if i < n:
-                    for k in range(3):
-                        posf[3 * i + k] = wk[D_P + k, l]
-                    for k in range(9):
-                        Rf[9 * i + k] = wk[D_R + k, l]
-                    status[i] = int(lane(st_, l))
-                    iters[i] = int(lane(it, l))
-                    resid[i] = lane(res, l)
-            b = fetch_add(counter)
-
-
-@njit(**JIT)
-def rot_to_quat_batch(R, q):  # type: ignore[no-untyped-def]
-    """Unit quaternions ``q`` (n, 4) of the rotation matrices ``R`` (n, 3, 3), C-contiguous."""
-    Rf = R.reshape(R.size)
-    qf = q.reshape(q.size)
-    for i in range(R.shape[0]):
-        rot_to_quat(Rf, 9 * i, qf, 4 * i)
-
-
-# parallel_min from serial/parallel timings on 2 cores (BENCHMARKS.md; a parallel run costs ~20 us to start
-# and end, two lock hand-offs): the dynamics and the forward kinematics gain from ~400 evaluations, the cheap
-# kinematics (0.05 us per evaluation) not below a few thousand.
-leg_lengths_batch = Driver(_leg_lengths_batch, 4096)
-jacobian_batch = Driver(_jacobian_batch, 4096)
-leg_motion_batch = Driver(_leg_motion_batch, 2048)
-model_terms_batch = Driver(_model_terms_batch, 512)
-inverse_dynamics_batch = Driver(_inverse_dynamics_batch, 512)
-forward_dynamics_batch = Driver(_forward_dynamics_batch, 512)
-fk_batch = Driver(_fk_batch, 512)
-fk_blocks = Driver(_fk_blocks, 512)
-
-inverse_dynamics_blocks = Driver(_inverse_dynamics_blocks, 512)
-forward_dynamics_blocks = Driver(_forward_dynamics_blocks, 512)
-
-#: Batches at least this large go to the SIMD block drivers (``*_blocks``).
-BLOCK_MIN = 16
-
-#: Forward kinematics goes to SIMD blocks from this batch size: the closed loop's (``_closedloop.LANES_MIN``),
-#: so that a batched simulation's initial poses use the Newton kernel compiled for its controller.
-FK_BLOCK_MIN = 6

@@ -18,13 +18,16 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _drivers as D
 from . import _kernels as K
-from ._batch import _ro, driver, flat_inputs
+from ._batch import flat_inputs
+from ._checks import check_range, readonly_view
 from .params import RobotParameters
 from .status import Status
 
@@ -78,7 +81,7 @@ def leg_lengths(params: RobotParameters, p: ArrayLike, R: ArrayLike) -> NDArray[
     """
     lead, pk, (pf, Rf) = flat_inputs(params, [("p", p, _V3), ("R", R, _M33)])
     out = np.empty((pf.shape[0], 6))
-    driver(K.leg_lengths_batch, pf.shape[0])(pk, pf, Rf, out)
+    D.leg_lengths.run(pf.shape[0], pk, pf, Rf, out)
     return out.reshape((*lead, 6))
 
 
@@ -100,7 +103,7 @@ def jacobian(params: RobotParameters, p: ArrayLike, R: ArrayLike) -> NDArray[np.
     """
     lead, pk, (pf, Rf) = flat_inputs(params, [("p", p, _V3), ("R", R, _M33)])
     out = np.empty((pf.shape[0], 6, 6))
-    driver(K.jacobian_batch, pf.shape[0])(pk, pf, Rf, out)
+    D.jacobian.run(pf.shape[0], pk, pf, Rf, out)
     return out.reshape((*lead, 6, 6))
 
 
@@ -113,17 +116,26 @@ class LegMotion:
     qdot : ndarray (..., 6)
         Leg extension rates [m/s].
     w_leg : ndarray (..., 6, 3)
-        Leg angular velocities in {B} [rad/s] (no spin about the leg axis).
+        Leg angular velocities in {B} [rad/s], their part normal to the leg, ``s_i x ds_i/dt`` (all of it
+        without spin about the leg axis).
     qddot : ndarray (..., 6) or None
         Leg extension accelerations [m/s^2].
     dw_leg : ndarray (..., 6, 3) or None
-        Leg angular accelerations in {B} [rad/s^2].
+        Derivatives of ``w_leg`` in {B} [rad/s^2].
+    spin : ndarray (..., 6) or None
+        With ``params.leg_spin = "universal"``: the spin rate ``sigma_i`` of each leg about its axis [rad/s];
+        the members' angular velocity is ``w_leg + sigma_i s_i`` (docs/conventions.md, "Spin of the legs").
+        NaN where a universal joint is singular.  ``None`` without spin.
+    spin_rate : ndarray (..., 6) or None
+        Its time derivative ``dsigma_i / dt`` [rad/s^2], given ``a`` and ``dw`` (else ``None``).
     """
 
     qdot: NDArray[np.float64]
     w_leg: NDArray[np.float64]
     qddot: NDArray[np.float64] | None = None
     dw_leg: NDArray[np.float64] | None = None
+    spin: NDArray[np.float64] | None = None
+    spin_rate: NDArray[np.float64] | None = None
 
 
 def leg_motion(
@@ -152,7 +164,8 @@ def leg_motion(
     LegMotion
         ``ldot_i = s_i . v_i``, ``w_i = s_i x v_i / l_i``,
         ``lddot_i = s_i . a_i + l_i |w_i|^2``,
-        ``dw_i = (s_i x a_i - 2 ldot_i w_i) / l_i`` (docs/conventions.md).
+        ``dw_i = (s_i x a_i - 2 ldot_i w_i) / l_i`` (docs/conventions.md); with
+        ``params.leg_spin = "universal"`` also the spin rates and their derivatives.
     """
     with_acc = a is not None or dw is not None
     zero = np.zeros(3)
@@ -162,16 +175,22 @@ def leg_motion(
     lead, pk, flat = flat_inputs(params, arrs)
     n = flat[0].shape[0]
     if not with_acc:
-        flat += [_ro(np.zeros((n, 3))), _ro(np.zeros((n, 3)))]
+        flat += [readonly_view(np.zeros((n, 3))), readonly_view(np.zeros((n, 3)))]
     ld = np.empty((n, 6))
     wl = np.empty((n, 6, 3))
     ldd = np.empty((n, 6))
     dwl = np.empty((n, 6, 3))
-    driver(K.leg_motion_batch, n)(pk, *flat, with_acc, ld, wl, ldd, dwl)
+    D.leg_motion.run(n, pk, *flat, with_acc, ld, wl, ldd, dwl)
+    spin: dict[str, NDArray[np.float64] | None] = {}
+    if params.leg_spin == "universal":
+        sig, dsig, status = np.empty((n, 6)), np.empty((n, 6)), np.empty(n, dtype=np.int64)
+        D.leg_spin_batch.run(n, pk, *flat, sig, dsig, status)
+        spin = {"spin": sig.reshape((*lead, 6)), "spin_rate": dsig.reshape((*lead, 6)) if with_acc else None}
     if not with_acc:
-        return LegMotion(ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)))
+        return LegMotion(ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)), **spin)
     return LegMotion(
-        ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)), ldd.reshape((*lead, 6)), dwl.reshape((*lead, 6, 3))
+        ld.reshape((*lead, 6)), wl.reshape((*lead, 6, 3)), ldd.reshape((*lead, 6)), dwl.reshape((*lead, 6, 3)),
+        **spin,
     )
 
 
@@ -255,8 +274,7 @@ def forward_kinematics(
     Newton's method finds the assembly mode nearest the guess; a 6-6 platform
     has several, so give a guess near the intended one.
     """
-    if not (np.isfinite(tol) and tol > 0):
-        raise ValueError(f"forward_kinematics: tol = {tol!r} is outside the allowed range (0, inf) m")
+    tol = check_range("forward_kinematics: tol", tol, 0.0, math.inf, unit="m")
     if int(max_iter) < 1:
         raise ValueError(f"forward_kinematics: max_iter = {max_iter!r} is outside the allowed range [1, inf)")
     if guess is None:
@@ -268,8 +286,7 @@ def forward_kinematics(
     status = np.empty(n, dtype=np.int64)
     iters = np.empty(n, dtype=np.int64)
     resid = np.empty(n)
-    drv = K.fk_blocks if n >= K.FK_BLOCK_MIN else K.fk_batch
-    driver(drv, n)(pk, qf, pf, Rf, float(tol), int(max_iter), status, iters, resid)
+    D.forward_kinematics.run(n, pk, qf, pf, Rf, float(tol), int(max_iter), status, iters, resid)
     bad = status != K.OK
     if np.any(bad):
         pf[bad] = np.nan

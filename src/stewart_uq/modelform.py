@@ -24,6 +24,9 @@ The default readings (:data:`SWITCHES`) are the product of
 * ``cs`` in {0.2, 0.002} [N m s/rad]: Table 1's number read as a rotational damping in N m s/rad, or a hundred
   times smaller (the order of 0.2 N s/m acting at a lever arm of 0.1 m, 0.2 x 0.1^2 N m s/rad).
 
+``leg_spin`` in {"none", "universal"} (the legs' spin about their axes; :data:`EXTRA_SWITCHES`) is a switch on
+request only: at the paper's sizes it flips no claim.
+
 Runs are shared between readings only where they are the same runs: the kernels compile once, one executor
 serves every reading, and a reading equal to another is run once; every switch changes the simulated plant or
 its controller, so no simulation is shared beyond that.
@@ -43,10 +46,11 @@ from typing import Any
 import numpy as np
 
 from . import paper
-from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters
+from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters, unused_leg_fields
+from .runner import Executor
 from .study import Study
 
-__all__ = ["CONTROLLER_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
+__all__ = ["CONTROLLER_SWITCHES", "EXTRA_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
            "verdict_indices"]
 
 #: The default switches and their values, the study's reading first: the model-form study runs their product.
@@ -55,6 +59,11 @@ SWITCHES: dict[str, tuple[Any, ...]] = {
     "compensate_friction": (True, False),
     "cs": (paper.ROBOT["cs"], paper.ROBOT["cs"] / 100.0),
 }
+
+#: Switches ``--switches`` also accepts, outside the default product: ``leg_spin`` (docs/conventions.md, "Spin of
+#: the legs") flips no claim at the paper's sizes (docs/validation.md, "Model-form study"; every deciding number
+#: within 2 %), so it would double the default study for nothing; ask for it by name to check another robot.
+EXTRA_SWITCHES: dict[str, tuple[Any, ...]] = {"leg_spin": ("none", "universal")}
 
 #: Switches that are options of ``[controller]`` (the others are fields of ``[robot]``).
 CONTROLLER_SWITCHES: tuple[str, ...] = ("compensate_friction", "model_legs")
@@ -118,8 +127,8 @@ def apply_reading(study: Study, reading: Mapping[str, Any]) -> Study:
     ctrl_changes = {k: v for k, v in reading.items() if k in CONTROLLER_SWITCHES}
     robot = study.robot
     if robot_changes:
-        if robot_changes.get("legs", robot.legs) != "hollow" and robot.leg_wall is not None:
-            robot_changes.setdefault("leg_wall", None)
+        for name, value in unused_leg_fields(robot, robot_changes.get("legs", robot.legs)).items():
+            robot_changes.setdefault(name, value)
         robot = robot.replace(**{k: (float(v) if k not in MODEL_OPTIONS and v is not None else v)
                                  for k, v in robot_changes.items()})
     controller = study.controller.replace(**ctrl_changes) if ctrl_changes else study.controller
@@ -276,7 +285,7 @@ def force_definitions(mc_results: Sequence[Any], durations: Sequence[float], t: 
             "band": list(FORCE_BAND)}
 
 
-def _force_runs(study: Study, speeds: Sequence[float], cfg: Any, executor: Any, out: Path,
+def _force_runs(study: Study, speeds: Sequence[float], cfg: Any, executor: Executor | str, out: Path,
                 overwrite: bool) -> tuple[list[Any], list[float]]:
     """One circle Monte Carlo per speed (each keeps its own force envelopes), at the reproduction's sizes; and
     the motion time of each [s]."""
@@ -379,7 +388,7 @@ def model_form(
     *,
     switches: Mapping[str, Sequence[Any]] | None = None,
     quick: bool = False,
-    executor: Any = None,
+    executor: Executor | str | None = None,
     overwrite: bool = False,
     progress: bool = False,
     figures: bool = False,
@@ -414,7 +423,7 @@ def model_form(
     ModelFormResult
     """
     from .reproduction import reproduce
-    from .runner import make_executor, write_netcdf_atomic
+    from .runner import resolve_executor, write_netcdf_atomic
     from .warmup import warm_up
     from .workflow import output_folder
 
@@ -423,9 +432,8 @@ def model_form(
     out = output_folder(out)
     t_start = time.perf_counter()
     warm_up(progress=progress)
-    own_ex = executor is None or isinstance(executor, str)
     r = study.run
-    ex = make_executor(executor or r.executor, workers=r.workers, scheduler=r.scheduler) if own_ex else executor
+    ex, own_ex = resolve_executor(executor, r.executor, workers=r.workers, scheduler=r.scheduler)
     labels = [reading_label(rd) for rd in readings]
     claims_by: dict[str, list[dict[str, Any]]] = {}
     timings: dict[str, float] = {}

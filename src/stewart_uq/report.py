@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__, paper
+from . import paper
 from .trajectory import speed_text
 
 STRUCTURAL = ("rp", "phi_p", "rb", "phi_b", "s")
@@ -181,9 +181,14 @@ _MEMBERS = {"solid": "solid cylinders", "massless": "massless members"}
 
 
 def _members_text(robot: Any) -> str:
+    spin = "; the legs spin with their universal joints (leg_spin = 'universal')" if robot.leg_spin == "universal" \
+        else ""
     if robot.legs in _MEMBERS:
-        return _MEMBERS[robot.legs]
-    return f"hollow tubes of wall {float(np.mean(robot.leg_wall)) * 1e3:g} mm"
+        return _MEMBERS[robot.legs] + spin
+    if robot.legs == "given":
+        return (f"members of given mass properties (m_lower = {float(np.mean(robot.m_lower)):.4g} kg, "
+                f"m_upper = {float(np.mean(robot.m_upper)):.4g} kg)" + spin)
+    return f"hollow tubes of wall {float(np.mean(robot.leg_wall)) * 1e3:g} mm" + spin
 
 
 def _controller_lines(study: Any) -> list[str]:
@@ -251,12 +256,9 @@ def _uncertainty_text(um: Any) -> str:
 
 
 def _versions() -> str:
-    import numba
-    import scipy
-    import xarray
+    from .studycore import software_versions
 
-    return (f"stewart-uq {__version__}, Python {platform.python_version()}, numpy {np.__version__}, "
-            f"scipy {scipy.__version__}, numba {numba.__version__}, xarray {xarray.__version__}")
+    return ", ".join(f"{name} {v}" for name, v in software_versions().items())
 
 
 def _indices_md(res: Any, title: str) -> list[str]:

@@ -13,7 +13,7 @@ work starts, and :meth:`Study.to_toml` writes back a file that :func:`load_study
     [controller.model]   #   fields in which the controller's model differs from [robot]
     [plant]              # for `simulate`: the true robot = [robot] with these fields changed
     [trajectory]         # TrajectorySpec: kind = "circle" | "rotation" | "csv" and its geometry / file
-    [simulation]         # SimulationOptions: dt, output_dt, divergence_threshold
+    [simulation]         # SimulationSpec: dt, output_dt, divergence_threshold
     [uncertainty.parameters]  # any RobotParameters field: {dispersion | std | low, high, distribution, mean};
                               #   joint errors b1_x .. p6_z, dq1 .. dq6 and shorthands "b*_xyz", "dq*"
     [outputs]            # OutputsSpec: names of the scalar outputs reported
@@ -37,7 +37,6 @@ user wrote it.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import math
 import numbers
@@ -51,18 +50,21 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from . import paper
+from . import _checks, paper
+from ._checks import did_you_mean as _suggest
 from .outputs import OUTPUTS
 from .params import (
     FIELD_RANGES,
+    GIVEN_MEMBER_FIELDS,
     LEG_MODELS,
     MODEL_OPTIONS,
     Gains,
     ParameterError,
     RobotParameters,
     _check_field,
+    unused_leg_fields,
 )
-from .simulation import DEFAULT_DT
+from .simulation import CONTROLLER_POSES, SimulationOptions
 from .trajectory import (
     DEFAULT_AMPLITUDE,
     DEFAULT_RADIUS,
@@ -95,7 +97,7 @@ __all__ = [
     "RunSpec",
     "SensitivitySpec",
     "SimulateSpec",
-    "SimulationOptions",
+    "SimulationSpec",
     "SpecError",
     "Study",
     "TolerancesSpec",
@@ -155,11 +157,6 @@ def _show(value: Any) -> str:
     return repr(value) if not isinstance(value, float) else f"{value!r}"
 
 
-def _suggest(word: str, choices: Any) -> str:
-    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 #: Keys that moved to another table, with where they live now.
 _MOVED = {
     ("simulation", "wr"): "[controller] wr", ("simulation", "xi"): "[controller] xi",
@@ -178,17 +175,16 @@ def check_keys(table: str, data: Mapping[str, Any], allowed: Any) -> None:
     SpecError
         The first unknown key, with a suggestion or the list of allowed keys.
     """
-    if not isinstance(data, Mapping):
-        raise SpecError(f"must be a table (key = value lines under [{table}]), got {type(data).__name__}",
-                        table=table, value=data, label=f"[{table}]")
-    allowed = list(allowed)
-    for key in data:
-        if key not in allowed:
-            moved = _MOVED.get((table, str(key)))
-            hint = (f"; it now lives in {moved}" if moved else _suggest(key, allowed)
-                    or f"; allowed keys: {', '.join(allowed)}")
-            raise SpecError(f"is not a key of [{table}]{hint}", table=table, key=str(key),
-                            value=data[key], label=f"[{table}] {key}", has_value=False)
+    def unknown(key: str, allowed: list[str]) -> SpecError:
+        moved = _MOVED.get((table, str(key)))
+        hint = (f"; it now lives in {moved}" if moved else _suggest(key, allowed)
+                or f"; allowed keys: {', '.join(allowed)}")
+        return SpecError(f"is not a key of [{table}]{hint}", table=table, key=str(key), value=data[key],
+                         label=f"[{table}] {key}", has_value=False)
+
+    _checks.check_keys(data, allowed, unknown=unknown, not_a_table=lambda: SpecError(
+        f"must be a table (key = value lines under [{table}]), got {type(data).__name__}", table=table,
+        value=data, label=f"[{table}]"))
 
 
 # ============================================================================================== values
@@ -449,7 +445,8 @@ def robot_from(table: str, changes: Mapping[str, Any], base: RobotParameters | N
         return RobotParameters(**changes) if base is None else base.replace(**changes)
     except ParameterError as exc:
         text = str(exc)
-        key = "leg_wall" if "leg_wall" in text else next((k for k in changes if f".{k}" in text), "")
+        key = next((k for k in (*GIVEN_MEMBER_FIELDS, "leg_wall") if f"RobotParameters.{k}" in text), "") or next(
+            (k for k in changes if f".{k}" in text), "")
         reason = text.split(": ", 1)[-1] if text.startswith(f"RobotParameters.{key}:") else text.replace(
             "RobotParameters.", "")
         raise SpecError(reason, table=table, key=key, has_value=False) from None
@@ -520,9 +517,9 @@ class ControllerSpec(_Table):
     kp: float | None = opt(None, unit="1/s^2", lo=0.0, doc="proportional gain (instead of wr, xi)")
     kd: float | None = opt(None, unit="1/s", lo=0.0, doc="derivative gain (instead of wr, xi)")
     ki: float | None = opt(None, unit="1/s^3", lo=0.0, doc="integral gain (instead of wr, xi)")
-    feedforward: bool = opt(True, doc="add the desired joint acceleration to the outer loop (false: the "
+    feedforward: bool = opt(SimulationOptions.feedforward, doc="add the desired joint acceleration to the outer loop (false: the "
                                       "paper's literal eq. (7))")
-    pose: str = opt("estimated", choices=("estimated", "true"),
+    pose: str = opt(SimulationOptions.controller_pose, choices=CONTROLLER_POSES,
                     doc="pose at which the model is evaluated: forward kinematics of the measured legs "
                         "with the model's geometry, or the plant's true pose")
     control_period: float | None = opt(None, unit="s", lo=0.0, lo_open=True,
@@ -577,20 +574,16 @@ class ControllerSpec(_Table):
     def model_for(self, robot: RobotParameters) -> RobotParameters:
         """The controller's model of ``robot``: ``robot`` with :meth:`model_changes` applied.
 
-        A model with massless legs drops ``leg_wall`` (it describes no member); a model made hollow by
-        ``model_legs`` takes the wall thickness of ``[controller.model] leg_wall``.
+        A model with another leg model drops the fields of the robot's one that it does not use (``leg_wall``
+        of hollow members, the member fields of ``legs = "given"``); a model made hollow by ``model_legs`` takes
+        the wall thickness of ``[controller.model] leg_wall``.
         """
         changes = self.model_changes()
         if not changes:
             return robot
-        if changes.get("legs", robot.legs) != "hollow" and robot.leg_wall is not None:
-            changes.setdefault("leg_wall", None)
+        for name, value in unused_leg_fields(robot, changes.get("legs", robot.legs)).items():
+            changes.setdefault(name, value)
         return robot_from("controller.model", changes, robot)
-
-    def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (gains, feedforward, pose, period)."""
-        return {"gains": self.gains, "feedforward": self.feedforward, "controller_pose": self.pose,
-                "control_period": self.control_period}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> ControllerSpec:
@@ -814,14 +807,18 @@ class TrajectorySpec(_Table):
 
 # ============================================================================================== simulation
 @dataclass(frozen=True)
-class SimulationOptions(_Table):
-    """``[simulation]``: integrator settings of every closed-loop simulation (see :func:`~stewart_uq.simulation`)."""
+class SimulationSpec(_Table):
+    """``[simulation]``: integrator settings of every closed-loop simulation.
+
+    The defaults are those of :class:`~stewart_uq.simulation.SimulationOptions`; :meth:`options` gives the
+    options :func:`~stewart_uq.simulation.simulate` takes, with the control law of ``[controller]``.
+    """
 
     TABLE: ClassVar[str] = "simulation"
-    dt: float = opt(DEFAULT_DT, unit="s", lo=0.0, lo_open=True, doc="RK4 step")
-    output_dt: float = opt(1e-3, unit="s", lo=0.0, lo_open=True,
+    dt: float = opt(SimulationOptions.dt, unit="s", lo=0.0, lo_open=True, doc="RK4 step")
+    output_dt: float = opt(SimulationOptions.output_dt, unit="s", lo=0.0, lo_open=True,
                            doc="output sampling (the RMSE grid), a whole multiple of dt")
-    divergence_threshold: float = opt(0.05, unit="m", lo=0.0, lo_open=True,
+    divergence_threshold: float = opt(SimulationOptions.divergence_threshold, unit="m", lo=0.0, lo_open=True,
                                       doc="joint error beyond which a sample is flagged diverged")
 
     def _check(self) -> None:
@@ -831,9 +828,13 @@ class SimulationOptions(_Table):
                             "dt; give [simulation] output_dt or --output-dt too)", table=self.TABLE, key="dt",
                             value=self.dt)
 
-    def simulate_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`~stewart_uq.simulation.simulate` (dt, output_dt, divergence_threshold)."""
-        return {"dt": self.dt, "output_dt": self.output_dt, "divergence_threshold": self.divergence_threshold}
+    def options(self, controller: ControllerSpec | None = None) -> SimulationOptions:
+        """The :class:`~stewart_uq.simulation.SimulationOptions` of these settings and of the control law of
+        ``controller`` (feed-forward, pose, zero-order hold; default ``ControllerSpec()``)."""
+        c = ControllerSpec() if controller is None else controller
+        return SimulationOptions(dt=self.dt, output_dt=self.output_dt, divergence_threshold=self.divergence_threshold,
+                                 feedforward=c.feedforward, controller_pose=c.pose,  # type: ignore[arg-type]
+                                 control_period=c.control_period)
 
 
 # ============================================================================================== outputs
@@ -1107,7 +1108,7 @@ class TolerancesSpec(_Table):
 
 # ============================================================================================== the study
 _TABLES: dict[str, Any] = {
-    "controller": ControllerSpec, "trajectory": TrajectorySpec, "simulation": SimulationOptions,
+    "controller": ControllerSpec, "trajectory": TrajectorySpec, "simulation": SimulationSpec,
     "outputs": OutputsSpec, "simulate": SimulateSpec, "montecarlo": MonteCarloSpec,
     "convergence": ConvergenceSpec, "sensitivity": SensitivitySpec, "reproduce": ReproduceSpec, "run": RunSpec,
     "tolerances": TolerancesSpec,
@@ -1170,7 +1171,7 @@ class Study:
     plant : PlantSpec
         The true robot of ``stewart-uq simulate``.
     trajectory : TrajectorySpec
-    simulation : SimulationOptions
+    simulation : SimulationSpec
     uncertainty : UncertaintyModel or None
         The uncertain parameters; their nominal values come from ``robot`` (the model's base is always
         ``robot``).  Default: the paper's Table 2 around ``robot``.
@@ -1186,7 +1187,7 @@ class Study:
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     plant: PlantSpec = field(default_factory=PlantSpec)
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
-    simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
     uncertainty: UncertaintyModel | None = None
     outputs: OutputsSpec = field(default_factory=OutputsSpec)
     simulate: SimulateSpec = field(default_factory=SimulateSpec)
@@ -1209,6 +1210,9 @@ class Study:
             um = um.with_base(self.robot)
         object.__setattr__(self, "uncertainty", um)
         object.__setattr__(self, "tables", frozenset(self.tables))
+        if not isinstance(self.simulation, SimulationSpec):
+            raise TypeError(f"Study.simulation must be a SimulationSpec (the [simulation] table), got "
+                            f"{type(self.simulation).__name__}")
         self.series_speed  # noqa: B018 - validates [montecarlo] series_speed against the speeds
         self.controller_model  # noqa: B018 - validates the controller's model options against [robot]
         self.plant_robot  # noqa: B018 - and [plant]
@@ -1236,6 +1240,12 @@ class Study:
         """The uncertainty model around ``robot`` (never None after construction)."""
         assert self.uncertainty is not None
         return self.uncertainty
+
+    @property
+    def simulation_options(self) -> SimulationOptions:
+        """The options of every :func:`~stewart_uq.simulation.simulate` call of the study: ``[simulation]`` and
+        the control law of ``[controller]``."""
+        return self.simulation.options(self.controller)
 
     @property
     def controller_model(self) -> RobotParameters:
@@ -1531,15 +1541,32 @@ def _robot_rows() -> list[tuple[str, str, str, str]]:
         "leg_wall": "wall thickness of the hollow leg members (legs = 'hollow' only), at most the member radius",
         "len_lower": "length of the lower member (members = 'nominal' only; default: the nominal robot's s l0)",
         "len_upper": "length of the upper member (members = 'nominal' only; default: the nominal robot's (1 - s) l0)",
+        "m_lower": "mass of the lower member (legs = 'given' only, then required)",
+        "m_upper": "mass of the upper member (legs = 'given' only, then required)",
+        "c_lower": "distance of the lower member's centre of mass from its base joint B_i, at most its length "
+                   "(legs = 'given' only, then required)",
+        "c_upper": "distance of the upper member's centre of mass from its platform joint P_i, at most its length "
+                   "(legs = 'given' only, then required)",
+        "i_lower": "transverse moment of inertia of the lower member about its centre of mass (legs = 'given' only, "
+                   "then required)",
+        "i_upper": "transverse moment of inertia of the upper member about its centre of mass (legs = 'given' only, "
+                   "then required)",
+        "ia_lower": "axial moment of inertia of the lower member, at most 2 i_lower (legs = 'given' only; default 0, "
+                    "required with leg_spin = 'universal')",
+        "ia_upper": "axial moment of inertia of the upper member, at most 2 i_upper (legs = 'given' only; default 0, "
+                    "required with leg_spin = 'universal')",
     }  # fmt: skip
     rows = []
     for name in RobotParameters.scalar_field_names():
         default = paper.ROBOT.get(name)
-        text = "(none)" if name in ("leg_wall", "len_lower", "len_upper") else "cylinder" if default is None else _toml_value(default)
+        text = "cylinder" if name == "mp" else "(none)" if default is None else _toml_value(default)
         rows.append((name, text, FIELD_RANGES[name][4], docs[name]))
     rows.append(("legs", '"solid"', "", "leg members: 'solid' cylinders, 'hollow' tubes (outer radii r_leg_d, "
-                 "r_leg_u, wall leg_wall) or 'massless' (the platform alone carries inertia); one value for "
-                 "every sample, never uncertain"))
+                 "r_leg_u, wall leg_wall), 'massless' (the platform alone carries inertia) or 'given' (the mass "
+                 "properties m_lower .. ia_upper); one value for every sample, never uncertain"))
+    rows.append(("leg_spin", '"none"', "", "spin of the legs about their axes: 'none' (w_i . s_i = 0) or "
+                 "'universal' (the spin of a universal joint whose first axis is the base x axis; the members' "
+                 "axial inertia enters); one value for every sample"))
     rows.append(("members", '"own"', "", "member lengths: 'own' (s l0 and (1 - s) l0 of each robot's own home leg "
                  "length, so a sample with another geometry has other members) or 'nominal' (every sample keeps "
                  "the members of [robot]); one value for every sample"))
@@ -1557,7 +1584,7 @@ _TABLE_DOCS: list[tuple[str, str, Any]] = [
     ("trajectory", "The reference trajectory.", TrajectorySpec),
     ("trajectory.columns", "CSV column names of the file, by our name: t, x, y, z, roll, pitch, yaw (or "
                            "roll_deg, ...), e.g. { t = \"time\", x = \"px\" }.", None),
-    ("simulation", "Integrator settings.", SimulationOptions),
+    ("simulation", "Integrator settings.", SimulationSpec),
     ("uncertainty.parameters", "One entry per uncertain field of [robot] (any field), e.g. "
                                "mp = { dispersion = 0.02 }: dispersion [-] (eq. 8, relative) or std [field unit] "
                                "or low/high [field unit]; distribution = normal | uniform | truncnormal | "

@@ -87,7 +87,7 @@ def log_pdf(param: UncertainParameter, mean: float, x: ArrayLike) -> NDArray[np.
                           dtype=float)
     sd = abs(a0 * param.dispersion) if param.dispersion is not None else abs(float(param.std))  # type: ignore[arg-type]
     if param.distribution == "normal":
-        z = (xa - a0) / sd
+        z: NDArray[np.float64] = (xa - a0) / sd
         return -0.5 * z * z - math.log(sd) - _HALF_LOG_2PI  # scipy.stats.norm(a0, sd).logpdf, without its overhead
     if param.distribution == "uniform":
         inside = np.abs(xa - a0) <= _SQRT3 * sd
@@ -234,6 +234,20 @@ class WhatIf:
     ess: float
     n: int
     n_failed: int
+
+    def to_xarray(self) -> Any:
+        """As an :class:`xarray.Dataset`: ``probability``, ``low``, ``high``, ``base_probability`` along
+        ``threshold``; the moments, ``ess``, ``n``, ``n_failed`` and the changes (``factor_<parameter>``) as
+        attributes."""
+        import xarray as xr
+
+        th = ("threshold",)
+        return xr.Dataset(
+            {"probability": (th, self.probability), "low": (th, self.low), "high": (th, self.high),
+             "base_probability": (th, self.base_probability)}, coords={"threshold": self.thresholds},
+            attrs={"mean": self.mean, "std": self.std, "mean_se": self.mean_se, "base_mean": self.base_mean,
+                   "base_std": self.base_std, "ess": self.ess, "n": self.n, "n_failed": self.n_failed,
+                   **{f"factor_{k}": float(v) for k, v in self.changes.items()}})
 
 
 def what_if(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, changes: Mapping[str, float], *,
