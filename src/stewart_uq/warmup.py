@@ -165,7 +165,7 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
     cold = cache_is_cold()
     if cold and progress:
         print(f"stewart-uq: compiling the numba kernels (once per machine and kernel version, about "
-              f"{30 if single else 25} s on two cores) ...", file=sys.stderr, flush=True)
+              f"{35 if single else 30} s on two cores) ...", file=sys.stderr, flush=True)
     if helper is None:
         helper = cold and (os.cpu_count() or 1) > 1
     # two processes for two cores: the helper compiles the forward kinematics (a study) or the reference
