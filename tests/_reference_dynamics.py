@@ -1,7 +1,7 @@
 """Independent reference mechanics of the 6-UPS robot (test helper).
 
 Nothing here uses :mod:`stewart_uq`'s kinematics or dynamics: the robot is
-rebuilt from the *raw* fields of a ``RobotParameters`` (Table 1 of the seed
+rebuilt from the *raw* fields of a ``RobotParameters`` (Table 1 of the
 paper plus the docs/conventions.md defaults) and from the modelling description of
 docs/conventions.md only (paper eq. 1 for the attachment points; solid cylinders, or hollow tubes
 as the outer minus the inner cylinder, or massless members, or the given mass

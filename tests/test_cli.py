@@ -89,3 +89,21 @@ def test_sensitivity_and_convergence_cli(tmp_path) -> None:  # type: ignore[no-u
 def test_bad_value_is_a_clear_error(capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["montecarlo", "--speeds", "-1", "--out", "/tmp/never", "--quiet"]) == 2
     assert "speeds" in capsys.readouterr().err
+
+
+def test_help_of_every_command_formats() -> None:
+    # argparse formats help texts with %: a study-file doc with a literal % (the --until grammar, "ci<1%")
+    # crashed `stewart-uq montecarlo --help` with a traceback; every command's help must format.
+    import argparse
+
+    from stewart_uq.cli.commands import build_parser
+
+    parser = build_parser()
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert subs, "the parser has subcommands"
+    names = sorted(subs[0].choices)
+    assert {"montecarlo", "run", "simulate", "sensitivity"} <= set(names)
+    for name in names:
+        text = subs[0].choices[name].format_help()
+        assert text.startswith("usage:"), name
+    assert "mean(rmse)<1%" in subs[0].choices["montecarlo"].format_help()  # printed as written, once

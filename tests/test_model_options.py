@@ -478,8 +478,8 @@ def test_leg_spin_against_kane_reference(prm):
     # The Kane rebuild with the members' orientation of the universal joint, C Rx(t1) Ry(t2) from the joint angles
     # of the leg direction, its angular velocity by complex step (no formula of the package's spin); measured
     # 7e-15 .. 1.3e-14 relative for the forces and 3e-16 .. 5e-16 for Kane's generalised mass matrix.  The spin
-    # changes the forces by 9e-5 (friction off) to 7e-3 (strong friction: the spherical joint's axial torque is
-    # carried by the universal joint's reaction) relative.
+    # changes the forces by 1.3e-4 (friction off) to 1.7e-2 (strong friction: the spherical joint's axial torque is
+    # carried by the universal joint's reaction) relative (docs/validation.md).
     rob = RefRobot.from_params(prm)
     p, R, v, w, a, dw = random_states(np.random.default_rng(63), 6, z0=float(prm.z0))
     f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
@@ -528,7 +528,8 @@ def test_leg_spin_rate_against_finite_differences_and_joint_angles():
 def test_leg_spin_singular_joint_is_flagged():
     # A universal joint is singular when its leg lies along its first axis (the base x axis): moving B_1 so that
     # leg 1 points along +x at home, the dynamics give NaN (status SINGULAR) instead of numbers that grow as
-    # 1 / |a x s|^2; 1 mrad further the joint is regular again (SPIN_SINGULAR_TOL = 1e-6 on |a x s|^2).
+    # 1 / |a x s|^2; 2 mrad off the axis the joint is regular again (SPIN_SINGULAR_TOL = 1e-6 on |a x s|^2, i.e.
+    # 1 mrad).
     from stewart_uq import geometry
     from stewart_uq._kernels import SPIN_SINGULAR_TOL
 
@@ -547,6 +548,11 @@ def test_leg_spin_singular_joint_is_flagged():
         lm = kinematics.leg_motion(prm, p0, np.eye(3), [0.1, 0.0, 0.2], [0.3, -0.2, 0.1])
         assert np.all(np.isnan(f)) == singular and np.all(np.isnan(a)) == singular
         assert np.isnan(lm.spin[0]) == singular and np.all(np.isfinite(lm.spin[1:]))
+        # the joint-space dynamics at the pose of these leg lengths: flagged, not NaN with status 0
+        q = kinematics.leg_lengths(prm, p0, np.eye(3))
+        jsd = dynamics.joint_space_dynamics(prm, q, np.zeros(6), guess=(p0, np.eye(3)))
+        assert (int(jsd.status) == 2) == singular  # Status.SINGULAR
+        assert np.all(np.isnan(jsd.A)) == singular and np.all(np.isfinite(jsd.A)) != singular
         # without spin the same robot has no such singularity
         assert np.all(np.isfinite(dynamics.inverse_dynamics(prm.replace(leg_spin="none"), p0, np.eye(3),
                                                             [0.1, 0.0, 0.2], [0.3, -0.2, 0.1], Z3, Z3)))

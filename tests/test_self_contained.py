@@ -8,7 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # built from pieces so that this file does not match itself
-PATTERN = re.compile("|".join(["shared" + "/", "MODEL" + r"\.md", "000_" + "3b44e940", "[Ss]eed " + "paper"]))
+PATTERN = re.compile("|".join(["shared" + "/", "MODEL" + r"\.md", "000_" + "3b44e940", "[Ss]eed" + r"\s+paper"]))
 SKIP = {".git", ".ci-venv", "build", "dist", "_build", "generated", "auto_examples", "__pycache__", "out"}
 
 
@@ -21,7 +21,9 @@ def test_no_reference_to_files_outside_the_repository() -> None:
         if path.suffix not in (".py", ".md", ".toml", ".html", ".rst", ".txt", ".cfg", ".sh", ".csv") and \
                 path.name not in ("run", "docs"):
             continue
-        for i, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
-            if PATTERN.search(line):
-                hits.append(f"{rel}:{i}: {line.strip()[:100]}")
+        text = path.read_text(errors="replace")
+        # the whole text, so that a phrase broken across two lines (or a comment's continuation) is found too
+        for m in PATTERN.finditer(text):
+            i = text.count("\n", 0, m.start()) + 1
+            hits.append(f"{rel}:{i}: {text.splitlines()[i - 1].strip()[:100]}")
     assert not hits, "files cite material users do not have:\n" + "\n".join(hits)

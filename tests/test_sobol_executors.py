@@ -108,3 +108,13 @@ def test_a_model_of_the_wrong_shape_is_named_on_every_path(tmp_path: Path) -> No
     for kw in ({}, {"executor": "threads"}, {"out": tmp_path / "run"}):
         with pytest.raises(ValueError, match=r"expected shape \(32,\)"):
             evaluate_design(flat, ishigami_distributions(), design, **kw)  # type: ignore[arg-type]
+
+
+def test_misspelt_executor_and_a_model_processes_cannot_receive() -> None:
+    # runner.make_executor's message names the value and suggests the closest executor; a lambda cannot be
+    # pickled for worker processes: one ValueError saying what to use instead, not pickle's traceback.
+    with pytest.raises(ValueError, match=r"executor = 'proceses' is not one of .*; did you mean 'processes'\?"):
+        _run(executor="proceses")
+    with pytest.raises(ValueError, match=r"cannot be sent to the worker processes .* function defined at module "
+                                         r"level .* or use executor 'threads'"):
+        sobol(lambda x: ishigami(x), ishigami_distributions(), 16, seed=3, executor=ProcessExecutor(1))

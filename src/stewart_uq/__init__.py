@@ -69,6 +69,7 @@ _EXPORTS: dict[str, str] = {
     "sobol_design": "sobol_indices",
     "ControllerSpec": "study",
     "SimulationOptions": "simulation",
+    "SimulationSpec": "study",
     "SpecError": "study",
     "Study": "study",
     "TrajectorySpec": "study",
@@ -149,6 +150,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     )
     from .study import (
         ControllerSpec,
+        SimulationSpec,
         SpecError,
         Study,
         TrajectorySpec,
@@ -185,6 +187,7 @@ __all__ = [
     "SensitivityResult",
     "SimulationOptions",
     "SimulationResult",
+    "SimulationSpec",
     "SobolConvergence",
     "SobolDesign",
     "SobolResult",

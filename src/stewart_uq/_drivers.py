@@ -339,7 +339,7 @@ def _load_state(posf, Rf, vf, wf, wk, i0, n):  # type: ignore[no-untyped-def]
     load(wf, 3, wk, D_W, i0, n)
 
 
-def _model_terms(pk, pos, R, v, w, Mout, eta, u, Jout, proto, counter):  # type: ignore[no-untyped-def]
+def _model_terms(pk, pos, R, v, w, Mout, eta, u, Jout, status, proto, counter):  # type: ignore[no-untyped-def]
     n = pos.shape[0]
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
     pkf, posf, Rf, vf, wf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size), v.reshape(v.size), w.reshape(w.size)
@@ -355,8 +355,9 @@ def _model_terms(pk, pos, R, v, w, Mout, eta, u, Jout, proto, counter):  # type:
                 pku, opk = robot(wk, pkf, pks, i0, n, pkb)
                 _load_state(posf, Rf, vf, wf, wk, i0, n)
                 legs(pku, opk, wk, D_P, D_R, D_LEG)
-                model_terms(pku, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+                ok = model_terms(pku, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
                 jac(wk, D_LEG, D_LU)
+                store_status(ok, wk, status, i0, n)
                 store(wk, D_LU, 36, Jf, i0, n)
                 store(wk, D_M, 36, Mf, i0, n)
                 store(wk, D_ETA, 6, etaf, i0, n)

@@ -26,6 +26,7 @@ from . import _drivers as D
 from ._batch import flat_inputs, mark_failed
 from .kinematics import forward_kinematics
 from .params import RobotParameters
+from .status import Status
 
 __all__ = [
     "JointSpaceDynamics",
@@ -57,15 +58,28 @@ def model_terms(
         Velocity part of the leg accelerations, ``qddot = J^T [a; dw] + u`` [m/s^2].
     J : ndarray (..., 6, 6)
         Jacobian.
+
+    With ``leg_spin = "universal"``, a state where a universal joint is singular (a leg within 1 mrad of the
+    joint's first axis) gives NaN in ``M``, ``eta`` and ``u`` (:func:`joint_space_dynamics` flags it
+    ``Status.SINGULAR``).
     """
+    return _model_terms(params, p, R, v, w)[:4]
+
+
+def _model_terms(
+    params: RobotParameters, p: ArrayLike, R: ArrayLike, v: ArrayLike, w: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """:func:`model_terms` and the status of each state (``Status.SINGULAR``: a singular universal joint)."""
     lead, pk, flat = flat_inputs(params, [("p", p, _V3), ("R", R, _M33), ("v", v, _V3), ("w", w, _V3)])
     n = flat[0].shape[0]
     M = np.empty((n, 6, 6))
     eta = np.empty((n, 6))
     u = np.empty((n, 6))
     J = np.empty((n, 6, 6))
-    D.model_terms_batch.run(n, pk, *flat, M, eta, u, J)
-    return M.reshape((*lead, 6, 6)), eta.reshape((*lead, 6)), u.reshape((*lead, 6)), J.reshape((*lead, 6, 6))
+    status = np.empty(n, dtype=np.int64)
+    D.model_terms_batch.run(n, pk, *flat, M, eta, u, J, status)
+    return (M.reshape((*lead, 6, 6)), eta.reshape((*lead, 6)), u.reshape((*lead, 6)), J.reshape((*lead, 6, 6)),
+            status.reshape(lead))
 
 
 def mass_matrix(params: RobotParameters, p: ArrayLike, R: ArrayLike) -> NDArray[np.float64]:
@@ -169,7 +183,9 @@ class JointSpaceDynamics:
     p, R, v, w : ndarray
         The pose and twist the model was evaluated at (from forward kinematics).
     status : ndarray of int
-        Forward-kinematics status (0 ok); A and h are NaN elsewhere.
+        :class:`~stewart_uq.status.Status` code (0 ok): the forward kinematics' status, or
+        ``SINGULAR`` at a pose where a universal joint is singular (``leg_spin = "universal"``);
+        A and h are NaN wherever it is not 0.
     """
 
     A: NDArray[np.float64]
@@ -213,11 +229,13 @@ def joint_space_dynamics(
     J0 = model_terms(params, p, R, z, z)[3]
     twist = np.linalg.solve(np.swapaxes(J0, -1, -2), qdot[..., None])[..., 0] if fk.ok.all() else _masked_solve_t(J0, qdot)
     v, w = twist[..., :3], twist[..., 3:]
-    M, eta, u, J = model_terms(params, p, R, v, w)
+    M, eta, u, J, mstatus = _model_terms(params, p, R, v, w)
     Jinv = np.linalg.inv(J)
     A = Jinv @ M @ np.swapaxes(Jinv, -1, -2)
     h = (Jinv @ (eta - (M @ (np.swapaxes(Jinv, -1, -2) @ u[..., None]))[..., 0])[..., None])[..., 0]
-    return JointSpaceDynamics(A, h, p, R, v, w, fk.status)
+    # a pose the forward kinematics found, where a universal joint is singular (leg_spin = "universal")
+    status = np.where((fk.status == Status.OK) & (mstatus != Status.OK), int(Status.SINGULAR), fk.status)
+    return JointSpaceDynamics(A, h, p, R, v, w, status)
 
 
 def _masked_solve_t(J: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -32,6 +32,15 @@ __all__ = [
     "platform_points",
 ]
 
+
+
+def __getattr__(name: str) -> Any:
+    """Say where the kernels' packed robot went (instead of a bare ImportError)."""
+    if name == "pack" or name == "PACK_SIZE" or name.startswith("PK_"):
+        raise ImportError(f"stewart_uq.geometry.{name} moved to stewart_uq._packing (the kernels' private layout)")
+    raise AttributeError(f"module 'stewart_uq.geometry' has no attribute {name!r}")
+
+
 _I = np.arange(1, 7)
 _ODD = (_I % 2) == 1
 

@@ -39,6 +39,7 @@ import itertools
 import json
 import math
 import os
+import pickle
 import shutil
 import sys
 import threading
@@ -58,6 +59,8 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+
+from ._checks import did_you_mean
 
 __all__ = [
     "CheckpointError",
@@ -265,6 +268,13 @@ def _run_on_pool(pool: Any, workers: int, fn: Callable[[Any], ChunkResult], task
                 except BrokenExecutor:
                     pending[fut] = task
                     raise
+                except (pickle.PicklingError, AttributeError, TypeError) as exc:
+                    if not isinstance(exc, pickle.PicklingError) and "pickle" not in str(exc):
+                        raise  # the task's own error
+                    raise ValueError(f"the task cannot be sent to the worker processes ({exc}): with executor "
+                                     "'processes' or 'dask' the model must be a function defined at module level "
+                                     "(not a lambda or a nested function) or an instance of such a class; or use "
+                                     "executor 'threads'") from None
                 yield task, res
                 nxt = next(it, None)
                 if nxt is not None:
@@ -525,7 +535,8 @@ def make_executor(kind: str = "serial", *, workers: int | None = None, scheduler
         return ProcessExecutor(workers)
     if kind == "dask":
         return DaskExecutor(scheduler, workers)
-    raise ValueError(f"executor = {kind!r} is not one of 'serial', 'threads', 'processes', 'dask'")
+    raise ValueError(f"executor = {kind!r} is not one of 'serial', 'threads', 'processes', 'dask'"
+                     + did_you_mean(kind, ("serial", "threads", "processes", "dask")))
 
 
 def resolve_executor(executor: Executor | str | None, default: str = "serial", *, workers: int | None = None,

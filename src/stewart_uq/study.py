@@ -824,6 +824,10 @@ class SimulationSpec(_Table):
     def _check(self) -> None:
         k = round(self.output_dt / self.dt)
         if k < 1 or abs(k * self.dt - self.output_dt) > 1e-9 * self.output_dt:
+            if self.dt == SimulationOptions.dt and self.output_dt != SimulationOptions.output_dt:
+                # only the output grid was changed: it is the value to fix
+                raise SpecError(f"must be a whole multiple of dt = {self.dt!r} s (the RK4 step; give [simulation] "
+                                "dt or --dt too)", table=self.TABLE, key="output_dt", value=self.output_dt)
             raise SpecError(f"must divide output_dt = {self.output_dt!r} s (the output grid, a whole multiple of "
                             "dt; give [simulation] output_dt or --output-dt too)", table=self.TABLE, key="dt",
                             value=self.dt)

@@ -73,6 +73,18 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+#: Names this module held before the leg-space reference and workspace check moved to their own module.
+_MOVED = {name: "stewart_uq.joint_space" for name in
+          ("JointReference", "WorkspaceError", "WorkspaceSummary", "check_workspace", "joint_reference")}
+
+
+def __getattr__(name: str) -> Any:
+    """Say where a name that moved out of this module lives now (instead of a bare ImportError)."""
+    if name in _MOVED:
+        raise ImportError(f"stewart_uq.trajectory.{name} moved to {_MOVED[name]}: use `from {_MOVED[name]} import "
+                          f"{name}` (or `stewart_uq.{name}`)")
+    raise AttributeError(f"module 'stewart_uq.trajectory' has no attribute {name!r}")
+
 #: Default settling time after the motion [s] (docs/conventions.md: simulate [0, T + 0.2 s]).
 DEFAULT_SETTLE = 0.2
 #: Default home height of the platform frame [m].

@@ -47,7 +47,7 @@ from scipy import stats
 from . import paper as _paper
 from . import sampling as _sampling
 from ._checks import check_keys, did_you_mean
-from .params import FIELD_RANGES, JOINT_ERRORS, OFFSET_FIELDS, ParameterError, RobotParameters
+from .params import FIELD_RANGES, JOINT_ERRORS, MODEL_OPTIONS, OFFSET_FIELDS, ParameterError, RobotParameters
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
@@ -137,6 +137,11 @@ def expand_parameter_table(table: Mapping[str, Any], where: str = "parameters") 
     explicit: dict[str, Any] = {}
     for key, spec in table.items():
         names = expand_parameter_names(str(key))
+        if not names and key in MODEL_OPTIONS:
+            raise ValueError(
+                f"{where}: {key!r} is a model option (one of {', '.join(map(repr, MODEL_OPTIONS[key]))}), not a "
+                f"number: set it for the robot ([robot] {key} = ...) and compare readings with `stewart-uq "
+                "model-form`; it cannot be uncertain")
         if not names:
             raise ValueError(
                 f"{where}: unknown parameter {key!r}.{_suggest(key, PARAMETER_RANGES)} Valid names: the robot "

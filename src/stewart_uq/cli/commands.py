@@ -38,7 +38,8 @@ def _meta_help(table_cls: Any, name: str, text: str | None = None) -> str:
     default = meta.default_text if meta.default_text is not None else (
         ",".join(f"{x:g}" for x in f.default) if isinstance(f.default, tuple) else f.default)
     unit = f" [{meta.unit}]" if meta.unit and meta.unit != "-" else ""
-    return f"{text or meta.doc}{unit} (default: {default}; study file: [{table_cls.TABLE}] {name})"
+    # argparse formats help with %: a literal % (e.g. "ci<1%") must be doubled
+    return f"{text or meta.doc}{unit} (default: {default}; study file: [{table_cls.TABLE}] {name})".replace("%", "%%")
 
 
 def _flag(flag: str, table_cls: Any, name: str, text: str | None = None, **kwargs: Any) -> Flag:
