@@ -10,10 +10,10 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "as_times",
@@ -66,7 +66,7 @@ def check_range(label: str, value: Any, lo: float, hi: float, *, lo_open: bool =
     return x
 
 
-def as_times(t: Any) -> NDArray[np.float64]:
+def as_times(t: ArrayLike) -> NDArray[np.float64]:
     """Times [s] as a finite 1-D float array (a scalar becomes one time); a ValueError otherwise."""
     arr = np.asarray(t, dtype=float)
     if arr.ndim == 0:
@@ -78,7 +78,11 @@ def as_times(t: Any) -> NDArray[np.float64]:
     return arr
 
 
-def readonly_copy(a: Any) -> Any:
+@overload
+def readonly_copy(a: None) -> None: ...
+@overload
+def readonly_copy(a: ArrayLike) -> NDArray[np.float64]: ...
+def readonly_copy(a: ArrayLike | None) -> NDArray[np.float64] | None:
     """A read-only float copy of ``a`` (``None`` stays ``None``): results that no caller can change."""
     if a is None:
         return None
@@ -108,19 +112,19 @@ def readonly_view(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return a
 
 
-def did_you_mean(word: Any, choices: Iterable[str], *, form: str = "; did you mean {!r}?") -> str:
+def did_you_mean(word: object, choices: Iterable[str], *, form: str = "; did you mean {!r}?") -> str:
     """``form`` filled with the closest of ``choices`` to ``word``, or ``""`` when none is close."""
     close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.5)
     return form.format(close[0]) if close else ""
 
 
-def check_keys(data: Any, allowed: Iterable[str], *, not_a_table: Callable[[], Exception],
+def check_keys(data: object, allowed: Iterable[str], *, not_a_table: Callable[[], Exception],
                unknown: Callable[[str, list[str]], Exception]) -> None:
     """Refuse a table that is not a mapping, or that holds a key not in ``allowed`` (the first one).
 
     Parameters
     ----------
-    data : Any
+    data : object
         The table given.
     allowed : iterable of str
         Its allowed keys.

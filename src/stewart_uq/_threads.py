@@ -77,7 +77,8 @@ class _Helper:
     def _loop(self) -> None:
         while True:
             self.start.acquire()
-            fn, args = self.job  # type: ignore[misc]
+            assert self.job is not None  # set before start is released
+            fn, args = self.job
             try:
                 fn(*args)
             except BaseException as exc:  # handed to the caller

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,13 +35,14 @@ from ._checks import check_range
 __all__ = ["INTERVALS", "Exceedance", "binomial_interval", "compliance", "exceedance", "exceedance_curve"]
 
 #: Interval methods of :func:`binomial_interval`.
-INTERVALS: tuple[str, ...] = ("wilson", "clopper-pearson")
+Interval = Literal["wilson", "clopper-pearson"]
+INTERVALS: tuple[str, ...] = get_args(Interval)
 
 Failed = Literal["exceed", "drop"]
 
 
 def binomial_interval(k: ArrayLike, n: ArrayLike, confidence: float = 0.95,
-                      method: str = "wilson") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                      method: Interval = "wilson") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Confidence interval of a binomial proportion ``k / n``.
 
     Parameters
@@ -104,7 +105,7 @@ class Exceedance:
     n: int
     n_failed: int
     confidence: float
-    method: str
+    method: Interval
 
     @property
     def compliance(self) -> float:
@@ -144,7 +145,7 @@ def _check_failed(failed: str, where: str) -> None:
         raise ValueError(f"{where}: failed = {failed!r} is not one of 'exceed', 'drop'")
 
 
-def exceedance(values: ArrayLike, threshold: float, *, confidence: float = 0.95, method: str = "wilson",
+def exceedance(values: ArrayLike, threshold: float, *, confidence: float = 0.95, method: Interval = "wilson",
                failed: Failed = "exceed") -> Exceedance:
     """``P(output > threshold)`` with a confidence interval from Monte Carlo values of one output.
 
@@ -179,7 +180,7 @@ def exceedance(values: ArrayLike, threshold: float, *, confidence: float = 0.95,
 
 
 def exceedance_curve(values: ArrayLike, thresholds: ArrayLike | None = None, *, confidence: float = 0.95,
-                     method: str = "wilson", failed: Failed = "exceed", n_points: int = 200) -> Any:
+                     method: Interval = "wilson", failed: Failed = "exceed", n_points: int = 200) -> Any:
     """``P(output > t)`` for many thresholds ``t`` (an exceedance curve, 1 - the empirical CDF).
 
     Parameters
@@ -221,7 +222,7 @@ def exceedance_curve(values: ArrayLike, thresholds: ArrayLike | None = None, *, 
 
 
 def compliance(result: Any, output: str, thresholds: float | Sequence[float], *, confidence: float = 0.95,
-               method: str = "wilson", failed: Failed = "exceed") -> Any:
+               method: Interval = "wilson", failed: Failed = "exceed") -> Any:
     """``P(output > threshold)`` with intervals at every speed of a Monte Carlo study.
 
     Parameters

@@ -148,7 +148,7 @@ def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any, Any]:
     ``m = rho pi r^2 L``, ``I = m (3 r^2 + L^2) / 12`` across and ``m r^2 / 2`` along the axis.
     """
     r2 = np.square(radius)
-    m = density * math.pi * r2 * length  # type: ignore[operator]
+    m = density * math.pi * r2 * length
     i_t = m * (3.0 * r2 + np.square(length)) / 12.0
     return m, i_t, m * r2 / 2.0
 
@@ -161,7 +161,7 @@ def _tube(radius: Any, wall: Any, length: Any, density: Any) -> tuple[Any, Any, 
     """
     r2 = np.square(radius)
     ri2 = np.square(np.asarray(radius) - wall)
-    m = density * math.pi * (r2 - ri2) * length  # type: ignore[operator]
+    m = density * math.pi * (r2 - ri2) * length
     i_t = m * (3.0 * (r2 + ri2) + np.square(length)) / 12.0
     return m, i_t, m * (r2 + ri2) / 2.0
 

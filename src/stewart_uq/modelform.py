@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import paper
 from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters, unused_leg_fields
@@ -188,9 +189,10 @@ class ModelFormResult:
     out: Path
     sizes: Any = None
 
-    def n_hold(self) -> np.ndarray:
+    def n_hold(self) -> NDArray[np.int64]:
         """Number of claims that hold under each reading."""
-        return np.sum(self.holds == "yes", axis=0)  # type: ignore[no-any-return]
+        n: NDArray[np.int64] = np.sum(self.holds == "yes", axis=0)
+        return n
 
     def to_xarray(self) -> Any:
         """The matrix as an ``xarray.Dataset`` (dims ``claim``, ``reading``; the switches as coordinates)."""

@@ -47,7 +47,7 @@ from .studycore import (
     table_fields,
 )
 from .trajectory import speed_text
-from .uncertainty import Samples, UncertaintyModel, sample
+from .uncertainty import Method, Samples, UncertaintyModel, sample
 
 __all__ = [
     "ConvergenceResult",
@@ -118,7 +118,7 @@ class MonteCarloConfig(StudyConfig):
     n_samples: int = paper.NS
     seed: int = paper.SEED
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
-    sampling: str = "lhs"
+    sampling: Method = "lhs"
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     outputs: tuple[str, ...] = SCALAR_OUTPUTS
@@ -441,7 +441,7 @@ def _monte_carlo_fixed(cfg: MonteCarloConfig, nominal: RobotParameters, executor
     """One Monte Carlo study of ``cfg.n_samples`` samples per speed, and what its run did."""
     from .growth import range_key, ranges_in, tile_ranges
 
-    smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")  # type: ignore[arg-type]
+    smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")
     si = cfg.series_index
     hashed = {"monte_carlo": cfg.to_dict(), "nominal": robot_record(nominal)}
     if cfg.extendable:  # chunks keyed by sample range, reused by a larger study of the same configuration

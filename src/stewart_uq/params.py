@@ -566,7 +566,7 @@ class RobotParameters:
 
     def platform_cylinder_mass(self) -> float | NDArray[np.float64]:
         """Mass of the platform cylinder ``rho_p pi rp^2 hp`` [kg]."""
-        return self.rho_p * math.pi * np.square(self.rp) * self.hp  # type: ignore[no-any-return]
+        return self.rho_p * math.pi * np.square(self.rp) * self.hp
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, RobotParameters):

@@ -224,4 +224,5 @@ def relative_angle(q_ref: ArrayLike, q: ArrayLike) -> FloatArray:
     w, v = q[..., 0], q[..., 1:]
     r_w = wd * w + np.sum(vd * v, axis=-1)
     r_v = wd[..., None] * v - w[..., None] * vd - np.cross(vd, v)
-    return 2.0 * np.arctan2(np.linalg.norm(r_v, axis=-1), np.abs(r_w))
+    angle: FloatArray = 2.0 * np.arctan2(np.linalg.norm(r_v, axis=-1), np.abs(r_w))
+    return angle

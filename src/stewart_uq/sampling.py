@@ -18,7 +18,7 @@ import difflib
 import inspect
 import numbers
 import warnings
-from typing import Any, Literal, TypeAlias
+from typing import Any, Literal, TypeAlias, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,8 +27,8 @@ from scipy.stats import qmc
 __all__ = ["SAMPLING_METHODS", "Method", "Seed", "check_seed", "generator", "stream", "unit_points"]
 
 #: Designs of the unit hypercube.
-SAMPLING_METHODS: tuple[str, ...] = ("lhs", "random", "sobol")
 Method = Literal["lhs", "random", "sobol"]
+SAMPLING_METHODS: tuple[str, ...] = get_args(Method)
 Seed: TypeAlias = int | np.integer | np.random.Generator
 
 #: Smallest and largest unit-cube values handed to an inverse CDF.
@@ -114,4 +114,5 @@ def unit_points(d: int, n: int, method: str, rng: np.random.Generator) -> NDArra
             with warnings.catch_warnings():  # the caller says what an unbalanced size means for its design
                 warnings.simplefilter("ignore", UserWarning)
                 u = engine.random(n)
-    return np.clip(np.asarray(u, dtype=float), U_LOW, U_HIGH)
+    clipped: NDArray[np.float64] = np.clip(np.asarray(u, dtype=float), U_LOW, U_HIGH)
+    return clipped

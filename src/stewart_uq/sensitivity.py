@@ -57,7 +57,7 @@ from .studycore import (
     robot_record,
     table_fields,
 )
-from .uncertainty import UncertaintyModel
+from .uncertainty import Method, UncertaintyModel
 
 __all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
 
@@ -128,7 +128,7 @@ class SensitivityConfig(StudyConfig):
     n: int = paper.NS
     output: str = "rmse"
     scheme: str = "total"
-    sampling: str = "lhs"
+    sampling: Method = "lhs"
     seed: int = paper.SEED
     bootstrap: int = paper.BOOTSTRAP
     confidence: float = 0.95

@@ -24,7 +24,7 @@ import threading
 import time as _time
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,7 +126,7 @@ class SimulationResult:
     @property
     def q(self) -> NDArray[np.float64]:
         """Actual leg lengths ``q_d - error`` [m]."""
-        return self.q_desired - self.error  # type: ignore[no-any-return]
+        return self.q_desired - self.error
 
     # ------------------------------------------------------------------ metrics
     def rmse(self, form: Literal["rms", "literal"] = "rms") -> NDArray[np.float64] | float:
@@ -370,9 +370,11 @@ def _check_memory(n: int, n_out: int, n_steps: int, record_pose: bool, dt: float
 
 
 #: Integrators of :func:`simulate`.
-METHODS: tuple[str, ...] = ("rk4", "scipy")
+Integrator = Literal["rk4", "scipy"]
+METHODS: tuple[str, ...] = get_args(Integrator)
 #: Poses the controller may evaluate its model at.
-CONTROLLER_POSES: tuple[str, ...] = ("estimated", "true")
+ControllerPose = Literal["estimated", "true"]
+CONTROLLER_POSES: tuple[str, ...] = get_args(ControllerPose)
 
 
 @dataclass(frozen=True)
@@ -416,11 +418,11 @@ class SimulationOptions:
     dt: float = DEFAULT_DT
     output_dt: float = 1e-3
     divergence_threshold: float = 0.05
-    method: Literal["rk4", "scipy"] = "rk4"
+    method: Integrator = "rk4"
     rtol: float = 1e-10
     atol: float = 1e-12
     feedforward: bool = True
-    controller_pose: Literal["estimated", "true"] = "estimated"
+    controller_pose: ControllerPose = "estimated"
     control_period: float | None = None
     fk_tol: float = 1e-12
     workspace_check: bool = True
@@ -645,8 +647,12 @@ def simulate(
     )
 
 
-def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,  # type: ignore[no-untyped-def]
-                    rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step):
+def _simulate_scipy(trajectory: Trajectory, ctrl: RobotParameters, pk_plant: NDArray[np.float64],
+                    pk_ctrl: NDArray[np.float64], opt: NDArray[np.float64], y0: NDArray[np.float64],
+                    ctrl_p0: NDArray[np.float64], ctrl_R0: NDArray[np.float64], n_out: int, output_dt: float,
+                    rtol: float, atol: float, out_err: NDArray[np.float64], out_f: NDArray[np.float64],
+                    out_pose: NDArray[np.float64], record_pose: bool, status: NDArray[np.int64],
+                    fail_step: NDArray[np.int64]) -> None:
     """Per-sample adaptive integration with SciPy's DOP853 (validation and baseline)."""
     from scipy.integrate import solve_ivp
 

@@ -46,7 +46,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal, Self
 
 import numpy as np
 
@@ -64,7 +64,7 @@ from .params import (
     _check_field,
     unused_leg_fields,
 )
-from .simulation import CONTROLLER_POSES, SimulationOptions
+from .simulation import CONTROLLER_POSES, ControllerPose, SimulationOptions
 from .trajectory import (
     DEFAULT_AMPLITUDE,
     DEFAULT_RADIUS,
@@ -86,6 +86,7 @@ from .uncertainty import (
     expand_parameter_names,
     expand_parameter_table,
 )
+from .uncertainty import Method as SamplingMethod
 
 __all__ = [
     "ControllerSpec",
@@ -297,7 +298,7 @@ def _coerce(table: str, key: str, value: Any, tp: Any, m: _Meta) -> Any:
             raise SpecError(f"must be finite, in {_range_text(m)}", table=table, key=key, value=value)
         _check_range(table, key, fv, m)
         return fv
-    if tp is str:
+    if tp is str or origin is typing.Literal:  # a Literal's values are the field's choices
         if not isinstance(value, str):
             raise SpecError("must be a string" + (f": one of {', '.join(map(repr, m.choices))}" if m.choices
                                                  else ""), table=table, key=key, value=value)
@@ -341,10 +342,12 @@ class _Table:
     TABLE: ClassVar[str] = ""
     #: ``key_deg`` spellings: ``{"tilt_deg": "tilt"}``.
     DEG: ClassVar[dict[str, str]] = {}
+    #: Every table is a dataclass (the fields :func:`dataclasses.fields` and :func:`dataclasses.replace` see).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     def __post_init__(self) -> None:
         hints = typing.get_type_hints(type(self))
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+        for f in dataclasses.fields(self):
             meta = f.metadata.get("spec")
             if meta is None:
                 continue
@@ -357,11 +360,11 @@ class _Table:
     @classmethod
     def keys(cls) -> list[str]:
         """The keys a study file may use in this table."""
-        names = [f.name for f in dataclasses.fields(cls) if "spec" in f.metadata]  # type: ignore[arg-type]
+        names = [f.name for f in dataclasses.fields(cls) if "spec" in f.metadata]
         return names + list(cls.DEG)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> Any:
+    def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> Self:
         """Build from a parsed table; unknown keys are errors with a suggestion (``extra``: other fields)."""
         check_keys(cls.TABLE, data, cls.keys())
         kw = dict(data)
@@ -379,7 +382,7 @@ class _Table:
     def to_dict(self) -> dict[str, Any]:
         """Plain, TOML-ready dict of the fields that are set (``None`` is left out)."""
         out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+        for f in dataclasses.fields(self):
             if "spec" not in f.metadata:
                 continue
             v = getattr(self, f.name)
@@ -388,9 +391,9 @@ class _Table:
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
 
-    def replace(self, **changes: Any) -> Any:
+    def replace(self, **changes: Any) -> Self:
         """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+        return dataclasses.replace(self, **changes)
 
 
 # ============================================================================================== robot tables
@@ -519,7 +522,7 @@ class ControllerSpec(_Table):
     ki: float | None = opt(None, unit="1/s^3", lo=0.0, doc="integral gain (instead of wr, xi)")
     feedforward: bool = opt(SimulationOptions.feedforward, doc="add the desired joint acceleration to the outer loop (false: the "
                                       "paper's literal eq. (7))")
-    pose: str = opt(SimulationOptions.controller_pose, choices=CONTROLLER_POSES,
+    pose: ControllerPose = opt(SimulationOptions.controller_pose, choices=CONTROLLER_POSES,
                     doc="pose at which the model is evaluated: forward kinematics of the measured legs "
                         "with the model's geometry, or the plant's true pose")
     control_period: float | None = opt(None, unit="s", lo=0.0, lo_open=True,
@@ -591,7 +594,7 @@ class ControllerSpec(_Table):
         data = dict(data)
         model = data.pop("model", {})
         changes = robot_changes("controller.model", model)
-        return super().from_dict(data, model=tuple(changes.items()))  # type: ignore[no-any-return]
+        return super().from_dict(data, model=tuple(changes.items()))
 
     def to_dict(self) -> dict[str, Any]:
         """TOML-ready dict, with the gains as given (the poles filled in when neither form was given)."""
@@ -628,7 +631,8 @@ class TrajectorySpec(_Table):
 
     TABLE: ClassVar[str] = "trajectory"
     DEG: ClassVar[dict[str, str]] = {"tilt_deg": "tilt", "amplitude_deg": "amplitude"}
-    kind: str = opt("circle", choices=("circle", "rotation", "csv"), doc="trajectory family")
+    kind: Literal["circle", "rotation", "csv"] = opt("circle", choices=("circle", "rotation", "csv"),
+                                                     doc="trajectory family")
     radius: float = opt(DEFAULT_RADIUS, unit="m", lo=0.0, lo_open=True, doc="circle radius")
     tilt: float = opt(DEFAULT_TILT, unit="rad", lo=-math.pi, hi=math.pi,
                       doc="tilt of the circle's plane about the base x axis (or tilt_deg)")
@@ -640,16 +644,16 @@ class TrajectorySpec(_Table):
                            doc="home height the default center uses")
     settle: float = opt(DEFAULT_SETTLE, unit="s", lo=0.0, doc="rest time simulated after the motion")
     file: str | None = opt(None, doc="CSV file of the motion (kind = 'csv'), relative to the study file")
-    speed_measure: str = opt("scale", choices=("scale", "vmax", "wmax"),
+    speed_measure: Literal["scale", "vmax", "wmax"] = opt("scale", choices=("scale", "vmax", "wmax"),
                              doc="what a CSV trajectory's speed means: time scale factor [-], peak linear "
                                  "speed [m/s] or peak angular speed [rad/s]")
-    angles: str | None = opt(None, choices=("rad", "deg"), default_text="from the column names",
+    angles: Literal["rad", "deg"] | None = opt(None, choices=("rad", "deg"), default_text="from the column names",
                              doc="unit of the CSV angle columns")
     columns: tuple[tuple[str, str], ...] = ()
-    bc: str = opt("not-a-knot", choices=("not-a-knot", "rest"), doc="end conditions of the CSV splines")
+    bc: Literal["not-a-knot", "rest"] = opt("not-a-knot", choices=("not-a-knot", "rest"), doc="end conditions of the CSV splines")
     derivative_rtol: float = opt(0.25, unit="-", lo=0.0, lo_open=True,
                                  doc="tolerance of the CSV spline check against finite differences")
-    _csv: Any = field(default=None, compare=False, repr=False)
+    _csv: CsvTrajectory | None = field(default=None, compare=False, repr=False)
 
     def _check(self) -> None:
         if self.kind == "csv":
@@ -674,8 +678,8 @@ class TrajectorySpec(_Table):
         if not path.is_file():
             raise SpecError("does not exist or is not a file", table=self.TABLE, key="file", value=self.file)
         try:
-            return CsvTrajectory.from_csv(path, angles=self.angles, settle=self.settle,  # type: ignore[arg-type]
-                                          columns=dict(self.columns), bc=self.bc,  # type: ignore[arg-type]
+            return CsvTrajectory.from_csv(path, angles=self.angles, settle=self.settle,
+                                          columns=dict(self.columns), bc=self.bc,
                                           derivative_rtol=self.derivative_rtol)
         except UnicodeDecodeError:
             raise SpecError("is not a text (CSV) file", table=self.TABLE, key="file", value=self.file) from None
@@ -685,7 +689,7 @@ class TrajectorySpec(_Table):
     @property
     def csv(self) -> CsvTrajectory | None:
         """The trajectory read from ``file`` (kind ``"csv"``), at its recorded speed."""
-        return self._csv  # type: ignore[no-any-return]
+        return self._csv
 
     def at_speed(self, speed: float, robot: RobotParameters | None = None) -> Trajectory:
         """The trajectory at ``speed`` (see the class notes), centred on ``robot``'s home pose by default.
@@ -718,7 +722,7 @@ class TrajectorySpec(_Table):
         with warnings.catch_warnings():  # the checks were reported when the file was read
             warnings.simplefilter("ignore", TrajectoryWarning)
             return CsvTrajectory(base.times / scale, base.positions, base.angles, settle=self.settle,
-                                 name=base.name, bc=self.bc,  # type: ignore[arg-type]
+                                 name=base.name, bc=self.bc,
                                  derivative_rtol=self.derivative_rtol, on_check_failure="ignore")
 
     @property
@@ -761,7 +765,7 @@ class TrajectorySpec(_Table):
         return {"scale": 1.0, "vmax": base.peak_speed, "wmax": base.peak_angular_speed}[self.speed_measure]
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], base_dir: str | Path | None = None,  # type: ignore[override]
+    def from_dict(cls, data: Mapping[str, Any], base_dir: str | Path | None = None,
                   **extra: Any) -> TrajectorySpec:
         """Build from a parsed ``[trajectory]`` table; ``file`` is relative to ``base_dir`` (the study file's)."""
         data = dict(data)
@@ -783,7 +787,7 @@ class TrajectorySpec(_Table):
         if isinstance(data.get("file"), str) and base_dir is not None:
             p = Path(data["file"]).expanduser()
             data["file"] = str(p if p.is_absolute() else (Path(base_dir) / p).resolve())
-        return super().from_dict(data, columns=tuple(columns.items()))  # type: ignore[no-any-return]
+        return super().from_dict(data, columns=tuple(columns.items()))
 
     def to_dict(self) -> dict[str, Any]:
         """TOML-ready dict with the keys of this kind (``file`` as an absolute path)."""
@@ -833,7 +837,7 @@ class SimulationSpec(_Table):
         ``controller`` (feed-forward, pose, zero-order hold; default ``ControllerSpec()``)."""
         c = ControllerSpec() if controller is None else controller
         return SimulationOptions(dt=self.dt, output_dt=self.output_dt, divergence_threshold=self.divergence_threshold,
-                                 feedforward=c.feedforward, controller_pose=c.pose,  # type: ignore[arg-type]
+                                 feedforward=c.feedforward, controller_pose=c.pose,
                                  control_period=c.control_period)
 
 
@@ -900,7 +904,7 @@ class MonteCarloSpec(_Table):
                                            doc="speeds of the sweep: a list, 'a,b,c' or 'start:stop:count'")
     samples: int = opt(paper.NS, lo=2, doc="samples per speed")
     seed: int = _seed()
-    sampling: str = opt("lhs", choices=SAMPLING_METHODS, doc="design of the unit hypercube")
+    sampling: SamplingMethod = opt("lhs", choices=SAMPLING_METHODS, doc="design of the unit hypercube")
     chunk_size: int | None = opt(None, lo=1, default_text="[run] chunk_size, else 65", doc="samples per chunk")
     series_speed: int = opt(-1, doc="index of the speed whose time series are kept (-1: the fastest)")
     keep_series: bool = opt(False, doc="keep every sample's force and error series (memory grows with samples)")
@@ -928,7 +932,7 @@ class ConvergenceSpec(_Table):
     speed: float | None = opt(None, lo=0.0, lo_open=True, unit="m/s, rad/s or -",
                               default_text="the series speed of [montecarlo]", doc="speed of the study")
     seed: int | None = opt(None, lo=0, hi=MAX_SEED, default_text="[montecarlo] seed", doc="seed of the design")
-    sampling: str | None = opt(None, choices=SAMPLING_METHODS, default_text="[montecarlo] sampling",
+    sampling: SamplingMethod | None = opt(None, choices=SAMPLING_METHODS, default_text="[montecarlo] sampling",
                                doc="design of the unit hypercube")
     chunk_size: int | None = opt(None, lo=1, default_text="[montecarlo] chunk_size", doc="samples per chunk")
 
@@ -942,9 +946,10 @@ class SensitivitySpec(_Table):
                               default_text="the fastest speed of [montecarlo]", doc="speed of the study")
     samples: int = opt(paper.NS, lo=3, doc="base samples n: n (k + 1) runs ('total') or n (k + 2); at least 3, "
                                            "the smallest design with a bootstrap interval")
-    scheme: str = opt("total", choices=("total", "first-and-total"), doc="indices to estimate")
+    scheme: Literal["total", "first-and-total"] = opt("total", choices=("total", "first-and-total"),
+                                                      doc="indices to estimate")
     output: str = opt("rmse", choices=tuple(OUTPUTS), doc="the output analysed")
-    sampling: str = opt("lhs", choices=SAMPLING_METHODS, doc="design of the two base matrices")
+    sampling: SamplingMethod = opt("lhs", choices=SAMPLING_METHODS, doc="design of the two base matrices")
     seed: int = _seed()
     bootstrap: int = opt(paper.BOOTSTRAP, lo=1, doc="bootstrap resamples of the intervals")
     confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
@@ -966,7 +971,7 @@ class SensitivitySpec(_Table):
     groups: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> Any:
+    def from_dict(cls, data: Mapping[str, Any], **extra: Any) -> Self:
         """Build from a parsed table; ``groups`` is the sub-table ``[sensitivity.groups]``."""
         kw = dict(data)
         groups = kw.pop("groups", None)
@@ -1101,9 +1106,11 @@ class TolerancesSpec(_Table):
     min_ess: float = opt(30.0, lo=1.0, unit="-", doc="smallest effective sample size of a what-if estimate")
     confidence: float = opt(0.95, unit="-", lo=0.0, hi=1.0, lo_open=True, hi_open=True,
                             doc="confidence level of the intervals")
-    interval: str = opt("wilson", choices=("wilson", "clopper-pearson"), doc="binomial interval of P(exceed)")
-    failed: str = opt("exceed", choices=("exceed", "drop"),
-                      doc="failed robots count as exceeding (exceed) or are left out (drop)")
+    # the choices of compliance (a layer above); mypy checks they are among its choices where they are passed
+    interval: Literal["wilson", "clopper-pearson"] = opt("wilson", choices=("wilson", "clopper-pearson"),
+                                                         doc="binomial interval of P(exceed)")
+    failed: Literal["exceed", "drop"] = opt("exceed", choices=("exceed", "drop"),
+                                            doc="failed robots count as exceeding (exceed) or are left out (drop)")
 
 
 # ============================================================================================== the study

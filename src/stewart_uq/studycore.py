@@ -23,7 +23,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,7 +35,7 @@ from .runner import CheckpointError, ChunkStore, RunStats, config_hash
 from .simulation import SimulationResult, simulate
 from .status import Status
 from .study import ControllerSpec, SimulationSpec, TrajectorySpec
-from .uncertainty import UncertaintyModel
+from .uncertainty import Method, UncertaintyModel
 
 __all__ = [
     "SCALAR_OUTPUTS",
@@ -91,9 +91,11 @@ class StudyConfig:
     :class:`~stewart_uq.study.ControllerSpec`).
     """
 
-    sampling: str
+    sampling: Method
     uncertainty: UncertaintyModel
     controller: ControllerSpec
+    #: Every configuration is a dataclass (the fields :func:`dataclasses.replace` sees).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     @property
     def extendable(self) -> bool:
@@ -109,7 +111,7 @@ class StudyConfig:
 
     def replace(self, **changes: Any) -> Self:
         """Copy with some fields changed."""
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+        return dataclasses.replace(self, **changes)
 
 
 def table_fields(table: object, names: tuple[str, ...]) -> dict[str, Any]:

@@ -101,7 +101,8 @@ def ishigami(x: ArrayLike, a: float = 7.0, b: float = 0.1) -> NDArray[np.float64
     arr = _inputs(x, 3, "ishigami")
     x1, x2, x3 = arr[..., 0], arr[..., 1], arr[..., 2]
     s1 = np.sin(x1)
-    return s1 + a * np.sin(x2) ** 2 + b * x3**4 * s1
+    f: NDArray[np.float64] = s1 + a * np.sin(x2) ** 2 + b * x3**4 * s1
+    return f
 
 
 def ishigami_indices(a: float = 7.0, b: float = 0.1) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -211,7 +212,8 @@ def sobol_g(x: ArrayLike, a: ArrayLike) -> NDArray[np.float64]:
     """
     coef = _g_coefficients(a)
     arr = _inputs(x, coef.size, "sobol_g")
-    return np.prod((np.abs(4.0 * arr - 2.0) + coef) / (1.0 + coef), axis=-1)
+    f: NDArray[np.float64] = np.prod((np.abs(4.0 * arr - 2.0) + coef) / (1.0 + coef), axis=-1)
+    return f
 
 
 def sobol_g_indices(a: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -323,7 +325,8 @@ def linear_time_model(x: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
     """
     xx = np.asarray(x, dtype=float)
     tt = np.asarray(t, dtype=float)
-    return np.outer(xx[:, 0], np.cos(2 * np.pi * tt)) + np.outer(xx[:, 1], np.sin(2 * np.pi * tt))
+    f: NDArray[np.float64] = np.outer(xx[:, 0], np.cos(2 * np.pi * tt)) + np.outer(xx[:, 1], np.sin(2 * np.pi * tt))
+    return f
 
 
 def linear_time_distributions() -> list[Any]:

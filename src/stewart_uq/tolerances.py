@@ -231,7 +231,7 @@ def run_tolerances(study: Study, out: str | Path, *, executor: Executor | str | 
     t0 = time.perf_counter()
     ds = mc.dataset
     comp = compliance(mc, tol.output, tol.thresholds, confidence=tol.confidence, method=tol.interval,
-                      failed=tol.failed)  # type: ignore[arg-type]
+                      failed=tol.failed)
     si = _speed_index(study, np.asarray(ds["speed"].values))
     speed = float(ds["speed"].values[si])
     um = mc_cfg.uncertainty
@@ -239,7 +239,7 @@ def run_tolerances(study: Study, out: str | Path, *, executor: Executor | str | 
     y = np.asarray(ds[tol.output].values[si], dtype=float)  # NaN for failed robots
     table = tolerance_table(um, np.asarray(ds["values"].values), y, tol.thresholds[0], groups,
                             tighten=tol.tighten, relax=tol.relax, min_ess=tol.min_ess, confidence=tol.confidence)
-    curve = exceedance_curve(y, confidence=tol.confidence, method=tol.interval, failed=tol.failed)  # type: ignore[arg-type]
+    curve = exceedance_curve(y, confidence=tol.confidence, method=tol.interval, failed=tol.failed)
     timings["analysis"] = time.perf_counter() - t0
     kind = study.trajectory.kind
     files = [folder / "tolerances.nc", folder / "compliance.csv", folder / "tolerance_table.csv",

@@ -228,6 +228,8 @@ class _QuinticTrajectory(Trajectory):
 
     #: Name and unit of the peak-speed field (``("vmax", "m/s")``).
     SPEED: ClassVar[tuple[str, str]]
+    #: Every subclass is a dataclass (the fields :func:`dataclasses.replace` sees).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     def _speed_and_duration(self, c: float) -> tuple[float, float]:
         """The peak speed and the duration [s] from the one of them that was given (both only if they agree)."""
@@ -258,7 +260,7 @@ class _QuinticTrajectory(Trajectory):
             changes["duration"] = None
         elif name not in changes:
             changes[name] = None
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+        return dataclasses.replace(self, **changes)
 
 
 # ---------------------------------------------------------------------------- circle
@@ -302,13 +304,14 @@ class Circle(_QuinticTrajectory):
 
     SPEED: ClassVar[tuple[str, str]] = ("vmax", "m/s")
 
-    vmax: float | None = None
-    duration: float | None = None  # type: ignore[assignment]
+    # a field holds its value after construction; the default None means "not given" (derived in __post_init__)
+    vmax: float = None  # type: ignore[assignment]
+    duration: float = None  # type: ignore[assignment]
     radius: float = DEFAULT_RADIUS
     tilt: float = DEFAULT_TILT
     center: Any = None
     z0: float = DEFAULT_Z0
-    settle: float = DEFAULT_SETTLE  # type: ignore[assignment]
+    settle: float = DEFAULT_SETTLE
 
     def __post_init__(self) -> None:
         own = "Circle"
@@ -336,7 +339,7 @@ class Circle(_QuinticTrajectory):
     @property
     def peak_speed(self) -> float:
         """Peak linear speed ``vmax`` [m/s]."""
-        return float(self.vmax)  # type: ignore[arg-type]
+        return float(self.vmax)
 
     @property
     def tilt_deg(self) -> float:
@@ -346,7 +349,7 @@ class Circle(_QuinticTrajectory):
     def evaluate(self, t: ArrayLike) -> TrajectorySample:
         """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
         t = as_times(t)
-        th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
+        th, thd, thdd = quintic_time_law(t, self.duration)
         c, s = np.cos(th)[:, None], np.sin(th)[:, None]
         cb, sb = math.cos(self.tilt), math.sin(self.tilt)
         Rc = self.radius
@@ -422,12 +425,13 @@ class Rotation(_QuinticTrajectory):
 
     SPEED: ClassVar[tuple[str, str]] = ("wmax", "rad/s")
 
-    wmax: float | None = None
-    duration: float | None = None  # type: ignore[assignment]
+    # a field holds its value after construction; the default None means "not given" (derived in __post_init__)
+    wmax: float = None  # type: ignore[assignment]
+    duration: float = None  # type: ignore[assignment]
     amplitude: float = DEFAULT_AMPLITUDE
     center: Any = None
     z0: float = DEFAULT_Z0
-    settle: float = DEFAULT_SETTLE  # type: ignore[assignment]
+    settle: float = DEFAULT_SETTLE
 
     def __post_init__(self) -> None:
         own = "Rotation"
@@ -454,7 +458,7 @@ class Rotation(_QuinticTrajectory):
     @property
     def peak_speed(self) -> float:
         """Peak angular speed ``wmax`` [rad/s]."""
-        return float(self.wmax)  # type: ignore[arg-type]
+        return float(self.wmax)
 
     @property
     def peak_rate_constant(self) -> float:
@@ -464,7 +468,7 @@ class Rotation(_QuinticTrajectory):
     def evaluate(self, t: ArrayLike) -> TrajectorySample:
         """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
         t = as_times(t)
-        th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
+        th, thd, thdd = quintic_time_law(t, self.duration)
         A = self.amplitude
         phi = A * np.sin(th)
         dphi = A * np.cos(th) * thd

@@ -425,7 +425,8 @@ class UncertainParameter:
             return np.asarray(stats.norm.ppf(arr), dtype=float)
         if self.distribution == "uniform":
             return _SQRT3 * (2.0 * arr - 1.0)
-        c = float(self.truncation)  # type: ignore[arg-type]  # set for truncnormal
+        assert self.truncation is not None  # set for truncnormal (checked on construction)
+        c = float(self.truncation)
         return np.asarray(stats.truncnorm.ppf(arr, -c, c), dtype=float)
 
     def ppf(self, u: ArrayLike, mean: float | None = None) -> NDArray[np.float64]:
@@ -459,21 +460,32 @@ class UncertainParameter:
             arr = _check_unit(u, f"UncertainParameter({self.name}).ppf")
             if self.distribution == "uniform":
                 return lo + (hi - lo) * arr
-            sd = (self.std if self.std is not None else
-                  a0 * self.dispersion if self.dispersion is not None else (hi - lo) / (2.0 * float(self.truncation)))  # type: ignore[arg-type]
+            if self.std is not None:
+                sd = self.std
+            elif self.dispersion is not None:
+                sd = a0 * self.dispersion
+            else:
+                assert self.truncation is not None  # set for truncnormal (checked on construction)
+                sd = (hi - lo) / (2.0 * float(self.truncation))
             if not sd > 0.0:
                 return np.full(arr.shape, a0)
-            return a0 + sd * np.asarray(stats.truncnorm.ppf(arr, (lo - a0) / sd, (hi - a0) / sd), dtype=float)
+            z: NDArray[np.float64] = np.asarray(stats.truncnorm.ppf(arr, (lo - a0) / sd, (hi - a0) / sd), dtype=float)
+            return a0 + sd * z
         if self.distribution == "lognormal":
             if not a0 > 0.0:
                 raise ValueError(f"UncertainParameter({self.name}): a lognormal law needs a positive mean, "
                                  f"got {a0!r} {self.unit}")
-            cv = self.dispersion if self.dispersion is not None else float(self.std) / a0  # type: ignore[arg-type]
+            if self.dispersion is not None:
+                cv = self.dispersion
+            else:
+                assert self.std is not None  # one spread is given (checked on construction)
+                cv = float(self.std) / a0
             s2 = math.log1p(cv * cv)
             return np.exp(math.log(a0) - 0.5 * s2 + math.sqrt(s2) * self.xi(u))
         if self.dispersion is not None:
             return a0 * (1.0 + self.dispersion * self.xi(u))
-        return a0 + float(self.std) * self.xi(u)  # type: ignore[arg-type]
+        assert self.std is not None  # one spread is given (checked on construction)
+        return a0 + float(self.std) * self.xi(u)
 
     def with_dispersion(self, dispersion: float) -> UncertainParameter:
         """A copy with another dispersion level [-] (replacing an absolute ``std``)."""
@@ -489,7 +501,8 @@ class UncertainParameter:
             return dataclasses.replace(self, **changes)
         if self.dispersion is not None:
             return dataclasses.replace(self, dispersion=self.dispersion * factor)
-        return dataclasses.replace(self, std=float(self.std) * factor)  # type: ignore[arg-type]
+        assert self.std is not None  # one spread is given (checked on construction)
+        return dataclasses.replace(self, std=float(self.std) * factor)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain, TOML-ready dict (no ``None``; ``truncation`` only for ``"truncnormal"``), without the name."""
@@ -500,7 +513,8 @@ class UncertainParameter:
                 out[key] = float(value)
         out["distribution"] = self.distribution
         if self.distribution == "truncnormal":
-            out["truncation"] = float(self.truncation)  # type: ignore[arg-type]
+            assert self.truncation is not None  # set for truncnormal (checked on construction)
+            out["truncation"] = float(self.truncation)
         return out
 
     @classmethod

@@ -81,11 +81,19 @@ def log_pdf(param: UncertainParameter, mean: float, x: ArrayLike) -> NDArray[np.
         sd = abs(float(sd))
         return np.asarray(stats.truncnorm((lo - a0) / sd, (hi - a0) / sd, loc=a0, scale=sd).logpdf(xa), dtype=float)
     if param.distribution == "lognormal":
-        cv = param.dispersion if param.dispersion is not None else float(param.std) / a0  # type: ignore[arg-type]
+        if param.dispersion is not None:
+            cv = param.dispersion
+        else:
+            assert param.std is not None  # one spread is given (checked on construction)
+            cv = float(param.std) / a0
         s2 = math.log1p(cv * cv)
         return np.asarray(stats.lognorm(s=math.sqrt(s2), scale=math.exp(math.log(a0) - 0.5 * s2)).logpdf(xa),
                           dtype=float)
-    sd = abs(a0 * param.dispersion) if param.dispersion is not None else abs(float(param.std))  # type: ignore[arg-type]
+    if param.dispersion is not None:
+        sd = abs(a0 * param.dispersion)
+    else:
+        assert param.std is not None  # one spread is given (checked on construction)
+        sd = abs(float(param.std))
     if param.distribution == "normal":
         z: NDArray[np.float64] = (xa - a0) / sd
         return -0.5 * z * z - math.log(sd) - _HALF_LOG_2PI  # scipy.stats.norm(a0, sd).logpdf, without its overhead
