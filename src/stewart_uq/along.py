@@ -30,10 +30,13 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["QUANTITIES", "TrajectoryIndices", "pointwise_indices", "trajectory_indices"]
 
@@ -141,7 +144,7 @@ class TrajectoryIndices:
     n_valid: int
     stride: int
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Variables ``along_{error,error_norm,force}_{total,first,variance}`` on dims ``series_time``, ``leg``,
         ``parameter``, and the reference motion ``along_q_desired`` and ``along_desired_path``."""
         import xarray as xr

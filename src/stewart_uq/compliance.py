@@ -24,10 +24,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
 from scipy import stats
 
 from ._checks import check_range
@@ -112,7 +115,7 @@ class Exceedance:
         """Share of robots meeting the specification, ``1 - probability`` [-]."""
         return 1.0 - self.probability
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """As an :class:`xarray.Dataset`: ``probability``, ``low``, ``high``, ``n_exceed`` at the coordinate
         ``threshold``; attributes ``n``, ``n_failed``, ``confidence``, ``method``."""
         import xarray as xr
@@ -180,7 +183,7 @@ def exceedance(values: ArrayLike, threshold: float, *, confidence: float = 0.95,
 
 
 def exceedance_curve(values: ArrayLike, thresholds: ArrayLike | None = None, *, confidence: float = 0.95,
-                     method: Interval = "wilson", failed: Failed = "exceed", n_points: int = 200) -> Any:
+                     method: Interval = "wilson", failed: Failed = "exceed", n_points: int = 200) -> xr.Dataset:
     """``P(output > t)`` for many thresholds ``t`` (an exceedance curve, 1 - the empirical CDF).
 
     Parameters
@@ -222,7 +225,7 @@ def exceedance_curve(values: ArrayLike, thresholds: ArrayLike | None = None, *, 
 
 
 def compliance(result: Any, output: str, thresholds: float | Sequence[float], *, confidence: float = 0.95,
-               method: Interval = "wilson", failed: Failed = "exceed") -> Any:
+               method: Interval = "wilson", failed: Failed = "exceed") -> xr.Dataset:
     """``P(output > threshold)`` with intervals at every speed of a Monte Carlo study.
 
     Parameters

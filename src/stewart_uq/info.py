@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .study import Study
 
 __all__ = ["robot_summary"]
 
 
-def robot_summary(study: Any = None) -> str:
+def robot_summary(study: Study | None = None) -> str:
     """Geometry, masses, inertias, friction, static forces and gains of the study's robot.
 
     Parameters

@@ -41,10 +41,13 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 from . import paper
 from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters, unused_leg_fields
@@ -194,7 +197,7 @@ class ModelFormResult:
         n: NDArray[np.int64] = np.sum(self.holds == "yes", axis=0)
         return n
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """The matrix as an ``xarray.Dataset`` (dims ``claim``, ``reading``; the switches as coordinates)."""
         import xarray as xr
 

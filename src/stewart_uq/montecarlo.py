@@ -20,10 +20,13 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 from . import paper
 from .growth import GrowthStage, StopRule
@@ -243,7 +246,7 @@ class MonteCarloResult:
         The configuration, seed and versions are attributes.
     """
 
-    dataset: Any
+    dataset: xr.Dataset
 
     @property
     def speeds(self) -> NDArray[np.float64]:
@@ -254,7 +257,7 @@ class MonteCarloResult:
         """Failed (diverged, kinematics failure, invalid) samples per speed."""
         return np.asarray((self.dataset["status"] != Status.OK).sum("sample").values)
 
-    def rmse_envelope(self, percentiles: tuple[float, ...] = (5.0, 50.0, 95.0)) -> Any:
+    def rmse_envelope(self, percentiles: tuple[float, ...] = (5.0, 50.0, 95.0)) -> xr.Dataset:
         """RMSE statistics against speed over the valid samples (failed ones excluded and counted).
 
         Returns
@@ -278,7 +281,7 @@ class MonteCarloResult:
                 out[f"p{q:g}"] = r.quantile(q / 100.0, dim="sample").drop_vars("quantile")
         return out
 
-    def force_envelope(self) -> Any:
+    def force_envelope(self) -> xr.Dataset:
         """Leg-force statistics over time at the series speed: min, max, mean, std, mean +- 2 std."""
         import xarray as xr
 
@@ -354,7 +357,7 @@ class MonteCarloResult:
                          f"mean {fv['mean']:.3f} N, range {fv['range_pct']:.3f} %, 2 sigma {fv['two_sigma_pct']:.3f} %")
         return "\n".join(lines)
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """The study as an :class:`xarray.Dataset` (the :attr:`dataset` itself, see the class docstring)."""
         return self.dataset
 
@@ -591,7 +594,7 @@ class _Accumulator:
         if "path" in r:
             self.paths.append(r["path"])
 
-    def dataset(self) -> Any:
+    def dataset(self) -> xr.Dataset:
         import xarray as xr
 
         cfg, smp = self.cfg, self.smp
@@ -698,7 +701,7 @@ class ConvergenceResult:
         """Whether both the running mean and std have a convergence verdict (``n_required`` is not None)."""
         return self.n_required is not None
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """As an :class:`xarray.Dataset` (dim ``n``)."""
         import xarray as xr
 

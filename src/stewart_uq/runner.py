@@ -55,9 +55,12 @@ from concurrent.futures import (
 )
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = [
     "CheckpointError",
@@ -586,7 +589,7 @@ def _write_file(path: Path, data: bytes | memoryview) -> None:
         os.close(fd)
 
 
-def _netcdf_bytes(ds: Any) -> memoryview:
+def _netcdf_bytes(ds: xr.Dataset) -> memoryview:
     """A Dataset serialised to NetCDF-4 in memory (HDF5 never touches the disk, so a full disk is an
     ordinary ``OSError`` of the plain write that follows, not a crash inside HDF5)."""
     if "distributed" in sys.modules:
@@ -1033,7 +1036,7 @@ class OrderedFeed:
             self.next += 1
 
 
-def write_netcdf_atomic(ds: Any, path: str | Path) -> Path:
+def write_netcdf_atomic(ds: xr.Dataset, path: str | Path) -> Path:
     """Write an xarray Dataset to ``path`` through a temporary file and an atomic rename.
 
     Raises

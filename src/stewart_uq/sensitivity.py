@@ -23,10 +23,13 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 from . import paper
 from .along import TrajectoryIndices, trajectory_indices
@@ -294,16 +297,16 @@ class SensitivityResult:
                            bootstrap=self.config.bootstrap, confidence=self.config.confidence,
                            seed=self.config.seed)
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Indices (dim ``parameter``), outputs (dim ``run``) and attributes in one Dataset."""
 
         ds = self.indices.to_xarray()
         for name, v in self.outputs.items():
             ds[f"run_{name}"] = ("run", np.asarray(v))
         conv = self.convergence.to_xarray()
-        for name in conv.data_vars:
-            ds[f"convergence_{name}"] = conv[name].rename({d: f"convergence_{d}" for d in conv[name].dims
-                                                           if d != "parameter"})
+        for var in conv.data_vars:
+            ds[f"convergence_{var}"] = conv[var].rename({d: f"convergence_{d}" for d in conv[var].dims
+                                                         if d != "parameter"})
         if self.along is not None:
             ds = ds.merge(self.along.to_xarray(), combine_attrs="no_conflicts")
         ds.attrs.update({k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.attrs.items()})

@@ -24,10 +24,13 @@ import threading
 import time as _time
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 from . import _closedloop as CL
 from . import _kernels as K
@@ -196,7 +199,7 @@ class SimulationResult:
                                 sel(self.quaternion), self.status[i], self.fail_time[i], self.trajectory,
                                 dict(self.stats))
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """The result as an :class:`xarray.Dataset` (dims sample, time, leg)."""
         import xarray as xr
 

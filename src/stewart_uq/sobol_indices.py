@@ -125,6 +125,8 @@ from . import sampling as _sampling
 from ._checks import check_range, readonly_copy
 
 if TYPE_CHECKING:
+    import xarray as xr
+
     from .runner import Executor
 
 __all__ = [
@@ -987,7 +989,7 @@ class SobolResult:
             ) from exc
         return pd.DataFrame(self._columns(), index=pd.Index(list(self.names), name="parameter"))
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Indices as an :class:`xarray.Dataset` with dimension ``parameter``.
 
         Returns
@@ -1080,7 +1082,7 @@ class SobolConvergence:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Indices as an :class:`xarray.Dataset` with dimensions ``n`` and ``parameter``.
 
         Returns

@@ -32,10 +32,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
 from scipy import stats
 
 from .compliance import binomial_interval
@@ -243,7 +246,7 @@ class WhatIf:
     n: int
     n_failed: int
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """As an :class:`xarray.Dataset`: ``probability``, ``low``, ``high``, ``base_probability`` along
         ``threshold``; the moments, ``ess``, ``n``, ``n_failed`` and the changes (``factor_<parameter>``) as
         attributes."""
@@ -330,7 +333,7 @@ def what_if(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, changes: M
 
 def tolerance_table(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, threshold: float,
                     candidates: Mapping[str, Sequence[str]] | Sequence[str], *, tighten: float = 0.8,
-                    relax: float = 1.2, min_ess: float = MIN_ESS, confidence: float = 0.95) -> Any:
+                    relax: float = 1.2, min_ess: float = MIN_ESS, confidence: float = 0.95) -> xr.Dataset:
     """Which tolerance to tighten for the largest gain, and which to relax at the smallest cost.
 
     For every candidate (a parameter, shorthand or named group) the exceedance probability of ``threshold`` is
