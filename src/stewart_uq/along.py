@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
     import xarray as xr
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = ["QUANTITIES", "TrajectoryIndices", "pointwise_indices", "trajectory_indices"]
 
@@ -211,7 +212,7 @@ class TrajectoryIndices:
         return "\n".join(lines)
 
     def plot(self, quantity: str = "error_norm", *, index: str = "total", leg: int | None = None,
-             title: str | None = None) -> Any:
+             title: str | None = None) -> Figure | SubFigure:
         """Stacked indices against time above the reference motion (:func:`stewart_uq.plots.plot_indices_along`)."""
         from .plots import plot_indices_along
 

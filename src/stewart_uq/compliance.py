@@ -28,12 +28,12 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-if TYPE_CHECKING:
-    import xarray as xr
 from scipy import stats
 
 from ._checks import check_range
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["INTERVALS", "Exceedance", "binomial_interval", "compliance", "exceedance", "exceedance_curve"]
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TypeAlias
 
 import numpy as np
 from numpy.typing import NDArray
@@ -142,7 +142,11 @@ class InertialProperties:
     l0: NDArray[np.float64] | float
 
 
-def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any, Any]:
+#: A quantity of one robot (a float) or of a batch of robots (an array along the batch axis).
+_Value: TypeAlias = float | NDArray[np.float64]
+
+
+def _cylinder(radius: _Value, length: _Value, density: _Value) -> tuple[_Value, _Value, _Value]:
     """Mass [kg], transverse and axial inertia about the centre of mass [kg m^2] of a solid cylinder.
 
     ``m = rho pi r^2 L``, ``I = m (3 r^2 + L^2) / 12`` across and ``m r^2 / 2`` along the axis.
@@ -153,7 +157,7 @@ def _cylinder(radius: Any, length: Any, density: Any) -> tuple[Any, Any, Any]:
     return m, i_t, m * r2 / 2.0
 
 
-def _tube(radius: Any, wall: Any, length: Any, density: Any) -> tuple[Any, Any, Any]:
+def _tube(radius: _Value, wall: _Value, length: _Value, density: _Value) -> tuple[_Value, _Value, _Value]:
     """Mass [kg], transverse and axial inertia [kg m^2] of a hollow tube of outer ``radius`` and ``wall`` thickness.
 
     ``m = rho pi (r^2 - ri^2) L``, ``I = m (3 (r^2 + ri^2) + L^2) / 12`` and ``I_axial = m (r^2 + ri^2) / 2``
@@ -166,22 +170,23 @@ def _tube(radius: Any, wall: Any, length: Any, density: Any) -> tuple[Any, Any, 
     return m, i_t, m * (r2 + ri2) / 2.0
 
 
-def _members(params: RobotParameters, len_lower: Any, len_upper: Any) -> tuple[Any, ...]:
+def _members(params: RobotParameters, len_lower: _Value, len_upper: _Value) -> tuple[_Value, ...]:
     """``m_lower, i_lower, ia_lower, m_upper, i_upper, ia_upper`` of the leg model ``params.legs`` [kg, kg m^2]."""
     if params.legs == "massless":
         z = np.zeros_like(np.asarray(len_lower * params.rho_l * params.r_leg_d, dtype=float))
         zero = float(z) if z.ndim == 0 else z
         return zero, zero, zero, zero, zero, zero
     if params.legs == "hollow":
+        assert params.leg_wall is not None  # hollow legs need it (checked on construction)
         return (*_tube(params.r_leg_d, params.leg_wall, len_lower, params.rho_l),
                 *_tube(params.r_leg_u, params.leg_wall, len_upper, params.rho_l))
     return (*_cylinder(params.r_leg_d, len_lower, params.rho_l), *_cylinder(params.r_leg_u, len_upper, params.rho_l))
 
 
-def _given(params: RobotParameters, like: Any) -> dict[str, Any]:
+def _given(params: RobotParameters, like: _Value) -> dict[str, _Value]:
     """The member fields of ``legs = "given"`` as floats or arrays shaped like ``like`` (axial inertias 0 if left out)."""
     ones = np.ones_like(np.asarray(like, dtype=float))
-    out: dict[str, Any] = {}
+    out: dict[str, _Value] = {}
     for name in ("m_lower", "m_upper", "c_lower", "c_upper", "i_lower", "i_upper", "ia_lower", "ia_upper"):
         value = getattr(params, name)
         arr = (0.0 if value is None else np.asarray(value, dtype=float)) * ones

@@ -46,13 +46,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    import xarray as xr
-
 from . import paper
 from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters, unused_leg_fields
 from .runner import Executor
 from .study import Study
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["CONTROLLER_SWITCHES", "EXTRA_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
            "verdict_indices"]

@@ -25,9 +25,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-if TYPE_CHECKING:
-    import xarray as xr
-
 from . import paper
 from .growth import GrowthStage, StopRule
 from .outputs import OUTPUTS
@@ -51,6 +48,11 @@ from .studycore import (
 )
 from .trajectory import speed_text
 from .uncertainty import Method, Samples, UncertaintyModel, sample
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = [
     "ConvergenceResult",
@@ -362,23 +364,24 @@ class MonteCarloResult:
         return self.dataset
 
     # figures (computed here, drawn in plots)
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: Axes | None = None) -> Figure | SubFigure:
         """The main figure of a sweep: the RMSE envelope against the speed (:meth:`plot_rmse`)."""
         return self.plot_rmse(ax=ax)
 
-    def plot_rmse(self, ax: Any = None) -> Any:
+    def plot_rmse(self, ax: Axes | None = None) -> Figure | SubFigure:
         """Envelope of the RMSE against the peak speed (Figs. 5 and 7)."""
         from .plots import plot_rmse_envelope
 
         return plot_rmse_envelope(self, ax=ax)
 
-    def plot_forces(self, ax: Any = None) -> Any:
+    def plot_forces(self, ax: list[Axes] | tuple[Axes, ...] | NDArray[np.object_] | None = None
+                    ) -> Figure | SubFigure:
         """Envelopes of the leg forces over time (Fig. 6)."""
         from .plots import plot_force_envelope
 
         return plot_force_envelope(self, ax=ax)
 
-    def plot_paths(self, ax: Any = None) -> Any:
+    def plot_paths(self, ax: Axes | None = None) -> Figure | SubFigure:
         """Reference and uncertain platform paths in 3-D (Fig. 4)."""
         from .plots import plot_paths
 
@@ -787,7 +790,8 @@ class ConvergenceResult:
                 "n_mean_ci": (z * sigma / (self.tol * abs(mu))) ** 2, "n_std_ci": z * z * k1 / (4.0 * self.tol**2),
                 "kurtosis": kappa}
 
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: list[Axes] | tuple[Axes, ...] | NDArray[np.object_] | None = None
+             ) -> Figure | SubFigure:
         """Running mean and std against n."""
         from .plots import plot_convergence
 

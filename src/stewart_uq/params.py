@@ -109,9 +109,13 @@ def unused_leg_fields(robot: RobotParameters, legs: str) -> dict[str, None]:
             getattr(robot, name) is not None}
 
 
-def home_leg_length_of(rp: Any, rb: Any, phi_p: Any, phi_b: Any, z0: Any) -> Any:
+def home_leg_length_of(rp: float | NDArray[np.float64], rb: float | NDArray[np.float64],
+                       phi_p: float | NDArray[np.float64], phi_b: float | NDArray[np.float64],
+                       z0: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
     """``l0 = sqrt(z0^2 + rp^2 + rb^2 - 2 rp rb cos((phi_p - phi_b) / 2))`` [m] (``geometry.home_leg_length``)."""
-    return np.sqrt(np.square(z0) + np.square(rp) + np.square(rb) - 2.0 * rp * rb * np.cos(0.5 * (phi_p - phi_b)))
+    l0: float | NDArray[np.float64] = np.sqrt(np.square(z0) + np.square(rp) + np.square(rb)
+                                              - 2.0 * rp * rb * np.cos(0.5 * (phi_p - phi_b)))
+    return l0
 
 
 #: The per-joint error fields: name -> (shape for one robot, unit).  ``None`` means zeros.

@@ -15,11 +15,22 @@ size, axis labels with units and legends outside the data.
 from __future__ import annotations
 
 import re
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol, TypeAlias
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import paper as _paper
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
+    from matplotlib.legend import Legend
+
+    from .along import TrajectoryIndices
+    from .simulation import SimulationResult
+    from .sobol_indices import SobolConvergence, SobolResult
 
 __all__ = [
     "plot_compliance",
@@ -40,6 +51,43 @@ PAPER_FORCE_TIME = _paper.FORCE_CLAIM_TIME
 #: Number of Monte Carlo samples the paper's convergence analysis settles on.
 PAPER_NS = _paper.NS
 
+#: What a figure function returns: a new :class:`~matplotlib.figure.Figure`, or the figure (or subfigure)
+#: of the axes it was given.
+FigureOut: TypeAlias = "Figure | SubFigure"
+#: Several axes to draw in: a list or tuple of axes, or the array ``Figure.subplots`` returns.
+AxesGrid: TypeAlias = "list[Axes] | tuple[Axes, ...] | NDArray[np.object_]"
+
+
+class MonteCarloSweep(Protocol):
+    """What the speed-sweep figures read of a result (:class:`stewart_uq.montecarlo.MonteCarloResult`)."""
+
+    @property
+    def dataset(self) -> xr.Dataset: ...
+    @property
+    def speeds(self) -> NDArray[np.float64]: ...
+    def rmse_envelope(self, percentiles: tuple[float, ...] = ...) -> xr.Dataset: ...
+    def force_envelope(self) -> xr.Dataset: ...
+    def n_failed(self) -> NDArray[np.int64]: ...
+
+
+class ConvergenceCurves(Protocol):
+    """What the convergence figure reads of a result (:class:`stewart_uq.montecarlo.ConvergenceResult`)."""
+
+    @property
+    def n(self) -> NDArray[np.int64]: ...
+    @property
+    def mean(self) -> NDArray[np.float64]: ...
+    @property
+    def std(self) -> NDArray[np.float64]: ...
+    @property
+    def tol(self) -> float: ...
+    @property
+    def n_mean(self) -> int | None: ...
+    @property
+    def n_std(self) -> int | None: ...
+    @property
+    def speed(self) -> float: ...
+
 
 def _pyplot() -> Any:
     """Return :mod:`matplotlib.pyplot` without selecting a backend.
@@ -54,7 +102,7 @@ def _pyplot() -> Any:
     return plt
 
 
-def _figure(**kw: Any) -> Any:
+def _figure(**kw: Any) -> Figure:
     """A new pyplot-free figure with the constrained layout (legends outside fit in)."""
     from matplotlib.figure import Figure
 
@@ -62,18 +110,20 @@ def _figure(**kw: Any) -> Any:
     return Figure(**kw)
 
 
-def _fig_axes(ax: Any, nrows: int = 1, ncols: int = 1, **kw: Any) -> tuple[Any, Any]:
-    """The figure of the given axes, or a new figure with a grid of axes."""
+def _fig_axes(ax: Axes | AxesGrid | None, nrows: int = 1, ncols: int = 1,
+              **kw: Any) -> tuple[FigureOut, Any]:
+    """The figure of the given axes, or a new figure with a grid of axes (``Axes`` or an array of them, as
+    :meth:`matplotlib.figure.Figure.subplots` returns)."""
     if ax is None:
         sub = {k: kw.pop(k) for k in ("sharex", "sharey") if k in kw}
         fig = _figure(**kw)
         axes = fig.subplots(nrows, ncols, **sub)
         return fig, axes
-    first = np.ravel(ax)[0] if isinstance(ax, (list, tuple, np.ndarray)) else ax
+    first: Axes = np.asarray(ax, dtype=object).ravel()[0] if isinstance(ax, (list, tuple, np.ndarray)) else ax
     return first.figure, ax
 
 
-def _legend_outside(ax: Any, **kw: Any) -> Any:
+def _legend_outside(ax: Axes, **kw: Any) -> Legend:
     """A legend to the right of the axes, outside the data."""
     kw.setdefault("fontsize", "small")
     return ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
@@ -99,7 +149,8 @@ def _magnification_text(mag: float) -> str:
 
 
 # ============================================================================ one simulation
-def plot_simulation(result: Any, sample: int | None = None, ax: Any = None) -> Any:
+def plot_simulation(result: SimulationResult, sample: int | None = None,
+                    ax: AxesGrid | None = None) -> FigureOut:
     """Platform position, joint errors and commanded leg forces of one simulated robot.
 
     Three panels over time: the desired (dashed) and actual (solid) platform
@@ -175,7 +226,7 @@ def plot_simulation(result: Any, sample: int | None = None, ax: Any = None) -> A
 
 
 # ============================================================================ Monte Carlo
-def plot_rmse_envelope(result: Any, ax: Any = None) -> Any:
+def plot_rmse_envelope(result: MonteCarloSweep, ax: Axes | None = None) -> FigureOut:
     """Envelopes of the random RMSE against the peak speed (the paper's Figs. 5 and 7).
 
     Shows the min-max band, the 5 % and 95 % percentiles, the mean and the
@@ -220,7 +271,7 @@ def plot_rmse_envelope(result: Any, ax: Any = None) -> Any:
     return fig
 
 
-def plot_force_envelope(result: Any, ax: Any = None) -> Any:
+def plot_force_envelope(result: MonteCarloSweep, ax: AxesGrid | None = None) -> FigureOut:
     """Envelopes of the six commanded leg forces over time at the series speed (the paper's Fig. 6).
 
     The spread across samples is a few newtons on forces of tens of newtons,
@@ -247,6 +298,7 @@ def plot_force_envelope(result: Any, ax: Any = None) -> Any:
     ds = result.dataset
     kind = ds.attrs.get("trajectory_kind", "")
     mark = PAPER_FORCE_TIME if kind == "circle" and t[0] <= PAPER_FORCE_TIME <= t[-1] else None
+    fig: FigureOut
     if ax is None:
         fig = _figure(figsize=(10.0, 9.0))
         gs = fig.add_gridspec(4, 2, height_ratios=[1.5, 1.0, 1.0, 1.0])
@@ -299,7 +351,7 @@ def _rotation_like(ref: np.ndarray) -> bool:
     return float(np.ptp(ref, axis=0).max()) < 1e-9
 
 
-def plot_paths(result: Any, ax: Any = None, magnify: float | None = None) -> Any:
+def plot_paths(result: MonteCarloSweep, ax: Axes | None = None, magnify: float | None = None) -> FigureOut:
     """Reference and uncertain platform paths (the paper's Fig. 4).
 
     For a path that moves (the circle): the reference and the uncertain paths
@@ -393,7 +445,7 @@ def plot_paths(result: Any, ax: Any = None, magnify: float | None = None) -> Any
     return fig
 
 
-def plot_convergence(result: Any, ax: Any = None) -> Any:
+def plot_convergence(result: ConvergenceCurves, ax: AxesGrid | None = None) -> FigureOut:
     """Running mean and standard deviation of the RMSE against the number of samples.
 
     Parameters
@@ -439,7 +491,7 @@ def plot_convergence(result: Any, ax: Any = None) -> Any:
 
 
 # ============================================================================ Sobol indices
-def plot_sobol_indices(result: Any, ax: Any = None, title: str | None = None) -> Any:
+def plot_sobol_indices(result: SobolResult, ax: Axes | None = None, title: str | None = None) -> FigureOut:
     """Bar chart of the total-effect (and first-order) Sobol indices with ``+- conf`` error bars.
 
     Parameters
@@ -478,7 +530,8 @@ def plot_sobol_indices(result: Any, ax: Any = None, title: str | None = None) ->
     return fig
 
 
-def plot_sobol_convergence(result: Any, ax: Any = None, title: str | None = None) -> Any:
+def plot_sobol_convergence(result: SobolConvergence, ax: Axes | None = None,
+                           title: str | None = None) -> FigureOut:
     """Sobol indices against the base sample size, with ``+- conf`` bands.
 
     Total effects are solid lines with markers, first-order indices dashed;
@@ -535,8 +588,8 @@ def _scale(unit: str, values: Any) -> tuple[float, str]:
     return 1.0, unit
 
 
-def plot_exceedance_curve(curve: Any, ax: Any = None, *, output: str = "output", unit: str = "",
-                          threshold: float | None = None, title: str | None = None) -> Any:
+def plot_exceedance_curve(curve: xr.Dataset, ax: Axes | None = None, *, output: str = "output",
+                          unit: str = "", threshold: float | None = None, title: str | None = None) -> FigureOut:
     """Exceedance curve ``P(output > t)`` against the threshold ``t``, with its confidence band.
 
     Parameters
@@ -574,7 +627,7 @@ def plot_exceedance_curve(curve: Any, ax: Any = None, *, output: str = "output",
     return fig
 
 
-def plot_compliance(table: Any, ax: Any = None, title: str | None = None) -> Any:
+def plot_compliance(table: xr.Dataset, ax: Axes | None = None, title: str | None = None) -> FigureOut:
     """``P(output > threshold)`` against speed, one line per threshold, with confidence bars.
 
     Parameters
@@ -610,7 +663,7 @@ def plot_compliance(table: Any, ax: Any = None, title: str | None = None) -> Any
     return fig
 
 
-def plot_group_indices(result: Any, ax: Any = None, title: str | None = None) -> Any:
+def plot_group_indices(result: SobolResult, ax: Axes | None = None, title: str | None = None) -> FigureOut:
     """Bar chart of the group indices (total and closed first order) with ``+- conf`` error bars.
 
     Parameters
@@ -648,8 +701,8 @@ def plot_group_indices(result: Any, ax: Any = None, title: str | None = None) ->
     return fig
 
 
-def plot_indices_along(result: Any, quantity: str = "error_norm", *, index: str = "total", leg: int | None = None,
-                       title: str | None = None) -> Any:
+def plot_indices_along(result: TrajectoryIndices, quantity: str = "error_norm", *, index: str = "total",
+                       leg: int | None = None, title: str | None = None) -> FigureOut:
     """Stacked Sobol indices against time, above the reference motion.
 
     Top: the indices of the ``k`` parameters stacked (their sum is 1 for first-order indices of an additive

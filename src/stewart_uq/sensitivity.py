@@ -28,9 +28,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    import xarray as xr
-
 from . import paper
 from .along import TrajectoryIndices, trajectory_indices
 from .growth import GrowthStage
@@ -61,6 +58,11 @@ from .studycore import (
     table_fields,
 )
 from .uncertainty import Method, UncertaintyModel
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
 
@@ -342,7 +344,7 @@ class SensitivityResult:
         c = self.config
         return f"{c.trajectory.kind} at {speed_text(c.trajectory.speed_name, c.speed)}"
 
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: Axes | None = None) -> Figure | SubFigure:
         """Bar chart of the indices with intervals (Figs. 8 and 9)."""
         fig = self.indices.plot(ax=ax)
         axes = fig.axes
@@ -351,7 +353,8 @@ class SensitivityResult:
             axes[0].set_title(f"{self._where()}: Sobol indices of {c.output} (n = {c.n}, N = {c.n_runs} runs)")
         return fig
 
-    def plot_along(self, quantity: str = "error_norm", *, index: str | None = None, leg: int | None = None) -> Any:
+    def plot_along(self, quantity: str = "error_norm", *, index: str | None = None,
+                   leg: int | None = None) -> Figure | SubFigure:
         """Stacked indices of the joint error (norm or one leg) or a leg force against time, above the motion.
 
         ``index`` defaults to ``"first"`` for a ``"first-and-total"`` design, else ``"total"``.
@@ -371,7 +374,7 @@ class SensitivityResult:
                                title=f"{self._where()}: {which} Sobol indices of the {what} along the motion "
                                      f"(n = {c.n})")
 
-    def plot_convergence(self, ax: Any = None) -> Any:
+    def plot_convergence(self, ax: Axes | None = None) -> Figure | SubFigure:
         """The indices on nested prefixes of the design against the base sample size."""
         c = self.config
         return self.convergence.plot(ax=ax, title=f"{self._where()}: Sobol indices of {c.output} against n")

@@ -29,9 +29,6 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    import xarray as xr
-
 from . import _closedloop as CL
 from . import _kernels as K
 from ._checks import check_range, did_you_mean, readonly_contiguous
@@ -44,6 +41,11 @@ from .rotations import matrix_to_quat, relative_angle
 from .status import Status
 from .trajectory import Trajectory
 from .uncertainty import Samples
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = ["DEFAULT_DT", "SimulationOptions", "SimulationResult", "Status", "simulate"]
 
@@ -222,7 +224,8 @@ class SimulationResult:
         attrs["trajectory"] = repr(self.trajectory)
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
-    def plot(self, sample: int | None = None, ax: Any = None) -> Any:
+    def plot(self, sample: int | None = None,
+             ax: list[Axes] | tuple[Axes, ...] | NDArray[np.object_] | None = None) -> Figure | SubFigure:
         """Platform position, joint errors and commanded forces of one robot (a batch needs ``sample=i``)."""
         from .plots import plot_simulation
 

@@ -126,6 +126,8 @@ from ._checks import check_range, readonly_copy
 
 if TYPE_CHECKING:
     import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
     from .runner import Executor
 
@@ -1014,7 +1016,7 @@ class SobolResult:
             data["group_members"] = ("group", [" ".join(v["members"]) for v in self.groups.values()])
         return xr.Dataset(data, coords=coords, attrs=self._attrs())
 
-    def plot(self, ax: Any = None, *, title: str | None = None) -> Any:
+    def plot(self, ax: Axes | None = None, *, title: str | None = None) -> Figure | SubFigure:
         """Bar chart of the total (and first-order) indices with ``+- conf`` error bars.
 
         Parameters
@@ -1111,7 +1113,7 @@ class SobolConvergence:
             attrs["seed"] = self.seed
         return xr.Dataset(data, coords={"n": self.sizes, "parameter": list(self.names)}, attrs=attrs)
 
-    def plot(self, ax: Any = None, *, title: str | None = None) -> Any:
+    def plot(self, ax: Axes | None = None, *, title: str | None = None) -> Figure | SubFigure:
         """Indices versus base sample size, with ``+- conf`` bands.
 
         Total effects are solid lines, first-order indices dashed; the x axis

@@ -36,13 +36,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-if TYPE_CHECKING:
-    import xarray as xr
 from scipy import stats
 
 from .compliance import binomial_interval
 from .uncertainty import UncertainParameter, UncertaintyModel, expand_parameter_names
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["MIN_ESS", "LowEffectiveSampleSize", "WhatIf", "effective_sample_size", "log_pdf", "scaled_model",
            "tolerance_table", "weights", "what_if"]
