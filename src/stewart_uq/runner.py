@@ -45,6 +45,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent import futures
 from concurrent.futures import (
     FIRST_COMPLETED,
     BrokenExecutor,
@@ -245,7 +246,7 @@ def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
     return fn(payload)
 
 
-def _run_on_pool(pool: Any, workers: int, fn: Callable[[Any], ChunkResult], tasks: list[Task],
+def _run_on_pool(pool: futures.Executor, workers: int, fn: Callable[[Any], ChunkResult], tasks: list[Task],
                  pending: dict[Future[ChunkResult], Task] | None = None) -> Iterator[tuple[Task, ChunkResult]]:
     """Submit tasks to a ``concurrent.futures`` pool, at most 2 per worker in flight (bounded memory).
 
@@ -285,10 +286,10 @@ class _PoolExecutor:
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = _check_workers(workers)
-        self._pool: Any = None
+        self._pool: futures.Executor | None = None
         self._pending: dict[Future[ChunkResult], Task] = {}
 
-    def _make_pool(self) -> Any:
+    def _make_pool(self) -> futures.Executor:
         raise NotImplementedError
 
     def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
