@@ -39,6 +39,8 @@ if TYPE_CHECKING:
     import xarray as xr
     from matplotlib.figure import Figure, SubFigure
 
+    from .sobol_indices import SobolDesign
+
 __all__ = ["QUANTITIES", "TrajectoryIndices", "pointwise_indices", "trajectory_indices"]
 
 #: Quantities analysed along the trajectory, with their unit.
@@ -47,7 +49,7 @@ QUANTITIES: dict[str, str] = {"error": "m", "error_norm": "m", "force": "N"}
 _BLOCK = 2**22
 
 
-def pointwise_indices(design: Any, y: ArrayLike) -> dict[str, Any]:
+def pointwise_indices(design: SobolDesign, y: ArrayLike) -> dict[str, Any]:
     """Sobol indices of many outputs of one design at once.
 
     Parameters
@@ -219,7 +221,7 @@ class TrajectoryIndices:
         return plot_indices_along(self, quantity=quantity, index=index, leg=leg, title=title)
 
 
-def trajectory_indices(design: Any, series: dict[str, NDArray[np.float64]], ok: NDArray[np.bool_],
+def trajectory_indices(design: SobolDesign, series: dict[str, NDArray[np.float64]], ok: NDArray[np.bool_],
                        names: tuple[str, ...], stride: int) -> TrajectoryIndices:
     """The indices along the trajectory from the kept series of the Sobol runs.
 

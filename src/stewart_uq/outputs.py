@@ -26,10 +26,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from .simulation import SimulationResult
 
 __all__ = ["OUTPUTS", "Output", "evaluate"]
 
@@ -66,7 +69,7 @@ OUTPUTS: dict[str, Output] = {o.name: o for o in (
 )}  # fmt: skip
 
 
-def evaluate(result: Any, names: Iterable[str] | None = None) -> dict[str, NDArray[np.float64]]:
+def evaluate(result: SimulationResult, names: Iterable[str] | None = None) -> dict[str, NDArray[np.float64]]:
     """The outputs ``names`` (default all) of a batched :class:`~stewart_uq.simulation.SimulationResult`.
 
     Parameters

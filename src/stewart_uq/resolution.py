@@ -38,12 +38,15 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .params import Gains
+from .params import Gains, RobotParameters
+
+if TYPE_CHECKING:
+    from .trajectory import Trajectory
 
 __all__ = ["LOOP_MAX", "MOTION_MAX", "Resolution", "UnresolvedStepWarning", "check_resolution", "loop_rate",
            "motion_rate", "trajectory_motion_rate"]
@@ -103,7 +106,7 @@ def motion_rate(qdot: NDArray[np.float64], qddot: NDArray[np.float64]) -> float:
     return amax / vmax
 
 
-def trajectory_motion_rate(trajectory: Any, controller_model: Any, dt: float) -> float:
+def trajectory_motion_rate(trajectory: Trajectory, controller_model: RobotParameters, dt: float) -> float:
     """Rate :func:`motion_rate` of a trajectory's desired leg motion over its whole motion ``[0, T]`` [1/s].
 
     The maxima are taken over the motion time ``T = trajectory.duration``,

@@ -298,7 +298,7 @@ def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: 
     return prep
 
 
-def _plant_and_model(plant: Any, controller_model: RobotParameters | None
+def _plant_and_model(plant: RobotParameters | Samples | None, controller_model: RobotParameters | None
                      ) -> tuple[RobotParameters, RobotParameters, NDArray[np.bool_] | None]:
     """The plant batch, the controller's model and the valid mask of a design (see :func:`simulate`)."""
     valid = None

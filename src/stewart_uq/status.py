@@ -7,7 +7,7 @@ result (its outputs are NaN).  The compiled kernels use the integer values of :c
 from __future__ import annotations
 
 from enum import IntEnum
-from typing import Any, ClassVar
+from typing import ClassVar, SupportsInt
 
 __all__ = ["Status"]
 
@@ -50,7 +50,7 @@ class Status(IntEnum):
         return ", ".join(f"{code} {text}" for code, text in cls.names.items())
 
     @classmethod
-    def text(cls, code: Any) -> str:
+    def text(cls, code: SupportsInt) -> str:
         """The text of a code, also of an unknown one (``"status 9"``)."""
         return cls.names.get(int(code), f"status {int(code)}")
 

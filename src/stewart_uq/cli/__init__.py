@@ -12,14 +12,18 @@ import signal
 import sys
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, TextIO
+
+if TYPE_CHECKING:
+    import argparse
+    from types import FrameType
 
 #: Set by the first Ctrl-C (SIGINT): whatever exception the interrupt then causes (it may land inside an
 #: import or a library's cleanup and surface as another error), the command ends with one line and code 130.
 _INTERRUPTED: list[bool] = []
 
 
-def _on_sigint(signum: int, frame: Any) -> None:
+def _on_sigint(signum: int, frame: FrameType | None) -> None:
     _INTERRUPTED.append(True)
     raise KeyboardInterrupt
 
@@ -27,7 +31,7 @@ def _on_sigint(signum: int, frame: Any) -> None:
 _default_unraisable = sys.unraisablehook
 
 
-def _on_unraisable(hook: Any) -> None:
+def _on_unraisable(hook: sys.UnraisableHookArgs) -> None:
     # the interrupt landed in a callback that cannot raise (a weakref or __del__ callback prints "Exception
     # ignored" and carries on): deliver it again, so that it stops the command as any Ctrl-C does
     if _INTERRUPTED and isinstance(hook.exc_value, KeyboardInterrupt):
@@ -58,7 +62,7 @@ def console_main() -> int:
     return code
 
 
-def build_parser() -> Any:
+def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``stewart-uq`` (see :mod:`stewart_uq.cli.commands`)."""
     from .commands import build_parser as build
 
@@ -88,7 +92,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise
     name = f"stewart-uq {args.command}"
 
-    def one_line(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+    def one_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 file: TextIO | None = None, line: str | None = None) -> None:
         print(f"{name}: warning: {message}", file=sys.stderr)
 
     def interrupted(exc: BaseException | None) -> int:
