@@ -116,12 +116,37 @@ def test_template_and_reference_are_current(tmp_path) -> None:  # type: ignore[n
     ({"uncertainty": {"parameters": {"mp": {"dispersion": 0.1, "truncation": 2.0}}}},
      "applies to distribution = 'truncnormal' only"),
     ({"sensitivity": {"samples": 2}}, "[sensitivity] samples = 2 (in s.toml) is outside the allowed range [3, inf)"),
+    ({"tolerances": {"interval": "wald"}}, "[tolerances] interval = 'wald' (in s.toml) is not one of 'wilson', "
+                                           "'clopper-pearson'"),
 ])
 def test_bad_values_are_named_errors(data, needle) -> None:  # type: ignore[no-untyped-def]
     # Every wrong key or value is refused before any work, naming the key as written and the allowed values.
     with pytest.raises(SpecError) as info:
         Study.from_dict(data, source="s.toml")
     assert needle in str(info.value), str(info.value)
+
+
+def test_choice_fields_offer_exactly_the_values_of_their_type() -> None:
+    # A field typed Literal[...] is validated against the choices of its metadata (the documented ones): both
+    # must list the same values, or a study file could pass a value the code it is handed to does not handle.
+    import dataclasses
+    import types
+    import typing
+
+    from stewart_uq.study import _TABLES
+
+    checked = []
+    for cls in _TABLES.values():
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            tp = hints[f.name]
+            args = typing.get_args(tp) if typing.get_origin(tp) in (typing.Union, types.UnionType) else (tp,)
+            literals = [a for a in args if typing.get_origin(a) is typing.Literal]
+            if literals:
+                choices = f.metadata["spec"].choices
+                assert choices is not None and set(choices) == set(typing.get_args(literals[0])), (cls.TABLE, f.name)
+                checked.append(f"{cls.TABLE}.{f.name}")
+    assert "tolerances.interval" in checked and "convergence.sampling" in checked, checked
 
 
 def test_flags_beat_the_file_and_errors_name_the_flag(tmp_path) -> None:  # type: ignore[no-untyped-def]

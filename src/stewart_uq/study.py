@@ -523,8 +523,8 @@ class ControllerSpec(_Table):
     feedforward: bool = opt(SimulationOptions.feedforward, doc="add the desired joint acceleration to the outer loop (false: the "
                                       "paper's literal eq. (7))")
     pose: ControllerPose = opt(SimulationOptions.controller_pose, choices=CONTROLLER_POSES,
-                    doc="pose at which the model is evaluated: forward kinematics of the measured legs "
-                        "with the model's geometry, or the plant's true pose")
+                               doc="pose at which the model is evaluated: forward kinematics of the measured legs "
+                                   "with the model's geometry, or the plant's true pose")
     control_period: float | None = opt(None, unit="s", lo=0.0, lo_open=True,
                                        doc="zero-order-hold period, a whole multiple of dt (none: continuous)")
     compensate_friction: bool = opt(True, doc="the model holds [robot]'s joint friction (false: the model's cu, cp, "
@@ -644,13 +644,15 @@ class TrajectorySpec(_Table):
                            doc="home height the default center uses")
     settle: float = opt(DEFAULT_SETTLE, unit="s", lo=0.0, doc="rest time simulated after the motion")
     file: str | None = opt(None, doc="CSV file of the motion (kind = 'csv'), relative to the study file")
-    speed_measure: Literal["scale", "vmax", "wmax"] = opt("scale", choices=("scale", "vmax", "wmax"),
-                             doc="what a CSV trajectory's speed means: time scale factor [-], peak linear "
-                                 "speed [m/s] or peak angular speed [rad/s]")
+    speed_measure: Literal["scale", "vmax", "wmax"] = opt(
+        "scale", choices=("scale", "vmax", "wmax"),
+        doc="what a CSV trajectory's speed means: time scale factor [-], peak linear speed [m/s] or peak angular "
+            "speed [rad/s]")
     angles: Literal["rad", "deg"] | None = opt(None, choices=("rad", "deg"), default_text="from the column names",
-                             doc="unit of the CSV angle columns")
+                                               doc="unit of the CSV angle columns")
     columns: tuple[tuple[str, str], ...] = ()
-    bc: Literal["not-a-knot", "rest"] = opt("not-a-knot", choices=("not-a-knot", "rest"), doc="end conditions of the CSV splines")
+    bc: Literal["not-a-knot", "rest"] = opt("not-a-knot", choices=("not-a-knot", "rest"),
+                                            doc="end conditions of the CSV splines")
     derivative_rtol: float = opt(0.25, unit="-", lo=0.0, lo_open=True,
                                  doc="tolerance of the CSV spline check against finite differences")
     _csv: CsvTrajectory | None = field(default=None, compare=False, repr=False)
@@ -864,7 +866,7 @@ def _seed(doc: str = "seed of the design", default: Any = paper.SEED) -> Any:
     return opt(default, lo=0, hi=MAX_SEED, doc=doc)
 
 
-def _check_until(table: Any, kind: str) -> None:
+def _check_until(table: MonteCarloSpec | SensitivitySpec, kind: Literal["montecarlo", "sobol"]) -> None:
     """Parse the stopping rule of a study table; it needs a nested design and a budget above the start."""
     from .growth import EXTENDABLE_SAMPLINGS, _parse, _RuleError
 
@@ -933,7 +935,7 @@ class ConvergenceSpec(_Table):
                               default_text="the series speed of [montecarlo]", doc="speed of the study")
     seed: int | None = opt(None, lo=0, hi=MAX_SEED, default_text="[montecarlo] seed", doc="seed of the design")
     sampling: SamplingMethod | None = opt(None, choices=SAMPLING_METHODS, default_text="[montecarlo] sampling",
-                               doc="design of the unit hypercube")
+                                          doc="design of the unit hypercube")
     chunk_size: int | None = opt(None, lo=1, default_text="[montecarlo] chunk_size", doc="samples per chunk")
 
 
@@ -1114,7 +1116,7 @@ class TolerancesSpec(_Table):
 
 
 # ============================================================================================== the study
-_TABLES: dict[str, Any] = {
+_TABLES: dict[str, type[_Table]] = {
     "controller": ControllerSpec, "trajectory": TrajectorySpec, "simulation": SimulationSpec,
     "outputs": OutputsSpec, "simulate": SimulateSpec, "montecarlo": MonteCarloSpec,
     "convergence": ConvergenceSpec, "sensitivity": SensitivitySpec, "reproduce": ReproduceSpec, "run": RunSpec,
@@ -1347,7 +1349,7 @@ class Study:
         kw: dict[str, Any] = {"robot": robot}
         for name, table_cls in _TABLES.items():
             if name in data:
-                kw[name] = (table_cls.from_dict(data[name], base_dir) if table_cls is TrajectorySpec
+                kw[name] = (TrajectorySpec.from_dict(data[name], base_dir) if table_cls is TrajectorySpec
                             else table_cls.from_dict(data[name]))
         if "plant" in data:
             kw["plant"] = PlantSpec.from_dict(data["plant"])
