@@ -557,7 +557,7 @@ class _Accumulator:
         self.error: NDArray[np.float64] | None = None
         self.paths: list[NDArray[np.float64]] = []
 
-    def add(self, task: Task, r: dict[str, NDArray[Any]]) -> None:
+    def add(self, task: Task[ChunkSpec], r: dict[str, NDArray[Any]]) -> None:
         k, c = self.where[task.key]
         a, b = self.by_speed[k][c]
         self.status[k, a:b] = r["status"]

@@ -56,7 +56,7 @@ from concurrent.futures import (
 )
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
@@ -150,20 +150,24 @@ class SchedulerUnreachable(ConnectionError):
     """No Dask scheduler answered at the given address within the timeout."""
 
 
+#: The payload of a task: what its task function takes.
+P = TypeVar("P")
+
+
 @dataclass(frozen=True)
-class Task:
+class Task(Generic[P]):
     """One chunk of a study.
 
     Attributes
     ----------
     key : str
         Unique, file-name-safe name of the chunk within the study (``"s03-c0002"``).
-    payload : Any
+    payload : P
         What the task function needs (picklable), e.g. the sample slice and the speed.
     """
 
     key: str
-    payload: Any
+    payload: P
 
 
 # ----------------------------------------------------------------------------- executors
@@ -172,7 +176,8 @@ class Executor(Protocol):
 
     name: str
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         """Yield ``(task, fn(task.payload))`` in completion order."""
         ...
 
@@ -186,7 +191,8 @@ class SerialExecutor:
 
     name = "serial"
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         for task in tasks:
             yield task, fn(task.payload)
 
@@ -246,8 +252,9 @@ def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
     return fn(payload)
 
 
-def _run_on_pool(pool: futures.Executor, workers: int, fn: Callable[[Any], ChunkResult], tasks: list[Task],
-                 pending: dict[Future[ChunkResult], Task] | None = None) -> Iterator[tuple[Task, ChunkResult]]:
+def _run_on_pool(pool: futures.Executor, workers: int, fn: Callable[[P], ChunkResult], tasks: list[Task[P]],
+                 pending: dict[Future[ChunkResult], Task[P]] | None = None
+                 ) -> Iterator[tuple[Task[P], ChunkResult]]:
     """Submit tasks to a ``concurrent.futures`` pool, at most 2 per worker in flight (bounded memory).
 
     ``pending`` (filled here) lets the caller see the futures in flight.  A broken pool (a worker
@@ -287,18 +294,19 @@ class _PoolExecutor:
     def __init__(self, workers: int | None = None) -> None:
         self.workers = _check_workers(workers)
         self._pool: futures.Executor | None = None
-        self._pending: dict[Future[ChunkResult], Task] = {}
+        self._pending: dict[Future[ChunkResult], Task[Any]] = {}  # the last run's tasks in flight
 
     def _make_pool(self) -> futures.Executor:
         raise NotImplementedError
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         if self._pool is None:
             self._pool = self._make_pool()
         self._pending = {}
         yield from _run_on_pool(self._pool, self.workers, fn, tasks, self._pending)
 
-    def drain(self) -> list[tuple[Task, ChunkResult]]:
+    def drain(self) -> list[tuple[Task[Any], ChunkResult]]:
         """Results of the chunks in flight that have already finished (after an interrupt)."""
         out = []
         for fut, task in list(self._pending.items()):
@@ -336,7 +344,7 @@ class ThreadExecutor(_PoolExecutor):
         return ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="stewart-uq-task",
                                   initializer=_worker_init)
 
-    def drain(self) -> list[tuple[Task, ChunkResult]]:
+    def drain(self) -> list[tuple[Task[Any], ChunkResult]]:
         """After an interrupt: cancel the chunks not started and wait for the running ones.
 
         Threads cannot be stopped and the interpreter waits for them at exit anyway, so their chunks
@@ -423,7 +431,8 @@ class DaskExecutor:
                 ) from exc
         self.client.run(_worker_init)
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         from distributed import as_completed
 
         # A fresh token per run: keys must never repeat on a scheduler (id(tasks) is reused by
@@ -436,7 +445,7 @@ class DaskExecutor:
         # back-pressure, as the pool executors: at most a few tasks per worker in flight, the next one submitted
         # as one finishes, so that a large study neither floods the scheduler nor holds every payload at once
         pending = iter(tasks)
-        futures: dict[Any, Task] = {}
+        futures: dict[Any, Task[P]] = {}  # dask futures (untyped) -> their task
         ac = as_completed()
 
         def submit(n: int) -> None:
@@ -860,9 +869,9 @@ class RunStats:
 
 
 def run_tasks(
-    fn: Callable[[Any], ChunkResult],
-    tasks: Iterable[Task],
-    consume: Callable[[Task, ChunkResult], None],
+    fn: Callable[[P], ChunkResult],
+    tasks: Iterable[Task[P]],
+    consume: Callable[[Task[P], ChunkResult], None],
     *,
     executor: Executor | None = None,
     store: ChunkStore | None = None,
@@ -914,7 +923,7 @@ def run_tasks(
         raise ValueError("run_tasks: task keys must be unique")
     executor = SerialExecutor() if executor is None else executor
     stats = RunStats(n_tasks=len(tasks))
-    todo: list[Task] = []
+    todo: list[Task[P]] = []
     if store is not None:
         have = store.finished()
         for t in tasks:
@@ -986,9 +995,9 @@ def run_tasks(
 
 
 def run_study(
-    fn: Callable[[Any], ChunkResult],
-    tasks: Iterable[Task],
-    consume: Callable[[Task, ChunkResult], None],
+    fn: Callable[[P], ChunkResult],
+    tasks: Iterable[Task[P]],
+    consume: Callable[[Task[P], ChunkResult], None],
     *,
     config: Mapping[str, Any],
     executor: Executor | str | None = None,

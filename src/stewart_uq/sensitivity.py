@@ -481,7 +481,7 @@ def _sensitivity_fixed(cfg: SensitivityConfig, nominal: RobotParameters, executo
     outputs["status"] = np.zeros(n_runs, dtype=np.int64)
     kept: dict[str, NDArray[Any]] = {}
 
-    def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
+    def consume(task: Task[ChunkSpec], r: dict[str, NDArray[Any]]) -> None:
         idx = rows_of[task.key]
         for name in outputs:
             if name in r:

@@ -770,7 +770,7 @@ def evaluate_design(
              for a in range(0, total, step)]
     where = {t.key: (a, a + t.payload.x.shape[0]) for a, t in zip(range(0, total, step), tasks, strict=True)}
 
-    def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
+    def consume(task: Task[_Rows], r: dict[str, NDArray[Any]]) -> None:
         a, b = where[task.key]
         y[a:b] = r["y"]
 
