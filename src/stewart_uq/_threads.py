@@ -27,6 +27,7 @@ __all__ = ["get_threads", "run_parallel", "set_threads"]
 
 def _default_threads() -> int:
     """``NUMBA_NUM_THREADS``: numba's default, the number of CPUs available (affinity, cgroups)."""
+    # numba.config sets its options at import time, so numba's annotations do not list them
     return max(1, int(numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 
 

@@ -590,6 +590,7 @@ class RobotParameters:
                 return False
         return True
 
+    # unhashable (equality is by value of arrays); the data model's spelling, which mypy types as a method
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
