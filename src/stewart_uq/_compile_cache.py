@@ -112,7 +112,8 @@ def _writable(path: Path) -> bool:
 def _user_cache_base() -> Path:
     from numba.misc.appdirs import AppDirs  # honours XDG_CACHE_HOME on Linux
 
-    return Path(AppDirs(appname="stewart-uq", appauthor=False).user_cache_dir)
+    # numba's internals carry no annotations
+    return Path(AppDirs(appname="stewart-uq", appauthor=False).user_cache_dir)  # type: ignore[no-untyped-call]
 
 
 @functools.lru_cache(maxsize=1)
@@ -198,7 +199,7 @@ def install() -> None:
     except ImportError:  # another numba: its own caching
         return
 
-    class _KernelLocator(_CacheLocator):  # type: ignore[misc, valid-type]
+    class _KernelLocator(_CacheLocator):
         """numba cache locator of the package's compiled functions (see the module docstring)."""
 
         def __init__(self, py_func: Any, path: Path) -> None:
@@ -250,11 +251,11 @@ def _lock_saves() -> None:
         index = getattr(self, "_index_path", None)
         root = cache_dir()
         if index is None or root is None or Path(index).parent != root:
-            return save(self, key, data)
+            return save(self, key, data)  # type: ignore[no-untyped-call]  # numba's internals: no annotations
         with open(index + ".lock", "wb") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             try:
-                return save(self, key, data)
+                return save(self, key, data)  # type: ignore[no-untyped-call]
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
 

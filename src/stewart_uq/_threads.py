@@ -20,13 +20,15 @@ from collections.abc import Callable
 from typing import Any
 
 import numba
-import numpy as np
+
+from ._checks import is_integer
 
 __all__ = ["get_threads", "run_parallel", "set_threads"]
 
 
 def _default_threads() -> int:
     """``NUMBA_NUM_THREADS``: numba's default, the number of CPUs available (affinity, cgroups)."""
+    # numba.config sets its options at import time, so numba's annotations do not list them
     return max(1, int(numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 
 
@@ -48,7 +50,7 @@ def set_threads(n: int, *, this_thread: bool = False) -> None:
         task run by a pool or Dask worker thread gets one driver thread.
     """
     global _THREADS
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= int(n) <= 256:
+    if not is_integer(n) or not 1 <= int(n) <= 256:
         raise ValueError(f"threads = {n!r}: must be an integer in [1, 256]")
     if this_thread:
         _LOCAL.threads = int(n)
@@ -77,7 +79,8 @@ class _Helper:
     def _loop(self) -> None:
         while True:
             self.start.acquire()
-            fn, args = self.job  # type: ignore[misc]
+            assert self.job is not None  # set before start is released
+            fn, args = self.job
             try:
                 fn(*args)
             except BaseException as exc:  # handed to the caller

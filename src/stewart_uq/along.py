@@ -30,10 +30,16 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.figure import Figure, SubFigure
+
+    from .sobol_indices import SobolDesign
 
 __all__ = ["QUANTITIES", "TrajectoryIndices", "pointwise_indices", "trajectory_indices"]
 
@@ -43,7 +49,7 @@ QUANTITIES: dict[str, str] = {"error": "m", "error_norm": "m", "force": "N"}
 _BLOCK = 2**22
 
 
-def pointwise_indices(design: Any, y: ArrayLike) -> dict[str, Any]:
+def pointwise_indices(design: SobolDesign, y: ArrayLike) -> dict[str, Any]:
     """Sobol indices of many outputs of one design at once.
 
     Parameters
@@ -141,7 +147,7 @@ class TrajectoryIndices:
     n_valid: int
     stride: int
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Variables ``along_{error,error_norm,force}_{total,first,variance}`` on dims ``series_time``, ``leg``,
         ``parameter``, and the reference motion ``along_q_desired`` and ``along_desired_path``."""
         import xarray as xr
@@ -208,14 +214,14 @@ class TrajectoryIndices:
         return "\n".join(lines)
 
     def plot(self, quantity: str = "error_norm", *, index: str = "total", leg: int | None = None,
-             title: str | None = None) -> Any:
+             title: str | None = None) -> Figure | SubFigure:
         """Stacked indices against time above the reference motion (:func:`stewart_uq.plots.plot_indices_along`)."""
         from .plots import plot_indices_along
 
         return plot_indices_along(self, quantity=quantity, index=index, leg=leg, title=title)
 
 
-def trajectory_indices(design: Any, series: dict[str, NDArray[np.float64]], ok: NDArray[np.bool_],
+def trajectory_indices(design: SobolDesign, series: dict[str, NDArray[np.float64]], ok: NDArray[np.bool_],
                        names: tuple[str, ...], stride: int) -> TrajectoryIndices:
     """The indices along the trajectory from the kept series of the Sobol runs.
 

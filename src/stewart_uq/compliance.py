@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,16 +32,20 @@ from scipy import stats
 
 from ._checks import check_range
 
+if TYPE_CHECKING:
+    import xarray as xr
+
 __all__ = ["INTERVALS", "Exceedance", "binomial_interval", "compliance", "exceedance", "exceedance_curve"]
 
 #: Interval methods of :func:`binomial_interval`.
-INTERVALS: tuple[str, ...] = ("wilson", "clopper-pearson")
+Interval = Literal["wilson", "clopper-pearson"]
+INTERVALS: tuple[str, ...] = get_args(Interval)
 
 Failed = Literal["exceed", "drop"]
 
 
 def binomial_interval(k: ArrayLike, n: ArrayLike, confidence: float = 0.95,
-                      method: str = "wilson") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                      method: Interval = "wilson") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Confidence interval of a binomial proportion ``k / n``.
 
     Parameters
@@ -104,14 +108,14 @@ class Exceedance:
     n: int
     n_failed: int
     confidence: float
-    method: str
+    method: Interval
 
     @property
     def compliance(self) -> float:
         """Share of robots meeting the specification, ``1 - probability`` [-]."""
         return 1.0 - self.probability
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """As an :class:`xarray.Dataset`: ``probability``, ``low``, ``high``, ``n_exceed`` at the coordinate
         ``threshold``; attributes ``n``, ``n_failed``, ``confidence``, ``method``."""
         import xarray as xr
@@ -144,7 +148,7 @@ def _check_failed(failed: str, where: str) -> None:
         raise ValueError(f"{where}: failed = {failed!r} is not one of 'exceed', 'drop'")
 
 
-def exceedance(values: ArrayLike, threshold: float, *, confidence: float = 0.95, method: str = "wilson",
+def exceedance(values: ArrayLike, threshold: float, *, confidence: float = 0.95, method: Interval = "wilson",
                failed: Failed = "exceed") -> Exceedance:
     """``P(output > threshold)`` with a confidence interval from Monte Carlo values of one output.
 
@@ -179,7 +183,7 @@ def exceedance(values: ArrayLike, threshold: float, *, confidence: float = 0.95,
 
 
 def exceedance_curve(values: ArrayLike, thresholds: ArrayLike | None = None, *, confidence: float = 0.95,
-                     method: str = "wilson", failed: Failed = "exceed", n_points: int = 200) -> Any:
+                     method: Interval = "wilson", failed: Failed = "exceed", n_points: int = 200) -> xr.Dataset:
     """``P(output > t)`` for many thresholds ``t`` (an exceedance curve, 1 - the empirical CDF).
 
     Parameters
@@ -221,7 +225,7 @@ def exceedance_curve(values: ArrayLike, thresholds: ArrayLike | None = None, *, 
 
 
 def compliance(result: Any, output: str, thresholds: float | Sequence[float], *, confidence: float = 0.95,
-               method: str = "wilson", failed: Failed = "exceed") -> Any:
+               method: Interval = "wilson", failed: Failed = "exceed") -> xr.Dataset:
     """``P(output > threshold)`` with intervals at every speed of a Monte Carlo study.
 
     Parameters

@@ -41,14 +41,18 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import paper
 from .params import LEG_MODELS, MODEL_OPTIONS, RobotParameters, unused_leg_fields
 from .runner import Executor
 from .study import Study
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["CONTROLLER_SWITCHES", "EXTRA_SWITCHES", "SWITCHES", "ModelFormResult", "force_definitions", "model_form", "readings_of",
            "verdict_indices"]
@@ -188,11 +192,12 @@ class ModelFormResult:
     out: Path
     sizes: Any = None
 
-    def n_hold(self) -> np.ndarray:
+    def n_hold(self) -> NDArray[np.int64]:
         """Number of claims that hold under each reading."""
-        return np.sum(self.holds == "yes", axis=0)  # type: ignore[no-any-return]
+        n: NDArray[np.int64] = np.sum(self.holds == "yes", axis=0)
+        return n
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """The matrix as an ``xarray.Dataset`` (dims ``claim``, ``reading``; the switches as coordinates)."""
         import xarray as xr
 

@@ -20,7 +20,7 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,7 +47,12 @@ from .studycore import (
     table_fields,
 )
 from .trajectory import speed_text
-from .uncertainty import Samples, UncertaintyModel, sample
+from .uncertainty import Method, Samples, UncertaintyModel, sample
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = [
     "ConvergenceResult",
@@ -118,7 +123,7 @@ class MonteCarloConfig(StudyConfig):
     n_samples: int = paper.NS
     seed: int = paper.SEED
     uncertainty: UncertaintyModel = field(default_factory=UncertaintyModel.paper)
-    sampling: str = "lhs"
+    sampling: Method = "lhs"
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     outputs: tuple[str, ...] = SCALAR_OUTPUTS
@@ -243,7 +248,7 @@ class MonteCarloResult:
         The configuration, seed and versions are attributes.
     """
 
-    dataset: Any
+    dataset: xr.Dataset
 
     @property
     def speeds(self) -> NDArray[np.float64]:
@@ -254,7 +259,7 @@ class MonteCarloResult:
         """Failed (diverged, kinematics failure, invalid) samples per speed."""
         return np.asarray((self.dataset["status"] != Status.OK).sum("sample").values)
 
-    def rmse_envelope(self, percentiles: tuple[float, ...] = (5.0, 50.0, 95.0)) -> Any:
+    def rmse_envelope(self, percentiles: tuple[float, ...] = (5.0, 50.0, 95.0)) -> xr.Dataset:
         """RMSE statistics against speed over the valid samples (failed ones excluded and counted).
 
         Returns
@@ -278,7 +283,7 @@ class MonteCarloResult:
                 out[f"p{q:g}"] = r.quantile(q / 100.0, dim="sample").drop_vars("quantile")
         return out
 
-    def force_envelope(self) -> Any:
+    def force_envelope(self) -> xr.Dataset:
         """Leg-force statistics over time at the series speed: min, max, mean, std, mean +- 2 std."""
         import xarray as xr
 
@@ -354,28 +359,29 @@ class MonteCarloResult:
                          f"mean {fv['mean']:.3f} N, range {fv['range_pct']:.3f} %, 2 sigma {fv['two_sigma_pct']:.3f} %")
         return "\n".join(lines)
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """The study as an :class:`xarray.Dataset` (the :attr:`dataset` itself, see the class docstring)."""
         return self.dataset
 
     # figures (computed here, drawn in plots)
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: Axes | None = None) -> Figure | SubFigure:
         """The main figure of a sweep: the RMSE envelope against the speed (:meth:`plot_rmse`)."""
         return self.plot_rmse(ax=ax)
 
-    def plot_rmse(self, ax: Any = None) -> Any:
+    def plot_rmse(self, ax: Axes | None = None) -> Figure | SubFigure:
         """Envelope of the RMSE against the peak speed (Figs. 5 and 7)."""
         from .plots import plot_rmse_envelope
 
         return plot_rmse_envelope(self, ax=ax)
 
-    def plot_forces(self, ax: Any = None) -> Any:
+    def plot_forces(self, ax: list[Axes] | tuple[Axes, ...] | NDArray[np.object_] | None = None
+                    ) -> Figure | SubFigure:
         """Envelopes of the leg forces over time (Fig. 6)."""
         from .plots import plot_force_envelope
 
         return plot_force_envelope(self, ax=ax)
 
-    def plot_paths(self, ax: Any = None) -> Any:
+    def plot_paths(self, ax: Axes | None = None) -> Figure | SubFigure:
         """Reference and uncertain platform paths in 3-D (Fig. 4)."""
         from .plots import plot_paths
 
@@ -441,7 +447,7 @@ def _monte_carlo_fixed(cfg: MonteCarloConfig, nominal: RobotParameters, executor
     """One Monte Carlo study of ``cfg.n_samples`` samples per speed, and what its run did."""
     from .growth import range_key, ranges_in, tile_ranges
 
-    smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")  # type: ignore[arg-type]
+    smp = sample(cfg.uncertainty, cfg.n_samples, method=cfg.sampling, seed=cfg.seed, on_invalid="flag")
     si = cfg.series_index
     hashed = {"monte_carlo": cfg.to_dict(), "nominal": robot_record(nominal)}
     if cfg.extendable:  # chunks keyed by sample range, reused by a larger study of the same configuration
@@ -551,7 +557,7 @@ class _Accumulator:
         self.error: NDArray[np.float64] | None = None
         self.paths: list[NDArray[np.float64]] = []
 
-    def add(self, task: Task, r: dict[str, NDArray[Any]]) -> None:
+    def add(self, task: Task[ChunkSpec], r: dict[str, NDArray[Any]]) -> None:
         k, c = self.where[task.key]
         a, b = self.by_speed[k][c]
         self.status[k, a:b] = r["status"]
@@ -591,7 +597,7 @@ class _Accumulator:
         if "path" in r:
             self.paths.append(r["path"])
 
-    def dataset(self) -> Any:
+    def dataset(self) -> xr.Dataset:
         import xarray as xr
 
         cfg, smp = self.cfg, self.smp
@@ -698,7 +704,7 @@ class ConvergenceResult:
         """Whether both the running mean and std have a convergence verdict (``n_required`` is not None)."""
         return self.n_required is not None
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """As an :class:`xarray.Dataset` (dim ``n``)."""
         import xarray as xr
 
@@ -784,7 +790,8 @@ class ConvergenceResult:
                 "n_mean_ci": (z * sigma / (self.tol * abs(mu))) ** 2, "n_std_ci": z * z * k1 / (4.0 * self.tol**2),
                 "kurtosis": kappa}
 
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: list[Axes] | tuple[Axes, ...] | NDArray[np.object_] | None = None
+             ) -> Figure | SubFigure:
         """Running mean and std against n."""
         from .plots import plot_convergence
 

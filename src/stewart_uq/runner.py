@@ -46,6 +46,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent import futures
 from concurrent.futures import (
     FIRST_COMPLETED,
     BrokenExecutor,
@@ -56,11 +57,14 @@ from concurrent.futures import (
 )
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
 from ._checks import did_you_mean
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = [
     "CheckpointError",
@@ -149,20 +153,24 @@ class SchedulerUnreachable(ConnectionError):
     """No Dask scheduler answered at the given address within the timeout."""
 
 
+#: The payload of a task: what its task function takes.
+P = TypeVar("P")
+
+
 @dataclass(frozen=True)
-class Task:
+class Task(Generic[P]):
     """One chunk of a study.
 
     Attributes
     ----------
     key : str
         Unique, file-name-safe name of the chunk within the study (``"s03-c0002"``).
-    payload : Any
+    payload : P
         What the task function needs (picklable), e.g. the sample slice and the speed.
     """
 
     key: str
-    payload: Any
+    payload: P
 
 
 # ----------------------------------------------------------------------------- executors
@@ -171,7 +179,8 @@ class Executor(Protocol):
 
     name: str
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         """Yield ``(task, fn(task.payload))`` in completion order."""
         ...
 
@@ -185,7 +194,8 @@ class SerialExecutor:
 
     name = "serial"
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         for task in tasks:
             yield task, fn(task.payload)
 
@@ -245,8 +255,9 @@ def _call(fn_payload: tuple[Callable[[Any], ChunkResult], Any]) -> ChunkResult:
     return fn(payload)
 
 
-def _run_on_pool(pool: Any, workers: int, fn: Callable[[Any], ChunkResult], tasks: list[Task],
-                 pending: dict[Future[ChunkResult], Task] | None = None) -> Iterator[tuple[Task, ChunkResult]]:
+def _run_on_pool(pool: futures.Executor, workers: int, fn: Callable[[P], ChunkResult], tasks: list[Task[P]],
+                 pending: dict[Future[ChunkResult], Task[P]] | None = None
+                 ) -> Iterator[tuple[Task[P], ChunkResult]]:
     """Submit tasks to a ``concurrent.futures`` pool, at most 2 per worker in flight (bounded memory).
 
     ``pending`` (filled here) lets the caller see the futures in flight.  A broken pool (a worker
@@ -292,19 +303,20 @@ class _PoolExecutor:
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = _check_workers(workers)
-        self._pool: Any = None
-        self._pending: dict[Future[ChunkResult], Task] = {}
+        self._pool: futures.Executor | None = None
+        self._pending: dict[Future[ChunkResult], Task[Any]] = {}  # the last run's tasks in flight
 
-    def _make_pool(self) -> Any:
+    def _make_pool(self) -> futures.Executor:
         raise NotImplementedError
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         if self._pool is None:
             self._pool = self._make_pool()
         self._pending = {}
         yield from _run_on_pool(self._pool, self.workers, fn, tasks, self._pending)
 
-    def drain(self) -> list[tuple[Task, ChunkResult]]:
+    def drain(self) -> list[tuple[Task[Any], ChunkResult]]:
         """Results of the chunks in flight that have already finished (after an interrupt)."""
         out = []
         for fut, task in list(self._pending.items()):
@@ -342,7 +354,7 @@ class ThreadExecutor(_PoolExecutor):
         return ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="stewart-uq-task",
                                   initializer=_worker_init)
 
-    def drain(self) -> list[tuple[Task, ChunkResult]]:
+    def drain(self) -> list[tuple[Task[Any], ChunkResult]]:
         """After an interrupt: cancel the chunks not started and wait for the running ones.
 
         Threads cannot be stopped and the interpreter waits for them at exit anyway, so their chunks
@@ -429,7 +441,8 @@ class DaskExecutor:
                 ) from exc
         self.client.run(_worker_init)
 
-    def run(self, fn: Callable[[Any], ChunkResult], tasks: list[Task]) -> Iterator[tuple[Task, ChunkResult]]:
+    def run(self, fn: Callable[[P], ChunkResult],
+            tasks: list[Task[P]]) -> Iterator[tuple[Task[P], ChunkResult]]:
         from distributed import as_completed
 
         # A fresh token per run: keys must never repeat on a scheduler (id(tasks) is reused by
@@ -442,7 +455,7 @@ class DaskExecutor:
         # back-pressure, as the pool executors: at most a few tasks per worker in flight, the next one submitted
         # as one finishes, so that a large study neither floods the scheduler nor holds every payload at once
         pending = iter(tasks)
-        futures: dict[Any, Task] = {}
+        futures: dict[Any, Task[P]] = {}  # dask futures (untyped) -> their task
         ac = as_completed()
 
         def submit(n: int) -> None:
@@ -597,7 +610,7 @@ def _write_file(path: Path, data: bytes | memoryview) -> None:
         os.close(fd)
 
 
-def _netcdf_bytes(ds: Any) -> memoryview:
+def _netcdf_bytes(ds: xr.Dataset) -> memoryview:
     """A Dataset serialised to NetCDF-4 in memory (HDF5 never touches the disk, so a full disk is an
     ordinary ``OSError`` of the plain write that follows, not a crash inside HDF5)."""
     if "distributed" in sys.modules:
@@ -867,9 +880,9 @@ class RunStats:
 
 
 def run_tasks(
-    fn: Callable[[Any], ChunkResult],
-    tasks: Iterable[Task],
-    consume: Callable[[Task, ChunkResult], None],
+    fn: Callable[[P], ChunkResult],
+    tasks: Iterable[Task[P]],
+    consume: Callable[[Task[P], ChunkResult], None],
     *,
     executor: Executor | None = None,
     store: ChunkStore | None = None,
@@ -921,7 +934,7 @@ def run_tasks(
         raise ValueError("run_tasks: task keys must be unique")
     executor = SerialExecutor() if executor is None else executor
     stats = RunStats(n_tasks=len(tasks))
-    todo: list[Task] = []
+    todo: list[Task[P]] = []
     if store is not None:
         have = store.finished()
         for t in tasks:
@@ -993,9 +1006,9 @@ def run_tasks(
 
 
 def run_study(
-    fn: Callable[[Any], ChunkResult],
-    tasks: Iterable[Task],
-    consume: Callable[[Task, ChunkResult], None],
+    fn: Callable[[P], ChunkResult],
+    tasks: Iterable[Task[P]],
+    consume: Callable[[Task[P], ChunkResult], None],
     *,
     config: Mapping[str, Any],
     executor: Executor | str | None = None,
@@ -1044,7 +1057,7 @@ class OrderedFeed:
             self.next += 1
 
 
-def write_netcdf_atomic(ds: Any, path: str | Path) -> Path:
+def write_netcdf_atomic(ds: xr.Dataset, path: str | Path) -> Path:
     """Write an xarray Dataset to ``path`` through a temporary file and an atomic rename.
 
     Raises

@@ -16,19 +16,20 @@ from __future__ import annotations
 
 import difflib
 import inspect
-import numbers
 import warnings
-from typing import Any, Literal, TypeAlias
+from typing import Any, Literal, TypeAlias, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import qmc
 
+from ._checks import is_integer
+
 __all__ = ["SAMPLING_METHODS", "Method", "Seed", "check_seed", "generator", "stream", "unit_points"]
 
 #: Designs of the unit hypercube.
-SAMPLING_METHODS: tuple[str, ...] = ("lhs", "random", "sobol")
 Method = Literal["lhs", "random", "sobol"]
+SAMPLING_METHODS: tuple[str, ...] = get_args(Method)
 Seed: TypeAlias = int | np.integer | np.random.Generator
 
 #: Smallest and largest unit-cube values handed to an inverse CDF.
@@ -51,7 +52,7 @@ def check_seed(seed: Any, where: str) -> None:
     if seed is None:
         raise TypeError(f"{where}: an explicit seed is required (an int >= 0 or a numpy.random.Generator); "
                         "None would draw unrepeatable numbers")
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+    if not is_integer(seed):
         raise TypeError(f"{where}: seed must be an int >= 0 or a numpy.random.Generator, got seed = {seed!r} "
                         f"of type {type(seed).__name__}")
     if int(seed) < 0:
@@ -114,4 +115,5 @@ def unit_points(d: int, n: int, method: str, rng: np.random.Generator) -> NDArra
             with warnings.catch_warnings():  # the caller says what an unbalanced size means for its design
                 warnings.simplefilter("ignore", UserWarning)
                 u = engine.random(n)
-    return np.clip(np.asarray(u, dtype=float), U_LOW, U_HIGH)
+    clipped: NDArray[np.float64] = np.clip(np.asarray(u, dtype=float), U_LOW, U_HIGH)
+    return clipped

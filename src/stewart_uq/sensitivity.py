@@ -23,12 +23,13 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import paper
+from ._checks import is_integer
 from .along import TrajectoryIndices, trajectory_indices
 from .growth import GrowthStage
 from .params import RobotParameters
@@ -57,7 +58,12 @@ from .studycore import (
     robot_record,
     table_fields,
 )
-from .uncertainty import UncertaintyModel
+from .uncertainty import Method, UncertaintyModel
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = ["SensitivityConfig", "SensitivityResult", "robot_sensitivity"]
 
@@ -128,7 +134,7 @@ class SensitivityConfig(StudyConfig):
     n: int = paper.NS
     output: str = "rmse"
     scheme: str = "total"
-    sampling: str = "lhs"
+    sampling: Method = "lhs"
     seed: int = paper.SEED
     bootstrap: int = paper.BOOTSTRAP
     confidence: float = 0.95
@@ -162,12 +168,12 @@ class SensitivityConfig(StudyConfig):
 
         for name, low in (("n", MIN_BOOTSTRAP_ROWS), ("chunk_size", 1), ("seed", 0)):
             check_int(name, getattr(self, name), low)
-        if isinstance(self.bootstrap, bool) or not isinstance(self.bootstrap, (int, np.integer)) \
+        if not is_integer(self.bootstrap) \
                 or self.bootstrap < 1:
             raise ValueError(f"bootstrap = {self.bootstrap!r} must be an integer >= 1")
         if not (isinstance(self.confidence, (int, float)) and 0.0 < self.confidence < 1.0):
             raise ValueError(f"confidence = {self.confidence!r} is outside the allowed range (0, 1)")
-        if isinstance(self.series_stride, bool) or not isinstance(self.series_stride, (int, np.integer)) \
+        if not is_integer(self.series_stride) \
                 or self.series_stride < 1:
             raise ValueError(f"series_stride = {self.series_stride!r} is outside the allowed range [1, inf)")
         if self.series and not self.individual:
@@ -294,16 +300,16 @@ class SensitivityResult:
                            bootstrap=self.config.bootstrap, confidence=self.config.confidence,
                            seed=self.config.seed)
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Indices (dim ``parameter``), outputs (dim ``run``) and attributes in one Dataset."""
 
         ds = self.indices.to_xarray()
         for name, v in self.outputs.items():
             ds[f"run_{name}"] = ("run", np.asarray(v))
         conv = self.convergence.to_xarray()
-        for name in conv.data_vars:
-            ds[f"convergence_{name}"] = conv[name].rename({d: f"convergence_{d}" for d in conv[name].dims
-                                                           if d != "parameter"})
+        for var in conv.data_vars:
+            ds[f"convergence_{var}"] = conv[var].rename({d: f"convergence_{d}" for d in conv[var].dims
+                                                         if d != "parameter"})
         if self.along is not None:
             ds = ds.merge(self.along.to_xarray(), combine_attrs="no_conflicts")
         ds.attrs.update({k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in self.attrs.items()})
@@ -339,7 +345,7 @@ class SensitivityResult:
         c = self.config
         return f"{c.trajectory.kind} at {speed_text(c.trajectory.speed_name, c.speed)}"
 
-    def plot(self, ax: Any = None) -> Any:
+    def plot(self, ax: Axes | None = None) -> Figure | SubFigure:
         """Bar chart of the indices with intervals (Figs. 8 and 9)."""
         fig = self.indices.plot(ax=ax)
         axes = fig.axes
@@ -348,7 +354,8 @@ class SensitivityResult:
             axes[0].set_title(f"{self._where()}: Sobol indices of {c.output} (n = {c.n}, N = {c.n_runs} runs)")
         return fig
 
-    def plot_along(self, quantity: str = "error_norm", *, index: str | None = None, leg: int | None = None) -> Any:
+    def plot_along(self, quantity: str = "error_norm", *, index: str | None = None,
+                   leg: int | None = None) -> Figure | SubFigure:
         """Stacked indices of the joint error (norm or one leg) or a leg force against time, above the motion.
 
         ``index`` defaults to ``"first"`` for a ``"first-and-total"`` design, else ``"total"``.
@@ -368,7 +375,7 @@ class SensitivityResult:
                                title=f"{self._where()}: {which} Sobol indices of the {what} along the motion "
                                      f"(n = {c.n})")
 
-    def plot_convergence(self, ax: Any = None) -> Any:
+    def plot_convergence(self, ax: Axes | None = None) -> Figure | SubFigure:
         """The indices on nested prefixes of the design against the base sample size."""
         c = self.config
         return self.convergence.plot(ax=ax, title=f"{self._where()}: Sobol indices of {c.output} against n")
@@ -475,7 +482,7 @@ def _sensitivity_fixed(cfg: SensitivityConfig, nominal: RobotParameters, executo
     outputs["status"] = np.zeros(n_runs, dtype=np.int64)
     kept: dict[str, NDArray[Any]] = {}
 
-    def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
+    def consume(task: Task[ChunkSpec], r: dict[str, NDArray[Any]]) -> None:
         idx = rows_of[task.key]
         for name in outputs:
             if name in r:

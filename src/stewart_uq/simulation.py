@@ -24,7 +24,7 @@ import threading
 import time as _time
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,6 +41,11 @@ from .rotations import matrix_to_quat, relative_angle
 from .status import Status
 from .trajectory import Trajectory
 from .uncertainty import Samples
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = ["DEFAULT_DT", "SimulationOptions", "SimulationResult", "Status", "simulate"]
 
@@ -126,7 +131,7 @@ class SimulationResult:
     @property
     def q(self) -> NDArray[np.float64]:
         """Actual leg lengths ``q_d - error`` [m]."""
-        return self.q_desired - self.error  # type: ignore[no-any-return]
+        return self.q_desired - self.error
 
     # ------------------------------------------------------------------ metrics
     def rmse(self, form: Literal["rms", "literal"] = "rms") -> NDArray[np.float64] | float:
@@ -196,7 +201,7 @@ class SimulationResult:
                                 sel(self.quaternion), self.status[i], self.fail_time[i], self.trajectory,
                                 dict(self.stats))
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """The result as an :class:`xarray.Dataset` (dims sample, time, leg)."""
         import xarray as xr
 
@@ -219,7 +224,8 @@ class SimulationResult:
         attrs["trajectory"] = repr(self.trajectory)
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
-    def plot(self, sample: int | None = None, ax: Any = None) -> Any:
+    def plot(self, sample: int | None = None,
+             ax: list[Axes] | tuple[Axes, ...] | NDArray[np.object_] | None = None) -> Figure | SubFigure:
         """Platform position, joint errors and commanded forces of one robot (a batch needs ``sample=i``)."""
         from .plots import plot_simulation
 
@@ -292,7 +298,7 @@ def _prepare(trajectory: Trajectory, ctrl: RobotParameters, dt: float, n_steps: 
     return prep
 
 
-def _plant_and_model(plant: Any, controller_model: RobotParameters | None
+def _plant_and_model(plant: RobotParameters | Samples | None, controller_model: RobotParameters | None
                      ) -> tuple[RobotParameters, RobotParameters, NDArray[np.bool_] | None]:
     """The plant batch, the controller's model and the valid mask of a design (see :func:`simulate`)."""
     valid = None
@@ -370,9 +376,11 @@ def _check_memory(n: int, n_out: int, n_steps: int, record_pose: bool, dt: float
 
 
 #: Integrators of :func:`simulate`.
-METHODS: tuple[str, ...] = ("rk4", "scipy")
+Integrator = Literal["rk4", "scipy"]
+METHODS: tuple[str, ...] = get_args(Integrator)
 #: Poses the controller may evaluate its model at.
-CONTROLLER_POSES: tuple[str, ...] = ("estimated", "true")
+ControllerPose = Literal["estimated", "true"]
+CONTROLLER_POSES: tuple[str, ...] = get_args(ControllerPose)
 
 
 @dataclass(frozen=True)
@@ -416,11 +424,11 @@ class SimulationOptions:
     dt: float = DEFAULT_DT
     output_dt: float = 1e-3
     divergence_threshold: float = 0.05
-    method: Literal["rk4", "scipy"] = "rk4"
+    method: Integrator = "rk4"
     rtol: float = 1e-10
     atol: float = 1e-12
     feedforward: bool = True
-    controller_pose: Literal["estimated", "true"] = "estimated"
+    controller_pose: ControllerPose = "estimated"
     control_period: float | None = None
     fk_tol: float = 1e-12
     workspace_check: bool = True
@@ -645,8 +653,12 @@ def simulate(
     )
 
 
-def _simulate_scipy(trajectory, ctrl, pk_plant, pk_ctrl, opt, y0, ctrl_p0, ctrl_R0, n_out, output_dt,  # type: ignore[no-untyped-def]
-                    rtol, atol, out_err, out_f, out_pose, record_pose, status, fail_step):
+def _simulate_scipy(trajectory: Trajectory, ctrl: RobotParameters, pk_plant: NDArray[np.float64],
+                    pk_ctrl: NDArray[np.float64], opt: NDArray[np.float64], y0: NDArray[np.float64],
+                    ctrl_p0: NDArray[np.float64], ctrl_R0: NDArray[np.float64], n_out: int, output_dt: float,
+                    rtol: float, atol: float, out_err: NDArray[np.float64], out_f: NDArray[np.float64],
+                    out_pose: NDArray[np.float64], record_pose: bool, status: NDArray[np.int64],
+                    fail_step: NDArray[np.int64]) -> None:
     """Per-sample adaptive integration with SciPy's DOP853 (validation and baseline)."""
     from scipy.integrate import solve_ivp
 

@@ -122,9 +122,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
 from . import sampling as _sampling
-from ._checks import check_range, readonly_copy
+from ._checks import check_range, is_integer, readonly_copy
 
 if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
+
     from .runner import Executor
 
 __all__ = [
@@ -211,7 +215,7 @@ def _choice(value: Any, allowed: tuple[str, ...], what: str) -> str:
 
 
 def _integer(value: Any, what: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+    if not is_integer(value):
         raise TypeError(f"{what} must be an integer, got {value!r} of type {type(value).__name__}")
     if value < low:
         raise ValueError(f"{what} = {int(value)!r} is outside the allowed range [{low}, inf)")
@@ -766,7 +770,7 @@ def evaluate_design(
              for a in range(0, total, step)]
     where = {t.key: (a, a + t.payload.x.shape[0]) for a, t in zip(range(0, total, step), tasks, strict=True)}
 
-    def consume(task: Task, r: dict[str, NDArray[Any]]) -> None:
+    def consume(task: Task[_Rows], r: dict[str, NDArray[Any]]) -> None:
         a, b = where[task.key]
         y[a:b] = r["y"]
 
@@ -987,7 +991,7 @@ class SobolResult:
             ) from exc
         return pd.DataFrame(self._columns(), index=pd.Index(list(self.names), name="parameter"))
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Indices as an :class:`xarray.Dataset` with dimension ``parameter``.
 
         Returns
@@ -1012,7 +1016,7 @@ class SobolResult:
             data["group_members"] = ("group", [" ".join(v["members"]) for v in self.groups.values()])
         return xr.Dataset(data, coords=coords, attrs=self._attrs())
 
-    def plot(self, ax: Any = None, *, title: str | None = None) -> Any:
+    def plot(self, ax: Axes | None = None, *, title: str | None = None) -> Figure | SubFigure:
         """Bar chart of the total (and first-order) indices with ``+- conf`` error bars.
 
         Parameters
@@ -1080,7 +1084,7 @@ class SobolConvergence:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """Indices as an :class:`xarray.Dataset` with dimensions ``n`` and ``parameter``.
 
         Returns
@@ -1109,7 +1113,7 @@ class SobolConvergence:
             attrs["seed"] = self.seed
         return xr.Dataset(data, coords={"n": self.sizes, "parameter": list(self.names)}, attrs=attrs)
 
-    def plot(self, ax: Any = None, *, title: str | None = None) -> Any:
+    def plot(self, ax: Axes | None = None, *, title: str | None = None) -> Figure | SubFigure:
         """Indices versus base sample size, with ``+- conf`` bands.
 
         Total effects are solid lines, first-order indices dashed; the x axis

@@ -23,19 +23,20 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import __version__
+from ._checks import is_integer
 from .outputs import OUTPUTS, evaluate
 from .params import RobotParameters
 from .runner import CheckpointError, ChunkStore, RunStats, config_hash
 from .simulation import SimulationResult, simulate
 from .status import Status
 from .study import ControllerSpec, SimulationSpec, TrajectorySpec
-from .uncertainty import UncertaintyModel
+from .uncertainty import Method, UncertaintyModel
 
 __all__ = [
     "SCALAR_OUTPUTS",
@@ -66,7 +67,7 @@ def check_int(name: str, value: Any, low: int | None) -> None:
     ValueError
         Naming ``name``, the value and the allowed range.
     """
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+    if not is_integer(value):
         raise ValueError(f"{name} = {value!r} must be an integer" + (f" >= {low}" if low is not None else ""))
     if low is not None and value < low:
         raise ValueError(f"{name} = {value!r} is outside the allowed range [{low}, inf)")
@@ -91,9 +92,11 @@ class StudyConfig:
     :class:`~stewart_uq.study.ControllerSpec`).
     """
 
-    sampling: str
+    sampling: Method
     uncertainty: UncertaintyModel
     controller: ControllerSpec
+    #: Every configuration is a dataclass (the fields :func:`dataclasses.replace` sees).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     @property
     def extendable(self) -> bool:
@@ -109,7 +112,7 @@ class StudyConfig:
 
     def replace(self, **changes: Any) -> Self:
         """Copy with some fields changed."""
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+        return dataclasses.replace(self, **changes)
 
 
 def table_fields(table: object, names: tuple[str, ...]) -> dict[str, Any]:

@@ -43,7 +43,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Literal, Self
+from typing import Any, ClassVar, Literal, NoReturn, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -78,7 +78,7 @@ _MOVED = {name: "stewart_uq.joint_space" for name in
           ("JointReference", "WorkspaceError", "WorkspaceSummary", "check_workspace", "joint_reference")}
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> NoReturn:
     """Say where a name that moved out of this module lives now (instead of a bare ImportError)."""
     if name in _MOVED:
         raise ImportError(f"stewart_uq.trajectory.{name} moved to {_MOVED[name]}: use `from {_MOVED[name]} import "
@@ -240,6 +240,8 @@ class _QuinticTrajectory(Trajectory):
 
     #: Name and unit of the peak-speed field (``("vmax", "m/s")``).
     SPEED: ClassVar[tuple[str, str]]
+    #: Every subclass is a dataclass (the fields :func:`dataclasses.replace` sees).
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     def _speed_and_duration(self, c: float) -> tuple[float, float]:
         """The peak speed and the duration [s] from the one of them that was given (both only if they agree)."""
@@ -270,7 +272,7 @@ class _QuinticTrajectory(Trajectory):
             changes["duration"] = None
         elif name not in changes:
             changes[name] = None
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+        return dataclasses.replace(self, **changes)
 
 
 # ---------------------------------------------------------------------------- circle
@@ -314,13 +316,14 @@ class Circle(_QuinticTrajectory):
 
     SPEED: ClassVar[tuple[str, str]] = ("vmax", "m/s")
 
-    vmax: float | None = None
-    duration: float | None = None  # type: ignore[assignment]
+    # a field holds its value after construction; the default None means "not given" (derived in __post_init__)
+    vmax: float = None  # type: ignore[assignment]
+    duration: float = None  # type: ignore[assignment]
     radius: float = DEFAULT_RADIUS
     tilt: float = DEFAULT_TILT
     center: Any = None
     z0: float = DEFAULT_Z0
-    settle: float = DEFAULT_SETTLE  # type: ignore[assignment]
+    settle: float = DEFAULT_SETTLE
 
     def __post_init__(self) -> None:
         own = "Circle"
@@ -348,7 +351,7 @@ class Circle(_QuinticTrajectory):
     @property
     def peak_speed(self) -> float:
         """Peak linear speed ``vmax`` [m/s]."""
-        return float(self.vmax)  # type: ignore[arg-type]
+        return float(self.vmax)
 
     @property
     def tilt_deg(self) -> float:
@@ -358,7 +361,7 @@ class Circle(_QuinticTrajectory):
     def evaluate(self, t: ArrayLike) -> TrajectorySample:
         """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
         t = as_times(t)
-        th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
+        th, thd, thdd = quintic_time_law(t, self.duration)
         c, s = np.cos(th)[:, None], np.sin(th)[:, None]
         cb, sb = math.cos(self.tilt), math.sin(self.tilt)
         Rc = self.radius
@@ -434,12 +437,13 @@ class Rotation(_QuinticTrajectory):
 
     SPEED: ClassVar[tuple[str, str]] = ("wmax", "rad/s")
 
-    wmax: float | None = None
-    duration: float | None = None  # type: ignore[assignment]
+    # a field holds its value after construction; the default None means "not given" (derived in __post_init__)
+    wmax: float = None  # type: ignore[assignment]
+    duration: float = None  # type: ignore[assignment]
     amplitude: float = DEFAULT_AMPLITUDE
     center: Any = None
     z0: float = DEFAULT_Z0
-    settle: float = DEFAULT_SETTLE  # type: ignore[assignment]
+    settle: float = DEFAULT_SETTLE
 
     def __post_init__(self) -> None:
         own = "Rotation"
@@ -466,7 +470,7 @@ class Rotation(_QuinticTrajectory):
     @property
     def peak_speed(self) -> float:
         """Peak angular speed ``wmax`` [rad/s]."""
-        return float(self.wmax)  # type: ignore[arg-type]
+        return float(self.wmax)
 
     @property
     def peak_rate_constant(self) -> float:
@@ -476,7 +480,7 @@ class Rotation(_QuinticTrajectory):
     def evaluate(self, t: ArrayLike) -> TrajectorySample:
         """Pose, twist and acceleration at times ``t`` [s] (analytic), shape (n_t,)."""
         t = as_times(t)
-        th, thd, thdd = quintic_time_law(t, self.duration)  # type: ignore[arg-type]
+        th, thd, thdd = quintic_time_law(t, self.duration)
         A = self.amplitude
         phi = A * np.sin(th)
         dphi = A * np.cos(th) * thd

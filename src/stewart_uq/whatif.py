@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,6 +40,9 @@ from scipy import stats
 
 from .compliance import binomial_interval
 from .uncertainty import UncertainParameter, UncertaintyModel, expand_parameter_names
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["MIN_ESS", "LowEffectiveSampleSize", "WhatIf", "effective_sample_size", "log_pdf", "scaled_model",
            "tolerance_table", "weights", "what_if"]
@@ -81,11 +84,19 @@ def log_pdf(param: UncertainParameter, mean: float, x: ArrayLike) -> NDArray[np.
         sd = abs(float(sd))
         return np.asarray(stats.truncnorm((lo - a0) / sd, (hi - a0) / sd, loc=a0, scale=sd).logpdf(xa), dtype=float)
     if param.distribution == "lognormal":
-        cv = param.dispersion if param.dispersion is not None else float(param.std) / a0  # type: ignore[arg-type]
+        if param.dispersion is not None:
+            cv = param.dispersion
+        else:
+            assert param.std is not None  # one spread is given (checked on construction)
+            cv = float(param.std) / a0
         s2 = math.log1p(cv * cv)
         return np.asarray(stats.lognorm(s=math.sqrt(s2), scale=math.exp(math.log(a0) - 0.5 * s2)).logpdf(xa),
                           dtype=float)
-    sd = abs(a0 * param.dispersion) if param.dispersion is not None else abs(float(param.std))  # type: ignore[arg-type]
+    if param.dispersion is not None:
+        sd = abs(a0 * param.dispersion)
+    else:
+        assert param.std is not None  # one spread is given (checked on construction)
+        sd = abs(float(param.std))
     if param.distribution == "normal":
         z: NDArray[np.float64] = (xa - a0) / sd
         return -0.5 * z * z - math.log(sd) - _HALF_LOG_2PI  # scipy.stats.norm(a0, sd).logpdf, without its overhead
@@ -235,7 +246,7 @@ class WhatIf:
     n: int
     n_failed: int
 
-    def to_xarray(self) -> Any:
+    def to_xarray(self) -> xr.Dataset:
         """As an :class:`xarray.Dataset`: ``probability``, ``low``, ``high``, ``base_probability`` along
         ``threshold``; the moments, ``ess``, ``n``, ``n_failed`` and the changes (``factor_<parameter>``) as
         attributes."""
@@ -322,7 +333,7 @@ def what_if(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, changes: M
 
 def tolerance_table(model: UncertaintyModel, values: ArrayLike, y: ArrayLike, threshold: float,
                     candidates: Mapping[str, Sequence[str]] | Sequence[str], *, tighten: float = 0.8,
-                    relax: float = 1.2, min_ess: float = MIN_ESS, confidence: float = 0.95) -> Any:
+                    relax: float = 1.2, min_ess: float = MIN_ESS, confidence: float = 0.95) -> xr.Dataset:
     """Which tolerance to tighten for the largest gain, and which to relax at the smallest cost.
 
     For every candidate (a parameter, shorthand or named group) the exceedance probability of ``threshold`` is
