@@ -230,10 +230,16 @@ def forward_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
 
 
 # ----------------------------------------------------------------------------- drivers
-def _leg_lengths(pk, pos, R, out, proto, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
+@njit(inline="always", **JIT)
+def each_unit(recipe, pk, n, io, proto, counter):  # type: ignore[no-untyped-def]
+    """The worker loop of every open-loop driver: ``recipe(pk, opk, wk, io, i0, n)`` on each unit.
+
+    Takes chunks of the batch of ``n`` by :func:`fetch_add` on ``counter``; a unit is one sample (1-D
+    ``proto``) or a block of ``LANES``; the recipe loads the unit's inputs from the flat arrays of the tuple
+    ``io``, computes and stores its outputs there.
+    """
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, posf, Rf, outf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size), out.reshape(out.size)
+    pkf = pk.reshape(pk.size)
     nu, nchunk = units(n, proto)
     c = fetch_add(counter)
     if c < nchunk:
@@ -243,200 +249,165 @@ def _leg_lengths(pk, pos, R, out, proto, counter):  # type: ignore[no-untyped-de
             for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
                 i0 = u * width(wk)
                 pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                load(posf, 3, wk, D_P, i0, n)
-                load(Rf, 9, wk, D_R, i0, n)
-                legs(pku, opk, wk, D_P, D_R, D_LEG)
-                store(wk, D_LEG + LEG_L, 6, outf, i0, n)
-            c = fetch_add(counter)
-
-
-def _jacobian(pk, pos, R, out, proto, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, posf, Rf, outf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size), out.reshape(out.size)
-    nu, nchunk = units(n, proto)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
-        while c < nchunk:
-            for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
-                i0 = u * width(wk)
-                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                load(posf, 3, wk, D_P, i0, n)
-                load(Rf, 9, wk, D_R, i0, n)
-                legs(pku, opk, wk, D_P, D_R, D_LEG)
-                jac(wk, D_LEG, D_LU)
-                store(wk, D_LU, 36, outf, i0, n)
-            c = fetch_add(counter)
-
-
-def _leg_motion(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl, proto, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, posf, Rf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size)
-    vf, wf, af, dwf = v.reshape(v.size), w.reshape(w.size), a.reshape(a.size), dw.reshape(dw.size)
-    ldf, wlf, lddf, dwlf = ld_.reshape(ld_.size), wl.reshape(wl.size), ldd.reshape(ldd.size), dwl.reshape(dwl.size)
-    nu, nchunk = units(n, proto)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
-        while c < nchunk:
-            for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
-                i0 = u * width(wk)
-                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                load(posf, 3, wk, D_P, i0, n)
-                load(Rf, 9, wk, D_R, i0, n)
-                load(vf, 3, wk, D_V, i0, n)
-                load(wf, 3, wk, D_W, i0, n)
-                legs(pku, opk, wk, D_P, D_R, D_LEG)
-                if with_acc:
-                    load(af, 3, wk, D_ACC, i0, n)
-                    load(dwf, 3, wk, D_ACC + 3, i0, n)
-                    leg_accel(wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_DWL)
-                    store(wk, D_LDD, 6, lddf, i0, n)
-                    store(wk, D_DWL, 18, dwlf, i0, n)
-                else:
-                    leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
-                store(wk, D_LD, 6, ldf, i0, n)
-                store(wk, D_WL, 18, wlf, i0, n)
-            c = fetch_add(counter)
-
-
-def _leg_spin(pk, pos, R, v, w, a, dw, sig, dsig, status, proto, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, posf, Rf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size)
-    vf, wf, af, dwf = v.reshape(v.size), w.reshape(w.size), a.reshape(a.size), dw.reshape(dw.size)
-    sigf, dsigf = sig.reshape(sig.size), dsig.reshape(dsig.size)
-    nu, nchunk = units(n, proto)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
-        while c < nchunk:
-            for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
-                i0 = u * width(wk)
-                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                _load_state(posf, Rf, vf, wf, wk, i0, n)
-                load(af, 3, wk, D_ACC, i0, n)
-                load(dwf, 3, wk, D_ACC + 3, i0, n)
-                legs(pku, opk, wk, D_P, D_R, D_LEG)
-                leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
-                ok = leg_spin(pku, opk, wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_RHS)
-                store(wk, D_LDD, 6, sigf, i0, n)
-                store(wk, D_RHS, 6, dsigf, i0, n)
-                store_status(ok, wk, status, i0, n)
+                recipe(pku, opk, wk, io, i0, n)
             c = fetch_add(counter)
 
 
 @njit(inline="always", **JIT)
-def _load_state(posf, Rf, vf, wf, wk, i0, n):  # type: ignore[no-untyped-def]
+def _flat(a):  # type: ignore[no-untyped-def]
+    return a.reshape(a.size)
+
+
+@njit(inline="always", **JIT)
+def _load_pose(posf, Rf, wk, i0, n):  # type: ignore[no-untyped-def]
     load(posf, 3, wk, D_P, i0, n)
     load(Rf, 9, wk, D_R, i0, n)
+
+
+@njit(inline="always", **JIT)
+def _load_state(posf, Rf, vf, wf, wk, i0, n):  # type: ignore[no-untyped-def]
+    _load_pose(posf, Rf, wk, i0, n)
     load(vf, 3, wk, D_V, i0, n)
     load(wf, 3, wk, D_W, i0, n)
 
 
+@njit(inline="always", **JIT)
+def _leg_lengths_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    posf, Rf, outf = io
+    _load_pose(posf, Rf, wk, i0, n)
+    legs(pk, opk, wk, D_P, D_R, D_LEG)
+    store(wk, D_LEG + LEG_L, 6, outf, i0, n)
+
+
+def _leg_lengths(pk, pos, R, out, proto, counter):  # type: ignore[no-untyped-def]
+    each_unit(_leg_lengths_unit, pk, pos.shape[0], (_flat(pos), _flat(R), _flat(out)), proto, counter)
+
+
+@njit(inline="always", **JIT)
+def _jacobian_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    posf, Rf, outf = io
+    _load_pose(posf, Rf, wk, i0, n)
+    legs(pk, opk, wk, D_P, D_R, D_LEG)
+    jac(wk, D_LEG, D_LU)
+    store(wk, D_LU, 36, outf, i0, n)
+
+
+def _jacobian(pk, pos, R, out, proto, counter):  # type: ignore[no-untyped-def]
+    each_unit(_jacobian_unit, pk, pos.shape[0], (_flat(pos), _flat(R), _flat(out)), proto, counter)
+
+
+@njit(inline="always", **JIT)
+def _leg_motion_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    posf, Rf, vf, wf, af, dwf, with_acc, ldf, wlf, lddf, dwlf = io
+    _load_state(posf, Rf, vf, wf, wk, i0, n)
+    legs(pk, opk, wk, D_P, D_R, D_LEG)
+    if with_acc:
+        load(af, 3, wk, D_ACC, i0, n)
+        load(dwf, 3, wk, D_ACC + 3, i0, n)
+        leg_accel(wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_DWL)
+        store(wk, D_LDD, 6, lddf, i0, n)
+        store(wk, D_DWL, 18, dwlf, i0, n)
+    else:
+        leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
+    store(wk, D_LD, 6, ldf, i0, n)
+    store(wk, D_WL, 18, wlf, i0, n)
+
+
+def _leg_motion(pk, pos, R, v, w, a, dw, with_acc, ld_, wl, ldd, dwl, proto, counter):  # type: ignore[no-untyped-def]
+    io = (_flat(pos), _flat(R), _flat(v), _flat(w), _flat(a), _flat(dw), with_acc, _flat(ld_), _flat(wl),
+          _flat(ldd), _flat(dwl))
+    each_unit(_leg_motion_unit, pk, pos.shape[0], io, proto, counter)
+
+
+@njit(inline="always", **JIT)
+def _leg_spin_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    posf, Rf, vf, wf, af, dwf, sigf, dsigf, status = io
+    _load_state(posf, Rf, vf, wf, wk, i0, n)
+    load(af, 3, wk, D_ACC, i0, n)
+    load(dwf, 3, wk, D_ACC + 3, i0, n)
+    legs(pk, opk, wk, D_P, D_R, D_LEG)
+    leg_rates(wk, D_LEG, D_V, D_W, D_LD, D_WL)
+    ok = leg_spin(pk, opk, wk, D_LEG, D_V, D_W, D_ACC, D_ACC + 3, D_LD, D_WL, D_LDD, D_RHS)
+    store(wk, D_LDD, 6, sigf, i0, n)
+    store(wk, D_RHS, 6, dsigf, i0, n)
+    store_status(ok, wk, status, i0, n)
+
+
+def _leg_spin(pk, pos, R, v, w, a, dw, sig, dsig, status, proto, counter):  # type: ignore[no-untyped-def]
+    io = (_flat(pos), _flat(R), _flat(v), _flat(w), _flat(a), _flat(dw), _flat(sig), _flat(dsig), status)
+    each_unit(_leg_spin_unit, pk, pos.shape[0], io, proto, counter)
+
+
+@njit(inline="always", **JIT)
+def _model_terms_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    posf, Rf, vf, wf, Mf, etaf, uf, Jf, status = io
+    _load_state(posf, Rf, vf, wf, wk, i0, n)
+    legs(pk, opk, wk, D_P, D_R, D_LEG)
+    ok = model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+    jac(wk, D_LEG, D_LU)
+    store_status(ok, wk, status, i0, n)
+    store(wk, D_LU, 36, Jf, i0, n)
+    store(wk, D_M, 36, Mf, i0, n)
+    store(wk, D_ETA, 6, etaf, i0, n)
+    store(wk, D_U, 6, uf, i0, n)
+
+
 def _model_terms(pk, pos, R, v, w, Mout, eta, u, Jout, status, proto, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, posf, Rf, vf, wf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size), v.reshape(v.size), w.reshape(w.size)
-    Mf, etaf, uf, Jf = Mout.reshape(Mout.size), eta.reshape(eta.size), u.reshape(u.size), Jout.reshape(Jout.size)
-    nu, nchunk = units(n, proto)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
-        while c < nchunk:
-            for un in range(c * nu // nchunk, (c + 1) * nu // nchunk):
-                i0 = un * width(wk)
-                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                _load_state(posf, Rf, vf, wf, wk, i0, n)
-                legs(pku, opk, wk, D_P, D_R, D_LEG)
-                ok = model_terms(pku, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-                jac(wk, D_LEG, D_LU)
-                store_status(ok, wk, status, i0, n)
-                store(wk, D_LU, 36, Jf, i0, n)
-                store(wk, D_M, 36, Mf, i0, n)
-                store(wk, D_ETA, 6, etaf, i0, n)
-                store(wk, D_U, 6, uf, i0, n)
-            c = fetch_add(counter)
+    io = (_flat(pos), _flat(R), _flat(v), _flat(w), _flat(Mout), _flat(eta), _flat(u), _flat(Jout), status)
+    each_unit(_model_terms_unit, pk, pos.shape[0], io, proto, counter)
+
+
+@njit(inline="always", **JIT)
+def _inverse_dynamics_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    posf, Rf, vf, wf, accf, ff, status = io
+    _load_state(posf, Rf, vf, wf, wk, i0, n)
+    load(accf, 6, wk, D_ACC, i0, n)
+    ok = inverse_dynamics_one(pk, opk, wk)
+    store(wk, D_X, 6, ff, i0, n)
+    store_status(ok, wk, status, i0, n)
 
 
 def _inverse_dynamics(pk, pos, R, v, w, acc, f, status, proto, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, posf, Rf, vf, wf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size), v.reshape(v.size), w.reshape(w.size)
-    accf, ff = acc.reshape(acc.size), f.reshape(f.size)
-    nu, nchunk = units(n, proto)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
-        while c < nchunk:
-            for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
-                i0 = u * width(wk)
-                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                _load_state(posf, Rf, vf, wf, wk, i0, n)
-                load(accf, 6, wk, D_ACC, i0, n)
-                ok = inverse_dynamics_one(pku, opk, wk)
-                store(wk, D_X, 6, ff, i0, n)
-                store_status(ok, wk, status, i0, n)
-            c = fetch_add(counter)
+    io = (_flat(pos), _flat(R), _flat(v), _flat(w), _flat(acc), _flat(f), status)
+    each_unit(_inverse_dynamics_unit, pk, pos.shape[0], io, proto, counter)
+
+
+@njit(inline="always", **JIT)
+def _forward_dynamics_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    posf, Rf, vf, wf, ff, accf, status = io
+    _load_state(posf, Rf, vf, wf, wk, i0, n)
+    load(ff, 6, wk, D_F, i0, n)
+    ok = forward_dynamics_one(pk, opk, wk)
+    store(wk, D_X, 6, accf, i0, n)
+    store_status(ok, wk, status, i0, n)
 
 
 def _forward_dynamics(pk, pos, R, v, w, f, acc, status, proto, counter):  # type: ignore[no-untyped-def]
-    n = pos.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, posf, Rf, vf, wf = pk.reshape(pk.size), pos.reshape(pos.size), R.reshape(R.size), v.reshape(v.size), w.reshape(w.size)
-    ff, accf = f.reshape(f.size), acc.reshape(acc.size)
-    nu, nchunk = units(n, proto)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
-        while c < nchunk:
-            for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
-                i0 = u * width(wk)
-                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                _load_state(posf, Rf, vf, wf, wk, i0, n)
-                load(ff, 6, wk, D_F, i0, n)
-                ok = forward_dynamics_one(pku, opk, wk)
-                store(wk, D_X, 6, accf, i0, n)
-                store_status(ok, wk, status, i0, n)
-            c = fetch_add(counter)
+    io = (_flat(pos), _flat(R), _flat(v), _flat(w), _flat(f), _flat(acc), status)
+    each_unit(_forward_dynamics_unit, pk, pos.shape[0], io, proto, counter)
+
+
+@njit(inline="always", **JIT)
+def _forward_kinematics_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped-def]
+    qf, posf, Rf, tol, max_iter, status, iters, resid = io
+    load(qf, 6, wk, D_Q, i0, n)
+    _load_pose(posf, Rf, wk, i0, n)
+    # every lane solved (the padding lanes repeat the last sample); with the argument types of the closed
+    # loop's call, so one compiled Newton kernel serves both
+    st_, it, res = fk_newton(pk, opk, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, like(wk, 0.0) == 0.0)
+    store(wk, D_P, 3, posf, i0, n)
+    store(wk, D_R, 9, Rf, i0, n)
+    for l in range(width(wk)):
+        i = i0 + l
+        if i < n:
+            status[i] = int(lane(st_, l))
+            iters[i] = int(lane(it, l))
+            resid[i] = lane(res, l)
 
 
 def _forward_kinematics(pk, q, pos, R, tol, max_iter, status, iters, resid, proto, counter):  # type: ignore[no-untyped-def]
-    n = q.shape[0]
-    pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf, qf, posf, Rf = pk.reshape(pk.size), q.reshape(q.size), pos.reshape(pos.size), R.reshape(R.size)
-    nu, nchunk = units(n, proto)
-    c = fetch_add(counter)
-    if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
-        while c < nchunk:
-            for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
-                i0 = u * width(wk)
-                pku, opk = robot(wk, pkf, pks, i0, n, pkb)
-                load(qf, 6, wk, D_Q, i0, n)
-                load(posf, 3, wk, D_P, i0, n)
-                load(Rf, 9, wk, D_R, i0, n)
-                # every lane solved (the padding lanes repeat the last sample); with the argument types of
-                # the closed loop's call, so one compiled Newton kernel serves both
-                st_, it, res = fk_newton(pku, opk, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, like(wk, 0.0) == 0.0)
-                store(wk, D_P, 3, posf, i0, n)
-                store(wk, D_R, 9, Rf, i0, n)
-                for l in range(width(wk)):
-                    i = i0 + l
-                    if i < n:
-                        status[i] = int(lane(st_, l))
-                        iters[i] = int(lane(it, l))
-                        resid[i] = lane(res, l)
-            c = fetch_add(counter)
+    io = (_flat(q), _flat(pos), _flat(R), tol, max_iter, status, iters, resid)
+    each_unit(_forward_kinematics_unit, pk, q.shape[0], io, proto, counter)
 
 
 # Thresholds from serial/parallel and one-sample/block timings on 2 cores (BENCHMARKS.md; a parallel run costs
