@@ -235,8 +235,9 @@ def test_equality_and_as_dict():
 
 
 def test_packed_rows_kept_per_parameter_object_and_dropped_with_it() -> None:
-    # _packing's docstring: the rows are built once per (frozen) parameter object, read-only, and forgotten
-    # when the object is collected (the parameter object itself holds no cache).
+    # _packing's docstring: the rows are built once per (frozen) parameter object, read-only; an entry counts
+    # only for its own object (an id is reused once the object is gone), and the entries of collected objects
+    # are dropped when the map reaches _PRUNE_AT entries (the parameter object itself holds no cache).
     import gc
 
     prm = RobotParameters(cu=0.3)
@@ -244,7 +245,13 @@ def test_packed_rows_kept_per_parameter_object_and_dropped_with_it() -> None:
     assert _packing.pack(prm) is first and not first.flags.writeable
     assert first[0, _packing.PK_CU] == 0.3
     key = id(prm)
-    assert key in _packing._CACHE
+    assert _packing._CACHE[key][0]() is prm
     del prm, first
     gc.collect()
-    assert key not in _packing._CACHE
+    assert key not in _packing._CACHE or _packing._CACHE[key][0]() is None
+    # an object that reuses the id gets its own rows, never the dead object's
+    for cu in np.linspace(0.01, 0.2, 4 * _packing._PRUNE_AT):
+        other = RobotParameters(cu=float(cu))
+        assert _packing.pack(other)[0, _packing.PK_CU] == cu
+        # the dead entries are pruned: the map stays bounded however many objects come and go
+        assert len(_packing._CACHE) <= _packing._PRUNE_AT + 1

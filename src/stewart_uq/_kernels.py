@@ -246,6 +246,22 @@ def leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
     return _leg_rates(wk, np.int64(ol), np.int64(ov), np.int64(ow), np.int64(old), np.int64(owl))
 
 
+@njit(inline="always", **JIT)
+def point_accel(wk, oP, w0, w1, w2, a0, a1, a2, d0, d1, d2):  # type: ignore[no-untyped-def]
+    """Acceleration ``a_i = a + dw x P_i + w x (w x P_i)`` of the platform point ``P_i`` (3 at ``oP``)."""
+    Px = ld(wk, oP)
+    Py = ld(wk, oP + 1)
+    Pz = ld(wk, oP + 2)
+    # w x P
+    cx = w1 * Pz - w2 * Py
+    cy = w2 * Px - w0 * Pz
+    cz = w0 * Py - w1 * Px
+    ax = a0 + d1 * Pz - d2 * Py + w1 * cz - w2 * cy
+    ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
+    az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
+    return ax, ay, az
+
+
 @njit(**JIT)
 def _leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no-untyped-def]
     """:func:`leg_rates` plus accelerations ``lddot_i`` (6 at ``oldd``) and leg angular accelerations (6 x 3)."""
@@ -254,17 +270,7 @@ def _leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[n
     a0, a1, a2 = ld(wk, oa), ld(wk, oa + 1), ld(wk, oa + 2)
     d0, d1, d2 = ld(wk, odw), ld(wk, odw + 1), ld(wk, odw + 2)
     for i in range(6):
-        Px = ld(wk, ol + LEG_P + 3 * i)
-        Py = ld(wk, ol + LEG_P + 3 * i + 1)
-        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
-        # w x P
-        cx = w1 * Pz - w2 * Py
-        cy = w2 * Px - w0 * Pz
-        cz = w0 * Py - w1 * Px
-        # a_i = a + dw x P + w x (w x P)
-        ax = a0 + d1 * Pz - d2 * Py + w1 * cz - w2 * cy
-        ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
-        az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
+        ax, ay, az = point_accel(wk, ol + LEG_P + 3 * i, w0, w1, w2, a0, a1, a2, d0, d1, d2)
         sx = ld(wk, ol + LEG_S + 3 * i)
         sy = ld(wk, ol + LEG_S + 3 * i + 1)
         sz = ld(wk, ol + LEG_S + 3 * i + 2)
@@ -327,16 +333,7 @@ def _leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type:
     d0, d1, d2 = ld(wk, odw), ld(wk, odw + 1), ld(wk, odw + 2)
     ok = like(wk, 0.0) == 0.0
     for i in range(6):
-        Px = ld(wk, ol + LEG_P + 3 * i)
-        Py = ld(wk, ol + LEG_P + 3 * i + 1)
-        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
-        cx = w1 * Pz - w2 * Py
-        cy = w2 * Px - w0 * Pz
-        cz = w0 * Py - w1 * Px
-        # a_i = a + dw x P + w x (w x P)
-        ax = a0 + d1 * Pz - d2 * Py + w1 * cz - w2 * cy
-        ay = a1 + d2 * Px - d0 * Pz + w2 * cx - w0 * cz
-        az = a2 + d0 * Py - d1 * Px + w0 * cy - w1 * cx
+        ax, ay, az = point_accel(wk, ol + LEG_P + 3 * i, w0, w1, w2, a0, a1, a2, d0, d1, d2)
         sig, gx, gy, gz, sd0, oki = spin_terms(
             UX, UY, UZ, ld(wk, ol + LEG_S + 3 * i), ld(wk, ol + LEG_S + 3 * i + 1), ld(wk, ol + LEG_S + 3 * i + 2),
             ld(wk, owl + 3 * i), ld(wk, owl + 3 * i + 1), ld(wk, owl + 3 * i + 2),

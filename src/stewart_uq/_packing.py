@@ -32,9 +32,15 @@ PK_SPIN = 58  # 1.0 with leg_spin = "universal", 0.0 without spin
 PK_IA = 59  # axial inertia of a leg, ia_lower + ia_upper (both members spin together)
 PACK_SIZE = 60
 
-#: Packed rows of the parameter objects alive, by ``id`` (a parameter object is frozen, so its rows never
-#: change; it compares by value, so it is not hashable); an entry goes when its object is collected.
-_CACHE: dict[int, NDArray[np.float64]] = {}
+#: Packed rows by ``id`` of the parameter object, with a weak reference to it (a parameter object is frozen, so
+#: its rows never change; it compares by value, so it is not hashable).  An entry counts only while its
+#: reference still points at the object asked about (an ``id`` is reused after its object is gone); the
+#: entries of collected objects are dropped when the map reaches twice its size after the last pruning (at
+#: least :data:`_PRUNE_AT`), so pruning costs O(1) per entry.  No weakref callbacks: a Ctrl-C must not land in
+#: one (it would be "ignored" and the interrupt lost).
+_CACHE: dict[int, tuple[weakref.ref[RobotParameters], NDArray[np.float64]]] = {}
+_PRUNE_AT = 64
+_next_prune = _PRUNE_AT
 
 
 def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
@@ -53,13 +59,19 @@ def pack(params: RobotParameters, n: int | None = None) -> NDArray[np.float64]:
         One row per robot (``n = 1`` for a single robot and no ``n``); kept
         while the (immutable) parameter object lives.
     """
-    key = id(params)
-    out = _CACHE.get(key)
-    if out is None:
+    global _next_prune
+    hit = _CACHE.get(id(params))
+    if hit is not None and hit[0]() is params:
+        out = hit[1]
+    else:
         out = _pack(params)
         out.setflags(write=False)
-        _CACHE[key] = out
-        weakref.finalize(params, _CACHE.pop, key, None)
+        if len(_CACHE) >= _next_prune:
+            for key, (ref, _) in list(_CACHE.items()):  # a snapshot: other threads may pack meanwhile
+                if ref() is None:
+                    _CACHE.pop(key, None)
+            _next_prune = max(_PRUNE_AT, 2 * len(_CACHE))
+        _CACHE[id(params)] = (weakref.ref(params), out)
     rows = out.shape[0]
     if n is not None and rows != n:
         if rows != 1:
