@@ -16,7 +16,8 @@ Also reported:
   ``simulate(..., method="scipy")``) for a couple of samples, extrapolated
   per simulated second, and the speedup of the compiled RK4 over it.
 
-    PYTHONPATH=src python benchmarks/bench_simulate.py [--quick] [--no-compile] [--no-scipy]
+    PYTHONPATH=src python benchmarks/bench_simulate.py [--quick] [--no-compile] [--no-scipy] [--sizes N ...]
+        [--serial]
 """
 
 from __future__ import annotations
@@ -66,6 +67,9 @@ def main() -> None:
     ap.add_argument("--no-compile", action="store_true", help="skip the compile-time measurement")
     ap.add_argument("--no-scipy", action="store_true", help="skip the SciPy baseline")
     ap.add_argument("--scipy-samples", type=int, default=2)
+    ap.add_argument("--serial", action="store_true",
+                    help="run every size on one thread (parallel=False) and report CPU time per sample too: "
+                         "the cost of a SIMD block against one sample (sizes 1 and 8, say)")
     args = ap.parse_args()
 
     import numpy as np
@@ -85,26 +89,31 @@ def main() -> None:
     for n in args.sizes:
         plants = allp.sample(0) if n == 1 else allp[:n]
         reps = (3 if args.quick else 7) if n < 1000 else (2 if args.quick else 4)
-        best = float("inf")
+        par = False if args.serial else None
+        su.simulate(traj, plants, controller_model=NOMINAL, record_pose=False, parallel=par)  # this path's kernels
+        best = cpu = float("inf")
         sim_s = 0.0
         for _ in range(reps):
-            t0 = time.perf_counter()
-            r = su.simulate(traj, plants, controller_model=NOMINAL, record_pose=False)
+            t0, c0 = time.perf_counter(), time.thread_time()
+            r = su.simulate(traj, plants, controller_model=NOMINAL, record_pose=False, parallel=par)
             wall = time.perf_counter() - t0
+            cpu = min(cpu, time.thread_time() - c0)
             sim_s = r.stats["simulated_seconds"]
             best = min(best, wall)
             assert np.all(np.asarray(r.status) == 0)
-        rows.append((n, sim_s, best))
+        rows.append((n, sim_s, best, cpu))
     print(f"load average after the runs: {os.getloadavg()}")
     print()
     print(f"Circle(vmax=0.6), T = {traj.duration:.4f} s + {traj.settle} s settle, dt = 1 ms, RK4")
-    print(f"{'n':>6} | {'simulated s':>11} | {'wall s':>8} | {'sim s / wall s':>14} | {'target':>7}")
+    print(f"{'n':>6} | {'simulated s':>11} | {'wall s':>8} | {'sim s / wall s':>14} | {'target':>7}"
+          + (" | CPU ms per sample (one thread)" if args.serial else ""))
     print("-" * 62)
-    for n, sim_s, wall in rows:
+    for n, sim_s, wall, cpu in rows:
         tgt = TARGETS.get(n)
         rate = sim_s / wall
         ts = "" if tgt is None else f">= {tgt:g}" + (" ok" if rate >= tgt else " NOT MET")
-        print(f"{n:6d} | {sim_s:11.1f} | {wall:8.4f} | {rate:14.1f} | {ts}")
+        print(f"{n:6d} | {sim_s:11.1f} | {wall:8.4f} | {rate:14.1f} | {ts}"
+              + (f" | {1e3 * cpu / n:.2f}" if args.serial else ""))
 
     if not args.no_scipy:
         ns = args.scipy_samples
@@ -113,12 +122,12 @@ def main() -> None:
         wall = time.perf_counter() - t0
         sim_s = ns * (r.time[-1] - r.time[0])
         scipy_rate = sim_s / wall
-        best_rate = max(s / w for _, s, w in rows)
+        best_rate = max(s / w for _, s, w, _ in rows)
         print()
         print(f"baseline: per-sample loop over scipy solve_ivp (DOP853, rtol 1e-10, atol 1e-12), {ns} samples:")
         print(f"  {wall:.2f} s wall for {sim_s:.2f} simulated s -> {scipy_rate:.3g} sim s / wall s "
               f"({wall / ns:.2f} s per sample; extrapolated to n = 1950: {1950 * wall / ns / 3600:.2f} h)")
-        for n, s, w in rows:
+        for n, s, w, _ in rows:
             print(f"  speedup of compiled RK4 at n = {n}: {s / w / scipy_rate:.0f}x")
         del best_rate
 

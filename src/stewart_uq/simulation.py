@@ -383,6 +383,12 @@ ControllerPose = Literal["estimated", "true"]
 CONTROLLER_POSES: tuple[str, ...] = get_args(ControllerPose)
 
 
+def steps_per(period: float, dt: float) -> int | None:
+    """RK4 steps of ``dt`` in ``period`` when ``period`` is a whole multiple of ``dt`` (to 1e-9), else None."""
+    k = round(period / dt)
+    return k if k >= 1 and abs(k * dt - period) <= 1e-9 * period else None
+
+
 @dataclass(frozen=True)
 class SimulationOptions:
     """How :func:`simulate` integrates the closed loop and runs the controller: the one home of the defaults.
@@ -440,8 +446,7 @@ class SimulationOptions:
                            ("atol", ""), ("fk_tol", "m")):
             checked[name] = check_range(f"{own}.{name}", getattr(self, name), 0.0, math.inf, unit=unit)
         dt, output_dt = checked["dt"], checked["output_dt"]
-        k = round(output_dt / dt)
-        if k < 1 or abs(k * dt - output_dt) > 1e-9 * output_dt:
+        if steps_per(output_dt, dt) is None:
             raise ValueError(f"{own}.output_dt = {output_dt!r} s must be a whole multiple of dt = {dt!r} s")
         for name, choices in (("method", METHODS), ("controller_pose", CONTROLLER_POSES)):
             if getattr(self, name) not in choices:
@@ -453,8 +458,7 @@ class SimulationOptions:
             checked[name] = bool(getattr(self, name))
         if self.control_period is not None:
             cp = check_range(f"{own}.control_period", self.control_period, 0.0, math.inf, unit="s")
-            k = round(cp / dt)
-            if k < 1 or abs(k * dt - cp) > 1e-9 * cp:
+            if steps_per(cp, dt) is None:
                 raise ValueError(f"{own}.control_period = {cp!r} s must be a whole multiple of dt = {dt!r} s")
             if self.method == "scipy":
                 raise ValueError(f"{own}.control_period (zero-order hold) needs method='rk4'")
@@ -474,12 +478,15 @@ class SimulationOptions:
     @property
     def record_every(self) -> int:
         """RK4 steps per output sample, ``output_dt / dt``."""
-        return round(self.output_dt / self.dt)
+        k = steps_per(self.output_dt, self.dt)
+        assert k is not None  # checked at construction
+        return k
 
     @property
     def hold_every(self) -> int:
         """RK4 steps per control period (0: continuous control)."""
-        return 0 if self.control_period is None else round(self.control_period / self.dt)
+        k = None if self.control_period is None else steps_per(self.control_period, self.dt)
+        return 0 if k is None else k
 
 
 _DEFAULT_OPTIONS = SimulationOptions()

@@ -65,7 +65,7 @@ from .params import (
     _check_field,
     unused_leg_fields,
 )
-from .simulation import CONTROLLER_POSES, ControllerPose, SimulationOptions
+from .simulation import CONTROLLER_POSES, ControllerPose, SimulationOptions, steps_per
 from .trajectory import (
     DEFAULT_AMPLITUDE,
     DEFAULT_RADIUS,
@@ -829,8 +829,7 @@ class SimulationSpec(_Table):
                                       doc="joint error beyond which a sample is flagged diverged")
 
     def _check(self) -> None:
-        k = round(self.output_dt / self.dt)
-        if k < 1 or abs(k * self.dt - self.output_dt) > 1e-9 * self.output_dt:
+        if steps_per(self.output_dt, self.dt) is None:
             if self.dt == SimulationOptions.dt and self.output_dt != SimulationOptions.output_dt:
                 # only the output grid was changed: it is the value to fix
                 raise SpecError(f"must be a whole multiple of dt = {self.dt!r} s (the RK4 step; give [simulation] "
@@ -1232,8 +1231,7 @@ class Study:
         self.plant_robot  # noqa: B018 - and [plant]
         cp, dt = self.controller.control_period, self.simulation.dt
         if cp is not None:
-            k = round(cp / dt)
-            if k < 1 or abs(k * dt - cp) > 1e-9 * cp:
+            if steps_per(cp, dt) is None:
                 raise SpecError(f"must be a whole multiple of [simulation] dt = {dt!r} s", table="controller",
                                 key="control_period", value=cp)
         uncertain = um.names
