@@ -344,8 +344,14 @@ def _simulate(  # type: ignore[no-untyped-def]
     nu = (n + nw - 1) // nw
     # a block's nominal robot is a block too: the controller's kernels (model terms, forward kinematics)
     # then have the plant's argument types and are compiled once for both (the values are the same bits)
-    pkc = _ctrl_robot(proto, pk_ctrl)
+    pkc_own = _ctrl_robot(proto, pk_ctrl)
     pkb = buffer(proto, pk_plant.shape[1])
+    # the kernels get borrowed views (no reference counting per call, see _drivers.borrowed); the caller keeps
+    # its arrays alive, keep_alive below the buffers allocated here
+    pkc = D.borrowed(pkc_own)
+    opt, ref_q, ref_qd, ref_qdd = D.borrowed(opt), D.borrowed(ref_q), D.borrowed(ref_qd), D.borrowed(ref_qdd)
+    out_err, out_f, out_pose = D.borrowed(out_err), D.borrowed(out_f), D.borrowed(out_pose)
+    status, fail_step = D.borrowed(status), D.borrowed(fail_step)
     u = D.fetch_add(counter)
     while u < nu:
         samples = np.arange(u * nw, min(n, (u + 1) * nw))
@@ -362,10 +368,14 @@ def _simulate(  # type: ignore[no-untyped-def]
             put(wk, W_ALIVE, l, 1.0 if alive else 0.0)
         if any_alive:
             init_cache(wk, ctrl_p0, ctrl_R0)
-            pku = _plant_robot(wk, pk_plant, pks, samples, pkb)
-            simulate_lanes(pku, pkc, opt, wk, nl, samples, dt, n_steps, rec_every, zoh_every,
-                           ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
+            pku = D.borrowed(_plant_robot(wk, pk_plant, pks, samples, pkb))
+            simulate_lanes(pku, pkc, opt, D.borrowed(wk), nl, D.borrowed(samples), dt, n_steps, rec_every,
+                           zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)
+        D.keep_alive(wk)
+        D.keep_alive(samples)
         u = D.fetch_add(counter)
+    D.keep_alive(pkb)
+    D.keep_alive(pkc_own)
 
 
 def _ctrl_robot(proto, pk_ctrl):  # type: ignore[no-untyped-def]

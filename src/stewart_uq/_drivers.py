@@ -76,6 +76,39 @@ def fetch_add(typingctx, counter):  # type: ignore[no-untyped-def]
     return nbtypes.int64(counter), codegen
 
 
+@intrinsic
+def borrowed(typingctx, a):  # type: ignore[no-untyped-def]
+    """The array ``a`` without its reference count: the same data, shape and type, no owner.
+
+    Numba increments and decrements the reference count of every array argument of every call of a compiled
+    function that is not inlined: an atomic instruction each (``lock inc``/``lock dec``), and one that moves the
+    count's cache line between cores when threads share an array.  In the closed loop that was about a fifth of
+    one plant's time.  A borrowed view has no meminfo, so those calls do nothing.  Its data stays valid only as
+    long as ``a``'s owner does: a driver borrows the arrays its caller passed (alive for the whole call) and the
+    buffers it allocated itself, which it then keeps alive with :func:`keep_alive` after their last use.
+    """
+    if not isinstance(a, nbtypes.Array):
+        return None
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        view = context.make_array(signature.args[0])(context, builder, value=args[0])
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)
+        view.parent = cgutils.get_null_value(view.parent.type)
+        return view._getvalue()
+
+    return a(a), codegen
+
+
+@intrinsic
+def keep_alive(typingctx, a):  # type: ignore[no-untyped-def]
+    """A use of ``a`` that does nothing: its owner is not released before this point (see :func:`borrowed`)."""
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        return context.get_dummy_value()
+
+    return nbtypes.none(a), codegen
+
+
 class Driver:
     """A batch driver, compiled once per buffer kind (GIL released), run on one or several threads.
 
