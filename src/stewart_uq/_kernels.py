@@ -191,13 +191,14 @@ def legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
         ly = p1 + Py - ld(pk, opk + PK_B + 3 * i + 1)
         lz = p2 + Pz - ld(pk, opk + PK_B + 3 * i + 2)
         ll = math.sqrt(lx * lx + ly * ly + lz * lz)
+        il = 1.0 / ll  # one division per leg, three multiplications (a division costs several)
         st(wk, ol + LEG_P + 3 * i, Px)
         st(wk, ol + LEG_P + 3 * i + 1, Py)
         st(wk, ol + LEG_P + 3 * i + 2, Pz)
         st(wk, ol + LEG_L + i, ll)
-        st(wk, ol + LEG_S + 3 * i, lx / ll)
-        st(wk, ol + LEG_S + 3 * i + 1, ly / ll)
-        st(wk, ol + LEG_S + 3 * i + 2, lz / ll)
+        st(wk, ol + LEG_S + 3 * i, lx * il)
+        st(wk, ol + LEG_S + 3 * i + 1, ly * il)
+        st(wk, ol + LEG_S + 3 * i + 2, lz * il)
 
 
 @njit(inline="always", **JIT)

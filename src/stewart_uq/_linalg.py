@@ -3,7 +3,10 @@
 Pivoting LU factorisation with its two triangular solves (``A x = b`` and
 ``A^T x = b``) and a Cholesky solve, on 6x6 matrices stored row-major in a
 work buffer (``A[r, c]`` at ``o + 6 r + c``; the pivots, as floats, at their
-own offset).  They touch the buffer only through :mod:`stewart_uq._lanes`
+own offset).  The factors keep the reciprocals of their diagonal on it
+(``1 / U[k, k]``, ``1 / C[k, k]``), so that the solves multiply instead of
+dividing: a division costs several multiplications and sits on the
+solves' dependency chains.  They touch the buffer only through :mod:`stewart_uq._lanes`
 (``ld``/``st``, ``select``, ``swap_slots``, masks), so each compiles for one
 sample (1-D buffer) and for a block of ``LANES`` samples ((slots, LANES)
 buffer) with the same bits per sample.  A (near) singular matrix is reported
@@ -44,6 +47,7 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
     pv = ld(wk, o + 7 * k)
     st(wk, o + 7 * k, select(tiny, select(pv >= 0, bigt, -bigt), pv))
     inv = 1.0 / ld(wk, o + 7 * k)
+    st(wk, o + 7 * k, inv)  # the solves multiply by it
     for i in range(k + 1, 6):
         f = ld(wk, o + 6 * i + k) * inv
         st(wk, o + 6 * i + k, f)
@@ -61,6 +65,8 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
 @njit(**JIT)
 def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
+
+    On return: ``L`` (unit diagonal, not stored) below the diagonal, ``U`` above it, and ``1 / U[k, k]`` on it.
 
     Returns false (per sample) when the matrix is (near) singular: a zero
     matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
@@ -108,7 +114,7 @@ def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
         acc = ld(wk, ox + i)
         for j in range(i + 1, 6):
             acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
-        st(wk, ox + i, acc / ld(wk, o + 7 * i))
+        st(wk, ox + i, acc * ld(wk, o + 7 * i))
 
 
 @njit(inline="always", **JIT)
@@ -120,7 +126,7 @@ def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
         acc = ld(wk, ox + i)
         for j in range(i):
             acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
-        st(wk, ox + i, acc / ld(wk, o + 7 * i))
+        st(wk, ox + i, acc * ld(wk, o + 7 * i))
     for i in range(5, -1, -1):  # L^T y = z
         acc = ld(wk, ox + i)
         for j in range(i + 1, 6):
@@ -135,7 +141,7 @@ def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
     """Solve ``A x = b`` for symmetric positive definite 6x6 ``A``.
 
     ``A`` at ``oA`` (lower triangle read), its Cholesky factor written at
-    ``oC``, ``b`` at ``ob``, ``x`` at ``ox``.  Returns false (per sample) if
+    ``oC`` (``1 / C[k, k]`` on the diagonal), ``b`` at ``ob``, ``x`` at ``ox``.  Returns false (per sample) if
     ``A`` is not positive definite (``x`` is then meaningless).
     """
     ok = like(wk, 0.0) == 0.0
@@ -144,9 +150,8 @@ def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
         for k in range(j):
             d -= ld(wk, oC + 6 * j + k) * ld(wk, oC + 6 * j + k)
         ok = mand(ok, d > 0.0)
-        d = math.sqrt(d)
-        st(wk, oC + 7 * j, d)
-        inv = 1.0 / d
+        inv = 1.0 / math.sqrt(d)
+        st(wk, oC + 7 * j, inv)  # the reciprocal of C[j, j]: the solves multiply by it
         for i in range(j + 1, 6):
             acc = ld(wk, oA + 6 * i + j)
             for k in range(j):
@@ -156,12 +161,12 @@ def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
         acc = ld(wk, ob + i)
         for k in range(i):
             acc -= ld(wk, oC + 6 * i + k) * ld(wk, ox + k)
-        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
+        st(wk, ox + i, acc * ld(wk, oC + 7 * i))
     for i in range(5, -1, -1):
         acc = ld(wk, ox + i)
         for k in range(i + 1, 6):
             acc -= ld(wk, oC + 6 * k + i) * ld(wk, ox + k)
-        st(wk, ox + i, acc / ld(wk, oC + 7 * i))
+        st(wk, ox + i, acc * ld(wk, oC + 7 * i))
     return ok
 
 
