@@ -51,9 +51,10 @@ from ._threads import get_threads, run_parallel
 #: Number of chunks a driver splits a batch into (workers take them one at a time).
 NCHUNK = 64
 
-#: Batches from this size run the closed loop in SIMD blocks (a block of 8 costs about 3 single samples, so
-#: on 2 cores blocks win from 6 or 7 samples on), and the forward kinematics of their initial poses too, so that
-#: it uses the Newton kernel compiled for the controller.
+#: Batches from this size run the closed loop in SIMD blocks, and the forward kinematics of their initial poses
+#: too, so that it uses the Newton kernel compiled for the controller.  A block costs about 3 single samples
+#: with 8 lanes on a Zen 1 CPU and about 4.7 with 16 lanes on an AVX-512 Xeon (``bench_simulate.py --serial``),
+#: so on 2 cores blocks win from 5 or 6 samples on either way.
 LANES_MIN = 6
 
 #: Buffer prototypes: the kind of work buffer a driver is compiled for (no data).
