@@ -44,7 +44,7 @@ from numba.extending import overload
 from . import _drivers as D
 from . import _kernels as K
 from . import _linalg as LA
-from ._lanes import JIT, LANES, any_, buffer, lane, ld, like, mand, mnot, put, select, st, width, zeros
+from ._lanes import JIT, LANES, any_, buffer, fma, lane, ld, like, mand, mnot, put, select, st, width, zeros
 from ._packing import PK_DQ
 
 # indices into the option vector ``opt``
@@ -63,7 +63,7 @@ W_YT = W_Y + 19
 W_K = W_YT + 19  # k_s at W_K + 19 (s - 1)
 # plant at the stage state
 W_R = W_K + 4 * 19  # rotation matrix (9)
-W_LEG = W_R + 9  # leg block (K.LEG_SIZE): P_i, s_i, l_i (l_i = the measured leg lengths q)
+W_LEG = W_R + 9  # leg block (K.LEG_SIZE): P_i, s_i, l_i, 1 / l_i (l_i = the measured leg lengths q)
 W_M = W_LEG + K.LEG_SIZE  # mass matrix (36)
 W_CH = W_M + 36  # its Cholesky factor (36)
 W_ETA = W_CH + 36  # bias eta (6)
@@ -172,7 +172,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         for r in range(6):
             acc = ld(wk, W_ETAH + r)
             for k in range(6):
-                acc += ld(wk, W_MH + 6 * r + k) * ld(wk, W_XH + k)
+                acc = fma(ld(wk, W_MH + 6 * r + k), ld(wk, W_XH + k), acc)
             st(wk, W_WC + r, acc)
         # f = J_hat^-1 (M_hat xddot_hat + eta_hat)
         LA.lu_solve6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_F)

@@ -43,7 +43,7 @@ from ._kernels import (
     legs,
     model_terms,
 )
-from ._lanes import JIT, LANES, buffer, get, lane, ld, like, mand, put, select, st, width
+from ._lanes import JIT, LANES, buffer, fma, get, lane, ld, like, mand, put, select, st, width
 from ._linalg import chol_solve6, lu_factor6, lu_solve6
 from ._packing import PACK_SIZE
 from ._threads import get_threads, run_parallel
@@ -246,7 +246,7 @@ def inverse_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
     for r in range(6):  # M [a; dw] + eta
         acc_r = ld(wk, D_ETA + r)
         for k in range(6):
-            acc_r += ld(wk, D_M + 6 * r + k) * ld(wk, D_ACC + k)
+            acc_r = fma(ld(wk, D_M + 6 * r + k), ld(wk, D_ACC + k), acc_r)
         st(wk, D_RHS + r, acc_r)
     jac(wk, D_LEG, D_LU)
     ok = mand(lu_factor6(wk, D_LU, D_PIV), mok)

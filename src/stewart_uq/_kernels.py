@@ -48,9 +48,10 @@ Layouts in ``wk`` (row-major throughout):
 
 * pose: ``p`` (3) at ``opos``, ``R`` (9, ``R[r, c]`` at ``oR + 3 r + c``);
 * twist: ``v`` (3) at ``ov``, ``w`` (3) at ``ow``;
-* leg block (``LEG_SIZE`` = 42 values at ``ol``): platform points
+* leg block (``LEG_SIZE`` = 48 values at ``ol``): platform points
   ``P_i = R p_i`` at ``ol + LEG_P + 3 i``, unit vectors ``s_i`` at
-  ``ol + LEG_S + 3 i``, lengths ``l_i`` at ``ol + LEG_L + i``;
+  ``ol + LEG_S + 3 i``, lengths ``l_i`` at ``ol + LEG_L + i`` and their
+  reciprocals at ``ol + LEG_IL + i``;
 * 6x6 matrix (36 values at ``o``): ``A[r, c]`` at ``o + 6 r + c``; the
   pivots of an LU factorisation (6, stored as floats) at their own offset.
 """
@@ -62,7 +63,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._lanes import JIT, all_, any_, ld, like, mand, mnot, mor, select, st
+from ._lanes import JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st
 from ._linalg import lu_factor6, lu_solve6_t
 from ._packing import (
     PK_B,
@@ -112,7 +113,8 @@ SPIN_SINGULAR_TOL = 1e-6
 LEG_P = 0  # P_i = R p_i (6 x 3)
 LEG_S = 18  # s_i (6 x 3)
 LEG_L = 36  # l_i (6)
-LEG_SIZE = 42
+LEG_IL = 42  # 1 / l_i (6): the division done once per leg, for every kernel that needs it
+LEG_SIZE = 48
 
 # work area of fk_newton, relative to its base offset ``ow``
 FK_LEG = 0  # leg block at the current pose (LEG_SIZE)
@@ -126,6 +128,13 @@ FK_SIZE = FK_RNEW + 9
 
 
 # ----------------------------------------------------------------------------- rotations
+#: Below this squared angle [rad^2] (0.1 rad) :func:`rotate_left` uses the Taylor series of its coefficients.
+ROT_SERIES_TH2 = 0.01
+# sin(t)/t = sum_k (-1)^k t^2k / (2k + 1)!,  (1 - cos t)/t^2 = sum_k (-1)^k t^2k / (2k + 2)!,  k = 1 .. 5
+_SA1, _SA2, _SA3, _SA4, _SA5 = (float((-1) ** k / math.factorial(2 * k + 1)) for k in range(1, 6))
+_SB1, _SB2, _SB3, _SB4, _SB5 = (float((-1) ** k / math.factorial(2 * k + 2)) for k in range(1, 6))
+
+
 @njit(inline="always", **JIT)
 def quat_to_rot(wk, oq, oR):  # type: ignore[no-untyped-def]
     """Rotation matrix (9 at ``oR``) of the quaternion ``(w, x, y, z)`` at ``oq`` (normalised here)."""
@@ -150,12 +159,17 @@ def quat_to_rot(wk, oq, oR):  # type: ignore[no-untyped-def]
 def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
     """``R_out = exp([phi]x) R`` (rotation vector ``phi`` in the base frame, Rodrigues); ``oo`` may be ``oR``."""
     x, y, z = ld(wk, ophi), ld(wk, ophi + 1), ld(wk, ophi + 2)
-    th2 = x * x + y * y + z * z
-    th = math.sqrt(th2)
-    # series below 1e-8 rad (both forms are evaluated, one is kept)
-    small = th < 1e-8
-    a = select(small, 1.0 - th2 / 6.0, math.sin(th) / th)
-    b = select(small, 0.5 - th2 / 24.0, (1.0 - math.cos(th)) / th2)
+    th2 = fma(x, x, fma(y, y, z * z))
+    # a = sin(th) / th and b = (1 - cos(th)) / th^2 by their Taylor series in th^2 below ROT_SERIES_TH2 (the
+    # first term left out is below 2e-22 there: exact to round-off, and vectorised, where libm's sin and cos
+    # run lane by lane); the angles of the warm start and of the Newton steps are ~1e-3 rad
+    series = th2 < ROT_SERIES_TH2
+    a = fma(th2, fma(th2, fma(th2, fma(th2, fma(th2, _SA5, _SA4), _SA3), _SA2), _SA1), 1.0)
+    b = fma(th2, fma(th2, fma(th2, fma(th2, fma(th2, _SB5, _SB4), _SB3), _SB2), _SB1), 0.5)
+    if not all_(series):
+        th = math.sqrt(th2)
+        a = select(series, a, math.sin(th) / th)
+        b = select(series, b, (1.0 - math.cos(th)) / th2)
     e00 = 1.0 - b * (y * y + z * z)
     e11 = 1.0 - b * (x * x + z * z)
     e22 = 1.0 - b * (x * x + y * y)
@@ -167,9 +181,9 @@ def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
     e21 = a * x + b * y * z
     for c in range(3):
         r0, r1, r2 = ld(wk, oR + c), ld(wk, oR + 3 + c), ld(wk, oR + 6 + c)
-        st(wk, oo + c, e00 * r0 + e01 * r1 + e02 * r2)
-        st(wk, oo + 3 + c, e10 * r0 + e11 * r1 + e12 * r2)
-        st(wk, oo + 6 + c, e20 * r0 + e21 * r1 + e22 * r2)
+        st(wk, oo + c, fma(e02, r2, fma(e01, r1, e00 * r0)))
+        st(wk, oo + 3 + c, fma(e12, r2, fma(e11, r1, e10 * r0)))
+        st(wk, oo + 6 + c, fma(e22, r2, fma(e21, r1, e20 * r0)))
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -184,18 +198,19 @@ def legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
         px = ld(pk, opk + PK_P + 3 * i)
         py = ld(pk, opk + PK_P + 3 * i + 1)
         pz = ld(pk, opk + PK_P + 3 * i + 2)
-        Px = r00 * px + r01 * py + r02 * pz
-        Py = r10 * px + r11 * py + r12 * pz
-        Pz = r20 * px + r21 * py + r22 * pz
+        Px = fma(r02, pz, fma(r01, py, r00 * px))
+        Py = fma(r12, pz, fma(r11, py, r10 * px))
+        Pz = fma(r22, pz, fma(r21, py, r20 * px))
         lx = p0 + Px - ld(pk, opk + PK_B + 3 * i)
         ly = p1 + Py - ld(pk, opk + PK_B + 3 * i + 1)
         lz = p2 + Pz - ld(pk, opk + PK_B + 3 * i + 2)
-        ll = math.sqrt(lx * lx + ly * ly + lz * lz)
+        ll = math.sqrt(fma(lx, lx, fma(ly, ly, lz * lz)))
         il = 1.0 / ll  # one division per leg, three multiplications (a division costs several)
         st(wk, ol + LEG_P + 3 * i, Px)
         st(wk, ol + LEG_P + 3 * i + 1, Py)
         st(wk, ol + LEG_P + 3 * i + 2, Pz)
         st(wk, ol + LEG_L + i, ll)
+        st(wk, ol + LEG_IL + i, il)
         st(wk, ol + LEG_S + 3 * i, lx * il)
         st(wk, ol + LEG_S + 3 * i + 1, ly * il)
         st(wk, ol + LEG_S + 3 * i + 2, lz * il)
@@ -214,9 +229,9 @@ def jac(wk, ol, oJ):  # type: ignore[no-untyped-def]
         st(wk, oJ + i, sx)
         st(wk, oJ + 6 + i, sy)
         st(wk, oJ + 12 + i, sz)
-        st(wk, oJ + 18 + i, Py * sz - Pz * sy)
-        st(wk, oJ + 24 + i, Pz * sx - Px * sz)
-        st(wk, oJ + 30 + i, Px * sy - Py * sx)
+        st(wk, oJ + 18 + i, fma(Py, sz, -(Pz * sy)))
+        st(wk, oJ + 24 + i, fma(Pz, sx, -(Px * sz)))
+        st(wk, oJ + 30 + i, fma(Px, sy, -(Py * sx)))
 
 
 @njit(**JIT)
@@ -228,17 +243,18 @@ def _leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
         Px = ld(wk, ol + LEG_P + 3 * i)
         Py = ld(wk, ol + LEG_P + 3 * i + 1)
         Pz = ld(wk, ol + LEG_P + 3 * i + 2)
-        vx = v0 + w1 * Pz - w2 * Py
-        vy = v1 + w2 * Px - w0 * Pz
-        vz = v2 + w0 * Py - w1 * Px
+        # the operations of model_terms, so the same bits
+        vx = v0 + fma(w1, Pz, -(w2 * Py))
+        vy = v1 + fma(w2, Px, -(w0 * Pz))
+        vz = v2 + fma(w0, Py, -(w1 * Px))
         sx = ld(wk, ol + LEG_S + 3 * i)
         sy = ld(wk, ol + LEG_S + 3 * i + 1)
         sz = ld(wk, ol + LEG_S + 3 * i + 2)
-        st(wk, old + i, sx * vx + sy * vy + sz * vz)
-        il = 1.0 / ld(wk, ol + LEG_L + i)
-        st(wk, owl + 3 * i, (sy * vz - sz * vy) * il)
-        st(wk, owl + 3 * i + 1, (sz * vx - sx * vz) * il)
-        st(wk, owl + 3 * i + 2, (sx * vy - sy * vx) * il)
+        st(wk, old + i, fma(sx, vx, fma(sy, vy, sz * vz)))
+        il = ld(wk, ol + LEG_IL + i)
+        st(wk, owl + 3 * i, fma(sy, vz, -(sz * vy)) * il)
+        st(wk, owl + 3 * i + 1, fma(sz, vx, -(sx * vz)) * il)
+        st(wk, owl + 3 * i + 2, fma(sx, vy, -(sy * vx)) * il)
 
 
 @njit(inline="always", **JIT)
@@ -282,7 +298,7 @@ def _leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[n
         ldi = ld(wk, old + i)
         w2l = wx * wx + wy * wy + wz * wz
         st(wk, oldd + i, sx * ax + sy * ay + sz * az + l * w2l)
-        il = 1.0 / l
+        il = ld(wk, ol + LEG_IL + i)
         st(wk, odwl + 3 * i, ((sy * az - sz * ay) - 2.0 * ldi * wx) * il)
         st(wk, odwl + 3 * i + 1, ((sz * ax - sx * az) - 2.0 * ldi * wy) * il)
         st(wk, odwl + 3 * i + 2, ((sx * ay - sy * ax) - 2.0 * ldi * wz) * il)
@@ -338,7 +354,7 @@ def _leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type:
         sig, gx, gy, gz, sd0, oki = spin_terms(
             UX, UY, UZ, ld(wk, ol + LEG_S + 3 * i), ld(wk, ol + LEG_S + 3 * i + 1), ld(wk, ol + LEG_S + 3 * i + 2),
             ld(wk, owl + 3 * i), ld(wk, owl + 3 * i + 1), ld(wk, owl + 3 * i + 2),
-            1.0 / ld(wk, ol + LEG_L + i), ld(wk, old + i))
+            ld(wk, ol + LEG_IL + i), ld(wk, old + i))
         ok = mand(ok, oki)
         st(wk, osig + i, sig)
         st(wk, odsig + i, gx * ax + gy * ay + gz * az + sd0)
@@ -387,12 +403,15 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     r20, r21, r22 = ld(wk, oR + 6), ld(wk, oR + 7), ld(wk, oR + 8)
     v0, v1, v2 = ld(wk, ov), ld(wk, ov + 1), ld(wk, ov + 2)
     w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
-    m33 = r00 * I0 * r00 + r01 * I1_ * r01 + r02 * I2_ * r02
-    m34 = r00 * I0 * r10 + r01 * I1_ * r11 + r02 * I2_ * r12
-    m35 = r00 * I0 * r20 + r01 * I1_ * r21 + r02 * I2_ * r22
-    m44 = r10 * I0 * r10 + r11 * I1_ * r11 + r12 * I2_ * r12
-    m45 = r10 * I0 * r20 + r11 * I1_ * r21 + r12 * I2_ * r22
-    m55 = r20 * I0 * r20 + r21 * I1_ * r21 + r22 * I2_ * r22
+    a00, a01, a02 = r00 * I0, r01 * I1_, r02 * I2_
+    a10, a11, a12 = r10 * I0, r11 * I1_, r12 * I2_
+    a20, a21, a22 = r20 * I0, r21 * I1_, r22 * I2_
+    m33 = fma(a02, r02, fma(a01, r01, a00 * r00))
+    m34 = fma(a02, r12, fma(a01, r11, a00 * r10))
+    m35 = fma(a02, r22, fma(a01, r21, a00 * r20))
+    m44 = fma(a12, r12, fma(a11, r11, a10 * r10))
+    m45 = fma(a12, r22, fma(a11, r21, a10 * r20))
+    m55 = fma(a22, r22, fma(a21, r21, a20 * r20))
     # accumulators start as values of wk's kind (mp may be shared by all lanes)
     m00 = like(wk, mp)
     m11 = like(wk, mp)
@@ -410,6 +429,8 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
     e5 = w0 * Iw1 - w1 * Iw0
     m1c1 = m1 * c1
     i12 = i1 + i2 + m1c1 * c1
+    m2c2 = m2 * c2
+    m2g = m2 * g
     spin = any_(ld(pk, opk + PK_SPIN) != 0.0)  # one model for a whole batch
     ia = ld(pk, opk + PK_IA)
     cucs = cu + cs
@@ -422,81 +443,90 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
         sy = ld(wk, ol + LEG_S + 3 * i + 1)
         sz = ld(wk, ol + LEG_S + 3 * i + 2)
         l = ld(wk, ol + LEG_L + i)
-        il = 1.0 / l
-        # velocity of the platform point and leg rates
-        wPx = w1 * Pz - w2 * Py
-        wPy = w2 * Px - w0 * Pz
-        wPz = w0 * Py - w1 * Px
+        il = ld(wk, ol + LEG_IL + i)
+        # velocity of the platform point and leg rates (a b - c d written fma(a, b, -(c d)): one rounding less,
+        # one instruction less; docs/conventions.md "Formulation of the dynamics")
+        wPx = fma(w1, Pz, -(w2 * Py))
+        wPy = fma(w2, Px, -(w0 * Pz))
+        wPz = fma(w0, Py, -(w1 * Px))
         vx = v0 + wPx
         vy = v1 + wPy
         vz = v2 + wPz
-        ldi = sx * vx + sy * vy + sz * vz
+        ldi = fma(sx, vx, fma(sy, vy, sz * vz))
         st(wk, old + i, ldi)
-        wx = (sy * vz - sz * vy) * il
-        wy = (sz * vx - sx * vz) * il
-        wz = (sx * vy - sy * vx) * il
-        w2l = wx * wx + wy * wy + wz * wz
+        wx = fma(sy, vz, -(sz * vy)) * il
+        wy = fma(sz, vx, -(sx * vz)) * il
+        wz = fma(sx, vy, -(sy * vx)) * il
+        w2l = fma(wx, wx, fma(wy, wy, wz * wz))
         # centripetal acceleration of the platform point c = w x (w x P)
-        cx = w1 * wPz - w2 * wPy
-        cy = w2 * wPx - w0 * wPz
-        cz = w0 * wPy - w1 * wPx
-        sc = sx * cx + sy * cy + sz * cz
-        st(wk, ou + i, sc + l * w2l)
+        cx = fma(w1, wPz, -(w2 * wPy))
+        cy = fma(w2, wPx, -(w0 * wPz))
+        cz = fma(w0, wPy, -(w1 * wPx))
+        sc = fma(sx, cx, fma(sy, cy, sz * cz))
+        st(wk, ou + i, fma(l, w2l, sc))
         lc2 = l - c2
-        ieq = i12 + m2 * lc2 * lc2
+        ieq = fma(m2 * lc2, lc2, i12)
         alpha = ieq * il * il
         beta = m2 - alpha
         # Jacobian column j = [s; P x s]
-        jx = Py * sz - Pz * sy
-        jy = Pz * sx - Px * sz
-        jz = Px * sy - Py * sx
+        jx = fma(Py, sz, -(Pz * sy))
+        jy = fma(Pz, sx, -(Px * sz))
+        jz = fma(Px, sy, -(Py * sx))
         # M += alpha G^T G + beta j j^T   (upper triangle)
-        PP = Px * Px + Py * Py + Pz * Pz
-        m00 += alpha + beta * sx * sx
-        m01 += beta * sx * sy
-        m02 += beta * sx * sz
-        m11 += alpha + beta * sy * sy
-        m12 += beta * sy * sz
-        m22 += alpha + beta * sz * sz
+        bsx = beta * sx
+        bsy = beta * sy
+        bsz = beta * sz
+        bjx = beta * jx
+        bjy = beta * jy
+        bjz = beta * jz
+        aPx = alpha * Px
+        aPy = alpha * Py
+        aPz = alpha * Pz
+        m00 = fma(bsx, sx, m00 + alpha)
+        m01 = fma(bsx, sy, m01)
+        m02 = fma(bsx, sz, m02)
+        m11 = fma(bsy, sy, m11 + alpha)
+        m12 = fma(bsy, sz, m12)
+        m22 = fma(bsz, sz, m22 + alpha)
         # -alpha [P]x, [P]x = [[0,-Pz,Py],[Pz,0,-Px],[-Py,Px,0]]
-        m03 += beta * sx * jx
-        m04 += alpha * Pz + beta * sx * jy
-        m05 += -alpha * Py + beta * sx * jz
-        m13 += -alpha * Pz + beta * sy * jx
-        m14 += beta * sy * jy
-        m15 += alpha * Px + beta * sy * jz
-        m23 += alpha * Py + beta * sz * jx
-        m24 += -alpha * Px + beta * sz * jy
-        m25 += beta * sz * jz
+        m03 = fma(bsx, jx, m03)
+        m04 = fma(bsx, jy, m04 + aPz)
+        m05 = fma(bsx, jz, m05 - aPy)
+        m13 = fma(bsy, jx, m13 - aPz)
+        m14 = fma(bsy, jy, m14)
+        m15 = fma(bsy, jz, m15 + aPx)
+        m23 = fma(bsz, jx, m23 + aPy)
+        m24 = fma(bsz, jy, m24 - aPx)
+        m25 = fma(bsz, jz, m25)
         # alpha (|P|^2 E - P P^T)
-        m33 += alpha * (PP - Px * Px) + beta * jx * jx
-        m34 += -alpha * Px * Py + beta * jx * jy
-        m35 += -alpha * Px * Pz + beta * jx * jz
-        m44 += alpha * (PP - Py * Py) + beta * jy * jy
-        m45 += -alpha * Py * Pz + beta * jy * jz
-        m55 += alpha * (PP - Pz * Pz) + beta * jz * jz
+        m33 = fma(bjx, jx, fma(aPy, Py, fma(aPz, Pz, m33)))
+        m34 = fma(bjx, jy, fma(-aPx, Py, m34))
+        m35 = fma(bjx, jz, fma(-aPx, Pz, m35))
+        m44 = fma(bjy, jy, fma(aPx, Px, fma(aPz, Pz, m44)))
+        m45 = fma(bjy, jz, fma(-aPy, Pz, m45))
+        m55 = fma(bjz, jz, fma(aPx, Px, fma(aPy, Py, m55)))
         # velocity-dependent and gravity part of the leg moment about B_i (a_i = 0):
         # M0 = kg s x gvec + 2 ldot w_i (I1 + I2 + m1 c1^2 - m2 c2 (l - c2)) / l
         #      - cu w_i - cs (w_i - w),   gvec = (0, 0, -g)
-        kg = m1c1 + m2 * lc2
-        kc = 2.0 * ldi * (i12 - m2 * c2 * lc2) * il
+        kgg = fma(m2, lc2, m1c1) * g
+        kcu = 2.0 * ldi * fma(-m2c2, lc2, i12) * il - cu
         rx = wx - w0
         ry = wy - w1
         rz = wz - w2
-        M0x = -kg * g * sy + kc * wx - cu * wx - cs * rx
-        M0y = kg * g * sx + kc * wy - cu * wy - cs * ry
-        M0z = kc * wz - cu * wz - cs * rz
+        M0x = fma(kcu, wx, fma(-kgg, sy, -(cs * rx)))
+        M0y = fma(kcu, wy, fma(kgg, sx, -(cs * ry)))
+        M0z = fma(kcu, wz, -(cs * rz))
         # Q = -F_n0 + s (cp ldot - m2 gvec.s + m2 c2 |w_i|^2) + K_i c,  F_n0 = (M0 x s) / l
-        ax_ = cp * ldi + m2 * g * sz + m2 * c2 * w2l + beta * sc
-        Qx = (sy * M0z - sz * M0y) * il + sx * ax_ + alpha * cx
-        Qy = (sz * M0x - sx * M0z) * il + sy * ax_ + alpha * cy
-        Qz = (sx * M0y - sy * M0x) * il + sz * ax_ + alpha * cz
+        ax_ = fma(cp, ldi, fma(m2g, sz, fma(m2c2, w2l, beta * sc)))
+        Qx = fma(fma(sy, M0z, -(sz * M0y)), il, fma(sx, ax_, alpha * cx))
+        Qy = fma(fma(sz, M0x, -(sx * M0z)), il, fma(sy, ax_, alpha * cy))
+        Qz = fma(fma(sx, M0y, -(sy * M0x)), il, fma(sz, ax_, alpha * cz))
         e0 += Qx
         e1 += Qy
         e2 += Qz
-        e3 += Py * Qz - Pz * Qy - cs * rx
-        e4 += Pz * Qx - Px * Qz - cs * ry
-        e5 += Px * Qy - Py * Qx - cs * rz
+        e3 = fma(-cs, rx, e3 + fma(Py, Qz, -(Pz * Qy)))
+        e4 = fma(-cs, ry, e4 + fma(Pz, Qx, -(Px * Qz)))
+        e5 = fma(-cs, rz, e5 + fma(Px, Qy, -(Py * Qx)))
     if spin:
         # the spin of the universal joints, leg by leg after the legs' other terms (docs/conventions.md, "Spin of
         # the legs"): the members' angular velocity is w_i + sigma s, sigma = gamma . v_i
@@ -507,20 +537,21 @@ def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignor
             sx = ld(wk, ol + LEG_S + 3 * i)
             sy = ld(wk, ol + LEG_S + 3 * i + 1)
             sz = ld(wk, ol + LEG_S + 3 * i + 2)
-            il = 1.0 / ld(wk, ol + LEG_L + i)
-            wPx = w1 * Pz - w2 * Py
-            wPy = w2 * Px - w0 * Pz
-            wPz = w0 * Py - w1 * Px
+            il = ld(wk, ol + LEG_IL + i)
+            # the first loop's v_i, ldot_i, w_i and c, the same operations
+            wPx = fma(w1, Pz, -(w2 * Py))
+            wPy = fma(w2, Px, -(w0 * Pz))
+            wPz = fma(w0, Py, -(w1 * Px))
             vx = v0 + wPx
             vy = v1 + wPy
             vz = v2 + wPz
-            ldi = sx * vx + sy * vy + sz * vz
-            wx = (sy * vz - sz * vy) * il
-            wy = (sz * vx - sx * vz) * il
-            wz = (sx * vy - sy * vx) * il
-            cx = w1 * wPz - w2 * wPy
-            cy = w2 * wPx - w0 * wPz
-            cz = w0 * wPy - w1 * wPx
+            ldi = fma(sx, vx, fma(sy, vy, sz * vz))
+            wx = fma(sy, vz, -(sz * vy)) * il
+            wy = fma(sz, vx, -(sx * vz)) * il
+            wz = fma(sx, vy, -(sy * vx)) * il
+            cx = fma(w1, wPz, -(w2 * wPy))
+            cy = fma(w2, wPx, -(w0 * wPz))
+            cz = fma(w0, wPy, -(w1 * wPx))
             sig, gx, gy, gz, sd0, oki = spin_terms(UX, UY, UZ, sx, sy, sz, wx, wy, wz, il, ldi)
             ok = mand(ok, oki)
             # dQ = ia gamma gamma^T a_i - ia sigma w_i / l + (ia dsigma0 + (cu + cs) sigma - M0 . s) gamma: the
@@ -634,12 +665,12 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
         sy = ld(wk, ol + LEG_S + 3 * k + 1)
         sz = ld(wk, ol + LEG_S + 3 * k + 2)
         fk = ld(wk, of + k)
-        r0 += sx * fk
-        r1 += sy * fk
-        r2 += sz * fk
-        r3 += (Py * sz - Pz * sy) * fk
-        r4 += (Pz * sx - Px * sz) * fk
-        r5 += (Px * sy - Py * sx) * fk
+        r0 = fma(sx, fk, r0)
+        r1 = fma(sy, fk, r1)
+        r2 = fma(sz, fk, r2)
+        r3 = fma(fma(Py, sz, -(Pz * sy)), fk, r3)
+        r4 = fma(fma(Pz, sx, -(Px * sz)), fk, r4)
+        r5 = fma(fma(Px, sy, -(Py * sx)), fk, r5)
     st(wk, orhs, r0)
     st(wk, orhs + 1, r1)
     st(wk, orhs + 2, r2)

@@ -75,7 +75,7 @@ JIT = {"cache": True, "error_model": "numpy"}
 _compile_cache.install()  # where that cache lives and when it is valid (before the first compiled function)
 
 __all__ = [
-    "JIT", "LANES", "all_", "any_", "buffer", "get", "lane", "ld", "like", "mand", "mnot", "mor", "put", "select",
+    "JIT", "LANES", "all_", "any_", "buffer", "fma", "get", "lane", "ld", "like", "mand", "mnot", "mor", "put", "select",
     "st", "swap_slots", "width", "zeros",
 ]
 
@@ -267,6 +267,45 @@ def _ol_sin(x):  # type: ignore[no-untyped-def]
 def _ol_cos(x):  # type: ignore[no-untyped-def]
     if x == f64v:
         return lambda x: _vcos(x)
+    return None
+
+
+def fma(a, b, c):  # type: ignore[no-untyped-def]
+    """``a * b + c`` rounded once (IEEE 754 fused multiply-add), for numbers or lane values.
+
+    Compiled, this is LLVM's ``llvm.fma`` (one ``vfmadd`` instruction on CPUs with FMA, the correctly rounded
+    libm ``fma`` otherwise): exactly rounded, so one sample and a block give the same bits, unlike letting
+    the compiler contract ``a * b + c`` where it sees fit.  In Python (no ``math.fma`` before 3.13) it is
+    computed exactly in rational arithmetic and rounded once, the same value.
+    """
+    from fractions import Fraction
+
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+def _fma_codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+    if f64v in sig.args:
+        vals = [_vec(context, builder, t, v) for t, v in zip(sig.args, args, strict=True)]
+        ty, name = _VT, f"llvm.fma.v{LANES}f64"
+    else:
+        vals = [context.cast(builder, v, t, types.float64) for t, v in zip(sig.args, args, strict=True)]
+        ty, name = ir.DoubleType(), "llvm.fma.f64"
+    fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ty, [ty, ty, ty]), name)
+    return builder.call(fn, vals)
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+    args = (a, b, c)
+    if not all(t == f64v or isinstance(t, _SCALARS) for t in args):
+        return None
+    return (f64v if f64v in args else types.float64)(a, b, c), _fma_codegen
+
+
+@overload(fma)
+def _ol_fma(a, b, c):  # type: ignore[no-untyped-def]
+    if all(t == f64v or isinstance(t, _SCALARS) for t in (a, b, c)):
+        return lambda a, b, c: _fma(a, b, c)
     return None
 
 

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._lanes import JIT, all_, any_, ld, like, mand, mnot, mor, select, st, swap_slots
+from ._lanes import JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st, swap_slots
 
 #: Relative pivot size below which a 6x6 matrix is treated as singular.
 SINGULAR_TOL = 1e-10
@@ -54,11 +54,11 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
         nz = f != 0.0
         if all_(nz):  # the usual case; else some samples skip the update of row i
             for j in range(k + 1, 6):
-                st(wk, o + 6 * i + j, ld(wk, o + 6 * i + j) - f * ld(wk, o + 6 * k + j))
+                st(wk, o + 6 * i + j, fma(-f, ld(wk, o + 6 * k + j), ld(wk, o + 6 * i + j)))
         elif any_(nz):
             for j in range(k + 1, 6):
                 aij = ld(wk, o + 6 * i + j)
-                st(wk, o + 6 * i + j, select(nz, aij - f * ld(wk, o + 6 * k + j), aij))
+                st(wk, o + 6 * i + j, select(nz, fma(-f, ld(wk, o + 6 * k + j), aij), aij))
     return mnot(tiny)
 
 
@@ -108,12 +108,12 @@ def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
     for i in range(1, 6):
         acc = ld(wk, ox + i)
         for j in range(i):
-            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
+            acc = fma(-ld(wk, o + 6 * i + j), ld(wk, ox + j), acc)
         st(wk, ox + i, acc)
     for i in range(5, -1, -1):
         acc = ld(wk, ox + i)
         for j in range(i + 1, 6):
-            acc -= ld(wk, o + 6 * i + j) * ld(wk, ox + j)
+            acc = fma(-ld(wk, o + 6 * i + j), ld(wk, ox + j), acc)
         st(wk, ox + i, acc * ld(wk, o + 7 * i))
 
 
@@ -125,12 +125,12 @@ def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
     for i in range(6):  # U^T z = b
         acc = ld(wk, ox + i)
         for j in range(i):
-            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
+            acc = fma(-ld(wk, o + 6 * j + i), ld(wk, ox + j), acc)
         st(wk, ox + i, acc * ld(wk, o + 7 * i))
     for i in range(5, -1, -1):  # L^T y = z
         acc = ld(wk, ox + i)
         for j in range(i + 1, 6):
-            acc -= ld(wk, o + 6 * j + i) * ld(wk, ox + j)
+            acc = fma(-ld(wk, o + 6 * j + i), ld(wk, ox + j), acc)
         st(wk, ox + i, acc)
     for k in range(5, -1, -1):
         _permute(wk, opiv, ox, k)
@@ -148,24 +148,24 @@ def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
     for j in range(6):
         d = ld(wk, oA + 7 * j)
         for k in range(j):
-            d -= ld(wk, oC + 6 * j + k) * ld(wk, oC + 6 * j + k)
+            d = fma(-ld(wk, oC + 6 * j + k), ld(wk, oC + 6 * j + k), d)
         ok = mand(ok, d > 0.0)
         inv = 1.0 / math.sqrt(d)
         st(wk, oC + 7 * j, inv)  # the reciprocal of C[j, j]: the solves multiply by it
         for i in range(j + 1, 6):
             acc = ld(wk, oA + 6 * i + j)
             for k in range(j):
-                acc -= ld(wk, oC + 6 * i + k) * ld(wk, oC + 6 * j + k)
+                acc = fma(-ld(wk, oC + 6 * i + k), ld(wk, oC + 6 * j + k), acc)
             st(wk, oC + 6 * i + j, acc * inv)
     for i in range(6):
         acc = ld(wk, ob + i)
         for k in range(i):
-            acc -= ld(wk, oC + 6 * i + k) * ld(wk, ox + k)
+            acc = fma(-ld(wk, oC + 6 * i + k), ld(wk, ox + k), acc)
         st(wk, ox + i, acc * ld(wk, oC + 7 * i))
     for i in range(5, -1, -1):
         acc = ld(wk, ox + i)
         for k in range(i + 1, 6):
-            acc -= ld(wk, oC + 6 * k + i) * ld(wk, ox + k)
+            acc = fma(-ld(wk, oC + 6 * k + i), ld(wk, ox + k), acc)
         st(wk, ox + i, acc * ld(wk, oC + 7 * i))
     return ok
 
