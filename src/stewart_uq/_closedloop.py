@@ -65,7 +65,7 @@ W_K = W_YT + 19  # k_s at W_K + 19 (s - 1)
 W_R = W_K + 4 * 19  # rotation matrix (9)
 W_LEG = W_R + 9  # leg block (K.LEG_SIZE): P_i, s_i, l_i, 1 / l_i (l_i = the measured leg lengths q)
 W_M = W_LEG + K.LEG_SIZE  # mass matrix (36)
-W_CH = W_M + 36  # its Cholesky factor (36)
+W_CH = W_M + 36  # its L D L^T factors (36)
 W_ETA = W_CH + 36  # bias eta (6)
 W_U = W_ETA + 6  # u (6, not used)
 W_LD = W_U + 6  # leg rates (6, the measured qdot)
@@ -179,7 +179,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
 
     # plant forward dynamics: M [a; dw] = J f - eta
     K.fd_rhs(wk, W_LEG, W_F, W_ETA, W_RHS)
-    ok = LA.chol_solve6(wk, W_M, W_CH, W_RHS, W_ACC)
+    ok = LA.ldl_solve6(wk, W_M, W_CH, W_RHS, W_ACC)
     status = select(mand(status == K.F_OK, mnot(ok)), K.F_SINGULAR, status)
     qw, qx, qy, qz = ld(wk, oy + 3), ld(wk, oy + 4), ld(wk, oy + 5), ld(wk, oy + 6)
     w0, w1, w2 = ld(wk, oy + 10), ld(wk, oy + 11), ld(wk, oy + 12)
@@ -387,7 +387,7 @@ def _ctrl_robot(proto, pk_ctrl):  # type: ignore[no-untyped-def]
 def _ol_ctrl_robot(proto, pk_ctrl):  # type: ignore[no-untyped-def]
     if isinstance(proto, nbtypes.Array) and proto.ndim == 2:
         def impl_b(proto, pk_ctrl):  # type: ignore[no-untyped-def]
-            pkc = np.empty((pk_ctrl.shape[0], LANES))
+            pkc = buffer(proto, pk_ctrl.shape[0])
             for l in range(LANES):
                 for k in range(pk_ctrl.shape[0]):
                     pkc[k, l] = pk_ctrl[k]

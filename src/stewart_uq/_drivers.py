@@ -44,7 +44,7 @@ from ._kernels import (
     model_terms,
 )
 from ._lanes import JIT, LANES, buffer, fma, get, lane, ld, like, mand, put, select, st, width
-from ._linalg import chol_solve6, lu_factor6, lu_solve6
+from ._linalg import ldl_solve6, lu_factor6, lu_solve6
 from ._packing import PACK_SIZE
 from ._threads import get_threads, run_parallel
 
@@ -164,7 +164,7 @@ D_F = D_ACC + 6  # actuator forces f (6)
 D_Q = D_F + 6  # leg lengths q (6)
 D_LEG = D_Q + 6  # leg block (LEG_SIZE)
 D_M = D_LEG + LEG_SIZE  # mass matrix (36)
-D_LU = D_M + 36  # Jacobian, LU factors of J, or Cholesky factor of M (36)
+D_LU = D_M + 36  # Jacobian, LU factors of J, or L D L^T factors of M (36)
 D_PIV = D_LU + 36  # LU pivots (6)
 D_ETA = D_PIV + 6  # eta (6)
 D_U = D_ETA + 6  # u (6)
@@ -260,7 +260,7 @@ def forward_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
     legs(pk, opk, wk, D_P, D_R, D_LEG)
     mok = model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
     fd_rhs(wk, D_LEG, D_F, D_ETA, D_RHS)
-    return mand(chol_solve6(wk, D_M, D_LU, D_RHS, D_X), mok)
+    return mand(ldl_solve6(wk, D_M, D_LU, D_RHS, D_X), mok)
 
 
 # ----------------------------------------------------------------------------- drivers

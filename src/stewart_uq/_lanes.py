@@ -34,6 +34,7 @@ import warnings
 
 import numpy as np
 from llvmlite import ir
+from numba import njit
 from numba.core import cgutils, types
 from numba.core.typing.templates import AbstractTemplate, infer_global, signature
 from numba.extending import intrinsic, lower_builtin, models, overload, register_model
@@ -61,7 +62,7 @@ def _lanes_for_cpu() -> int:
 
 #: Samples per SIMD block, each value an LLVM vector of LANES doubles.  With AVX-512 (32 registers of 8
 #: doubles) 16 lanes, two registers per value: the second register hides the latency of the long dependency
-#: chains (divisions, the LU and Cholesky steps, the triangular solves), +20 % closed-loop throughput against 8
+#: chains (divisions, the LU and L D L^T steps, the triangular solves), +20 % closed-loop throughput against 8
 #: on a 2-core Xeon (BENCHMARKS.md); 32 is slower again (register spills).  Otherwise 8 lanes, two AVX2
 #: registers (on a Zen 1 CPU, which splits 256-bit operations in halves, ~10 % faster than 4).
 LANES = _lanes_for_cpu()
@@ -681,10 +682,25 @@ def _ol_width(a):  # type: ignore[no-untyped-def]
     return None
 
 
+#: Alignment of a block buffer [bytes]: a cache line, so that no vector of lanes straddles two (numba's arrays are
+#: aligned to 32 bytes or less; with 64-byte vectors every other process then split every load and store, and
+#: ran 25 % slower).
+BLOCK_ALIGN = 64
+
+
+@njit(inline="always", **JIT)
+def _aligned_block(slots):  # type: ignore[no-untyped-def]
+    """An uninitialised ``(slots, LANES)`` block whose data start on a ``BLOCK_ALIGN`` boundary."""
+    pad = BLOCK_ALIGN // 8
+    flat = np.empty(slots * LANES + pad)
+    off = ((BLOCK_ALIGN - flat.ctypes.data % BLOCK_ALIGN) % BLOCK_ALIGN) // 8
+    return flat[off:off + slots * LANES].reshape((slots, LANES))
+
+
 @overload(buffer)
 def _ol_buffer(a, slots):  # type: ignore[no-untyped-def]
     if _is_block(a):
-        return lambda a, slots: np.empty((slots, LANES))
+        return lambda a, slots: _aligned_block(slots)
     if _is_flat(a):
         return lambda a, slots: np.empty(slots)
     return None
@@ -693,7 +709,11 @@ def _ol_buffer(a, slots):  # type: ignore[no-untyped-def]
 @overload(zeros)
 def _ol_zeros(a, slots):  # type: ignore[no-untyped-def]
     if _is_block(a):
-        return lambda a, slots: np.zeros((slots, LANES))
+        def impl_b(a, slots):  # type: ignore[no-untyped-def]
+            b = _aligned_block(slots)
+            b[:] = 0.0
+            return b
+        return impl_b
     if _is_flat(a):
         return lambda a, slots: np.zeros(slots)
     return None

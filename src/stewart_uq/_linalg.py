@@ -1,10 +1,10 @@
 """6x6 linear algebra of the kernels, in the lanes style: one source for one sample and for a SIMD block.
 
 Pivoting LU factorisation with its two triangular solves (``A x = b`` and
-``A^T x = b``) and a Cholesky solve, on 6x6 matrices stored row-major in a
+``A^T x = b``) and a symmetric positive definite solve (``L D L^T``), on 6x6 matrices stored row-major in a
 work buffer (``A[r, c]`` at ``o + 6 r + c``; the pivots, as floats, at their
 own offset).  The factors keep the reciprocals of their diagonal on it
-(``1 / U[k, k]``, ``1 / C[k, k]``), so that the solves multiply instead of
+(``1 / U[k, k]``, ``1 / D[k]``), so that the solves multiply instead of
 dividing: a division costs several multiplications and sits on the
 solves' dependency chains.  They touch the buffer only through :mod:`stewart_uq._lanes`
 (``ld``/``st``, ``select``, ``swap_slots``, masks), so each compiles for one
@@ -136,41 +136,57 @@ def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
         _permute(wk, opiv, ox, k)
 
 
-@njit(**JIT)
-def _chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A``.
+@njit(inline="always", **JIT)
+def _ldl_step(wk, oA, oC, j):  # type: ignore[no-untyped-def]
+    """Column ``j`` of :func:`ldl_solve6`'s factorisation (a literal ``j``: unrolled once inlined); ``D[j] > 0``?
 
-    ``A`` at ``oA`` (lower triangle read), its Cholesky factor written at
-    ``oC`` (``1 / C[k, k]`` on the diagonal), ``b`` at ``ob``, ``x`` at ``ox``.  Returns false (per sample) if
-    ``A`` is not positive definite (``x`` is then meaningless).
+    ``C`` holds ``W = L D`` below the diagonal, ``L`` itself above it (``L[i, k]`` at ``C[k, i]``) and ``1 / D``
+    on it.
     """
-    ok = like(wk, 0.0) == 0.0
-    for j in range(6):
-        d = ld(wk, oA + 7 * j)
+    d = ld(wk, oA + 7 * j)
+    for k in range(j):
+        ljk = ld(wk, oC + 6 * j + k) * ld(wk, oC + 7 * k)  # L[j, k] = W[j, k] / D[k]
+        st(wk, oC + 6 * k + j, ljk)
+        d = fma(-ld(wk, oC + 6 * j + k), ljk, d)
+    st(wk, oC + 7 * j, 1.0 / d)
+    for i in range(j + 1, 6):
+        acc = ld(wk, oA + 6 * i + j)
         for k in range(j):
-            d = fma(-ld(wk, oC + 6 * j + k), ld(wk, oC + 6 * j + k), d)
-        ok = mand(ok, d > 0.0)
-        inv = 1.0 / math.sqrt(d)
-        st(wk, oC + 7 * j, inv)  # the reciprocal of C[j, j]: the solves multiply by it
-        for i in range(j + 1, 6):
-            acc = ld(wk, oA + 6 * i + j)
-            for k in range(j):
-                acc = fma(-ld(wk, oC + 6 * i + k), ld(wk, oC + 6 * j + k), acc)
-            st(wk, oC + 6 * i + j, acc * inv)
-    for i in range(6):
+            acc = fma(-ld(wk, oC + 6 * i + k), ld(wk, oC + 6 * k + j), acc)
+        st(wk, oC + 6 * i + j, acc)
+    return d > 0.0
+
+
+@njit(**JIT)
+def _ldl_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A`` by ``A = L D L^T``.
+
+    ``A`` at ``oA`` (lower triangle read), its factors written at ``oC``
+    (layout in :func:`_ldl_step`), ``b`` at ``ob``, ``x`` at ``ox``.
+    Returns false (per sample) if ``A`` is not positive definite (a
+    ``D[j] <= 0``, or NaN; ``x`` is then meaningless).  Unlike Cholesky,
+    no square roots: one division per column.
+    """
+    ok = _ldl_step(wk, oA, oC, 0)
+    ok = mand(ok, _ldl_step(wk, oA, oC, 1))
+    ok = mand(ok, _ldl_step(wk, oA, oC, 2))
+    ok = mand(ok, _ldl_step(wk, oA, oC, 3))
+    ok = mand(ok, _ldl_step(wk, oA, oC, 4))
+    ok = mand(ok, _ldl_step(wk, oA, oC, 5))
+    for i in range(6):  # L y = b
         acc = ld(wk, ob + i)
         for k in range(i):
-            acc = fma(-ld(wk, oC + 6 * i + k), ld(wk, ox + k), acc)
-        st(wk, ox + i, acc * ld(wk, oC + 7 * i))
-    for i in range(5, -1, -1):
-        acc = ld(wk, ox + i)
-        for k in range(i + 1, 6):
             acc = fma(-ld(wk, oC + 6 * k + i), ld(wk, ox + k), acc)
-        st(wk, ox + i, acc * ld(wk, oC + 7 * i))
+        st(wk, ox + i, acc)
+    for i in range(5, -1, -1):  # L^T x = D^-1 y
+        acc = ld(wk, ox + i) * ld(wk, oC + 7 * i)
+        for k in range(i + 1, 6):
+            acc = fma(-ld(wk, oC + 6 * i + k), ld(wk, ox + k), acc)
+        st(wk, ox + i, acc)
     return ok
 
 
 @njit(inline="always", **JIT)
-def chol_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
-    """Call :func:`_chol_solve6` with its offsets typed int64 (one compiled kernel for every call site)."""
-    return _chol_solve6(wk, np.int64(oA), np.int64(oC), np.int64(ob), np.int64(ox))
+def ldl_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Call :func:`_ldl_solve6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    return _ldl_solve6(wk, np.int64(oA), np.int64(oC), np.int64(ob), np.int64(ox))

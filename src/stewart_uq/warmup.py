@@ -97,10 +97,10 @@ def cache_is_cold() -> bool:
 
 @njit(cache=True, error_model="numpy")
 def _dynamics_terms(pk, wk):  # type: ignore[no-untyped-def]
-    # the closed loop's calls of the model terms and the Cholesky solve, with its argument types
+    # the closed loop's calls of the model terms and the L D L^T solve, with its argument types
     om = 15 + K.LEG_SIZE  # R, v, w, the leg block, then M, its factor, eta, u, ldot
     K.model_terms(pk, 0, wk, 0, 9, 12, 15, om, om + 72, om + 78, om + 84)
-    LA.chol_solve6(wk, om, om + 36, om + 72, om + 90)
+    LA.ldl_solve6(wk, om, om + 36, om + 72, om + 90)
 
 
 def _plants(n: int) -> Any:
