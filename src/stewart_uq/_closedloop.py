@@ -57,16 +57,17 @@ C_P, C_R, C_V, C_W, C_T = 0, 3, 12, 15, 18
 N_CACHE = 19
 
 # ----------------------------------------------------------------------------- work buffer layout
-# RK4: state y, stage state y_t and the four stage derivatives k_1..k_4 (19 each)
+# RK4: state y, stage state y_t, the derivative k_s of the stage and the running sum k_1 + 2 k_2 + 2 k_3 + k_4
+# (19 each; the sum in that order, so the same bits as adding the four at the end)
 W_Y = 0
 W_YT = W_Y + 19
-W_K = W_YT + 19  # k_s at W_K + 19 (s - 1)
+W_K = W_YT + 19
+W_KS = W_K + 19
 # plant at the stage state
-W_R = W_K + 4 * 19  # rotation matrix (9)
+W_R = W_KS + 19  # rotation matrix (9)
 W_LEG = W_R + 9  # leg block (K.LEG_SIZE): P_i, s_i, l_i, 1 / l_i (l_i = the measured leg lengths q)
-W_M = W_LEG + K.LEG_SIZE  # mass matrix (36)
-W_CH = W_M + 36  # its L D L^T factors (36)
-W_ETA = W_CH + 36  # bias eta (6)
+W_M = W_LEG + K.LEG_SIZE  # mass matrix (36), then its L D L^T factors (in place)
+W_ETA = W_M + 36  # bias eta (6)
 W_U = W_ETA + 6  # u (6, not used)
 W_LD = W_U + 6  # leg rates (6, the measured qdot)
 W_RHS = W_LD + 6  # J f - eta (6)
@@ -179,7 +180,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
 
     # plant forward dynamics: M [a; dw] = J f - eta
     K.fd_rhs(wk, W_LEG, W_F, W_ETA, W_RHS)
-    ok = LA.ldl_solve6(wk, W_M, W_CH, W_RHS, W_ACC)
+    ok = LA.ldl_solve6(wk, W_M, W_M, W_RHS, W_ACC)
     status = select(mand(status == K.F_OK, mnot(ok)), K.F_SINGULAR, status)
     qw, qx, qy, qz = ld(wk, oy + 3), ld(wk, oy + 4), ld(wk, oy + 5), ld(wk, oy + 6)
     w0, w1, w2 = ld(wk, oy + 10), ld(wk, oy + 11), ld(wk, oy + 12)
@@ -258,16 +259,14 @@ def simulate_lanes(  # type: ignore[no-untyped-def]
                 cn = ctrl_now
             else:
                 c = 0.5 * h if s < 3 else h
-                okp = W_K + 19 * (s - 1)
                 for i in range(19):
-                    st(wk, W_YT + i, ld(wk, W_Y + i) + c * ld(wk, okp + i))
+                    st(wk, W_YT + i, ld(wk, W_Y + i) + c * ld(wk, W_K + i))
                 oy = W_YT
                 ts = t + 0.5 * h if s < 3 else t + h
                 js = j + 1 if s < 3 else j + 2
                 cn = not zoh
-            ok_s = W_K + 19 * s
             alive = ld(wk, W_ALIVE) > 0.5
-            stc = _stage(pk_plant, pk_ctrl, opt, ts, oy, ok_s, ref_q, ref_qd, ref_qdd, js, cn, wk, alive)
+            stc = _stage(pk_plant, pk_ctrl, opt, ts, oy, W_K, ref_q, ref_qd, ref_qdd, js, cn, wk, alive)
             failed = mand(alive, stc != K.F_OK)
             if any_(failed):
                 _fail(wk, failed, stc, nl, samples, step, status, fail_step)
@@ -307,14 +306,19 @@ def simulate_lanes(  # type: ignore[no-untyped-def]
                             st(wk, W_Y + 13 + i, ld(wk, W_Y + 13 + i) + zoh_every * h * ld(wk, W_EC + i))
             elif zoh:
                 for i in range(6):
-                    st(wk, ok_s + 13 + i, 0.0)
-        k1 = W_K
-        k2 = W_K + 19
-        k3 = W_K + 38
-        k4 = W_K + 57
+                    st(wk, W_K + 13 + i, 0.0)
+            # k_1 + 2 k_2 + 2 k_3 + k_4, summed left to right as the stages come
+            if s == 0:
+                for i in range(19):
+                    st(wk, W_KS + i, ld(wk, W_K + i))
+            elif s < 3:
+                for i in range(19):
+                    st(wk, W_KS + i, ld(wk, W_KS + i) + 2.0 * ld(wk, W_K + i))
+            else:
+                for i in range(19):
+                    st(wk, W_KS + i, ld(wk, W_KS + i) + ld(wk, W_K + i))
         for i in range(19):
-            st(wk, W_Y + i, ld(wk, W_Y + i) + h / 6.0 * (ld(wk, k1 + i) + 2.0 * ld(wk, k2 + i)
-                                                        + 2.0 * ld(wk, k3 + i) + ld(wk, k4 + i)))
+            st(wk, W_Y + i, ld(wk, W_Y + i) + h / 6.0 * ld(wk, W_KS + i))
         q0, q1, q2, q3 = ld(wk, W_Y + 3), ld(wk, W_Y + 4), ld(wk, W_Y + 5), ld(wk, W_Y + 6)
         nq = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         for i in range(3, 7):
