@@ -18,10 +18,13 @@ Numba compiles such a kernel once per argument types:
   ``sqrt``, ``abs`` ... acts lane by lane.
 
 Each lane executes exactly the IEEE operations of the one-sample code in the
-same order (no fused multiply-add, no reassociation; ``sin`` and ``cos`` call
-the same scalar libm per lane), so results are bit-identical between the two
-forms; only the control flow differs (both sides of a choice are computed and
-one selected).  Operations mixing a vector and a scalar broadcast the scalar
+same order: no reassociation, and no multiply-add contracted where the
+compiler sees fit (it could contract the scalar and the vector code
+differently); fused multiply-adds are written out with :func:`fma`, which is
+exactly rounded in both forms.  ``sin`` and ``cos`` call the same scalar
+libm per lane.  So results are bit-identical between the two forms; only
+the control flow differs (both sides of a choice are computed and one
+selected).  Operations mixing a vector and a scalar broadcast the scalar
 (a quantity shared by all lanes, e.g. the nominal robot or the reference).
 """
 

@@ -35,6 +35,8 @@ that would otherwise be ``ok`` with status ``unresolved`` (a failure).
 
 from __future__ import annotations
 
+import functools
+
 import math
 import warnings
 from dataclasses import dataclass
@@ -80,7 +82,13 @@ def loop_rate(gains: Gains) -> float:
         ``max |root|`` [rad/s]; for a PD controller (``ki = 0``) of the
         quadratic ``s^2 + kd s + kp``.
     """
-    coeffs = [1.0, gains.kd, gains.kp, gains.ki] if gains.ki > 0 else [1.0, gains.kd, gains.kp]
+    return _loop_rate(float(gains.kd), float(gains.kp), float(gains.ki))
+
+
+@functools.lru_cache(maxsize=256)
+def _loop_rate(kd: float, kp: float, ki: float) -> float:
+    # numpy.roots costs ~50 us, a tenth of a short one-robot simulation; studies reuse a few gains
+    coeffs = [1.0, kd, kp, ki] if ki > 0 else [1.0, kd, kp]
     return float(np.max(np.abs(np.roots(coeffs))))
 
 

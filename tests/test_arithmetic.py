@@ -1,0 +1,128 @@
+"""The kernels' arithmetic primitives against independent references, in both compiled forms.
+
+* ``_lanes.fma``: a fused multiply-add rounded once, against exact rational arithmetic (``fractions``);
+* ``_linalg.ldl_solve6``: the ``L D L^T`` solve of the mass matrix, against ``numpy.linalg.solve`` (LAPACK),
+  and its positive-definiteness flag against the eigenvalues;
+* ``_kernels.rotate_left``: ``exp([phi]x) R`` with its Taylor-series coefficients below 0.1 rad and libm's
+  ``sin``/``cos`` above, against SciPy's ``Rotation.from_rotvec``.
+
+Each also runs as a SIMD block whose lanes take different branches, and must give each lane's one-sample
+result bit for bit (the rule of ``tests/test_lanes.py``).
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+from numba import njit
+from scipy.spatial.transform import Rotation
+
+from stewart_uq import _kernels as K
+from stewart_uq import _linalg as LA
+from stewart_uq._lanes import LANES, fma, ld, select, st
+
+
+@njit(error_model="numpy")
+def _fma3(wk):  # type: ignore[no-untyped-def]
+    st(wk, 3, fma(ld(wk, 0), ld(wk, 1), ld(wk, 2)))
+    st(wk, 4, fma(ld(wk, 0), 0.1, -1))  # mixed with numbers (broadcast in a block)
+
+
+def _exact_fma(a: float, b: float, c: float) -> float:
+    # independent of the module's own Python form: the exact value, rounded to nearest-even by float()
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+def test_fma_rounds_once_like_exact_arithmetic() -> None:
+    rng = np.random.default_rng(11)
+    block = np.zeros((5, LANES))
+    block[:3] = rng.normal(size=(3, LANES))
+    # cancellation: c = -a b rounded, so that a b + c is the rounding error of the product (0 without fusion)
+    block[2, :4] = -(block[0, :4] * block[1, :4])
+    cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
+    _fma3(block)
+    for k in range(LANES):
+        _fma3(cols[k])
+        np.testing.assert_array_equal(block[:, k], cols[k])
+        a, b, c = cols[k][:3]
+        assert cols[k][3] == _exact_fma(a, b, c) == fma(a, b, c)
+        assert cols[k][4] == _exact_fma(a, 0.1, -1.0)
+    # the fused result keeps the product's rounding error where the unfused one gives exactly 0
+    assert np.all(block[3, :4] != 0.0) and np.all(block[0, :4] * block[1, :4] + block[2, :4] == 0.0)
+
+
+@njit(error_model="numpy")
+def _ldl(wk):  # type: ignore[no-untyped-def]
+    st(wk, 84, select(LA.ldl_solve6(wk, 0, 36, 72, 78), 1.0, 0.0))
+
+
+def _spd(rng, scale=1.0):  # type: ignore[no-untyped-def]
+    B = rng.normal(size=(6, 6))
+    return scale * (B @ B.T + 0.5 * np.eye(6))
+
+
+def test_ldl_solve_against_lapack_and_flags_indefinite() -> None:
+    rng = np.random.default_rng(5)
+    mats = [_spd(rng, s) for s in np.geomspace(1e-3, 1e3, LANES)]
+    mats[3] = mats[3] - 2.0 * abs(np.linalg.eigvalsh(mats[3])).max() * np.outer(np.eye(6)[2], np.eye(6)[2])
+    rhs = rng.normal(size=(LANES, 6))
+    block = np.zeros((85, LANES))
+    for k in range(LANES):
+        block[:36, k] = mats[k].ravel()
+        block[72:78, k] = rhs[k]
+    cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
+    _ldl(block)
+    for k in range(LANES):
+        _ldl(cols[k])
+        np.testing.assert_array_equal(block[:, k], cols[k])
+        spd = bool(np.linalg.eigvalsh(mats[k]).min() > 0)
+        assert (cols[k][84] == 1.0) == spd
+        if spd:
+            x = np.linalg.solve(mats[k], rhs[k])
+            # LAPACK's LU and this L D L^T agree to the condition number times round-off
+            tol = 1e-15 * np.linalg.cond(mats[k]) * 50
+            assert np.max(np.abs(cols[k][78:84] - x)) <= tol * np.max(np.abs(x))
+    assert not all(cols[k][84] == 1.0 for k in range(LANES))  # the indefinite one is flagged
+    # in place (the factors over A, as the closed loop calls it): the same solution bits
+    inplace = np.ascontiguousarray(block[:, 0])
+    _ldl_inplace(inplace)
+    np.testing.assert_array_equal(inplace[78:84], cols[0][78:84])
+
+
+@njit(error_model="numpy")
+def _ldl_inplace(wk):  # type: ignore[no-untyped-def]
+    st(wk, 84, select(LA.ldl_solve6(wk, 0, 0, 72, 78), 1.0, 0.0))
+
+
+@njit(error_model="numpy")
+def _rot(wk):  # type: ignore[no-untyped-def]
+    K.rotate_left(wk, 0, 9, 12)
+
+
+def test_rotate_left_both_branches_against_scipy() -> None:
+    rng = np.random.default_rng(9)
+    # angles on both sides of the series' bound (0.1 rad), down to 0 and up to nearly pi
+    angles = np.array([0.0, 1e-12, 1e-6, 1e-3, 0.03, 0.0999, 0.1001, 0.5, 1.0, 2.0, 3.1, 1e-4, 0.07, 0.2, 1e-9,
+                       0.09999999])
+    angles = np.resize(angles, LANES)
+    axes = rng.normal(size=(LANES, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    phi = axes * angles[:, None]
+    R0 = Rotation.random(LANES, random_state=4).as_matrix()
+    block = np.zeros((21, LANES))
+    block[:9] = R0.reshape(LANES, 9).T
+    block[9:12] = phi.T
+    cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
+    _rot(block)
+    for k in range(LANES):
+        _rot(cols[k])
+        np.testing.assert_array_equal(block[:, k], cols[k])
+        want = Rotation.from_rotvec(phi[k]).as_matrix() @ R0[k]
+        # the Taylor series (first term left out < 2e-22) and libm agree with SciPy to round-off
+        assert np.max(np.abs(cols[k][12:21].reshape(3, 3) - want)) < 2e-15
+    # the series branch alone (every lane below 0.1 rad) gives the same bits per lane as the mixed block
+    small = np.flatnonzero(angles < 0.1)
+    blk2 = np.repeat(block[:, small[:1]], LANES, axis=1)
+    _rot(blk2)
+    np.testing.assert_array_equal(blk2[:, 0], block[:, small[0]])
