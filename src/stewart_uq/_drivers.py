@@ -273,18 +273,23 @@ def each_unit(recipe, pk, n, io, proto, counter):  # type: ignore[no-untyped-def
     ``io``, computes and stores its outputs there.
     """
     pks = PACK_SIZE if pk.shape[0] > 1 else 0
-    pkf = pk.reshape(pk.size)
+    pkf = borrowed(pk.reshape(pk.size))  # the caller keeps pk alive
     nu, nchunk = units(n, proto)
     c = fetch_add(counter)
     if c < nchunk:
-        wk = buffer(proto, D_SIZE)
-        pkb = buffer(proto, PACK_SIZE)
+        wk_own = buffer(proto, D_SIZE)
+        pkb_own = buffer(proto, PACK_SIZE)
+        # borrowed views: the kernels' calls do no reference counting (see borrowed)
+        wk = borrowed(wk_own)
+        pkb = borrowed(pkb_own)
         while c < nchunk:
             for u in range(c * nu // nchunk, (c + 1) * nu // nchunk):
                 i0 = u * width(wk)
                 pku, opk = robot(wk, pkf, pks, i0, n, pkb)
                 recipe(pku, opk, wk, io, i0, n)
             c = fetch_add(counter)
+        keep_alive(wk_own)
+        keep_alive(pkb_own)
 
 
 @njit(inline="always", **JIT)
