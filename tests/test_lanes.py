@@ -186,18 +186,16 @@ def test_singular_universal_joint_in_one_lane() -> None:
         np.testing.assert_array_equal(st2, st1)
 
 
-def test_lanes_follow_the_cpu_and_the_override_is_checked():
-    # 16 lanes with AVX-512, 8 otherwise (the CPU numba compiles for); STEWART_UQ_LANES overrides it, and a value
-    # that is not a power of two from 2 to 64 is named in a warning and ignored (no traceback at import)
+def test_lanes_default_and_the_override_is_checked():
+    # 8 lanes unless STEWART_UQ_LANES says otherwise; a value that is not a power of two from 2 to 64 is named in
+    # a warning and ignored (no traceback at import)
+    import os
     import subprocess
     import sys
 
-    import llvmlite.binding as ll
-
-    expected = 16 if "+avx512f" in ll.get_host_cpu_features().flatten().split(",") else 8
     code = "import warnings; warnings.simplefilter('always'); from stewart_uq._lanes import LANES; print(LANES)"
-    for env, want, warned in (("", expected, False), ("4", 4, False), ("7", expected, True)):
+    for env, want, warned in (("", 8, False), ("4", 4, False), ("7", 8, True)):
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                           env={**__import__("os").environ, "STEWART_UQ_LANES": env, "NUMBA_CPU_FEATURES": ""})
+                           env={**os.environ, "STEWART_UQ_LANES": env})
         assert int(r.stdout.split()[-1]) == want
         assert ("STEWART_UQ_LANES = '7' ignored" in r.stderr) == warned

@@ -51,11 +51,20 @@ from ._threads import get_threads, run_parallel
 #: Number of chunks a driver splits a batch into (workers take them one at a time).
 NCHUNK = 64
 
+def _has_avx512() -> bool:
+    """Whether the CPU numba compiles for has AVX-512 (a block of 8 lanes is then one register per value)."""
+    import llvmlite.binding as ll
+    from numba.core import config
+
+    features = config.CPU_FEATURES or ll.get_host_cpu_features().flatten()
+    return "+avx512f" in features.split(",")
+
+
 #: Batches from this size run the closed loop in SIMD blocks, and the forward kinematics of their initial poses
-#: too, so that it uses the Newton kernel compiled for the controller.  A block costs about 3 single samples
-#: with 8 lanes on a Zen 1 CPU and about 4.7 with 16 lanes on an AVX-512 Xeon (``bench_simulate.py --serial``),
-#: so on 2 cores blocks win from 5 or 6 samples on either way.
-LANES_MIN = 6
+#: too, so that it uses the Newton kernel compiled for the controller.  A block of 8 costs about 1.7 single
+#: samples on a 2-core AVX-512 Xeon and about 3 on a Zen 1 CPU (AVX2; ``bench_simulate.py --serial``), so on 2
+#: cores blocks win from 3 samples on with AVX-512 and from 6 without.  Either way the same bits.
+LANES_MIN = 3 if _has_avx512() else 6
 
 #: Buffer prototypes: the kind of work buffer a driver is compiled for (no data).
 ONE = np.empty(0)

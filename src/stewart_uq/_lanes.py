@@ -11,10 +11,9 @@ Numba compiles such a kernel once per argument types:
   ``a if m else b`` and so on;
 * with a 2-D ``(slots, LANES)`` C-contiguous float64 buffer (slot ``k`` of
   sample ``l`` at ``[k, l]``), each value is a vector of ``LANES``
-  doubles (numba type ``f64x16``, LLVM ``<16 x double>``: two AVX-512
-  registers; 8 lanes, two AVX2 registers, on a CPU without AVX-512)
-  holding the same quantity for ``LANES`` samples, conditions are
-  ``mask16`` lane masks, and every arithmetic operation, comparison,
+  doubles (numba type ``f64x8``, LLVM ``<8 x double>``: one AVX-512
+  register, two AVX2 registers) holding the same quantity for ``LANES``
+  samples, conditions are ``mask8`` lane masks, and every arithmetic operation, comparison,
   ``sqrt``, ``abs`` ... acts lane by lane.
 
 Each lane executes exactly the IEEE operations of the one-sample code in the
@@ -44,31 +43,27 @@ from numba.extending import intrinsic, lower_builtin, models, overload, register
 
 from . import _compile_cache
 
-def _lanes_for_cpu() -> int:
-    """Samples per SIMD block for the CPU numba compiles for: 16 with AVX-512, else 8.
+def _lanes_setting() -> int:
+    """Samples per SIMD block: 8, or ``STEWART_UQ_LANES`` (a power of two from 2 to 64; tests, benchmarks).
 
-    ``STEWART_UQ_LANES`` (a power of two from 2 to 64) overrides it (tests, benchmarks).  The width changes only
-    how many samples run side by side: each lane's operations are the same, so every width gives the same bits.
+    The width changes only how many samples run side by side: each lane's operations are the same, so every
+    width gives the same bits (``benchmarks/regression.py`` with 8 and 16).
     """
     env = os.environ.get("STEWART_UQ_LANES", "").strip()
     if env in {str(2 ** k) for k in range(1, 7)}:
         return int(env)
     if env:
         warnings.warn(f"STEWART_UQ_LANES = {env!r} ignored: expected a power of two from 2 to 64 (2, 4, 8, 16, 32, "
-                      "64) or unset; using the CPU's width", RuntimeWarning, stacklevel=2)
-    import llvmlite.binding as ll
-    from numba.core import config
-
-    features = config.CPU_FEATURES or ll.get_host_cpu_features().flatten()
-    return 16 if "+avx512f" in features.split(",") else 8
+                      "64) or unset; using 8", RuntimeWarning, stacklevel=2)
+    return 8
 
 
-#: Samples per SIMD block, each value an LLVM vector of LANES doubles.  With AVX-512 (32 registers of 8
-#: doubles) 16 lanes, two registers per value: the second register hides the latency of the long dependency
-#: chains (divisions, the LU and L D L^T steps, the triangular solves), +20 % closed-loop throughput against 8
-#: on a 2-core Xeon (BENCHMARKS.md); 32 is slower again (register spills).  Otherwise 8 lanes, two AVX2
-#: registers (on a Zen 1 CPU, which splits 256-bit operations in halves, ~10 % faster than 4).
-LANES = _lanes_for_cpu()
+#: Samples per SIMD block, each value an LLVM vector of LANES doubles: one AVX-512 register, two AVX2 registers
+#: (on a Zen 1 CPU, which splits 256-bit operations in halves, ~10 % faster than 4).  On a 2-core AVX-512 Xeon,
+#: with the block buffers aligned to cache lines, 16 lanes run at the same speed as 8 (the second register per
+#: value hides latency, but a 16-lane work buffer no longer fits the 48 KB L1) and 32 slower; 8 pads small
+#: batches less and compiles less code (BENCHMARKS.md, "Kernel arithmetic").
+LANES = _lanes_setting()
 
 #: Options of every compiled function: the on-disk cache, and IEEE semantics
 #: for float division (``x / 0`` gives inf or nan instead of raising

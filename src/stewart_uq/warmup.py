@@ -153,8 +153,8 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
         one-sample path.  Default: when the cache is cold and the machine has
         more than one CPU.
     single : bool
-        Also the one-sample path (a simulation of fewer than 6 plants, e.g.
-        ``stewart-uq simulate``): ~13 s more work on a cold cache.
+        Also the one-sample path (a simulation of fewer than
+        ``_drivers.LANES_MIN`` plants, 3 or 6, e.g. ``stewart-uq simulate``): ~13 s more work on a cold cache.
     progress : bool
         On a cold cache, say on stderr that the kernels are being compiled (and how long it took).
 
