@@ -43,6 +43,7 @@ from numba.extending import intrinsic, lower_builtin, models, overload, register
 
 from . import _compile_cache
 
+
 def _lanes_setting() -> int:
     """Samples per SIMD block: 8, or ``STEWART_UQ_LANES`` (a power of two from 2 to 64; tests, benchmarks).
 

@@ -15,8 +15,6 @@ per sample (false), never raised: its solves stay finite.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 

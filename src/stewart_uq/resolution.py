@@ -36,7 +36,6 @@ that would otherwise be ``ok`` with status ``unresolved`` (a failure).
 from __future__ import annotations
 
 import functools
-
 import math
 import warnings
 from dataclasses import dataclass
