@@ -4,7 +4,8 @@
 * ``_linalg.ldl_solve6``: the ``L D L^T`` solve of the mass matrix, against ``numpy.linalg.solve`` (LAPACK),
   and its positive-definiteness flag against the eigenvalues;
 * ``_kernels.rotate_left``: ``exp([phi]x) R`` with its Taylor-series coefficients below 0.1 rad and libm's
-  ``sin``/``cos`` above, against SciPy's ``Rotation.from_rotvec``.
+  ``sin``/``cos`` above, against SciPy's ``Rotation.from_rotvec``;
+* ``_drivers.borrowed``: the array views without a reference count that the drivers hand the kernels.
 
 Each also runs as a SIMD block whose lanes take different branches, and must give each lane's one-sample
 result bit for bit (the rule of ``tests/test_lanes.py``).
@@ -20,6 +21,7 @@ from scipy.spatial.transform import Rotation
 
 from stewart_uq import _kernels as K
 from stewart_uq import _linalg as LA
+from stewart_uq._drivers import borrowed, keep_alive
 from stewart_uq._lanes import LANES, fma, ld, select, st
 
 
@@ -126,3 +128,33 @@ def test_rotate_left_both_branches_against_scipy() -> None:
     blk2 = np.repeat(block[:, small[:1]], LANES, axis=1)
     _rot(blk2)
     np.testing.assert_array_equal(blk2[:, 0], block[:, small[0]])
+
+
+@njit
+def _borrow_roundtrip(n):  # type: ignore[no-untyped-def]
+    own = np.zeros(n)
+    view = borrowed(own)
+    for i in range(n):
+        view[i] = 2.0 * i  # written through the view, seen in the owner
+    same = view.ctypes.data == own.ctypes.data and view.shape[0] == n
+    keep_alive(own)
+    return own, same
+
+
+def test_borrowed_view_shares_the_data_and_keeps_the_owner() -> None:
+    # _drivers.borrowed: the kernels' calls get views without a reference count (no atomic instructions); the data
+    # are the owner's, which the driver keeps alive with keep_alive past the last use of the view
+    import sys
+
+    own, same = _borrow_roundtrip(1000)
+    assert same
+    np.testing.assert_array_equal(own, 2.0 * np.arange(1000))
+    assert sys.getrefcount(own) == 2  # the returned owner is an ordinary array (this name and getrefcount's argument)
+
+    @njit
+    def _no_meminfo(a):  # type: ignore[no-untyped-def]
+        return borrowed(a)
+
+    # a borrowed view returned to Python has no owner of its own: numpy sees an array that does not own its data
+    b = _no_meminfo(own)
+    assert not b.flags.owndata and b.base is None
