@@ -29,8 +29,8 @@ import time
 from pathlib import Path
 
 #: the functions the report names (a compiled symbol containing one of these is shown by it)
-_NAMES = ("_stage", "_fk_newton", "_model_terms", "simulate_lanes", "_lu_factor6", "_ldl_solve6", "_simulate",
-          "init_cache", "_leg_rates")
+_NAMES = ("_stage", "_fk_newton", "_model_terms", "simulate_lanes", "_lu_factor6", "_ldl_solve6", "_chol_solve6",
+          "_simulate", "init_cache", "_leg_rates")
 
 
 def _child(n: int, seconds: float, serial: bool, ready: Path) -> None:
@@ -77,6 +77,11 @@ def _child(n: int, seconds: float, serial: bool, ready: Path) -> None:
                 short = next((k for k in _NAMES if k in name), name[:60])
                 lines.append(f"{addr:x} {size:x} {short}")
                 (ready.parent / f"fn_{addr:x}.bin").write_bytes(ctypes.string_at(addr, size))
+    # numba's reference counting (an atomic increment or decrement per array argument of a call)
+    from numba.core.runtime import rtsys
+
+    for name, size in (("NRT_incref", 16), ("NRT_decref", 32)):
+        lines.append(f"{rtsys.library.get_pointer_to_function(name):x} {size:x} {name}")
     Path(f"/tmp/perf-{os.getpid()}.map").write_text("\n".join(lines) + "\n")
     (ready.parent / "map.txt").write_text("\n".join(lines) + "\n")
     ready.write_text(str(os.getpid()))
