@@ -61,9 +61,9 @@ def _lanes_setting() -> int:
 
 #: Samples per SIMD block, each value an LLVM vector of LANES doubles: one AVX-512 register, two AVX2 registers
 #: (on a Zen 1 CPU, which splits 256-bit operations in halves, ~10 % faster than 4).  On a 2-core AVX-512 Xeon,
-#: with the block buffers aligned to cache lines, 16 lanes run at the same speed as 8 (the second register per
-#: value hides latency, but a 16-lane work buffer no longer fits the 48 KB L1) and 32 slower; 8 pads small
-#: batches less and compiles less code (BENCHMARKS.md, "Kernel arithmetic").
+#: with the block buffers aligned to cache lines, 16 and 32 lanes run at the speed of 8 within the machine's
+#: noise (more latency hidden, but a 16-lane work buffer no longer fits the 48 KB L1); 8 pads small batches less
+#: and compiles less code (BENCHMARKS.md, "Kernel arithmetic").
 LANES = _lanes_setting()
 
 #: Options of every compiled function: the on-disk cache, and IEEE semantics
