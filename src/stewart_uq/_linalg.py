@@ -60,6 +60,22 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
     return mnot(tiny)
 
 
+@njit(inline="always", **JIT)
+def _max2(a, b):  # type: ignore[no-untyped-def]
+    """``b`` if ``b > a`` else ``a`` (for numbers >= 0, never NaN: their maximum)."""
+    return select(b > a, b, a)
+
+
+@njit(inline="always", **JIT)
+def _row_max(wk, o):  # type: ignore[no-untyped-def]
+    """The largest ``|A[r, c]|`` of the six slots from ``o``, NaN counted as 0, by a pairwise reduction."""
+    a0, a1, a2 = abs(ld(wk, o)), abs(ld(wk, o + 1)), abs(ld(wk, o + 2))
+    a3, a4, a5 = abs(ld(wk, o + 3)), abs(ld(wk, o + 4)), abs(ld(wk, o + 5))
+    z = like(wk, 0.0)
+    return _max2(_max2(_max2(z, a0), _max2(z, a1)), _max2(_max2(_max2(z, a2), _max2(z, a3)),
+                                                      _max2(_max2(z, a4), _max2(z, a5))))
+
+
 @njit(**JIT)
 def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
@@ -69,10 +85,16 @@ def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     Returns false (per sample) when the matrix is (near) singular: a zero
     matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
     """
-    scale = like(wk, 0.0)
-    for i in range(36):
-        v = abs(ld(wk, o + i))
-        scale = select(v > scale, v, scale)
+    # the largest |entry| by a pairwise reduction: 6 dependent steps instead of a scan of 36, which the first
+    # pivot's test (and so the whole factorisation) waited for.  The same value as the scan: a maximum of
+    # numbers >= 0 is exact whatever the order, and a NaN entry counts as 0 as the scan's `v > scale` ignored it
+    r0 = _row_max(wk, o)
+    r1 = _row_max(wk, o + 6)
+    r2 = _row_max(wk, o + 12)
+    r3 = _row_max(wk, o + 18)
+    r4 = _row_max(wk, o + 24)
+    r5 = _row_max(wk, o + 30)
+    scale = _max2(_max2(_max2(r0, r1), _max2(r2, r3)), _max2(r4, r5))
     ok = scale > 0.0
     # the six column steps, unrolled
     ok = mand(ok, _lu_step(wk, o, opiv, 0, scale))
