@@ -682,8 +682,8 @@ def _ol_width(a):  # type: ignore[no-untyped-def]
 
 
 #: Alignment of a block buffer [bytes]: a cache line, so that no vector of lanes straddles two (numba's arrays are
-#: aligned to 32 bytes or less; with 64-byte vectors every other process then split every load and store, and
-#: ran 25 % slower).
+#: aligned to 32 bytes or less; a process whose work buffer started 32 bytes into a line split every 64-byte load
+#: and store and ran about 25 % slower, BENCHMARKS.md "Kernel arithmetic").
 BLOCK_ALIGN = 64
 
 
