@@ -44,7 +44,7 @@ from numba.extending import overload
 from . import _drivers as D
 from . import _kernels as K
 from . import _linalg as LA
-from ._lanes import JIT, LANES, any_, buffer, fma, lane, ld, like, mand, mnot, put, select, st, width, zeros
+from ._lanes import JIT, LANES, any_, buffer, lane, ld, like, mand, mnot, put, select, st, width, zeros
 from ._packing import PK_DQ
 
 # indices into the option vector ``opt``
@@ -170,11 +170,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
                               + ki * ld(wk, oy + 13 + i)) - ld(wk, W_UH + i))
         # xddot_hat = J_hat^-T (w_c - u_hat)
         LA.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_XH)
-        for r in range(6):
-            acc = ld(wk, W_ETAH + r)
-            for k in range(6):
-                acc = fma(ld(wk, W_MH + 6 * r + k), ld(wk, W_XH + k), acc)
-            st(wk, W_WC + r, acc)
+        K.mat_vec_add(wk, W_MH, W_XH, W_ETAH, W_WC)  # M_hat xddot_hat + eta_hat
         # f = J_hat^-1 (M_hat xddot_hat + eta_hat)
         LA.lu_solve6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_F)
 

@@ -41,9 +41,10 @@ from ._kernels import (
     leg_rates,
     leg_spin,
     legs,
+    mat_vec_add,
     model_terms,
 )
-from ._lanes import JIT, LANES, buffer, fma, get, lane, ld, like, mand, put, select, st, width
+from ._lanes import JIT, LANES, buffer, get, lane, like, mand, put, select, width
 from ._linalg import ldl_solve6, lu_factor6, lu_solve6
 from ._packing import PACK_SIZE
 from ._threads import get_threads, run_parallel
@@ -92,8 +93,8 @@ def borrowed(typingctx, a):  # type: ignore[no-untyped-def]
 
     Numba increments and decrements the reference count of every array argument of every call of a compiled
     function that is not inlined: an atomic instruction each (``lock inc``/``lock dec``), and one that moves the
-    count's cache line between cores when threads share an array.  In the closed loop that was about a fifth of
-    one plant's time.  A borrowed view has no meminfo, so those calls do nothing.  Its data stays valid only as
+    count's cache line between cores when threads share an array.  In the closed loop that was about a quarter
+    of one plant's time (``benchmarks/profile_kernels.py``).  A borrowed view has no meminfo, so those calls do nothing.  Its data stays valid only as
     long as ``a``'s owner does: a driver borrows the arrays its caller passed (alive for the whole call) and the
     buffers it allocated itself, which it then keeps alive with :func:`keep_alive` after their last use.
     """
@@ -252,11 +253,7 @@ def inverse_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
     """
     legs(pk, opk, wk, D_P, D_R, D_LEG)
     mok = model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-    for r in range(6):  # M [a; dw] + eta
-        acc_r = ld(wk, D_ETA + r)
-        for k in range(6):
-            acc_r = fma(ld(wk, D_M + 6 * r + k), ld(wk, D_ACC + k), acc_r)
-        st(wk, D_RHS + r, acc_r)
+    mat_vec_add(wk, D_M, D_ACC, D_ETA, D_RHS)  # M [a; dw] + eta
     jac(wk, D_LEG, D_LU)
     ok = mand(lu_factor6(wk, D_LU, D_PIV), mok)
     lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)

@@ -649,6 +649,16 @@ def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore
 
 
 @njit(inline="always", **JIT)
+def mat_vec_add(wk, oA, ox, oc, oy):  # type: ignore[no-untyped-def]
+    """``y = A x + c`` for the 6x6 ``A`` at ``oA`` (row-major), each row summed from ``c_r`` in column order."""
+    for r in range(6):
+        acc = ld(wk, oc + r)
+        for k in range(6):
+            acc = fma(ld(wk, oA + 6 * r + k), ld(wk, ox + k), acc)
+        st(wk, oy + r, acc)
+
+
+@njit(inline="always", **JIT)
 def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
     """Right-hand side ``J f - eta`` (6 at ``orhs``) of the forward dynamics ``M [a; dw] = J f - eta``."""
     r0 = -ld(wk, oeta)

@@ -61,19 +61,13 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **JIT)
-def _max2(a, b):  # type: ignore[no-untyped-def]
-    """``b`` if ``b > a`` else ``a`` (for numbers >= 0, never NaN: their maximum)."""
-    return select(b > a, b, a)
-
-
-@njit(inline="always", **JIT)
 def _row_max(wk, o):  # type: ignore[no-untyped-def]
     """The largest ``|A[r, c]|`` of the six slots from ``o``, NaN counted as 0, by a pairwise reduction."""
     a0, a1, a2 = abs(ld(wk, o)), abs(ld(wk, o + 1)), abs(ld(wk, o + 2))
     a3, a4, a5 = abs(ld(wk, o + 3)), abs(ld(wk, o + 4)), abs(ld(wk, o + 5))
+    # max(a, b) is b if b > a else a (numba's rule, and _lanes' for lanes): max(0, NaN) is 0
     z = like(wk, 0.0)
-    return _max2(_max2(_max2(z, a0), _max2(z, a1)), _max2(_max2(_max2(z, a2), _max2(z, a3)),
-                                                      _max2(_max2(z, a4), _max2(z, a5))))
+    return max(max(max(z, a0), max(z, a1)), max(max(max(z, a2), max(z, a3)), max(max(z, a4), max(z, a5))))
 
 
 @njit(**JIT)
@@ -94,7 +88,7 @@ def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     r3 = _row_max(wk, o + 18)
     r4 = _row_max(wk, o + 24)
     r5 = _row_max(wk, o + 30)
-    scale = _max2(_max2(_max2(r0, r1), _max2(r2, r3)), _max2(r4, r5))
+    scale = max(max(max(r0, r1), max(r2, r3)), max(r4, r5))
     ok = scale > 0.0
     # the six column steps, unrolled
     ok = mand(ok, _lu_step(wk, o, opiv, 0, scale))
