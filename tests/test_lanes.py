@@ -17,7 +17,25 @@ import stewart_uq as su
 from stewart_uq import _drivers as D
 from stewart_uq import _kernels as K
 from stewart_uq._batch import flat_inputs
-from stewart_uq._lanes import LANES, all_, any_, lane, ld, like, mand, mnot, mor, select, st, swap_slots
+from stewart_uq._lanes import (
+    LANES,
+    PAIR,
+    all_,
+    any_,
+    fma,
+    lane,
+    ld,
+    like,
+    mand,
+    mnot,
+    mor,
+    pair,
+    select,
+    st,
+    swap_slots,
+    width,
+)
+from stewart_uq._packing import pack
 from stewart_uq.trajectory import Circle
 
 
@@ -57,6 +75,92 @@ def test_primitives_lane_by_lane_equal_scalar() -> None:
     for k in range(LANES):
         _primitives(cols[k])
         np.testing.assert_array_equal(block[:, k], cols[k])
+
+
+@njit(error_model="numpy")
+def _arith(wk):  # type: ignore[no-untyped-def]
+    # every primitive a kernel uses on values of wk's kind (one sample, or a pair of them)
+    a = ld(wk, 0)
+    b = ld(wk, 1)
+    m = a > b
+    st(wk, 2, select(m, a, b))
+    st(wk, 3, max(a, b))
+    st(wk, 4, math.sqrt(abs(a - b)) + math.sin(a) * math.cos(b) - (-a) / 3 + 2 * b + like(wk, 0.5))
+    st(wk, 5, select(mor(mand(m, mnot(b > 0.5)), a == 3.0), 1.0, 0.0))
+    st(wk, 6, fma(a, b, ld(wk, 7)))
+    st(wk, 7, 1.5)  # a scalar goes to both members of a pair
+    return select(m, 1.0, 0.0), any_(m), all_(m), width(wk)
+
+
+@njit(error_model="numpy")
+def _arith_pair(x, y):  # type: ignore[no-untyped-def]
+    # x's slots from 3, y's from 5 (any bases)
+    m, anym, allm, nw = _arith(pair(x, 3, y, 5))
+    return lane(m, 0), lane(m, 1), anym, allm, nw
+
+
+def test_pair_view_equals_two_single_samples() -> None:
+    # a pair view evaluates two one-sample buffers at once: each member gets the bits of its one-sample call
+    rng = np.random.default_rng(5)
+    for trial in range(6):
+        x0, y0 = rng.normal(size=11), rng.normal(size=13)
+        if trial == 1:
+            x0[3] = 3.0  # the a == 3 branch in the first member only
+        if trial == 2:
+            y0[5:7] = x0[3:5]  # the same values in both members
+        x, y = x0.copy(), y0.copy()
+        m0, m1, anym, allm, nw = _arith_pair(x, y)
+        xs, ys = np.ascontiguousarray(x0[3:]), np.ascontiguousarray(y0[5:])
+        ms0, _, _, w1 = _arith(xs)
+        ms1, _, _, _ = _arith(ys)
+        np.testing.assert_array_equal(x[3:], xs)
+        np.testing.assert_array_equal(y[5:], ys)
+        np.testing.assert_array_equal(x[:3], x0[:3])  # slots before the bases untouched
+        np.testing.assert_array_equal(y[:5], y0[:5])
+        assert (m0, m1) == (ms0, ms1)
+        assert anym == bool(ms0 or ms1) and allm == bool(ms0 and ms1)
+        assert nw == PAIR == 2 and w1 == 1
+
+
+@njit(error_model="numpy")
+def _model_terms_pair(pk0, pk1, wk0, wk1):  # type: ignore[no-untyped-def]
+    # the closed loop's layout: R at 0, v at 9, w at 12, leg block at 15, then M, eta, u, ldot
+    o = 15 + K.LEG_SIZE
+    ok = K.model_terms(pair(pk0, 0, pk1, 0), 0, pair(wk0, 0, wk1, 0), 0, 9, 12, 15, o, o + 36, o + 42, o + 48)
+    okf = select(ok, 1.0, 0.0)
+    return lane(okf, 0), lane(okf, 1)
+
+
+@njit(error_model="numpy")
+def _model_terms_one(pk, wk, p):  # type: ignore[no-untyped-def]
+    K.legs(pk, 0, wk, p, 0, 15)
+    o = 15 + K.LEG_SIZE
+    return K.model_terms(pk, 0, wk, 0, 9, 12, 15, o, o + 36, o + 42, o + 48)
+
+
+def test_model_terms_of_a_pair_equal_two_single_calls() -> None:
+    # the plant and the controller's model in one call (the closed loop's one-sample path): M, eta, u, ldot
+    # and the regularity mask of each member are those of its own call, bit for bit, with and without the
+    # spin of the legs and for members of given mass properties
+    rng = np.random.default_rng(21)
+    p, R, v, w, *_ = _states(rng, 2)
+    for base in _BASES:
+        plants = su.sample(su.UncertaintyModel.paper(base), 2, seed=3).params
+        pk = pack(plants)
+        ones, wks = [], []
+        for i in range(2):
+            wk = np.zeros(15 + K.LEG_SIZE + 54 + 3)
+            wk[0:9], wk[9:12], wk[12:15] = R[i].ravel(), v[i], w[i]
+            wk[-3:] = p[i]
+            ones.append(_model_terms_one(np.ascontiguousarray(pk[i]), wk, wk.size - 3))
+            wks.append(wk)
+        paired = [wk.copy() for wk in wks]
+        for wk in paired:
+            wk[15 + K.LEG_SIZE:-3] = np.nan  # outputs written by the pair call, not left from the single ones
+        oks = _model_terms_pair(np.ascontiguousarray(pk[0]), np.ascontiguousarray(pk[1]), *paired)
+        for i in range(2):
+            np.testing.assert_array_equal(paired[i], wks[i])
+            assert oks[i] == (1.0 if ones[i] else 0.0)
 
 
 def _states(rng, n):  # type: ignore[no-untyped-def]
@@ -151,6 +255,23 @@ def test_simulate_blocks_equal_single_samples(base) -> None:  # type: ignore[no-
             np.testing.assert_array_equal(one.position, batch.position[i])
             np.testing.assert_array_equal(one.fail_time, batch.fail_time[i])
     assert np.any(batch.status != 0) and np.any(batch.status == 0)
+
+
+@pytest.mark.parametrize(("plant_base", "model"), [(_BASES[1], _BASES[0]), (_BASES[0], _GIVEN)],
+                         ids=["spin-plant-plain-model", "plain-plant-spin-model"])
+def test_simulate_mixed_models_blocks_equal_single_samples(plant_base, model) -> None:  # type: ignore[no-untyped-def]
+    # the plant with the spin of the legs and the controller's model without, or the reverse: one sample at a
+    # time evaluates the two models in separate calls (a pair call has the spin terms for both or neither),
+    # a block as always; the same bits
+    n = LANES + 1
+    plants = su.sample(su.UncertaintyModel.paper(plant_base), n, seed=6).params
+    traj = Circle(vmax=0.6)
+    batch = su.simulate(traj, plants, controller_model=model, record_pose=False)
+    for i in (0, n - 1):
+        one = su.simulate(traj, plants.sample(i), controller_model=model, record_pose=False)
+        assert int(one.status) == int(batch.status[i]) == 0
+        np.testing.assert_array_equal(one.error, batch.error[i])
+        np.testing.assert_array_equal(one.forces, batch.forces[i])
 
 
 def test_singular_universal_joint_in_one_lane() -> None:

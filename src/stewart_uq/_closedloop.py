@@ -44,8 +44,8 @@ from numba.extending import overload
 from . import _drivers as D
 from . import _kernels as K
 from . import _linalg as LA
-from ._lanes import JIT, LANES, any_, buffer, lane, ld, like, mand, mnot, put, select, st, width, zeros
-from ._packing import PK_DQ
+from ._lanes import JIT, LANES, any_, buffer, lane, ld, like, mand, mnot, pair, put, select, st, width, zeros
+from ._packing import PK_DQ, PK_SPIN
 
 # indices into the option vector ``opt``
 O_KP, O_KD, O_KI, O_FF, O_TRUE_POSE, O_FK_TOL, O_FK_ITERS, O_ERR_MAX = range(8)
@@ -63,24 +63,41 @@ W_Y = 0
 W_YT = W_Y + 19
 W_K = W_YT + 19
 W_KS = W_K + 19
+# Model blocks: the plant at the stage state and the controller's model at its estimate have the same layout
+# (offsets MB_*), so that for one sample one call of K.model_terms evaluates both, as the two lanes of a pair view
+MB_M = 0  # mass matrix (36); the plant's is then overwritten by its L D L^T factors
+MB_ETA = MB_M + 36  # bias eta (6)
+MB_U = MB_ETA + 6  # u (6, not used)
+MB_LD = MB_U + 6  # leg rates (6)
+MB_P = MB_LD + 6  # position p (3)
+MB_R = MB_P + 3  # rotation matrix R (9)
+MB_V = MB_R + 9  # velocity v (3)
+MB_W = MB_V + 3  # angular velocity w (3)
+MB_LEG = MB_W + 3  # leg block (K.LEG_SIZE); the controller's is the first part of its forward-kinematics work area
+assert K.FK_LEG == 0
 # plant at the stage state
-W_R = W_KS + 19  # rotation matrix (9)
-W_LEG = W_R + 9  # leg block (K.LEG_SIZE): P_i, s_i, l_i, 1 / l_i (l_i = the measured leg lengths q)
-W_M = W_LEG + K.LEG_SIZE  # mass matrix (36), then its L D L^T factors (in place)
-W_ETA = W_M + 36  # bias eta (6)
-W_U = W_ETA + 6  # u (6, not used)
-W_LD = W_U + 6  # leg rates (6, the measured qdot)
-W_RHS = W_LD + 6  # J f - eta (6)
+W_PM = W_KS + 19  # its model block (v and w copied from the stage state; p not used)
+W_R = W_PM + MB_R
+W_PV = W_PM + MB_V
+W_PW = W_PM + MB_W
+W_LEG = W_PM + MB_LEG  # leg block: P_i, s_i, l_i, 1 / l_i (l_i = the measured leg lengths q)
+W_M = W_PM + MB_M
+W_ETA = W_PM + MB_ETA
+W_U = W_PM + MB_U
+W_LD = W_PM + MB_LD  # leg rates: the measured qdot
+W_RHS = W_LEG + K.LEG_SIZE  # J f - eta (6)
 W_ACC = W_RHS + 6  # [a; dw] (6)
+W_WL = W_ACC + 6  # leg angular velocities of K.leg_rates (18, not used)
 # controller
-W_PH = W_ACC + 6  # estimated pose: p (3) then R (9)
-W_TWH = W_PH + 12  # estimated twist: v (3) then w (3)
-W_FK = W_TWH + 6  # forward-kinematics work area (K.FK_SIZE): leg block and LU of J_hat at the estimate
-W_MH = W_FK + K.FK_SIZE  # nominal mass matrix M_hat (36)
-W_ETAH = W_MH + 36  # eta_hat (6)
-W_UH = W_ETAH + 6  # u_hat (6)
-W_LDH = W_UH + 6  # leg rates of the estimate (6, not used)
-W_DPHI = W_LDH + 6  # rotation of the warm start (3)
+W_CM = W_WL + 18  # its model block
+W_PH = W_CM + MB_P  # estimated pose: p (3) then R (9)
+W_TWH = W_CM + MB_V  # estimated twist: v (3) then w (3)
+W_FK = W_CM + MB_LEG  # forward-kinematics work area (K.FK_SIZE): leg block and LU of J_hat at the estimate
+W_MH = W_CM + MB_M  # nominal mass matrix M_hat (36)
+W_ETAH = W_CM + MB_ETA  # eta_hat (6)
+W_UH = W_CM + MB_U  # u_hat (6)
+W_LDH = W_CM + MB_LD  # leg rates of the estimate (6, not used)
+W_DPHI = W_FK + K.FK_SIZE  # rotation of the warm start (3)
 W_WC = W_DPHI + 3  # w_c - u_hat, then M_hat xddot_hat + eta_hat (6)
 W_XH = W_WC + 6  # xddot_hat = J_hat^-T (w_c - u_hat) (6)
 W_CACHE = W_XH + 6  # controller memory (N_CACHE, layout C_*)
@@ -92,6 +109,43 @@ W_EC = W_QM + 6  # joint error the controller sees, q_d - (q + dq - dq_hat) (6)
 # bookkeeping of a block: 1.0 while the sample runs, 0.0 once it has failed (or is padding)
 W_ALIVE = W_EC + 6
 W_SIZE = W_ALIVE + 1
+
+
+def _pairs(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+    """Whether the plant's and the controller's model terms go in one call: one sample, the same model."""
+    return False
+
+
+@overload(_pairs)
+def _ol_pairs(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+    if isinstance(wk, nbtypes.Array) and wk.ndim == 1:
+        # the spin terms are for both lanes of a call or for neither
+        return lambda pkp, pkc, wk: pkp[PK_SPIN] == pkc[PK_SPIN]
+    return lambda pkp, pkc, wk: False
+
+
+def _model_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+    """The plant's and the controller's model terms, in their model blocks; the masks of their regularity."""
+    return True, True
+
+
+@overload(_model_pair)
+def _ol_model_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+    if isinstance(wk, nbtypes.Array) and wk.ndim == 1:
+        def impl_one(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+            ok = K.model_terms(pair(pkp, 0, pkc, 0), 0, pair(wk, W_PM, wk, W_CM), MB_R, MB_V, MB_W, MB_LEG, MB_M,
+                               MB_ETA, MB_U, MB_LD)
+            okf = select(ok, 1.0, 0.0)
+            return lane(okf, 0) != 0.0, lane(okf, 1) != 0.0
+        return impl_one
+
+    def impl_two(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+        # a block (never paired, _pairs): the two calls
+        plant_ok = K.model_terms(pkp, 0, wk, W_R, W_PV, W_PW, W_LEG, W_M, W_ETA, W_U, W_LD)
+        model_ok = K.model_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_V, W_CM + MB_W, W_CM + MB_LEG, W_MH, W_ETAH,
+                                 W_UH, W_LDH)
+        return plant_ok, model_ok
+    return impl_two
 
 
 @njit(**JIT)
@@ -113,15 +167,26 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     """
     K.quat_to_rot(wk, oy + 3, W_R)
     K.legs(pkp, 0, wk, oy, W_R, W_LEG)
-    # a universal joint at its singularity (leg_spin = "universal") makes the plant singular
-    plant_ok = K.model_terms(pkp, 0, wk, W_R, oy + 7, oy + 10, W_LEG, W_M, W_ETA, W_U, W_LD)
+    for k in range(3):
+        st(wk, W_PV + k, ld(wk, oy + 7 + k))
+        st(wk, W_PW + k, ld(wk, oy + 10 + k))
+    # one sample: the plant's model terms wait for the controller's, to be evaluated with them in one call; the
+    # twist estimate needs the plant's leg rates before, the same operations so the same bits
+    paired = use_ctrl and _pairs(pkp, pkc, wk)
+    if paired:
+        K.leg_rates(wk, W_LEG, W_PV, W_PW, W_LD, W_WL)
+        plant_ok = like(wk, 0.0) == 0.0
+    else:
+        # a universal joint at its singularity (leg_spin = "universal") makes the plant singular
+        plant_ok = K.model_terms(pkp, 0, wk, W_R, W_PV, W_PW, W_LEG, W_M, W_ETA, W_U, W_LD)
     for i in range(6):
         li = ld(wk, W_LEG + K.LEG_L + i)
         st(wk, W_ERR + i, ref_q[j, i] - li)
         # the encoder of leg i reads q_i + dq_i; the controller subtracts the offset its model believes in
         st(wk, W_QM + i, li + ld(pkp, PK_DQ + i) - ld(pkc, PK_DQ + i))
         st(wk, W_EC + i, ref_q[j, i] - ld(wk, W_QM + i))
-    status = select(plant_ok, like(wk, K.F_OK), K.F_SINGULAR)
+    # status of the controller (K.F_OK or its first failure), then of the whole stage
+    status = like(wk, K.F_OK)
 
     if use_ctrl:
         if opt[O_TRUE_POSE] != 0.0:
@@ -157,8 +222,13 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
                 st(wk, W_CACHE + C_R + k, ld(wk, W_PH + 3 + k))
             st(wk, W_CACHE + C_T, t)
         # nominal model at the estimated state
-        model_ok = K.model_terms(pkc, 0, wk, W_PH + 3, W_TWH, W_TWH + 3, W_FK + K.FK_LEG, W_MH, W_ETAH, W_UH,
-                                 W_LDH)
+        if paired:
+            plant_ok, model_ok = _model_pair(pkp, pkc, wk)
+        else:
+            model_ok = K.model_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_V, W_CM + MB_W, W_CM + MB_LEG, W_MH, W_ETAH,
+                                     W_UH, W_LDH)
+        # the order of the failures: the controller's kinematics, the plant, the controller's model
+        status = select(status != K.F_OK, status, select(plant_ok, like(wk, K.F_OK), K.F_SINGULAR))
         status = select(mand(status == K.F_OK, mnot(model_ok)), K.F_SINGULAR, status)
         kp = opt[O_KP]
         kd = opt[O_KD]
@@ -173,6 +243,8 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         K.mat_vec_add(wk, W_MH, W_XH, W_ETAH, W_WC)  # M_hat xddot_hat + eta_hat
         # f = J_hat^-1 (M_hat xddot_hat + eta_hat)
         LA.lu_solve6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_F)
+    else:
+        status = select(plant_ok, like(wk, K.F_OK), K.F_SINGULAR)
 
     # plant forward dynamics: M [a; dw] = J f - eta
     K.fd_rhs(wk, W_LEG, W_F, W_ETA, W_RHS)

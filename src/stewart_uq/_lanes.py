@@ -25,6 +25,11 @@ libm per lane.  So results are bit-identical between the two forms; only
 the control flow differs (both sides of a choice are computed and one
 selected).  Operations mixing a vector and a scalar broadcast the scalar
 (a quantity shared by all lanes, e.g. the nominal robot or the reference).
+
+A third kind serves one sample: a *pair view* (:func:`pair`) puts two one-sample buffers side by side, so that
+one call of a kernel evaluates two independent problems of the same shape, e.g. the plant's model terms at its
+state and the controller's model terms at its estimate, in values of two lanes (``f64x2``: an SSE register;
+``ld``/``st`` gather and scatter the two slots), again each lane bit-identical to its one-sample call.
 """
 
 from __future__ import annotations
@@ -75,64 +80,87 @@ JIT = {"cache": True, "error_model": "numpy"}
 _compile_cache.install()  # where that cache lives and when it is valid (before the first compiled function)
 
 __all__ = [
-    "JIT", "LANES", "all_", "any_", "buffer", "fma", "get", "lane", "ld", "like", "mand", "mnot", "mor", "put", "select",
-    "st", "swap_slots", "width", "zeros",
+    "JIT", "LANES", "PAIR", "all_", "any_", "buffer", "fma", "get", "lane", "ld", "like", "mand", "mnot", "mor",
+    "pair", "put", "select", "st", "swap_slots", "width", "zeros",
 ]
 
 
 class F64LanesType(types.Type):
-    """``LANES`` float64 values, one per sample of a block."""
+    """``count`` float64 values side by side: one per sample of a block, or the two members of a pair."""
 
-    def __init__(self) -> None:
-        super().__init__(name=f"f64x{LANES}")
+    def __init__(self, count: int) -> None:
+        self.count = count
+        super().__init__(name=f"f64x{count}")
 
 
 class MaskLanesType(types.Type):
-    """``LANES`` booleans, one per sample of a block."""
+    """``count`` booleans, one per lane."""
 
-    def __init__(self) -> None:
-        super().__init__(name=f"mask{LANES}")
+    def __init__(self, count: int) -> None:
+        self.count = count
+        super().__init__(name=f"mask{count}")
 
 
-f64v = F64LanesType()
-maskv = MaskLanesType()
-_VT = ir.VectorType(ir.DoubleType(), LANES)
-_MT = ir.VectorType(ir.IntType(1), LANES)
+#: The values of a pair (:func:`pair`): the plant and the controller's model side by side in one call.
+PAIR = 2
+
+f64v = F64LanesType(LANES)
+maskv = MaskLanesType(LANES)
+f64p = F64LanesType(PAIR)
+
+
+def _vt(ty):  # type: ignore[no-untyped-def]
+    """The LLVM vector type of a lanes type (values or masks)."""
+    bits = ir.IntType(1) if isinstance(ty, MaskLanesType) else ir.DoubleType()
+    return ir.VectorType(bits, ty.count)
 
 
 @register_model(F64LanesType)
 class _F64LanesModel(models.PrimitiveModel):
     def __init__(self, dmm, fe_type):  # type: ignore[no-untyped-def]
-        super().__init__(dmm, fe_type, _VT)
+        super().__init__(dmm, fe_type, _vt(fe_type))
 
 
 @register_model(MaskLanesType)
 class _MaskLanesModel(models.PrimitiveModel):
     def __init__(self, dmm, fe_type):  # type: ignore[no-untyped-def]
-        super().__init__(dmm, fe_type, _MT)
+        super().__init__(dmm, fe_type, _vt(fe_type))
 
 
 _SCALARS = (types.Float, types.Integer)
 
 
-def _splat(builder, v, vt=_VT):  # type: ignore[no-untyped-def]
+def _splat(builder, v, vt):  # type: ignore[no-untyped-def]
     undef = ir.Constant(vt, ir.Undefined)
     x = builder.insert_element(undef, v, ir.Constant(ir.IntType(32), 0))
-    return builder.shuffle_vector(x, undef, ir.Constant(ir.VectorType(ir.IntType(32), LANES), [0] * LANES))
+    return builder.shuffle_vector(x, undef, ir.Constant(ir.VectorType(ir.IntType(32), vt.count), [0] * vt.count))
 
 
-def _vec(context, builder, ty, val):  # type: ignore[no-untyped-def]
-    """``val`` of numba type ``ty`` (lanes or a scalar number) as an LLVM vector."""
-    if ty == f64v:
+def _vec(context, builder, ty, val, vt):  # type: ignore[no-untyped-def]
+    """``val`` of numba type ``ty`` (lanes of ``vt``'s width or a scalar number) as an LLVM vector ``vt``."""
+    if isinstance(ty, F64LanesType):
         return val
-    return _splat(builder, context.cast(builder, val, ty, types.float64))
+    return _splat(builder, context.cast(builder, val, ty, types.float64), vt)
 
 
-def _mixed(a, b) -> bool:  # type: ignore[no-untyped-def]
-    return (a == f64v and (b == f64v or isinstance(b, _SCALARS))) or (b == f64v and isinstance(a, _SCALARS))
+def _lanes_of(*tys):  # type: ignore[no-untyped-def]
+    """The lanes type of an operation on values of types ``tys``: their one lanes type, the others numbers.
+
+    None if no argument is lanes, if one is neither lanes nor a number, or if two widths differ.
+    """
+    found = None
+    for t in tys:
+        if isinstance(t, F64LanesType):
+            if found is not None and t != found:
+                return None
+            found = t
+        elif not isinstance(t, _SCALARS):
+            return None
+    return found
 
 
-_PAIRS = ((f64v, f64v), (f64v, types.Float), (types.Float, f64v), (f64v, types.Integer), (types.Integer, f64v))
+_PAIRS = ((F64LanesType, F64LanesType), (F64LanesType, types.Float), (types.Float, F64LanesType),
+          (F64LanesType, types.Integer), (types.Integer, F64LanesType))
 
 
 # ----------------------------------------------------------------------------- arithmetic
@@ -140,17 +168,17 @@ def _def_arith(op, instr):  # type: ignore[no-untyped-def]
     @infer_global(op)
     class _Typing(AbstractTemplate):
         def generic(self, args, kws):  # type: ignore[no-untyped-def]
-            if len(args) == 2 and _mixed(*args):
-                return signature(f64v, *args)
-            return None
+            lt = _lanes_of(*args) if len(args) == 2 else None
+            return None if lt is None else signature(lt, *args)
 
     def lower(context, builder, sig, args):  # type: ignore[no-untyped-def]
-        a = _vec(context, builder, sig.args[0], args[0])
-        b = _vec(context, builder, sig.args[1], args[1])
+        vt = _vt(sig.return_type)
+        a = _vec(context, builder, sig.args[0], args[0], vt)
+        b = _vec(context, builder, sig.args[1], args[1], vt)
         return getattr(builder, instr)(a, b)
 
-    for pair in _PAIRS:
-        lower_builtin(op, *pair)(lower)
+    for pair_ in _PAIRS:
+        lower_builtin(op, *pair_)(lower)
 
 
 for _op, _instr in (
@@ -163,12 +191,12 @@ for _op, _instr in (
 @infer_global(operator.neg)
 class _NegTyping(AbstractTemplate):
     def generic(self, args, kws):  # type: ignore[no-untyped-def]
-        if len(args) == 1 and args[0] == f64v:
-            return signature(f64v, f64v)
+        if len(args) == 1 and isinstance(args[0], F64LanesType):
+            return signature(args[0], args[0])
         return None
 
 
-@lower_builtin(operator.neg, f64v)
+@lower_builtin(operator.neg, F64LanesType)
 def _neg(context, builder, sig, args):  # type: ignore[no-untyped-def]
     return builder.fneg(args[0])
 
@@ -178,20 +206,20 @@ def _def_cmp(op, code):  # type: ignore[no-untyped-def]
     @infer_global(op)
     class _Typing(AbstractTemplate):
         def generic(self, args, kws):  # type: ignore[no-untyped-def]
-            if len(args) == 2 and _mixed(*args):
-                return signature(maskv, *args)
-            return None
+            lt = _lanes_of(*args) if len(args) == 2 else None
+            return None if lt is None else signature(MaskLanesType(lt.count), *args)
 
     def lower(context, builder, sig, args):  # type: ignore[no-untyped-def]
-        a = _vec(context, builder, sig.args[0], args[0])
-        b = _vec(context, builder, sig.args[1], args[1])
+        vt = ir.VectorType(ir.DoubleType(), sig.return_type.count)
+        a = _vec(context, builder, sig.args[0], args[0], vt)
+        b = _vec(context, builder, sig.args[1], args[1], vt)
         # as numba's float comparisons: ordered, except != (true when either is NaN)
         if code == "!=":
             return builder.fcmp_unordered(code, a, b)
         return builder.fcmp_ordered(code, a, b)
 
-    for pair in _PAIRS:
-        lower_builtin(op, *pair)(lower)
+    for pair_ in _PAIRS:
+        lower_builtin(op, *pair_)(lower)
 
 
 for _op, _code in ((operator.lt, "<"), (operator.le, "<="), (operator.gt, ">"), (operator.ge, ">="),
@@ -202,7 +230,8 @@ for _op, _code in ((operator.lt, "<"), (operator.le, "<="), (operator.gt, ">"), 
 # ----------------------------------------------------------------------------- math
 def _vector_intrinsic(name):  # type: ignore[no-untyped-def]
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(_VT, [_VT]), f"{name}.v{LANES}f64")
+        vt = _vt(sig.return_type)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vt, [vt]), f"{name}.v{vt.count}f64")
         return builder.call(fn, [args[0]])
 
     return codegen
@@ -210,12 +239,12 @@ def _vector_intrinsic(name):  # type: ignore[no-untyped-def]
 
 @intrinsic
 def _vsqrt(typingctx, x):  # type: ignore[no-untyped-def]
-    return f64v(f64v), _vector_intrinsic("llvm.sqrt")
+    return x(x), _vector_intrinsic("llvm.sqrt")
 
 
 @intrinsic
 def _vabs(typingctx, x):  # type: ignore[no-untyped-def]
-    return f64v(f64v), _vector_intrinsic("llvm.fabs")
+    return x(x), _vector_intrinsic("llvm.fabs")
 
 
 def _per_lane_libm(name):  # type: ignore[no-untyped-def]
@@ -223,8 +252,9 @@ def _per_lane_libm(name):  # type: ignore[no-untyped-def]
 
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
         impl = context.get_function(getattr(math, name), signature(types.float64, types.float64))
-        out = ir.Constant(_VT, ir.Undefined)
-        for k in range(LANES):
+        vt = _vt(sig.return_type)
+        out = ir.Constant(vt, ir.Undefined)
+        for k in range(vt.count):
             idx = ir.Constant(ir.IntType(32), k)
             out = builder.insert_element(out, impl(builder, [builder.extract_element(args[0], idx)]), idx)
         return out
@@ -234,38 +264,38 @@ def _per_lane_libm(name):  # type: ignore[no-untyped-def]
 
 @intrinsic
 def _vsin(typingctx, x):  # type: ignore[no-untyped-def]
-    return f64v(f64v), _per_lane_libm("sin")
+    return x(x), _per_lane_libm("sin")
 
 
 @intrinsic
 def _vcos(typingctx, x):  # type: ignore[no-untyped-def]
-    return f64v(f64v), _per_lane_libm("cos")
+    return x(x), _per_lane_libm("cos")
 
 
 @overload(math.sqrt)
 def _ol_sqrt(x):  # type: ignore[no-untyped-def]
-    if x == f64v:
+    if isinstance(x, F64LanesType):
         return lambda x: _vsqrt(x)
     return None
 
 
 @overload(abs)
 def _ol_abs(x):  # type: ignore[no-untyped-def]
-    if x == f64v:
+    if isinstance(x, F64LanesType):
         return lambda x: _vabs(x)
     return None
 
 
 @overload(math.sin)
 def _ol_sin(x):  # type: ignore[no-untyped-def]
-    if x == f64v:
+    if isinstance(x, F64LanesType):
         return lambda x: _vsin(x)
     return None
 
 
 @overload(math.cos)
 def _ol_cos(x):  # type: ignore[no-untyped-def]
-    if x == f64v:
+    if isinstance(x, F64LanesType):
         return lambda x: _vcos(x)
     return None
 
@@ -284,9 +314,10 @@ def fma(a, b, c):  # type: ignore[no-untyped-def]
 
 
 def _fma_codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
-    if f64v in sig.args:
-        vals = [_vec(context, builder, t, v) for t, v in zip(sig.args, args, strict=True)]
-        ty, name = _VT, f"llvm.fma.v{LANES}f64"
+    if isinstance(sig.return_type, F64LanesType):
+        ty = _vt(sig.return_type)
+        vals = [_vec(context, builder, t, v, ty) for t, v in zip(sig.args, args, strict=True)]
+        name = f"llvm.fma.v{ty.count}f64"
     else:
         vals = [context.cast(builder, v, t, types.float64) for t, v in zip(sig.args, args, strict=True)]
         ty, name = ir.DoubleType(), "llvm.fma.f64"
@@ -294,24 +325,29 @@ def _fma_codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
     return builder.call(fn, vals)
 
 
+def _fma_type(a, b, c):  # type: ignore[no-untyped-def]
+    """The result type of ``fma(a, b, c)``: their lanes type, float64 for three numbers, None otherwise."""
+    if all(isinstance(t, _SCALARS) for t in (a, b, c)):
+        return types.float64
+    return _lanes_of(a, b, c)
+
+
 @intrinsic
 def _fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]
-    args = (a, b, c)
-    if not all(t == f64v or isinstance(t, _SCALARS) for t in args):
-        return None
-    return (f64v if f64v in args else types.float64)(a, b, c), _fma_codegen
+    rt = _fma_type(a, b, c)
+    return None if rt is None else (rt(a, b, c), _fma_codegen)
 
 
 @overload(fma)
 def _ol_fma(a, b, c):  # type: ignore[no-untyped-def]
-    if all(t == f64v or isinstance(t, _SCALARS) for t in (a, b, c)):
+    if _fma_type(a, b, c) is not None:
         return lambda a, b, c: _fma(a, b, c)
     return None
 
 
 @overload(max)
 def _ol_max(a, b):  # type: ignore[no-untyped-def]
-    if _mixed(a, b):
+    if _lanes_of(a, b) is not None:
         # numba's max of two floats: b if b > a else a
         return lambda a, b: select(b > a, b, a)
     return None
@@ -320,20 +356,32 @@ def _ol_max(a, b):  # type: ignore[no-untyped-def]
 # ----------------------------------------------------------------------------- masks and selection
 @intrinsic
 def _vselect(typingctx, m, a, b):  # type: ignore[no-untyped-def]
-    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
-        return builder.select(args[0], _vec(context, builder, sig.args[1], args[1]),
-                              _vec(context, builder, sig.args[2], args[2]))
+    lt = _lanes_of(a, b) or F64LanesType(m.count)
+    if lt.count != m.count:
+        return None
 
-    return f64v(m, a, b), codegen
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        vt = _vt(sig.return_type)
+        return builder.select(args[0], _vec(context, builder, sig.args[1], args[1], vt),
+                              _vec(context, builder, sig.args[2], args[2], vt))
+
+    return lt(m, a, b), codegen
+
+
+def _mask_of(a, b):  # type: ignore[no-untyped-def]
+    """The mask type of a lane-wise operation on masks or booleans ``a``, ``b`` (None if widths differ)."""
+    ms = {t for t in (a, b) if isinstance(t, MaskLanesType)}
+    return ms.pop() if len(ms) == 1 else None
 
 
 def _mask_binop(instr):  # type: ignore[no-untyped-def]
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        mt = _vt(sig.return_type)
         x, y = args[0], args[1]
-        if sig.args[0] != maskv:
-            x = _splat(builder, x, _MT)
-        if sig.args[1] != maskv:
-            y = _splat(builder, y, _MT)
+        if not isinstance(sig.args[0], MaskLanesType):
+            x = _splat(builder, x, mt)
+        if not isinstance(sig.args[1], MaskLanesType):
+            y = _splat(builder, y, mt)
         return getattr(builder, instr)(x, y)
 
     return codegen
@@ -341,12 +389,14 @@ def _mask_binop(instr):  # type: ignore[no-untyped-def]
 
 @intrinsic
 def _mask_and(typingctx, a, b):  # type: ignore[no-untyped-def]
-    return maskv(a, b), _mask_binop("and_")
+    mt = _mask_of(a, b)
+    return None if mt is None else (mt(a, b), _mask_binop("and_"))
 
 
 @intrinsic
 def _mask_or(typingctx, a, b):  # type: ignore[no-untyped-def]
-    return maskv(a, b), _mask_binop("or_")
+    mt = _mask_of(a, b)
+    return None if mt is None else (mt(a, b), _mask_binop("or_"))
 
 
 @intrinsic
@@ -354,15 +404,16 @@ def _mask_not(typingctx, a):  # type: ignore[no-untyped-def]
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
         return builder.not_(args[0])
 
-    return maskv(a), codegen
+    return a(a), codegen
 
 
 def _mask_reduce(kind):  # type: ignore[no-untyped-def]
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
-        bits = builder.bitcast(args[0], ir.IntType(LANES))
+        n = sig.args[0].count
+        bits = builder.bitcast(args[0], ir.IntType(n))
         if kind == "any":
-            return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(LANES), 0))
-        return builder.icmp_unsigned("==", bits, ir.Constant(ir.IntType(LANES), (1 << LANES) - 1))
+            return builder.icmp_unsigned("!=", bits, ir.Constant(ir.IntType(n), 0))
+        return builder.icmp_unsigned("==", bits, ir.Constant(ir.IntType(n), (1 << n) - 1))
 
     return codegen
 
@@ -375,14 +426,6 @@ def _mask_any(typingctx, a):  # type: ignore[no-untyped-def]
 @intrinsic
 def _mask_all(typingctx, a):  # type: ignore[no-untyped-def]
     return types.boolean(a), _mask_reduce("all")
-
-
-@intrinsic
-def _vsplat(typingctx, x):  # type: ignore[no-untyped-def]
-    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
-        return _vec(context, builder, sig.args[0], args[0])
-
-    return f64v(x), codegen
 
 
 def select(m, a, b):  # type: ignore[no-untyped-def]
@@ -417,7 +460,7 @@ def all_(m):  # type: ignore[no-untyped-def]
 
 @overload(select)
 def _ol_select(m, a, b):  # type: ignore[no-untyped-def]
-    if m == maskv:
+    if isinstance(m, MaskLanesType):
         return lambda m, a, b: _vselect(m, a, b)
     if isinstance(m, types.Boolean) and isinstance(a, _SCALARS) and isinstance(b, _SCALARS):
         def impl(m, a, b):  # type: ignore[no-untyped-def]
@@ -428,7 +471,7 @@ def _ol_select(m, a, b):  # type: ignore[no-untyped-def]
 
 @overload(mand)
 def _ol_mand(a, b):  # type: ignore[no-untyped-def]
-    if a == maskv or b == maskv:
+    if isinstance(a, MaskLanesType) or isinstance(b, MaskLanesType):
         return lambda a, b: _mask_and(a, b)
     if isinstance(a, types.Boolean) and isinstance(b, types.Boolean):
         return lambda a, b: a and b
@@ -437,7 +480,7 @@ def _ol_mand(a, b):  # type: ignore[no-untyped-def]
 
 @overload(mor)
 def _ol_mor(a, b):  # type: ignore[no-untyped-def]
-    if a == maskv or b == maskv:
+    if isinstance(a, MaskLanesType) or isinstance(b, MaskLanesType):
         return lambda a, b: _mask_or(a, b)
     if isinstance(a, types.Boolean) and isinstance(b, types.Boolean):
         return lambda a, b: a or b
@@ -446,7 +489,7 @@ def _ol_mor(a, b):  # type: ignore[no-untyped-def]
 
 @overload(mnot)
 def _ol_mnot(a):  # type: ignore[no-untyped-def]
-    if a == maskv:
+    if isinstance(a, MaskLanesType):
         return lambda a: _mask_not(a)
     if isinstance(a, types.Boolean):
         return lambda a: not a
@@ -455,7 +498,7 @@ def _ol_mnot(a):  # type: ignore[no-untyped-def]
 
 @overload(any_)
 def _ol_any(m):  # type: ignore[no-untyped-def]
-    if m == maskv:
+    if isinstance(m, MaskLanesType):
         return lambda m: _mask_any(m)
     if isinstance(m, types.Boolean):
         return lambda m: m
@@ -464,7 +507,7 @@ def _ol_any(m):  # type: ignore[no-untyped-def]
 
 @overload(all_)
 def _ol_all(m):  # type: ignore[no-untyped-def]
-    if m == maskv:
+    if isinstance(m, MaskLanesType):
         return lambda m: _mask_all(m)
     if isinstance(m, types.Boolean):
         return lambda m: m
@@ -480,6 +523,39 @@ def _is_flat(a) -> bool:  # type: ignore[no-untyped-def]
     return isinstance(a, types.Array) and a.ndim == 1
 
 
+def _is_flat_f64(a) -> bool:  # type: ignore[no-untyped-def]
+    return _is_flat(a) and a.dtype == types.float64 and a.layout == "C"
+
+
+def _is_pair(a) -> bool:  # type: ignore[no-untyped-def]
+    """A pair view (:func:`pair`): ``(buffer_0, base_0, buffer_1, base_1)``, 1-D float64 buffers, int64 bases."""
+    return (isinstance(a, types.BaseTuple) and len(a) == 4 and _is_flat_f64(a[0]) and _is_flat_f64(a[2])
+            and a[1] == types.int64 and a[3] == types.int64)
+
+
+@njit(inline="always", **JIT)
+def pair(a0, base0, a1, base1):  # type: ignore[no-untyped-def]
+    """Two one-sample buffers as one of two lanes: slot ``i`` is ``(a0[base0 + i], a1[base1 + i])``.
+
+    A kernel given pairs evaluates two samples (e.g. the plant at its state and the controller's model at
+    its estimate) in one call, each lane's arithmetic that of the one-sample call, with values of
+    :data:`PAIR` lanes (an SSE register); ``ld`` and ``st`` gather and scatter the two slots.  The two
+    samples' data must have the same layout relative to their bases.
+    """
+    return (a0, np.int64(base0), a1, np.int64(base1))
+
+
+def _kind(a):  # type: ignore[no-untyped-def]
+    """The values a buffer of numba type ``a`` holds: float64, or a lanes type (block, pair); None otherwise."""
+    if _is_block(a):
+        return f64v
+    if _is_pair(a):
+        return f64p
+    if _is_flat(a):
+        return types.float64
+    return None
+
+
 def _slot_pointer(context, builder, aty, aval, idx):  # type: ignore[no-untyped-def]
     """Address of slot ``idx`` of a (slots, LANES) C-contiguous block: ``data + idx * LANES`` doubles.
 
@@ -488,13 +564,23 @@ def _slot_pointer(context, builder, aty, aval, idx):  # type: ignore[no-untyped-
     """
     ary = context.make_array(aty)(context, builder, aval)
     off = builder.mul(idx, ir.Constant(idx.type, LANES))
-    return builder.bitcast(builder.gep(ary.data, [off]), _VT.as_pointer())
+    return builder.bitcast(builder.gep(ary.data, [off]), _vt(f64v).as_pointer())
 
 
 def _scalar_pointer(context, builder, aty, aval, idx):  # type: ignore[no-untyped-def]
     """Address of element ``idx`` of a 1-D C-contiguous array, without the wraparound check of ``a[i]``."""
     ary = context.make_array(aty)(context, builder, aval)
     return builder.gep(ary.data, [idx])
+
+
+def _pair_pointers(context, builder, pty, pval, ity, idx):  # type: ignore[no-untyped-def]
+    """Addresses of slot ``idx`` in the two buffers of a pair view."""
+    i = context.cast(builder, idx, ity, types.int64)
+    out = []
+    for m in (0, 2):
+        base = builder.extract_value(pval, m + 1)
+        out.append(_scalar_pointer(context, builder, pty[m], builder.extract_value(pval, m), builder.add(base, i)))
+    return out
 
 
 @intrinsic
@@ -508,8 +594,33 @@ def _vload(typingctx, a, i):  # type: ignore[no-untyped-def]
 @intrinsic
 def _vstore(typingctx, a, i, v):  # type: ignore[no-untyped-def]
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
-        builder.store(_vec(context, builder, sig.args[2], args[2]),
+        builder.store(_vec(context, builder, sig.args[2], args[2], _vt(f64v)),
                       _slot_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
+        return context.get_dummy_value()
+
+    return types.none(a, i, v), codegen
+
+
+@intrinsic
+def _pload(typingctx, a, i):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        out = ir.Constant(_vt(f64p), ir.Undefined)
+        for k, ptr in enumerate(_pair_pointers(context, builder, sig.args[0], args[0], sig.args[1], args[1])):
+            out = builder.insert_element(out, builder.load(ptr), ir.Constant(ir.IntType(32), k))
+        return out
+
+    return f64p(a, i), codegen
+
+
+@intrinsic
+def _pstore(typingctx, a, i, v):  # type: ignore[no-untyped-def]
+    if not (isinstance(v, _SCALARS) or v == f64p):
+        return None
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        vec = _vec(context, builder, sig.args[2], args[2], _vt(f64p))
+        for k, ptr in enumerate(_pair_pointers(context, builder, sig.args[0], args[0], sig.args[1], args[1])):
+            builder.store(builder.extract_element(vec, ir.Constant(ir.IntType(32), k)), ptr)
         return context.get_dummy_value()
 
     return types.none(a, i, v), codegen
@@ -541,13 +652,26 @@ def _vlane(typingctx, v, k):  # type: ignore[no-untyped-def]
     return types.float64(v, k), codegen
 
 
+@intrinsic
+def _vsplat_like(typingctx, a, x):  # type: ignore[no-untyped-def]
+    """The number ``x`` in every lane of a value of buffer ``a``'s kind (a block or a pair)."""
+    lt = _kind(a)
+    if not isinstance(lt, F64LanesType):
+        return None
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        return _vec(context, builder, sig.args[1], args[1], _vt(sig.return_type))
+
+    return lt(a, x), codegen
+
+
 def ld(a, i):  # type: ignore[no-untyped-def]
-    """Slot ``i`` of a buffer: ``a[i]`` (1-D), or the ``LANES`` values ``a[i, :]`` (block)."""
+    """Slot ``i`` of a buffer: ``a[i]`` (1-D), the ``LANES`` values ``a[i, :]`` (block), or a pair's two."""
     return a[i]
 
 
 def st(a, i, v):  # type: ignore[no-untyped-def]
-    """Store ``v`` in slot ``i`` (a scalar ``v`` goes to every lane of a block)."""
+    """Store ``v`` in slot ``i`` (a scalar ``v`` goes to every lane of a block or pair)."""
     a[i] = v
 
 
@@ -565,7 +689,9 @@ def lane(v, k):  # type: ignore[no-untyped-def]
 def _ol_ld(a, i):  # type: ignore[no-untyped-def]
     if _is_block(a):
         return lambda a, i: _vload(a, i)
-    if _is_flat(a) and a.dtype == types.float64 and a.layout == "C":
+    if _is_pair(a):
+        return lambda a, i: _pload(a, i)
+    if _is_flat_f64(a):
         return lambda a, i: _sload(a, i)
     return None
 
@@ -574,15 +700,17 @@ def _ol_ld(a, i):  # type: ignore[no-untyped-def]
 def _ol_st(a, i, v):  # type: ignore[no-untyped-def]
     if _is_block(a):
         return lambda a, i, v: _vstore(a, i, v)
-    if _is_flat(a) and a.dtype == types.float64 and a.layout == "C" and a.mutable:
+    if _is_pair(a) and a[0].mutable and a[2].mutable:
+        return lambda a, i, v: _pstore(a, i, v)
+    if _is_flat_f64(a) and a.mutable:
         return lambda a, i, v: _sstore(a, i, v)
     return None
 
 
 @overload(like)
 def _ol_like(a, x):  # type: ignore[no-untyped-def]
-    if _is_block(a):
-        return lambda a, x: _vsplat(x)
+    if _is_block(a) or _is_pair(a):
+        return lambda a, x: _vsplat_like(a, x)
     if _is_flat(a):
         return lambda a, x: float(x)
     return None
@@ -590,7 +718,7 @@ def _ol_like(a, x):  # type: ignore[no-untyped-def]
 
 @overload(lane)
 def _ol_lane(v, k):  # type: ignore[no-untyped-def]
-    if v == f64v:
+    if isinstance(v, F64LanesType):
         return lambda v, k: _vlane(v, k)
     if isinstance(v, _SCALARS):
         return lambda v, k: float(v)
@@ -648,7 +776,7 @@ def _ol_swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
 
 # ----------------------------------------------------------------------------- per-sample access (drivers)
 def width(a):  # type: ignore[no-untyped-def]
-    """Samples held by a buffer of ``a``'s kind: 1 (1-D) or ``LANES`` (block)."""
+    """Samples held by a buffer of ``a``'s kind: 1 (1-D), ``LANES`` (block) or ``PAIR`` (pair view)."""
     return 1
 
 
@@ -676,6 +804,8 @@ def put(a, i, k, x):  # type: ignore[no-untyped-def]
 def _ol_width(a):  # type: ignore[no-untyped-def]
     if _is_block(a):
         return lambda a: LANES
+    if _is_pair(a):
+        return lambda a: PAIR
     if _is_flat(a):
         return lambda a: 1
     return None
