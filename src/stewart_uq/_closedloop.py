@@ -29,7 +29,14 @@ in SIMD registers (:mod:`stewart_uq._lanes`): the same code with a
 ``(W_SIZE, LANES)`` buffer, one column per sample, each sample's arithmetic
 bit-identical to integrating it alone.  The lanes of a block run in step;
 a sample that fails stops being recorded and updated in the bookkeeping
-(its lane keeps computing, harmlessly, until the block ends).
+(its lane keeps computing, harmlessly, until the block ends).  One sample
+alone has no lanes to fill but two models to evaluate at every controlled
+stage: the plant's at its state and the controller's at its estimate.  Both
+keep their terms in blocks of one layout (``MB_*``), so one call of
+``K.model_terms`` on a pair view (:func:`stewart_uq._lanes.pair`) evaluates
+the two in the two lanes of one SSE register, each with the bits of its own
+call (about a tenth of one plant's time; a block evaluates them one after
+the other, each over its ``LANES`` samples).
 """
 
 from __future__ import annotations
