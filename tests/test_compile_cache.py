@@ -56,6 +56,24 @@ def test_stamp_is_the_content_of_the_kernel_sources(tmp_path) -> None:  # type: 
     assert CC.stamp_of(tmp_path) is None  # unreadable source: numba's own locators
 
 
+def test_stamp_names_the_simd_width() -> None:
+    # kernels compiled for blocks of one width, loaded by a process of another, read and write their buffers
+    # with the wrong stride (a crash seen in CI after a STEWART_UQ_LANES=2 run shared the user's cache folder):
+    # the width is part of the stamp, the default's spelt out or not
+    import os
+    import subprocess
+    import sys
+
+    code = "from stewart_uq import _compile_cache as CC; print(CC.stamp())"
+    stamps = {}
+    for env in ("", "8", "4"):
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "STEWART_UQ_LANES": env})
+        stamps[env] = r.stdout.split()[-1]
+    assert stamps[""] == stamps["8"] == CC.stamp()
+    assert stamps["4"] != stamps["8"]
+
+
 def test_the_package_kernels_use_the_content_stamped_folder() -> None:
     folder = CC.cache_dir()
     assert folder is not None and CC.stamp() is not None

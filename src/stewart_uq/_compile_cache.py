@@ -11,8 +11,11 @@ environment (a new path) compiled everything again.
 This module registers a numba cache locator for the package's compiled
 functions.  Its stamp is one content hash of every source file the compiled
 code is built from (:data:`KERNEL_SOURCES`) together with the numba, llvmlite,
-numpy and Python versions: any edit of any of them invalidates every kernel,
-and nothing else does (a reinstall, a copy, a new environment).  Where the
+numpy and Python versions and the SIMD width (``_lanes.LANES``, which
+``STEWART_UQ_LANES`` sets: numba's index keys on the argument types, which do
+not show it, so kernels compiled for one width would otherwise be loaded by a
+process of another): any edit of any of them invalidates every kernel, and
+nothing else does (a reinstall, a copy, a new environment).  Where the
 compiled code goes:
 
 * ``NUMBA_CACHE_DIR`` set: ``$NUMBA_CACHE_DIR/stewart_uq-<stamp>``, starting
@@ -85,9 +88,11 @@ def stamp_of(folder: Path) -> str | None:
     import numba
     import numpy
 
+    from ._lanes import LANES  # the SIMD width is frozen into the compiled blocks (STEWART_UQ_LANES)
+
     h = hashlib.sha256()
     for part in (_FORMAT, numba.__version__, llvmlite.__version__, numpy.__version__, sys.version,
-                 getattr(sys, "abiflags", "")):
+                 getattr(sys, "abiflags", ""), f"lanes {LANES}"):
         h.update(part.encode() + b"\0")
     for name in KERNEL_SOURCES:
         try:
