@@ -320,3 +320,25 @@ def test_lanes_default_and_the_override_is_checked():
                            env={**os.environ, "STEWART_UQ_LANES": env})
         assert int(r.stdout.split()[-1]) == want
         assert ("STEWART_UQ_LANES = '7' ignored" in r.stderr) == warned
+
+
+def test_values_of_two_widths_are_a_typing_error() -> None:
+    # a pair's value where a block's is expected: numba rejects it at typing (no assertion inside the lowering)
+    from numba.core.errors import TypingError
+
+    @njit(error_model="numpy")
+    def select_widths(b, x, y):  # type: ignore[no-untyped-def]
+        p = pair(x, 0, y, 0)
+        return select(ld(p, 0) > 0.0, ld(b, 0), ld(p, 1))
+
+    @njit(error_model="numpy")
+    def like_widths(b, x, y):  # type: ignore[no-untyped-def]
+        return like(b, ld(pair(x, 0, y, 0), 0))
+
+    @njit(error_model="numpy")
+    def store_widths(b, x, y):  # type: ignore[no-untyped-def]
+        st(b, 0, ld(pair(x, 0, y, 0), 0))
+
+    for fn in (select_widths, like_widths, store_widths):
+        with pytest.raises(TypingError):
+            fn(np.zeros((2, LANES)), np.zeros(2), np.zeros(2))

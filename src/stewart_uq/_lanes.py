@@ -356,8 +356,11 @@ def _ol_max(a, b):  # type: ignore[no-untyped-def]
 # ----------------------------------------------------------------------------- masks and selection
 @intrinsic
 def _vselect(typingctx, m, a, b):  # type: ignore[no-untyped-def]
-    lt = _lanes_of(a, b) or F64LanesType(m.count)
-    if lt.count != m.count:
+    if all(isinstance(t, _SCALARS) for t in (a, b)):
+        lt = F64LanesType(m.count)
+    else:
+        lt = _lanes_of(a, b)  # None for two widths: a typing error, not an assertion in the lowering
+    if lt is None or lt.count != m.count:
         return None
 
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
@@ -593,6 +596,9 @@ def _vload(typingctx, a, i):  # type: ignore[no-untyped-def]
 
 @intrinsic
 def _vstore(typingctx, a, i, v):  # type: ignore[no-untyped-def]
+    if not (isinstance(v, _SCALARS) or v == f64v):
+        return None
+
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
         builder.store(_vec(context, builder, sig.args[2], args[2], _vt(f64v)),
                       _slot_pointer(context, builder, sig.args[0], args[0], args[1]), align=8)
@@ -656,7 +662,7 @@ def _vlane(typingctx, v, k):  # type: ignore[no-untyped-def]
 def _vsplat_like(typingctx, a, x):  # type: ignore[no-untyped-def]
     """The number ``x`` in every lane of a value of buffer ``a``'s kind (a block or a pair)."""
     lt = _kind(a)
-    if not isinstance(lt, F64LanesType):
+    if not isinstance(lt, F64LanesType) or not (isinstance(x, _SCALARS) or x == lt):  # a number, or lt itself
         return None
 
     def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
