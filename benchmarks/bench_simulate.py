@@ -12,12 +12,14 @@ Also reported:
   empty numba cache (``NUMBA_CACHE_DIR`` pointed at a new temporary
   directory, so no one else's cache is touched) against the first call in a
   fresh process with that cache populated;
+* with ``--python-part``: the Python part of one plant's call (the same call
+  with the compiled closed loop replaced by a no-op);
 * a baseline: a plain per-sample loop over SciPy's ``solve_ivp`` (DOP853,
   ``simulate(..., method="scipy")``) for a couple of samples, extrapolated
   per simulated second, and the speedup of the compiled RK4 over it.
 
     PYTHONPATH=src python benchmarks/bench_simulate.py [--quick] [--no-compile] [--no-scipy] [--sizes N ...]
-        [--serial]
+        [--serial] [--python-part]
 """
 
 from __future__ import annotations
@@ -70,6 +72,9 @@ def main() -> None:
     ap.add_argument("--serial", action="store_true",
                     help="run every size on one thread (parallel=False) and report CPU time per sample too: "
                          "the cost of a SIMD block against one sample (sizes 1 and 8, say)")
+    ap.add_argument("--python-part", action="store_true",
+                    help="also time the Python part of one plant's call: the same call with the compiled closed "
+                         "loop replaced by a no-op (the preparation, the initial state, the result)")
     args = ap.parse_args()
 
     import numpy as np
@@ -114,6 +119,25 @@ def main() -> None:
         ts = "" if tgt is None else f">= {tgt:g}" + (" ok" if rate >= tgt else " NOT MET")
         print(f"{n:6d} | {sim_s:11.1f} | {wall:8.4f} | {rate:14.1f} | {ts}"
               + (f" | {1e3 * cpu / n:.2f}" if args.serial else ""))
+
+    if args.python_part:
+        from stewart_uq import _closedloop
+
+        plant = allp.sample(0)
+        compiled = _closedloop.simulate.run
+        _closedloop.simulate.run = lambda *a, **k: None  # the compiled loop skipped: outputs left unwritten
+        try:
+            per_call = []
+            for _ in range(7):
+                t0 = time.perf_counter()
+                for _ in range(50):
+                    su.simulate(traj, plant, controller_model=NOMINAL, record_pose=False)
+                per_call.append((time.perf_counter() - t0) / 50)
+        finally:
+            _closedloop.simulate.run = compiled
+        print()
+        print(f"Python part of one plant's call (the compiled loop skipped), best of 7 x 50: "
+              f"{1e6 * min(per_call):.0f} us")
 
     if not args.no_scipy:
         ns = args.scipy_samples

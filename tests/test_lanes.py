@@ -39,8 +39,9 @@ from stewart_uq._packing import pack
 from stewart_uq.trajectory import Circle
 
 
-@njit(error_model="numpy")
-def _primitives(wk):  # type: ignore[no-untyped-def]
+@njit(inline="always", error_model="numpy")
+def _ops(wk):  # type: ignore[no-untyped-def]
+    # the primitives a kernel uses, on values of wk's kind (one sample, a block, a pair)
     a = ld(wk, 0)
     b = ld(wk, 1)
     m = a > b
@@ -48,6 +49,12 @@ def _primitives(wk):  # type: ignore[no-untyped-def]
     st(wk, 3, max(a, b))
     st(wk, 4, math.sqrt(abs(a - b)) + math.sin(a) * math.cos(b) - (-a) / 3 + 2 * b + like(wk, 0.5))
     st(wk, 5, select(mor(mand(m, mnot(b > 0.5)), a == 3.0), 1.0, 0.0))
+    return a, m
+
+
+@njit(error_model="numpy")
+def _primitives(wk):  # type: ignore[no-untyped-def]
+    a, m = _ops(wk)
     swap_slots(wk, 6, 6 + ld(wk, 8), 2)  # exchange slots 6, 7 with 6 + j, 7 + j
     return any_(m), all_(m), lane(a, 0)
 
@@ -79,15 +86,9 @@ def test_primitives_lane_by_lane_equal_scalar() -> None:
 
 @njit(error_model="numpy")
 def _arith(wk):  # type: ignore[no-untyped-def]
-    # every primitive a kernel uses on values of wk's kind (one sample, or a pair of them)
-    a = ld(wk, 0)
-    b = ld(wk, 1)
-    m = a > b
-    st(wk, 2, select(m, a, b))
-    st(wk, 3, max(a, b))
-    st(wk, 4, math.sqrt(abs(a - b)) + math.sin(a) * math.cos(b) - (-a) / 3 + 2 * b + like(wk, 0.5))
-    st(wk, 5, select(mor(mand(m, mnot(b > 0.5)), a == 3.0), 1.0, 0.0))
-    st(wk, 6, fma(a, b, ld(wk, 7)))
+    # the primitives of _ops and fma, on one sample or a pair of them
+    a, m = _ops(wk)
+    st(wk, 6, fma(a, ld(wk, 1), ld(wk, 7)))
     st(wk, 7, 1.5)  # a scalar goes to both members of a pair
     return select(m, 1.0, 0.0), any_(m), all_(m), width(wk)
 

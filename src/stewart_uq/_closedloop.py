@@ -118,6 +118,19 @@ W_ALIVE = W_EC + 6
 W_SIZE = W_ALIVE + 1
 
 
+@njit(inline="always", **JIT)
+def _plant_model(pkp, wk):  # type: ignore[no-untyped-def]
+    """The plant's model terms at the stage state, in its model block; the mask of its regular samples."""
+    return K.model_terms(pkp, 0, wk, W_R, W_PV, W_PW, W_LEG, W_M, W_ETA, W_U, W_LD)
+
+
+@njit(inline="always", **JIT)
+def _ctrl_model(pkc, wk):  # type: ignore[no-untyped-def]
+    """The controller's model terms at its estimate, in its model block; the mask of its regular samples."""
+    return K.model_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_V, W_CM + MB_W, W_CM + MB_LEG, W_MH, W_ETAH, W_UH,
+                         W_LDH)
+
+
 def _pairs(pkp, pkc, wk):  # type: ignore[no-untyped-def]
     """Whether the plant's and the controller's model terms go in one call: one sample, the same model."""
     return False
@@ -146,13 +159,8 @@ def _ol_model_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
             return lane(okf, 0) != 0.0, lane(okf, 1) != 0.0
         return impl_one
 
-    def impl_two(pkp, pkc, wk):  # type: ignore[no-untyped-def]
-        # a block (never paired, _pairs): the two calls
-        plant_ok = K.model_terms(pkp, 0, wk, W_R, W_PV, W_PW, W_LEG, W_M, W_ETA, W_U, W_LD)
-        model_ok = K.model_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_V, W_CM + MB_W, W_CM + MB_LEG, W_MH, W_ETAH,
-                                 W_UH, W_LDH)
-        return plant_ok, model_ok
-    return impl_two
+    # a block (never paired, _pairs): the two calls
+    return lambda pkp, pkc, wk: (_plant_model(pkp, wk), _ctrl_model(pkc, wk))
 
 
 @njit(**JIT)
@@ -185,7 +193,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         plant_ok = like(wk, 0.0) == 0.0
     else:
         # a universal joint at its singularity (leg_spin = "universal") makes the plant singular
-        plant_ok = K.model_terms(pkp, 0, wk, W_R, W_PV, W_PW, W_LEG, W_M, W_ETA, W_U, W_LD)
+        plant_ok = _plant_model(pkp, wk)
     for i in range(6):
         li = ld(wk, W_LEG + K.LEG_L + i)
         st(wk, W_ERR + i, ref_q[j, i] - li)
@@ -232,8 +240,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         if paired:
             plant_ok, model_ok = _model_pair(pkp, pkc, wk)
         else:
-            model_ok = K.model_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_V, W_CM + MB_W, W_CM + MB_LEG, W_MH, W_ETAH,
-                                     W_UH, W_LDH)
+            model_ok = _ctrl_model(pkc, wk)
         # the order of the failures: the controller's kinematics, the plant, the controller's model
         status = select(status != K.F_OK, status, select(plant_ok, like(wk, K.F_OK), K.F_SINGULAR))
         status = select(mand(status == K.F_OK, mnot(model_ok)), K.F_SINGULAR, status)
