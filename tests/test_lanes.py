@@ -16,6 +16,7 @@ from numba import njit
 import stewart_uq as su
 from stewart_uq import _drivers as D
 from stewart_uq import _kernels as K
+from stewart_uq import _linalg as LA
 from stewart_uq._batch import flat_inputs
 from stewart_uq._lanes import (
     LANES,
@@ -343,3 +344,76 @@ def test_values_of_two_widths_are_a_typing_error() -> None:
     for fn in (select_widths, like_widths, store_widths):
         with pytest.raises(TypingError):
             fn(np.zeros((2, LANES)), np.zeros(2), np.zeros(2))
+
+
+# fk_newton with a chord start, on one sample or a block: leg lengths at 0, the guess (p at 6, R at 9), the pose
+# whose Jacobian's LU the work area holds at the start (p at 18, R at 21), the chord flag at 30, then the outputs
+# (status, steps, residual) at 31 and the work area at 34
+_FK_W = 34 + K.FK_SIZE
+
+
+@njit(error_model="numpy")
+def _fk_chord(pk, wk):  # type: ignore[no-untyped-def]
+    K.legs(pk, 0, wk, 18, 21, 34 + K.FK_LEG)
+    K.jac(wk, 34 + K.FK_LEG, 34 + K.FK_LU)
+    LA.lu_factor6(wk, 34 + K.FK_LU, 34 + K.FK_PIV)
+    s, it, res = K.fk_newton(pk, 0, wk, 0, 6, 9, 34, 1e-12, 20, like(wk, 0.0) == 0.0, ld(wk, 30) != 0.0)
+    st(wk, 31, s)
+    st(wk, 32, it)
+    st(wk, 33, res)
+
+
+@njit(error_model="numpy")
+def _lu_at(pk, wk):  # type: ignore[no-untyped-def]
+    # the LU factors of the Jacobian at the pose at (6, 9), as fk_newton computes them, in a work area at 34
+    K.legs(pk, 0, wk, 6, 9, 34 + K.FK_LEG)
+    K.jac(wk, 34 + K.FK_LEG, 34 + K.FK_LU)
+    LA.lu_factor6(wk, 34 + K.FK_LU, 34 + K.FK_PIV)
+
+
+def test_fk_chord_start_blocks_equal_one_sample() -> None:
+    # the closed loop's forward kinematics starts with a chord step (the LU factors already in the work area, of
+    # a nearby pose) where its flag is set and the guess is off by more than tol.  A block whose lanes differ
+    # (a chord start; a guess already within tol; no flag; a guess far enough off for Newton steps after the
+    # chord step) gives each lane the bits of its one-sample call, and every lane returns the LU factors at the
+    # returned pose (those the controller then solves with), never the start's
+    n = 2 * LANES
+    rng = np.random.default_rng(17)
+    p, R, *_ = _states(rng, n)
+    plants = su.sample(su.UncertaintyModel.paper(), n, seed=5).params
+    q = np.asarray(su.leg_lengths(plants, p, R))
+    pk = pack(plants)
+    kind = rng.permutation(np.arange(n) % 4)  # 0 chord, 1 guess within tol, 2 no flag, 3 far guess
+    off = {0: 1e-7, 1: 0.0, 2: 1e-7, 3: 2e-3}
+
+    def turned(Ri, dphi):  # type: ignore[no-untyped-def]
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_rotvec(dphi).as_matrix() @ Ri
+
+    wks = np.zeros((n, _FK_W))
+    for i in range(n):
+        d = off[int(kind[i])]
+        wks[i, 0:6] = q[i]
+        wks[i, 6:9] = p[i] + d * rng.normal(size=3)
+        wks[i, 9:18] = (turned(R[i], d * rng.normal(size=3)) if d else R[i]).ravel()
+        wks[i, 18:21] = p[i] + 3e-4 * rng.normal(size=3)
+        wks[i, 21:30] = turned(R[i], 3e-4 * rng.normal(size=3)).ravel()
+        wks[i, 30] = 0.0 if kind[i] == 2 else 1.0
+    ones = wks.copy()
+    for i in range(n):
+        _fk_chord(np.ascontiguousarray(pk[i]), ones[i])
+    for b in range(n // LANES):
+        sl = slice(b * LANES, (b + 1) * LANES)
+        block = np.ascontiguousarray(wks[sl].T)
+        _fk_chord(np.ascontiguousarray(pk[sl].T), block)
+        # all but the scratch of the Newton steps and trial rotations (where a block's finished lanes idle)
+        np.testing.assert_array_equal(block.T[:, :34 + K.FK_DX], ones[sl, :34 + K.FK_DX])
+    assert np.all(ones[:, 31] == K.OK) and np.all(ones[:, 33] <= 1e-12)
+    np.testing.assert_allclose(ones[:, 6:9], p, rtol=0, atol=1e-11)
+    assert np.all(ones[kind == 1, 32] == 0) and np.all(ones[kind == 3, 32] >= 2)
+    for i in range(n):
+        fresh = ones[i].copy()
+        _lu_at(np.ascontiguousarray(pk[i]), fresh)
+        np.testing.assert_array_equal(ones[i, 34:34 + K.FK_SIZE][K.FK_LU:K.FK_PIV + 6],
+                                      fresh[34:34 + K.FK_SIZE][K.FK_LU:K.FK_PIV + 6])

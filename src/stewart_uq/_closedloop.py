@@ -17,8 +17,9 @@ true one, ``e = q_d - q``.
     f_c = J_hat^-1 [M_hat J_hat^-T (w_c - u_hat) + eta_hat]  (= A_hat w_c + h_hat)
 with the hatted terms from the nominal robot at the pose it estimates by
 forward kinematics of the measured leg lengths (nominal geometry,
-Newton-Raphson warm-started from its last estimate advanced by its twist),
-and the twist ``J_hat^-T qdot``.
+Newton-Raphson warm-started from its last estimate advanced by its twist,
+its first step a chord step with the LU factors of ``J_hat`` at that last
+estimate), and the twist ``J_hat^-T qdot``.
 
 Performance layout: everything one sample needs lives in one flat float64
 work buffer ``wk`` (``W_SIZE`` slots, offsets ``W_*`` below), allocated once
@@ -59,9 +60,10 @@ O_KP, O_KD, O_KI, O_FF, O_TRUE_POSE, O_FK_TOL, O_FK_ITERS, O_ERR_MAX = range(8)
 N_OPT = 8
 
 # controller memory (warm start of its forward kinematics), relative to W_CACHE:
-# last estimate p (3), R (9), v (3), w (3) and its time t (1)
-C_P, C_R, C_V, C_W, C_T = 0, 3, 12, 15, 18
-N_CACHE = 19
+# last estimate p (3), R (9), v (3), w (3), its time t (1), and 1.0 where the LU factors of J_hat in the forward
+# kinematics' work area are those of a regular Jacobian at the last estimate (its chord start), else 0.0
+C_P, C_R, C_V, C_W, C_T, C_LU = 0, 3, 12, 15, 18, 19
+N_CACHE = 20
 
 # ----------------------------------------------------------------------------- work buffer layout
 # RK4: state y, stage state y_t, the derivative k_s of the stage and the running sum k_1 + 2 k_2 + 2 k_3 + k_4
@@ -223,7 +225,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
                 st(wk, W_DPHI + k, tau * ld(wk, W_CACHE + C_W + k))
             K.rotate_left(wk, W_CACHE + C_R, W_DPHI, W_PH + 3)
             fks, _, _ = K.fk_newton(pkc, 0, wk, W_QM, W_PH, W_PH + 3, W_FK, opt[O_FK_TOL],
-                                    int(opt[O_FK_ITERS]), alive)
+                                    int(opt[O_FK_ITERS]), alive, ld(wk, W_CACHE + C_LU) != 0.0)
             status = select(fks != K.F_OK, select(fks == K.F_NOT_CONVERGED, K.F_NOT_CONVERGED, K.F_SINGULAR),
                             status)
             # twist estimate J_hat^-T qdot
@@ -236,6 +238,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
             for k in range(9):
                 st(wk, W_CACHE + C_R + k, ld(wk, W_PH + 3 + k))
             st(wk, W_CACHE + C_T, t)
+            st(wk, W_CACHE + C_LU, select(fks == K.F_OK, 1.0, 0.0))
         # nominal model at the estimated state
         if paired:
             plant_ok, model_ok = _model_pair(pkp, pkc, wk)
@@ -281,8 +284,8 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
 
 
 @njit(**JIT)
-def init_cache(wk, p0, R0):  # type: ignore[no-untyped-def]
-    """Start the controller's memory at the pose (``p0``, ``R0``) at rest, ``t = 0``."""
+def init_cache(pkc, wk, p0, R0):  # type: ignore[no-untyped-def]
+    """Start the controller's memory at the pose (``p0``, ``R0``) at rest, ``t = 0``, with its Jacobian's LU."""
     for k in range(3):
         st(wk, W_CACHE + C_P + k, p0[k])
         st(wk, W_CACHE + C_V + k, 0.0)
@@ -290,6 +293,10 @@ def init_cache(wk, p0, R0):  # type: ignore[no-untyped-def]
         for m in range(3):
             st(wk, W_CACHE + C_R + 3 * k + m, R0[k, m])
     st(wk, W_CACHE + C_T, 0.0)
+    K.legs(pkc, 0, wk, W_CACHE + C_P, W_CACHE + C_R, W_FK + K.FK_LEG)
+    K.jac(wk, W_FK + K.FK_LEG, W_FK + K.FK_LU)
+    ok = LA.lu_factor6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV)
+    st(wk, W_CACHE + C_LU, select(ok, 1.0, 0.0))
 
 
 @njit(**JIT)
@@ -453,7 +460,7 @@ def _simulate(  # type: ignore[no-untyped-def]
                 put(wk, W_Y + k, l, y0[i, k])
             put(wk, W_ALIVE, l, 1.0 if alive else 0.0)
         if any_alive:
-            init_cache(wk, ctrl_p0, ctrl_R0)
+            init_cache(pkc, wk, ctrl_p0, ctrl_R0)
             pku = D.borrowed(_plant_robot(wk, pk_plant, pks, samples, pkb))
             simulate_lanes(pku, pkc, opt, D.borrowed(wk), nl, D.borrowed(samples), dt, n_steps, rec_every,
                            zoh_every, ref_q, ref_qd, ref_qdd, out_err, out_f, out_pose, rec_pose, status, fail_step)

@@ -690,7 +690,7 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
-def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ignore[no-untyped-def]
+def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord):  # type: ignore[no-untyped-def]
     """Newton-Raphson forward kinematics of the leg lengths at ``oq``, in place on the pose (``opos``, ``oR``).
 
     Iterates ``J^T dx = q - l(x)``, ``p += dx[:3]``, ``R = exp([dx[3:]]x) R``
@@ -701,6 +701,14 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ig
     (``ow + FK_LU``, pivots at ``ow + FK_PIV``).  Only the samples where
     ``alive`` holds are solved (a block's lanes iterate together; a lane
     that has finished keeps its pose while the others go on).
+
+    Where ``chord`` holds, the work area already holds the LU factors of a
+    nearby pose's Jacobian (the closed loop's last estimate), and a guess
+    off by more than ``tol`` takes its first step with them (a chord step)
+    instead of factorising the Jacobian at the guess: from a warm start one
+    chord step nearly always reaches ``tol``, so a solve factorises once
+    (at the returned pose) instead of twice.  The returned factors are
+    always those at the returned pose.
 
     Returns
     -------
@@ -732,9 +740,19 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ig
     done = mor(mnot(alive), invalid)
     if all_(done):
         return status, it, res
+    # chord start: the first step of the samples in `chord` still off by more than tol solves with the LU
+    # factors already in the work area (a nearby pose's), before they are overwritten; the factors at the
+    # guess are then only needed where it is already within tol (there they are the returned ones)
+    first = mand(chord, mand(mnot(done), mnot(res <= tol)))
+    if any_(first):
+        lu_solve6_t(wk, olu, opiv, ores, odx)
     while True:
-        jac(wk, oleg, olu)
-        ok = lu_factor6(wk, olu, opiv)
+        fresh = mnot(first)
+        if any_(mand(mnot(done), fresh)):
+            jac(wk, oleg, olu)
+            ok = mor(lu_factor6(wk, olu, opiv), first)
+        else:
+            ok = like(wk, 0.0) == 0.0
         # the tests of one Newton iteration, in order, for the samples still going
         stop = mand(mnot(done), res <= tol)
         status = select(stop, select(ok, F_OK, F_SINGULAR), status)
@@ -747,7 +765,15 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ig
         done = mor(done, stop)
         if all_(done):
             return status, it, res
-        lu_solve6_t(wk, olu, opiv, ores, odx)
+        step = mand(mnot(done), fresh)
+        if all_(mor(done, fresh)):
+            lu_solve6_t(wk, olu, opiv, ores, odx)
+        elif any_(step):
+            # a block's samples of both kinds: the chord step kept where it was taken
+            lu_solve6_t(wk, olu, opiv, ores, ornew)
+            for k in range(6):
+                st(wk, odx + k, select(step, ld(wk, ornew + k), ld(wk, odx + k)))
+        first = like(wk, 0.0) != 0.0
         p0, p1, p2 = ld(wk, opos), ld(wk, opos + 1), ld(wk, opos + 2)
         for c in range(9):
             st(wk, ortmp + c, ld(wk, oR + c))
@@ -784,7 +810,7 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ig
 
 
 @njit(inline="always", **JIT)
-def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive):  # type: ignore[no-untyped-def]
+def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord):  # type: ignore[no-untyped-def]
     """Call :func:`_fk_newton` with its offsets typed int64 (one compiled kernel for every call site)."""
     i8 = np.int64
-    return _fk_newton(pk, i8(opk), wk, i8(oq), i8(opos), i8(oR), i8(ow), tol, i8(max_iter), alive)
+    return _fk_newton(pk, i8(opk), wk, i8(oq), i8(opos), i8(oR), i8(ow), tol, i8(max_iter), alive, chord)

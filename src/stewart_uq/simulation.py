@@ -678,7 +678,7 @@ def _simulate_scipy(trajectory: Trajectory, ctrl: RobotParameters, pk_plant: NDA
         if status[i] != K.OK:
             continue
         wk = CL.new_work()
-        CL.init_cache(wk, ctrl_p0, ctrl_R0)
+        CL.init_cache(pk_ctrl, wk, ctrl_p0, ctrl_R0)
         pki = pk_plant[i * pks]
         failed = [K.OK]
 
