@@ -246,7 +246,8 @@ def test_simulate_blocks_equal_single_samples(base) -> None:  # type: ignore[no-
     n = LANES + 3
     plants = su.sample(su.UncertaintyModel.paper(base), n, seed=1).params
     traj = Circle(vmax=0.6)
-    for kwargs in ({}, {"divergence_threshold": 1.2e-6}):
+    # the true-pose controller pairs the plant's leg block with the controller's at the true pose (one sample)
+    for kwargs in ({}, {"divergence_threshold": 1.2e-6}, {"controller_pose": "true"}):
         batch = su.simulate(traj, plants, record_pose=True, controller_model=base, **kwargs)
         assert batch.stats["n_samples"] == n
         for i in range(n):
@@ -256,7 +257,10 @@ def test_simulate_blocks_equal_single_samples(base) -> None:  # type: ignore[no-
             np.testing.assert_array_equal(one.forces, batch.forces[i])
             np.testing.assert_array_equal(one.position, batch.position[i])
             np.testing.assert_array_equal(one.fail_time, batch.fail_time[i])
-    assert np.any(batch.status != 0) and np.any(batch.status == 0)
+        if "divergence_threshold" in kwargs:
+            assert np.any(batch.status != 0) and np.any(batch.status == 0)
+        else:
+            assert np.all(batch.status == 0)
 
 
 @pytest.mark.parametrize(("plant_base", "model"), [(_BASES[1], _BASES[0]), (_BASES[0], _GIVEN)],
@@ -357,7 +361,8 @@ def _fk_chord(pk, wk):  # type: ignore[no-untyped-def]
     K.legs(pk, 0, wk, 18, 21, 34 + K.FK_LEG)
     K.jac(wk, 34 + K.FK_LEG, 34 + K.FK_LU)
     LA.lu_factor6(wk, 34 + K.FK_LU, 34 + K.FK_PIV)
-    s, it, res = K.fk_newton(pk, 0, wk, 0, 6, 9, 34, 1e-12, 20, like(wk, 0.0) == 0.0, ld(wk, 30) != 0.0)
+    s, it, res = K.fk_newton(pk, 0, wk, 0, 6, 9, 34, 1e-12, 20, like(wk, 0.0) == 0.0, ld(wk, 30) != 0.0,
+                             False)
     st(wk, 31, s)
     st(wk, 32, it)
     st(wk, 33, res)

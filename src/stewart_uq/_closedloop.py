@@ -85,7 +85,7 @@ MB_W = MB_V + 3  # angular velocity w (3)
 MB_LEG = MB_W + 3  # leg block (K.LEG_SIZE); the controller's is the first part of its forward-kinematics work area
 assert K.FK_LEG == 0
 # plant at the stage state
-W_PM = W_KS + 19  # its model block (v and w copied from the stage state; p not used)
+W_PM = W_KS + 19  # its model block (v and w copied from the stage state; p too for one sample, see _stage)
 W_R = W_PM + MB_R
 W_PV = W_PM + MB_V
 W_PW = W_PM + MB_W
@@ -165,6 +165,39 @@ def _ol_model_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
     return lambda pkp, pkc, wk: (_plant_model(pkp, wk), _ctrl_model(pkc, wk))
 
 
+def _legs_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+    """The plant's leg block at its pose and the controller's at its guess, each at its model block's MB_LEG."""
+
+
+@overload(_legs_pair)
+def _ol_legs_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+    if isinstance(wk, nbtypes.Array) and wk.ndim == 1:
+        return lambda pkp, pkc, wk: K.legs(pair(pkp, 0, pkc, 0), 0, pair(wk, W_PM, wk, W_CM), MB_P, MB_R, MB_LEG)
+
+    # a block (never paired, _pairs): the two calls
+    def impl_block(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+        K.legs(pkp, 0, wk, W_PM + MB_P, W_R, W_LEG)
+        K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
+    return impl_block
+
+
+@njit(inline="always", **JIT)
+def _ctrl_guess(opt, t, oy, wk):  # type: ignore[no-untyped-def]
+    """The controller's pose before its leg block: the plant's true pose, or the warm start of its forward
+    kinematics (its last estimate advanced by its twist)."""
+    if opt[O_TRUE_POSE] != 0.0:
+        for k in range(3):
+            st(wk, W_PH + k, ld(wk, oy + k))
+        for k in range(9):
+            st(wk, W_PH + 3 + k, ld(wk, W_R + k))
+    else:
+        tau = t - ld(wk, W_CACHE + C_T)
+        for k in range(3):
+            st(wk, W_PH + k, ld(wk, W_CACHE + C_P + k) + tau * ld(wk, W_CACHE + C_V + k))
+            st(wk, W_DPHI + k, tau * ld(wk, W_CACHE + C_W + k))
+        K.rotate_left(wk, W_CACHE + C_R, W_DPHI, W_PH + 3)
+
+
 @njit(**JIT)
 def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, alive):  # type: ignore[no-untyped-def]
     """One evaluation of the closed loop at time ``t`` and the state at ``oy``.
@@ -183,13 +216,21 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         After a failure the rest of the stage is meaningless for that sample.
     """
     K.quat_to_rot(wk, oy + 3, W_R)
-    K.legs(pkp, 0, wk, oy, W_R, W_LEG)
+    # one sample: the plant's leg block and the controller's at its guess (the true pose, or the warm start of its
+    # forward kinematics) in one call, the plant's pose copied to its model block's p for the pair's common layout
+    paired = use_ctrl and _pairs(pkp, pkc, wk)
+    if paired:
+        for k in range(3):
+            st(wk, W_PM + MB_P + k, ld(wk, oy + k))
+        _ctrl_guess(opt, t, oy, wk)
+        _legs_pair(pkp, pkc, wk)
+    else:
+        K.legs(pkp, 0, wk, oy, W_R, W_LEG)
     for k in range(3):
         st(wk, W_PV + k, ld(wk, oy + 7 + k))
         st(wk, W_PW + k, ld(wk, oy + 10 + k))
     # one sample: the plant's model terms wait for the controller's, to be evaluated with them in one call; the
     # twist estimate needs the plant's leg rates before, the same operations so the same bits
-    paired = use_ctrl and _pairs(pkp, pkc, wk)
     if paired:
         K.leg_rates(wk, W_LEG, W_PV, W_PW, W_LD, W_WL)
         plant_ok = like(wk, 0.0) == 0.0
@@ -206,26 +247,19 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     status = like(wk, K.F_OK)
 
     if use_ctrl:
+        if not paired:
+            _ctrl_guess(opt, t, oy, wk)
+            K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
         if opt[O_TRUE_POSE] != 0.0:
             for k in range(3):
-                st(wk, W_PH + k, ld(wk, oy + k))
                 st(wk, W_TWH + k, ld(wk, oy + 7 + k))
                 st(wk, W_TWH + 3 + k, ld(wk, oy + 10 + k))
-            for k in range(9):
-                st(wk, W_PH + 3 + k, ld(wk, W_R + k))
-            K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
             K.jac(wk, W_FK + K.FK_LEG, W_FK + K.FK_LU)
             ok = LA.lu_factor6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV)
             status = select(mnot(ok), K.F_SINGULAR, status)
         else:
-            # warm start: last estimate advanced by its twist
-            tau = t - ld(wk, W_CACHE + C_T)
-            for k in range(3):
-                st(wk, W_PH + k, ld(wk, W_CACHE + C_P + k) + tau * ld(wk, W_CACHE + C_V + k))
-                st(wk, W_DPHI + k, tau * ld(wk, W_CACHE + C_W + k))
-            K.rotate_left(wk, W_CACHE + C_R, W_DPHI, W_PH + 3)
             fks, _, _ = K.fk_newton(pkc, 0, wk, W_QM, W_PH, W_PH + 3, W_FK, opt[O_FK_TOL],
-                                    int(opt[O_FK_ITERS]), alive, ld(wk, W_CACHE + C_LU) != 0.0)
+                                    int(opt[O_FK_ITERS]), alive, ld(wk, W_CACHE + C_LU) != 0.0, True)
             status = select(fks != K.F_OK, select(fks == K.F_NOT_CONVERGED, K.F_NOT_CONVERGED, K.F_SINGULAR),
                             status)
             # twist estimate J_hat^-T qdot

@@ -440,7 +440,7 @@ def _forward_kinematics_unit(pk, opk, wk, io, i0, n):  # type: ignore[no-untyped
     # every lane solved (the padding lanes repeat the last sample); with the argument types of the closed
     # loop's call, so one compiled Newton kernel serves both
     st_, it, res = fk_newton(pk, opk, wk, D_Q, D_P, D_R, D_FK, tol, max_iter, like(wk, 0.0) == 0.0,
-                             like(wk, 0.0) != 0.0)
+                             like(wk, 0.0) != 0.0, False)
     store(wk, D_P, 3, posf, i0, n)
     store(wk, D_R, 9, Rf, i0, n)
     for l in range(width(wk)):

@@ -690,7 +690,7 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
-def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord):  # type: ignore[no-untyped-def]
+def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess_legs):  # type: ignore[no-untyped-def]
     """Newton-Raphson forward kinematics of the leg lengths at ``oq``, in place on the pose (``opos``, ``oR``).
 
     Iterates ``J^T dx = q - l(x)``, ``p += dx[:3]``, ``R = exp([dx[3:]]x) R``
@@ -708,7 +708,8 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord):  # t
     instead of factorising the Jacobian at the guess: from a warm start one
     chord step nearly always reaches ``tol``, so a solve factorises once
     (at the returned pose) instead of twice.  The returned factors are
-    always those at the returned pose.
+    always those at the returned pose.  With ``guess_legs`` the caller has
+    already put the leg block of the guess at ``ow + FK_LEG``.
 
     Returns
     -------
@@ -724,7 +725,8 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord):  # t
     odx = ow + FK_DX
     ortmp = ow + FK_RTMP
     ornew = ow + FK_RNEW
-    legs(pk, opk, wk, opos, oR, oleg)
+    if not guess_legs:
+        legs(pk, opk, wk, opos, oR, oleg)
     res = like(wk, 0.0)
     invalid = like(wk, 0.0) != 0.0
     for k in range(6):
@@ -810,7 +812,8 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord):  # t
 
 
 @njit(inline="always", **JIT)
-def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord):  # type: ignore[no-untyped-def]
+def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess_legs):  # type: ignore[no-untyped-def]
     """Call :func:`_fk_newton` with its offsets typed int64 (one compiled kernel for every call site)."""
     i8 = np.int64
-    return _fk_newton(pk, i8(opk), wk, i8(oq), i8(opos), i8(oR), i8(ow), tol, i8(max_iter), alive, chord)
+    return _fk_newton(pk, i8(opk), wk, i8(oq), i8(opos), i8(oR), i8(ow), tol, i8(max_iter), alive, chord,
+                      guess_legs)
