@@ -74,6 +74,21 @@ def test_matrix_to_quat_inverts_quat_to_matrix_with_a_positive_scalar():
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)
 
 
+def test_matrix_to_quat_of_one_matrix_equals_the_batch():
+    # one matrix takes its own branch on plain numbers (math.sqrt): the bits of the vectorised form, which
+    # evaluates every branch (np.sqrt); every branch, shapes (3, 3) and (1, 3, 3), and a NaN matrix
+    R = _matrices(400)
+    batch = matrix_to_quat(R)
+    branches = _branch(R)
+    for b in range(4):
+        for i in np.flatnonzero(branches == b)[:5]:
+            np.testing.assert_array_equal(matrix_to_quat(R[i]), batch[i])
+            np.testing.assert_array_equal(matrix_to_quat(R[i:i + 1]), batch[i:i + 1])
+    bad = np.full((3, 3), np.nan)
+    np.testing.assert_array_equal(matrix_to_quat(bad), matrix_to_quat(np.stack([bad, bad]))[0])
+    assert matrix_to_quat(R[0]).shape == (4,) and matrix_to_quat(R[:1]).shape == (1, 4)
+
+
 def test_euler_xyz_matches_scipy_and_inverts():
     # Fixed-axis XYZ angles: R = Rz(g) Ry(b) Rx(a) is SciPy's from_euler("xyz"); the inverse returns the angles
     # (b within (-pi/2, pi/2)).

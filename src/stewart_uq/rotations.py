@@ -22,6 +22,9 @@ References
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -160,6 +163,26 @@ def quat_to_matrix(q: ArrayLike) -> FloatArray:
     return R
 
 
+def _shepperd(branch: int, r: Any, sqrt: Any) -> tuple[Any, Any, Any, Any]:
+    """``(w, x, y, z)`` by one branch of Shepperd's method (0: trace, 1-3: the diagonal entry), unnormalised sign.
+
+    ``r``: the nine entries, row by row, as numbers (with ``math.sqrt``) or arrays (with ``np.sqrt``): the same
+    operations, so the same bits either way.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+    if branch == 0:
+        s = 2.0 * sqrt(r00 + r11 + r22 + 1.0)
+        return 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
+    if branch == 1:
+        s = 2.0 * sqrt(1.0 + r00 - r11 - r22)
+        return (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
+    if branch == 2:
+        s = 2.0 * sqrt(1.0 + r11 - r00 - r22)
+        return (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
+    s = 2.0 * sqrt(1.0 + r22 - r00 - r11)
+    return (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
+
+
 def matrix_to_quat(R: ArrayLike) -> FloatArray:
     """Unit quaternions of rotation matrices (Shepperd's method).
 
@@ -177,27 +200,24 @@ def matrix_to_quat(R: ArrayLike) -> FloatArray:
     M = np.asarray(R, dtype=float)
     if M.shape[-2:] != (3, 3):
         raise ValueError(f"R must have shape (..., 3, 3), got {M.shape}")
-    r00, r01, r02 = M[..., 0, 0], M[..., 0, 1], M[..., 0, 2]
-    r10, r11, r12 = M[..., 1, 0], M[..., 1, 1], M[..., 1, 2]
-    r20, r21, r22 = M[..., 2, 0], M[..., 2, 1], M[..., 2, 2]
+    if M.size == 9:
+        # one matrix (a simulation's start): its own branch on plain numbers, without numpy's cost per call
+        r = [float(x) for x in M.ravel()]
+        tr = r[0] + r[4] + r[8]
+        branch = 0 if tr > 0.0 else 1 if r[0] > r[4] and r[0] > r[8] else 2 if r[4] > r[8] else 3
+        q1 = _shepperd(branch, r, math.sqrt)
+        return np.array([-c for c in q1] if q1[0] < 0.0 else q1).reshape(*M.shape[:-2], 4)
+    entries = [M[..., i, j] for i in range(3) for j in range(3)]
+    r00, r11, r22 = entries[0], entries[4], entries[8]
     tr = r00 + r11 + r22
     m_tr = tr > 0.0
     m_x = ~m_tr & (r00 > r11) & (r00 > r22)
     m_y = ~m_tr & ~m_x & (r11 > r22)
     # every branch is evaluated and one is kept: the others may take square roots of negative numbers
     with np.errstate(invalid="ignore", divide="ignore"):
-        s_tr = 2.0 * np.sqrt(tr + 1.0)
-        s_x = 2.0 * np.sqrt(1.0 + r00 - r11 - r22)
-        s_y = 2.0 * np.sqrt(1.0 + r11 - r00 - r22)
-        s_z = 2.0 * np.sqrt(1.0 + r22 - r00 - r11)
-        branches = (
-            (m_tr, (0.25 * s_tr, (r21 - r12) / s_tr, (r02 - r20) / s_tr, (r10 - r01) / s_tr)),
-            (m_x, ((r21 - r12) / s_x, 0.25 * s_x, (r01 + r10) / s_x, (r02 + r20) / s_x)),
-            (m_y, ((r02 - r20) / s_y, (r01 + r10) / s_y, 0.25 * s_y, (r12 + r21) / s_y)),
-        )
-        q = np.stack([(r10 - r01) / s_z, (r02 + r20) / s_z, (r12 + r21) / s_z, 0.25 * s_z], axis=-1)
-    for mask, comps in reversed(branches):
-        q = np.where(mask[..., None], np.stack(comps, axis=-1), q)
+        q = np.stack(_shepperd(3, entries, np.sqrt), axis=-1)
+        for branch, mask in ((2, m_y), (1, m_x), (0, m_tr)):
+            q = np.where(mask[..., None], np.stack(_shepperd(branch, entries, np.sqrt), axis=-1), q)
     return np.where(q[..., 0:1] < 0.0, -q, q)
 
 

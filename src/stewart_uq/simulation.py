@@ -580,11 +580,16 @@ def simulate(
     status = np.where(np.asarray(fk.status).reshape(n) == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64)
     if valid is not None:
         status[~valid.reshape(n)] = K.INVALID
+    # the samples not started (status not OK) keep a finite placeholder state: the origin, unrotated
     y0 = np.zeros((n, 19))
-    y0[:, 0:3] = np.nan_to_num(pos0)
     good = status == K.OK
-    y0[good, 3:7] = matrix_to_quat(R0[good]) if good.any() else y0[good, 3:7]
-    y0[~good, 3] = 1.0
+    if good.all():
+        y0[:, 0:3] = pos0
+        y0[:, 3:7] = matrix_to_quat(R0)
+    else:
+        y0[good, 0:3] = pos0[good]
+        y0[good, 3:7] = matrix_to_quat(R0[good])
+        y0[~good, 3] = 1.0
 
     opt = np.zeros(CL.N_OPT)
     opt[CL.O_KP] = gains.kp
