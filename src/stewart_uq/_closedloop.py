@@ -165,19 +165,28 @@ def _ol_model_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
     return lambda pkp, pkc, wk: (_plant_model(pkp, wk), _ctrl_model(pkc, wk))
 
 
-def _legs_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
-    """The plant's leg block at its pose and the controller's at its guess, each at its model block's MB_LEG."""
+def _leg_blocks(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
+    """The plant's leg block at its pose (``oy``, ``W_R``) and, with ``use_ctrl``, the controller's at its guess."""
 
 
-@overload(_legs_pair)
-def _ol_legs_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
+@overload(_leg_blocks)
+def _ol_leg_blocks(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
     if isinstance(wk, nbtypes.Array) and wk.ndim == 1:
-        return lambda pkp, pkc, wk: K.legs(pair(pkp, 0, pkc, 0), 0, pair(wk, W_PM, wk, W_CM), MB_P, MB_R, MB_LEG)
+        # one sample: the two in one call (a pair view), the plant's position copied to its model block's MB_P for
+        # the pair's common layout (pose at MB_P, MB_R; leg block at MB_LEG)
+        def impl_one(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
+            if use_ctrl:
+                for k in range(3):
+                    st(wk, W_PM + MB_P + k, ld(wk, oy + k))
+                K.legs(pair(pkp, 0, pkc, 0), 0, pair(wk, W_PM, wk, W_CM), MB_P, MB_R, MB_LEG)
+            else:
+                K.legs(pkp, 0, wk, oy, W_R, W_LEG)
+        return impl_one
 
-    # a block (never paired, _pairs): the two calls
-    def impl_block(pkp, pkc, wk):  # type: ignore[no-untyped-def]
-        K.legs(pkp, 0, wk, W_PM + MB_P, W_R, W_LEG)
-        K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
+    def impl_block(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
+        K.legs(pkp, 0, wk, oy, W_R, W_LEG)
+        if use_ctrl:
+            K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
     return impl_block
 
 
@@ -216,21 +225,17 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         After a failure the rest of the stage is meaningless for that sample.
     """
     K.quat_to_rot(wk, oy + 3, W_R)
-    # one sample: the plant's leg block and the controller's at its guess (the true pose, or the warm start of its
-    # forward kinematics) in one call, the plant's pose copied to its model block's p for the pair's common layout
-    paired = use_ctrl and _pairs(pkp, pkc, wk)
-    if paired:
-        for k in range(3):
-            st(wk, W_PM + MB_P + k, ld(wk, oy + k))
+    if use_ctrl:
+        # the controller's guess (the true pose, or the warm start of its forward kinematics), so that one sample
+        # computes the plant's leg block and the controller's in one call
         _ctrl_guess(opt, t, oy, wk)
-        _legs_pair(pkp, pkc, wk)
-    else:
-        K.legs(pkp, 0, wk, oy, W_R, W_LEG)
+    _leg_blocks(pkp, pkc, wk, oy, use_ctrl)
     for k in range(3):
         st(wk, W_PV + k, ld(wk, oy + 7 + k))
         st(wk, W_PW + k, ld(wk, oy + 10 + k))
     # one sample: the plant's model terms wait for the controller's, to be evaluated with them in one call; the
     # twist estimate needs the plant's leg rates before, the same operations so the same bits
+    paired = use_ctrl and _pairs(pkp, pkc, wk)
     if paired:
         K.leg_rates(wk, W_LEG, W_PV, W_PW, W_LD, W_WL)
         plant_ok = like(wk, 0.0) == 0.0
@@ -247,9 +252,6 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     status = like(wk, K.F_OK)
 
     if use_ctrl:
-        if not paired:
-            _ctrl_guess(opt, t, oy, wk)
-            K.legs(pkc, 0, wk, W_PH, W_PH + 3, W_FK + K.FK_LEG)
         if opt[O_TRUE_POSE] != 0.0:
             for k in range(3):
                 st(wk, W_TWH + k, ld(wk, oy + 7 + k))

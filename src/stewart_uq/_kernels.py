@@ -690,6 +690,12 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
+def _solve_t(wk, olu, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """:func:`lu_solve6_t` as a called function (for a rare path: less code to compile than inlined)."""
+    lu_solve6_t(wk, olu, opiv, ob, ox)
+
+
+@njit(**JIT)
 def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess_legs):  # type: ignore[no-untyped-def]
     """Newton-Raphson forward kinematics of the leg lengths at ``oq``, in place on the pose (``opos``, ``oR``).
 
@@ -771,8 +777,9 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess
         if all_(mor(done, fresh)):
             lu_solve6_t(wk, olu, opiv, ores, odx)
         elif any_(step):
-            # a block's samples of both kinds: the chord step kept where it was taken
-            lu_solve6_t(wk, olu, opiv, ores, ornew)
+            # a block's samples of both kinds (rare: a called solve, not one more inlined copy to compile): the
+            # chord step kept where it was taken
+            _solve_t(wk, olu, opiv, ores, ornew)
             for k in range(6):
                 st(wk, odx + k, select(step, ld(wk, ornew + k), ld(wk, odx + k)))
         first = like(wk, 0.0) != 0.0
