@@ -714,8 +714,8 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess
     instead of factorising the Jacobian at the guess: from a warm start one
     chord step nearly always reaches ``tol``, so a solve factorises once
     (at the returned pose) instead of twice.  The returned factors are
-    always those at the returned pose.  With ``guess_legs`` the caller has
-    already put the leg block of the guess at ``ow + FK_LEG``.
+    always those at the returned pose.  With ``guess_legs`` nonzero the caller
+    has already put the leg block of the guess at ``ow + FK_LEG``.
 
     Returns
     -------
@@ -731,7 +731,7 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess
     odx = ow + FK_DX
     ortmp = ow + FK_RTMP
     ornew = ow + FK_RNEW
-    if not guess_legs:
+    if guess_legs == 0:
         legs(pk, opk, wk, opos, oR, oleg)
     res = like(wk, 0.0)
     invalid = like(wk, 0.0) != 0.0
@@ -820,7 +820,8 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess
 
 @njit(inline="always", **JIT)
 def fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess_legs):  # type: ignore[no-untyped-def]
-    """Call :func:`_fk_newton` with its offsets typed int64 (one compiled kernel for every call site)."""
+    """Call :func:`_fk_newton` with its offsets and ``guess_legs`` typed int64 (one compiled kernel for every call
+    site: a literal bool would compile one per value)."""
     i8 = np.int64
     return _fk_newton(pk, i8(opk), wk, i8(oq), i8(opos), i8(oR), i8(ow), tol, i8(max_iter), alive, chord,
-                      guess_legs)
+                      i8(guess_legs))
