@@ -583,13 +583,9 @@ def simulate(
     # the samples not started (status not OK) keep a finite placeholder state: the origin, unrotated
     y0 = np.zeros((n, 19))
     good = status == K.OK
-    if good.all():
-        y0[:, 0:3] = pos0
-        y0[:, 3:7] = matrix_to_quat(R0)
-    else:
-        y0[good, 0:3] = pos0[good]
-        y0[good, 3:7] = matrix_to_quat(R0[good])
-        y0[~good, 3] = 1.0
+    y0[good, 0:3] = pos0[good]
+    y0[good, 3:7] = matrix_to_quat(R0[good])
+    y0[~good, 3] = 1.0
 
     opt = np.zeros(CL.N_OPT)
     opt[CL.O_KP] = gains.kp
