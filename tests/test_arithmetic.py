@@ -3,6 +3,8 @@
 * ``_lanes.fma``: a fused multiply-add rounded once, against exact rational arithmetic (``fractions``);
 * ``_linalg.ldl_solve6``: the ``L D L^T`` solve of the mass matrix, against ``numpy.linalg.solve`` (LAPACK),
   and its positive-definiteness flag against the eigenvalues;
+* ``_linalg.lu_factor6`` with ``lu_solve6`` and ``lu_solve6_t``: the pivoting LU and its two solves, against
+  ``numpy.linalg.solve``, and its singularity flag;
 * ``_kernels.rotate_left``: ``exp([phi]x) R`` with its Taylor-series coefficients below 0.1 rad and libm's
   ``sin``/``cos`` above, against SciPy's ``Rotation.from_rotvec``;
 * ``_drivers.borrowed``: the array views without a reference count that the drivers hand the kernels.
@@ -54,6 +56,23 @@ def test_fma_rounds_once_like_exact_arithmetic() -> None:
     assert np.all(block[3, :4] != 0.0) and np.all(block[0, :4] * block[1, :4] + block[2, :4] == 0.0)
 
 
+def _run_as_block_and_samples(kernel, mats, rhs, slots, ob):  # type: ignore[no-untyped-def]
+    """``kernel`` on a block of ``LANES`` matrices (at slot 0, right-hand sides at ``ob``) and on each alone.
+
+    Returns the block and the one-sample buffers, after checking that each lane has its one-sample bits.
+    """
+    block = np.zeros((slots, LANES))
+    for k in range(LANES):
+        block[:36, k] = mats[k].ravel()
+        block[ob:ob + 6, k] = rhs[k]
+    cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
+    kernel(block)
+    for k in range(LANES):
+        kernel(cols[k])
+        np.testing.assert_array_equal(block[:, k], cols[k])
+    return block, cols
+
+
 @njit(error_model="numpy")
 def _ldl(wk):  # type: ignore[no-untyped-def]
     st(wk, 84, select(LA.ldl_solve6(wk, 0, 36, 72, 78), 1.0, 0.0))
@@ -69,15 +88,8 @@ def test_ldl_solve_against_lapack_and_flags_indefinite() -> None:
     mats = [_spd(rng, s) for s in np.geomspace(1e-3, 1e3, LANES)]
     mats[3] = mats[3] - 2.0 * abs(np.linalg.eigvalsh(mats[3])).max() * np.outer(np.eye(6)[2], np.eye(6)[2])
     rhs = rng.normal(size=(LANES, 6))
-    block = np.zeros((85, LANES))
+    block, cols = _run_as_block_and_samples(_ldl, mats, rhs, 85, 72)
     for k in range(LANES):
-        block[:36, k] = mats[k].ravel()
-        block[72:78, k] = rhs[k]
-    cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
-    _ldl(block)
-    for k in range(LANES):
-        _ldl(cols[k])
-        np.testing.assert_array_equal(block[:, k], cols[k])
         spd = bool(np.linalg.eigvalsh(mats[k]).min() > 0)
         assert (cols[k][84] == 1.0) == spd
         if spd:
@@ -95,6 +107,41 @@ def test_ldl_solve_against_lapack_and_flags_indefinite() -> None:
 @njit(error_model="numpy")
 def _ldl_inplace(wk):  # type: ignore[no-untyped-def]
     st(wk, 84, select(LA.ldl_solve6(wk, 0, 0, 72, 78), 1.0, 0.0))
+
+
+@njit(error_model="numpy")
+def _lu(wk):  # type: ignore[no-untyped-def]
+    # A at 0 (factored in place), pivots at 36, b at 42, x = A^-1 b at 48, y = A^-T b at 54, regular? at 60
+    ok = LA.lu_factor6(wk, 0, 36)
+    LA.lu_solve6(wk, 0, 36, 42, 48)
+    LA.lu_solve6_t(wk, 0, 36, 42, 54)
+    st(wk, 60, select(ok, 1.0, 0.0))
+
+
+def test_lu_solves_against_lapack_and_flags_singular() -> None:
+    # lanes that pivot differently (a permuted matrix swaps rows at other columns than a random one; a column
+    # with zeros below its pivot gives zero multipliers in that lane only: the masked row update), a singular
+    # matrix (rank 5) and a zero matrix, which are flagged
+    rng = np.random.default_rng(8)
+    mats = [rng.normal(size=(6, 6)) * s for s in np.geomspace(1e-2, 1e2, LANES)]
+    mats[1] = np.eye(6)[[3, 0, 5, 1, 4, 2]] @ (np.triu(rng.normal(size=(6, 6))) + 4.0 * np.eye(6))
+    mats[2][1:, 0] = 0.0  # the first column's multipliers are zero in this lane only
+    mats[2][0, 0] = 5.0
+    mats[3][:, 4] = mats[3][:, 0] - 2.0 * mats[3][:, 2]
+    mats[4] = np.zeros((6, 6))
+    rhs = rng.normal(size=(LANES, 6))
+    _, cols = _run_as_block_and_samples(_lu, mats, rhs, 61, 42)
+    for k in range(LANES):
+        regular = k not in (3, 4)
+        assert (cols[k][60] == 1.0) == regular
+        if k != 4:  # a singular matrix's solves stay finite (not the zero matrix's: nothing to scale a pivot by)
+            assert np.all(np.isfinite(cols[k][48:60]))
+        if regular:
+            # LAPACK's LU (numpy.linalg.solve) agrees to the condition number times round-off
+            tol = 1e-15 * np.linalg.cond(mats[k]) * 50
+            x, y = np.linalg.solve(mats[k], rhs[k]), np.linalg.solve(mats[k].T, rhs[k])
+            assert np.max(np.abs(cols[k][48:54] - x)) <= tol * np.max(np.abs(x))
+            assert np.max(np.abs(cols[k][54:60] - y)) <= tol * np.max(np.abs(y))
 
 
 @njit(error_model="numpy")

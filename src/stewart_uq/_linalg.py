@@ -10,7 +10,8 @@ solves' dependency chains.  They touch the buffer only through :mod:`stewart_uq.
 (``ld``/``st``, ``select``, ``swap_slots``, masks), so each compiles for one
 sample (1-D buffer) and for a block of ``LANES`` samples ((slots, LANES)
 buffer) with the same bits per sample.  A (near) singular matrix is reported
-per sample (false), never raised: its solves stay finite.
+per sample (false), never raised: its solves stay finite (except a zero matrix's, which have no scale
+to replace a tiny pivot by).
 """
 
 from __future__ import annotations
@@ -27,8 +28,7 @@ SINGULAR_TOL = 1e-10
 def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
     """Column ``k`` of :func:`lu_factor6` (pivot search, row swap, elimination); true where the pivot is fine.
 
-    Called with a literal ``k`` so that, once inlined, every loop bound and
-    most offsets are constants and the compiler unrolls the step completely.
+    :func:`_lu_factor6` calls it in a loop over ``k``.
     """
     p = like(wk, float(k))
     big = abs(ld(wk, o + 7 * k))
@@ -70,6 +70,23 @@ def _row_max(wk, o):  # type: ignore[no-untyped-def]
     return max(max(max(z, a0), max(z, a1)), max(max(max(z, a2), max(z, a3)), max(max(z, a4), max(z, a5))))
 
 
+@njit(inline="always", **JIT)
+def _lu_scale(wk, o):  # type: ignore[no-untyped-def]
+    """The largest ``|entry|`` of the 6x6 matrix at ``o`` (NaN counted as 0), by a pairwise reduction.
+
+    6 dependent steps instead of a scan of 36, which the first pivot's test (and so the whole factorisation)
+    waited for.  The same value as the scan: a maximum of numbers >= 0 is exact whatever the order, and a NaN
+    entry counts as 0 as the scan's ``v > scale`` ignored it.
+    """
+    r0 = _row_max(wk, o)
+    r1 = _row_max(wk, o + 6)
+    r2 = _row_max(wk, o + 12)
+    r3 = _row_max(wk, o + 18)
+    r4 = _row_max(wk, o + 24)
+    r5 = _row_max(wk, o + 30)
+    return max(max(max(r0, r1), max(r2, r3)), max(r4, r5))
+
+
 @njit(**JIT)
 def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
@@ -78,25 +95,15 @@ def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
 
     Returns false (per sample) when the matrix is (near) singular: a zero
     matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
+    The six column steps run in a loop (one inlined copy of :func:`_lu_step`).  Unrolled by hand (six copies)
+    they took about 5 s more to compile for each kind, for a block's factorisation no faster and one sample's
+    about 50 ns (of 250) faster: within the noise of a closed loop (BENCHMARKS.md "Compile time of the
+    install").  The same operations in the same order either way: the same bits.
     """
-    # the largest |entry| by a pairwise reduction: 6 dependent steps instead of a scan of 36, which the first
-    # pivot's test (and so the whole factorisation) waited for.  The same value as the scan: a maximum of
-    # numbers >= 0 is exact whatever the order, and a NaN entry counts as 0 as the scan's `v > scale` ignored it
-    r0 = _row_max(wk, o)
-    r1 = _row_max(wk, o + 6)
-    r2 = _row_max(wk, o + 12)
-    r3 = _row_max(wk, o + 18)
-    r4 = _row_max(wk, o + 24)
-    r5 = _row_max(wk, o + 30)
-    scale = max(max(max(r0, r1), max(r2, r3)), max(r4, r5))
+    scale = _lu_scale(wk, o)
     ok = scale > 0.0
-    # the six column steps, unrolled
-    ok = mand(ok, _lu_step(wk, o, opiv, 0, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 1, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 2, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 3, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 4, scale))
-    ok = mand(ok, _lu_step(wk, o, opiv, 5, scale))
+    for k in range(6):
+        ok = mand(ok, _lu_step(wk, o, opiv, k, scale))
     return ok
 
 
