@@ -68,7 +68,8 @@ def test_fk_blocks_threshold_is_the_closed_loops() -> None:
 
 
 def test_compile_group_names_and_warm_cache() -> None:
-    with pytest.raises(ValueError, match="warm-up group = 'all' is not one of 'fk', 'dynamics', 'loop', 'single'"):
+    with pytest.raises(ValueError, match="warm-up group = 'all' is not one of 'fk', 'reference', 'terms', "
+                                         "'dynamics', 'loop', 'single_fk', 'single'"):
         warmup.compile_group("all")
     r = warmup.warm_up(helper=False, single=True)  # in this process: compiles whatever the suite has not yet
     assert not r.helper and not r.helper_ok

@@ -2,24 +2,25 @@
 
 numba compiles each kernel on its first use and keeps the machine code in its
 on-disk cache (:mod:`stewart_uq._compile_cache`), so only a first run pays:
-about 30 s on one core for the kernels of a batched study (the rest of the
-machine idle), and ~13 s more for the one-sample path.  :func:`warm_up` splits
-that work over two processes.  For a study, a helper process compiles the
-forward kinematics (the Newton solver and the LU factorisation, ~10 s) while
-this process compiles the reference kinematics and the dynamics terms
-(~10 s); then this process compiles the closed loop itself, which loads the
-helper's kernels from the cache instead of compiling them again.  With the
-one-sample path (``single``), the helper compiles the reference kinematics and
-then the one-sample path, while this process compiles the SIMD forward
-kinematics, dynamics and closed loop (loading the reference kinematics the
-helper compiled first).  On a warm cache it only loads (well under a second)
-and starts no helper.
+about a minute on one core for the kernels of a batched study, and about as
+much again for the one-sample path.  :func:`warm_up` splits that work over two
+processes, each loading from the cache what the other has compiled.  For a
+study, a helper process compiles the SIMD forward kinematics (the Newton solver
+and the LU factorisation) while this process compiles the reference kinematics
+and the dynamics terms; then this process compiles the closed loop itself,
+loading the helper's kernels.  With the one-sample path (``single``), the
+helper compiles the SIMD dynamics terms, one robot's forward kinematics and its
+closed loop, while this process compiles the reference kinematics (which the
+helper's closed loop loads), the SIMD forward kinematics and the batched
+closed loop (loading the helper's dynamics terms): two halves of about the same
+length (BENCHMARKS.md "Compile time of the install").  On a warm cache it only loads (well
+under a second) and starts no helper.
 
 Each group compiles through the same calls a study makes, so the compiled
 signatures are the production ones; ``tests/test_warmup.py`` checks that after
 :func:`warm_up` on an empty cache a batched simulation compiles nothing.
 
-    python -m stewart_uq.warmup [GROUP ...]  # GROUP: fk, dynamics, loop, single (default: as warm_up)
+    python -m stewart_uq.warmup [GROUP ...]  # GROUP: one of GROUPS (default: as warm_up)
     python -m stewart_uq.warmup --precompile DEST  # warm_up(single=True), then a copy of the cache into DEST
 
 ``setup.py`` runs the second form when the package is built (``pip install .``), so that an installed
@@ -109,37 +110,57 @@ def _plants(n: int) -> Any:
     return sample(UncertaintyModel.paper(), n, seed=0).params
 
 
+#: The groups of :func:`compile_group`.
+GROUPS = ("fk", "reference", "terms", "dynamics", "loop", "single_fk", "single")
+
+
 def compile_group(name: str) -> None:
-    """Compile (or load) one group of kernels: ``"fk"``, ``"dynamics"`` or ``"loop"``."""
+    """Compile (or load) one group of kernels.
+
+    ``"fk"``: the SIMD forward kinematics (a study's initial poses); ``"reference"``: the reference
+    kinematics and the workspace check; ``"terms"``: the SIMD dynamics terms; ``"dynamics"``: the two
+    before; ``"loop"``: the batched closed loop; ``"single_fk"``: the one-sample forward kinematics;
+    ``"single"``: the one-sample path (a simulation of fewer than ``_drivers.LANES_MIN`` plants).
+    """
     from .kinematics import forward_kinematics, home_pose, leg_lengths
-    from .params import RobotParameters
+    from .params import RobotParameters, home_leg_length_of
     from .simulation import DEFAULT_DT, _prepare, simulate
     from .trajectory import Circle
 
     nominal = RobotParameters.paper()
 
+    if name not in GROUPS:
+        raise ValueError(f"warm-up group = {name!r} is not one of {', '.join(repr(g) for g in GROUPS)}")
     if name == "fk":
         # SIMD forward kinematics (the plants' initial poses): Newton solver and LU factorisation
         plants = _plants(D.LANES_MIN)
         p, R = home_pose(plants)
         forward_kinematics(plants, np.asarray(leg_lengths(plants, p, R)))
-    elif name == "dynamics":
-        # reference and workspace check (leg lengths, Jacobian, leg motion), the dynamics terms
+    elif name == "reference":
+        # reference and workspace check (leg lengths, Jacobian, leg motion)
         _prepare(Circle(vmax=1.0), nominal, DEFAULT_DT, 4, 2, True)
+    elif name == "terms":
+        # the dynamics terms and the L D L^T solve of the closed loop, for SIMD blocks
         wk = np.zeros((256, LANES))
         wk[0] = wk[4] = wk[8] = 1.0  # R = I
         _dynamics_terms(np.zeros((PACK_SIZE, LANES)), wk)
+    elif name == "dynamics":
+        compile_group("reference")
+        compile_group("terms")
     elif name == "loop":
         # the batched closed loop itself
         simulate(Circle(vmax=1.0), _plants(LANES), controller_model=nominal, t_end=2 * DEFAULT_DT,
                  workspace_check=False)
-    elif name == "single":
-        # the reference kinematics first (the batched path loads them from the cache when this runs in a
-        # helper), then the one-sample path (fewer than _drivers.LANES_MIN plants): its own 1-D kernels
-        _prepare(Circle(vmax=1.0), nominal, DEFAULT_DT, 4, 2, True)
+    elif name == "single_fk":
+        # one robot's forward kinematics (its initial pose; the Newton solver is also the controller's), from
+        # its home leg lengths (computed here without a kernel: only the argument types matter)
+        l0 = float(home_leg_length_of(nominal.rp, nominal.rb, nominal.phi_p, nominal.phi_b, nominal.z0))
+        p, R = home_pose(nominal)
+        forward_kinematics(nominal, np.full(6, l0), (p, R), tol=1e-13)
+    else:  # "single"
+        # the one-sample path (fewer than _drivers.LANES_MIN plants): its own 1-D kernels, and the reference
+        # kinematics (loaded when another process has compiled them)
         simulate(Circle(vmax=1.0), nominal, t_end=2 * DEFAULT_DT, workspace_check=False)
-    else:
-        raise ValueError(f"warm-up group = {name!r} is not one of 'fk', 'dynamics', 'loop', 'single'")
 
 
 def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool = False) -> WarmUp:
@@ -149,12 +170,13 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
     ----------
     helper : bool, optional
         Compile part of the kernels in a helper process at the same time: the
-        forward kinematics, or with ``single`` the reference kinematics and the
-        one-sample path.  Default: when the cache is cold and the machine has
-        more than one CPU.
+        SIMD forward kinematics, or with ``single`` the SIMD dynamics terms and
+        the one-sample path.  Default: when the cache is cold and the machine
+        has more than one CPU.
     single : bool
         Also the one-sample path (a simulation of fewer than
-        ``_drivers.LANES_MIN`` plants, 3 or 6, e.g. ``stewart-uq simulate``): ~13 s more work on a cold cache.
+        ``_drivers.LANES_MIN`` plants, 3 or 6, e.g. ``stewart-uq simulate``): about as much work again on a cold
+        cache.
     progress : bool
         On a cold cache, say on stderr that the kernels are being compiled (and how long it took).
 
@@ -165,34 +187,42 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
     t0 = time.perf_counter()
     cold = cache_is_cold()
     if cold and progress:
-        print(f"stewart-uq: compiling the numba kernels (once per machine and kernel version, about "
-              f"{35 if single else 30} s on two cores) ...", file=sys.stderr, flush=True)
+        print(f"stewart-uq: compiling the numba kernels (once per machine and kernel version, "
+              f"{'30-70' if single else '20-60'} s on two cores) ...", file=sys.stderr, flush=True)
     if helper is None:
         helper = cold and (os.cpu_count() or 1) > 1
-    # two processes for two cores: the helper compiles the forward kinematics (a study) or the reference
-    # kinematics and the one-sample path (single); this process the rest, loading the helper's kernels
-    proc = _spawn("single" if single else "fk") if helper else None
-    if proc is None or single:
-        compile_group("fk")
-    compile_group("dynamics")
-    if not single:
-        helper_ok = proc is not None and _wait(proc)
-    compile_group("loop")  # loads what the helper compiled (or compiles it if the helper failed)
+    # two processes for two cores, each compiling what the other loads from the cache.  A study: the helper
+    # compiles the SIMD forward kinematics, this process the dynamics and then the closed loop.  With the
+    # one-sample path: the helper the SIMD dynamics terms, then one robot's forward kinematics and its closed
+    # loop; this process the reference kinematics (before the helper's one-sample closed loop needs them), the
+    # SIMD forward kinematics and the batched closed loop (after the helper's dynamics terms).  Measured on two
+    # cores, the halves take about as long (BENCHMARKS.md "Compile time of the install").
+    proc = _spawn(("terms", "single_fk", "single") if single else ("fk",)) if helper else None
     if single:
+        compile_group("reference")
+        compile_group("fk")
+        compile_group("terms")  # loads it (or compiles it if the helper failed)
+        compile_group("loop")
         helper_ok = proc is not None and _wait(proc)
         compile_group("single")  # loads it (or compiles it if the helper failed)
+    else:
+        if proc is None:
+            compile_group("fk")
+        compile_group("dynamics")
+        helper_ok = proc is not None and _wait(proc)
+        compile_group("loop")  # loads what the helper compiled (or compiles it if the helper failed)
     wall = time.perf_counter() - t0
     if cold and progress:
         print(f"stewart-uq: kernels compiled in {wall:.1f} s (cached for the next runs)", file=sys.stderr, flush=True)
     return WarmUp(cold=cold, helper=proc is not None, helper_ok=helper_ok, wall_time=wall)
 
 
-def _spawn(group: str) -> subprocess.Popen[bytes]:
-    """A helper process compiling ``group``, importing this very copy of the package."""
+def _spawn(groups: tuple[str, ...]) -> subprocess.Popen[bytes]:
+    """A helper process compiling ``groups`` in order, importing this very copy of the package."""
     here = str(Path(__file__).resolve().parents[1])
     path = os.environ.get("PYTHONPATH")
     env = {**os.environ, "PYTHONPATH": here if not path else here + os.pathsep + path}
-    return subprocess.Popen([sys.executable, "-m", "stewart_uq.warmup", group], env=env,
+    return subprocess.Popen([sys.executable, "-m", "stewart_uq.warmup", *groups], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 

@@ -191,7 +191,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         import sys
 
         print("stewart-uq: compiling the numba kernels on first use (once per machine and kernel version, "
-              "about 25 s) ...", file=sys.stderr, flush=True)
+              "30-70 s) ...", file=sys.stderr, flush=True)
     run = run_simulation(study, out, fmt=args.format, overwrite=args.overwrite)
     print(run.summary())
     print(f"  wrote {out}")
