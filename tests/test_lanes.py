@@ -16,7 +16,6 @@ from numba import njit
 import stewart_uq as su
 from stewart_uq import _drivers as D
 from stewart_uq import _kernels as K
-from stewart_uq import _linalg as LA
 from stewart_uq._batch import flat_inputs
 from stewart_uq._lanes import (
     LANES,
@@ -359,8 +358,7 @@ _FK_W = 34 + K.FK_SIZE
 @njit(error_model="numpy")
 def _fk_chord(pk, wk):  # type: ignore[no-untyped-def]
     K.legs(pk, 0, wk, 18, 21, 34 + K.FK_LEG)
-    K.jac(wk, 34 + K.FK_LEG, 34 + K.FK_LU)
-    LA.lu_factor6(wk, 34 + K.FK_LU, 34 + K.FK_PIV)
+    K.factor_jacobian(wk, 34)
     s, it, res = K.fk_newton(pk, 0, wk, 0, 6, 9, 34, 1e-12, 20, like(wk, 0.0) == 0.0, ld(wk, 30) != 0.0,
                              False)
     st(wk, 31, s)
@@ -372,8 +370,7 @@ def _fk_chord(pk, wk):  # type: ignore[no-untyped-def]
 def _lu_at(pk, wk):  # type: ignore[no-untyped-def]
     # the LU factors of the Jacobian at the pose at (6, 9), as fk_newton computes them, in a work area at 34
     K.legs(pk, 0, wk, 6, 9, 34 + K.FK_LEG)
-    K.jac(wk, 34 + K.FK_LEG, 34 + K.FK_LU)
-    LA.lu_factor6(wk, 34 + K.FK_LU, 34 + K.FK_PIV)
+    K.factor_jacobian(wk, 34)
 
 
 def test_fk_chord_start_blocks_equal_one_sample() -> None:

@@ -256,8 +256,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
             for k in range(3):
                 st(wk, W_TWH + k, ld(wk, oy + 7 + k))
                 st(wk, W_TWH + 3 + k, ld(wk, oy + 10 + k))
-            K.jac(wk, W_FK + K.FK_LEG, W_FK + K.FK_LU)
-            ok = LA.lu_factor6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV)
+            ok = K.factor_jacobian(wk, W_FK)
             status = select(mnot(ok), K.F_SINGULAR, status)
         else:
             fks, _, _ = K.fk_newton(pkc, 0, wk, W_QM, W_PH, W_PH + 3, W_FK, opt[O_FK_TOL],
@@ -330,8 +329,7 @@ def init_cache(pkc, wk, p0, R0):  # type: ignore[no-untyped-def]
             st(wk, W_CACHE + C_R + 3 * k + m, R0[k, m])
     st(wk, W_CACHE + C_T, 0.0)
     K.legs(pkc, 0, wk, W_CACHE + C_P, W_CACHE + C_R, W_FK + K.FK_LEG)
-    K.jac(wk, W_FK + K.FK_LEG, W_FK + K.FK_LU)
-    ok = LA.lu_factor6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV)
+    ok = K.factor_jacobian(wk, W_FK)
     st(wk, W_CACHE + C_LU, select(ok, 1.0, 0.0))
 
 

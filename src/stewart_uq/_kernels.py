@@ -64,7 +64,7 @@ import numpy as np
 from numba import njit
 
 from ._lanes import JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st
-from ._linalg import lu_factor6, lu_solve6_t
+from ._linalg import lu_factor6, lu_solve6_t, lu_solve6_t_called
 from ._packing import (
     PK_B,
     PK_C1,
@@ -689,10 +689,12 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
     st(wk, orhs + 5, r5)
 
 
-@njit(**JIT)
-def _solve_t(wk, olu, opiv, ob, ox):  # type: ignore[no-untyped-def]
-    """:func:`lu_solve6_t` as a called function (for a rare path: less code to compile than inlined)."""
-    lu_solve6_t(wk, olu, opiv, ob, ox)
+@njit(inline="always", **JIT)
+def factor_jacobian(wk, ow):  # type: ignore[no-untyped-def]
+    """The Jacobian at the leg block of the forward-kinematics work area at ``ow`` (``ow + FK_LEG``), LU-factored
+    in place there (``ow + FK_LU``, pivots at ``ow + FK_PIV``); true per sample where it is regular."""
+    jac(wk, ow + FK_LEG, ow + FK_LU)
+    return lu_factor6(wk, ow + FK_LU, ow + FK_PIV)
 
 
 @njit(**JIT)
@@ -757,8 +759,7 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess
     while True:
         fresh = mnot(first)
         if any_(mand(mnot(done), fresh)):
-            jac(wk, oleg, olu)
-            ok = mor(lu_factor6(wk, olu, opiv), first)
+            ok = mor(factor_jacobian(wk, ow), first)
         else:
             ok = like(wk, 0.0) == 0.0
         # the tests of one Newton iteration, in order, for the samples still going
@@ -779,7 +780,7 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess
         elif any_(step):
             # a block's samples of both kinds (rare: a called solve, not one more inlined copy to compile): the
             # chord step kept where it was taken
-            _solve_t(wk, olu, opiv, ores, ornew)
+            lu_solve6_t_called(wk, olu, opiv, ores, ornew)
             for k in range(6):
                 st(wk, odx + k, select(step, ld(wk, ornew + k), ld(wk, odx + k)))
         first = like(wk, 0.0) != 0.0

@@ -157,6 +157,15 @@ def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
         _permute(wk, opiv, ox, k)
 
 
+@njit(**JIT)
+def lu_solve6_t_called(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """:func:`lu_solve6_t` as a called function, for a rare path (less code to compile than one more inlined copy).
+
+    Its offsets must be int64 (one compiled kernel for every call site).
+    """
+    lu_solve6_t(wk, o, opiv, ob, ox)
+
+
 @njit(inline="always", **JIT)
 def _ldl_step(wk, oA, oC, j):  # type: ignore[no-untyped-def]
     """Column ``j`` of :func:`ldl_solve6`'s factorisation (a literal ``j``: unrolled once inlined); ``D[j] > 0``?
