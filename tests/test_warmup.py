@@ -74,3 +74,10 @@ def test_compile_group_names_and_warm_cache() -> None:
     r = warmup.warm_up(helper=False, single=True)  # in this process: compiles whatever the suite has not yet
     assert not r.helper and not r.helper_ok
     assert warmup.cache_is_cold() is False  # the closed loop is now in the cache index
+
+
+def test_warmup_command_names_a_bad_group(capsys) -> None:  # type: ignore[no-untyped-def]
+    # `python -m stewart_uq.warmup` with a misspelt group: a message and exit status 2, nothing compiled
+    assert warmup.main(["fk", "singel"]) == 2
+    err = capsys.readouterr().err
+    assert "group = 'singel' is not one of 'fk', 'reference'" in err and "--precompile DEST" in err

@@ -96,9 +96,9 @@ def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     Returns false (per sample) when the matrix is (near) singular: a zero
     matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
     The six column steps run in a loop (one inlined copy of :func:`_lu_step`).  Unrolled by hand (six copies)
-    they took about 5 s more to compile for each kind, for a block's factorisation no faster and one sample's
-    about 50 ns (of 250) faster: within the noise of a closed loop (BENCHMARKS.md "Compile time of the
-    install").  The same operations in the same order either way: the same bits.
+    they took about 5 s more to compile for each kind, for a block's factorisation 0-6 % faster and one
+    sample's about 60 ns (of 250) faster: within the noise of a closed loop (``benchmarks/bench_linalg.py``,
+    BENCHMARKS.md "Compile time of the install").  The same operations in the same order either way: the same bits.
     """
     scale = _lu_scale(wk, o)
     ok = scale > 0.0

@@ -50,6 +50,12 @@ from ._packing import PACK_SIZE
 
 __all__ = ["WarmUp", "cache_is_cold", "warm_up"]
 
+#: How long a cold compile takes, for the progress messages: (the kernels of a study, ``warm_up()``; with the
+#: one-sample path too, ``warm_up(single=True)``; one simulation's own compile, one process) on two-core
+#: machines from an Intel Xeon (AVX-512) to an AMD EPYC Zen 1 (BENCHMARKS.md "Cold start" and "Compile time of
+#: the install").
+COLD_COMPILE_TIME = {"study": "20-65 s on two cores", "single": "30-75 s on two cores", "simulate": "25-75 s"}
+
 #: Longest wait for the helper process [s] (beyond it this process compiles what is missing itself).
 HELPER_TIMEOUT = 300.0
 
@@ -188,7 +194,7 @@ def warm_up(*, helper: bool | None = None, single: bool = False, progress: bool 
     cold = cache_is_cold()
     if cold and progress:
         print(f"stewart-uq: compiling the numba kernels (once per machine and kernel version, "
-              f"{'30-70' if single else '20-60'} s on two cores) ...", file=sys.stderr, flush=True)
+              f"{COLD_COMPILE_TIME['single' if single else 'study']}) ...", file=sys.stderr, flush=True)
     if helper is None:
         helper = cold and (os.cpu_count() or 1) > 1
     # two processes for two cores, each compiling what the other loads from the cache.  A study: the helper
@@ -246,6 +252,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"stewart-uq: {n} kernel cache files into {args[1]} "
               f"({'compiled' if r.cold else 'loaded'} in {r.wall_time:.1f} s)")
     elif args:
+        unknown = [name for name in args if name not in GROUPS]
+        if unknown:
+            print(f"python -m stewart_uq.warmup: group = {unknown[0]!r} is not one of "
+                  f"{', '.join(repr(g) for g in GROUPS)} (or --precompile DEST)", file=sys.stderr)
+            return 2
         for name in args:
             compile_group(name)
     else:

@@ -182,7 +182,7 @@ def _cmd_init(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from ..warmup import cache_is_cold
+    from ..warmup import COLD_COMPILE_TIME, cache_is_cold
     from ..workflow import output_folder, run_simulation
 
     study = study_from(args)
@@ -191,7 +191,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         import sys
 
         print("stewart-uq: compiling the numba kernels on first use (once per machine and kernel version, "
-              "30-70 s) ...", file=sys.stderr, flush=True)
+              f"{COLD_COMPILE_TIME['simulate']}) ...", file=sys.stderr, flush=True)
     run = run_simulation(study, out, fmt=args.format, overwrite=args.overwrite)
     print(run.summary())
     print(f"  wrote {out}")
