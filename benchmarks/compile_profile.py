@@ -1,13 +1,13 @@
 """Where the kernels' compile time goes: numba's compile events by function, and the size of the code compiled.
 
-Runs ``python -m stewart_uq.warmup fk dynamics loop single`` (what the install compiles, in one process) on an
-empty cache (a temporary ``XDG_CACHE_HOME``; ``NUMBA_CACHE_DIR`` removed) in a child process and prints, per
-compiled function, the wall time of its compilations as numba's ``numba:compile`` events report them
-(inclusive: a function's time contains that of the callees compiled with it) and their number, then the size
-of the LLVM IR of every dispatcher of the package's modules (a measure of the code to compile that does not
-depend on the machine's load, unlike the times), then the time of numba's main compiler passes (type inference,
-lowering to LLVM IR, inlining, ...) and of LLVM's optimisation and code generation, each without the time of
-what it calls (numba's ``numba:run_pass`` and ``numba:llvm_lock`` events).
+Runs ``warm_up(helper=False, single=True)`` (what the install compiles, in one process) on an empty cache (a
+temporary ``XDG_CACHE_HOME``; ``NUMBA_CACHE_DIR`` removed) in a child process and prints, per compiled function,
+the wall time of its compilations as numba's ``numba:compile`` events report them (inclusive: a function's time
+contains that of the callees compiled with it) and their number, then the size of the LLVM IR of every dispatcher
+of the package's modules (a measure of the code to compile that does not depend on the machine's load, unlike the
+times), then the time of numba's main compiler passes (type inference, lowering to LLVM IR, inlining, ...) and of
+LLVM's optimisation and code generation, each without the time of what it calls (numba's ``numba:run_pass`` and
+``numba:llvm_lock`` events).
 
     PYTHONPATH=src python benchmarks/compile_profile.py [--top 25]
 
@@ -60,7 +60,7 @@ event.register("numba:run_pass", passes)
 event.register("numba:llvm_lock", passes)
 with event.install_recorder("numba:compile") as rec:
     from stewart_uq import warmup
-    warmup.main(["fk", "dynamics", "loop", "single"])
+    warmup.warm_up(helper=False, single=True)
 total, count, starts = defaultdict(float), defaultdict(int), {}
 for ts, ev in rec.buffer:
     if "dispatcher" not in ev.data:
