@@ -113,6 +113,33 @@ def test_write_is_atomic(tmp_path, monkeypatch) -> None:  # type: ignore[no-unty
     _assert_same(store.read("t-c00000"), good)
 
 
+def test_ctrl_c_during_a_write_lets_the_chunk_finish(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # A Ctrl-C (SIGINT) that arrives while a chunk is serialised and written is held until the file is
+    # complete, then raised: the chunk is saved and readable, no half-built HDF5 object is left to complain
+    # when collected, and the SIGINT handler is the one from before.
+    import signal
+    import time
+
+    import stewart_uq.runner as runner
+
+    store = ChunkStore(tmp_path, CFG)
+    arrays = _fn({"i": 2, "x": 0.1})
+    serialise = runner._netcdf_bytes
+
+    def interrupted(ds):  # type: ignore[no-untyped-def]
+        os.kill(os.getpid(), signal.SIGINT)  # the signal arrives while HDF5 builds the file
+        time.sleep(0.05)  # (Python runs a signal handler between bytecodes: here, if it were not held)
+        return serialise(ds)
+
+    monkeypatch.setattr(runner, "_netcdf_bytes", interrupted)
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        store.write("t-c00002", arrays)
+    assert signal.getsignal(signal.SIGINT) is before
+    assert store.finished() == {"t-c00002"}
+    _assert_same(store.read("t-c00002"), arrays)
+
+
 def test_foreign_configuration_is_refused_naming_the_folder(tmp_path) -> None:  # type: ignore[no-untyped-def]
     # Another configuration on the same folder: CheckpointError naming the folder and --overwrite;
     # the existing checkpoints are left alone.

@@ -41,6 +41,7 @@ import math
 import os
 import pickle
 import shutil
+import signal
 import sys
 import threading
 import time
@@ -55,6 +56,7 @@ from concurrent.futures import (
     ThreadPoolExecutor,
     wait,
 )
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
@@ -597,6 +599,32 @@ def _content_checksum(arrays: Mapping[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+@contextmanager
+def _ctrl_c_after() -> Iterator[None]:
+    """Hold a Ctrl-C (SIGINT) that arrives inside the block until the block has finished, then deliver it.
+
+    Serialising and writing a file takes milliseconds; interrupted half-way, HDF5's objects are left half
+    built (and report errors when collected) and the finished chunk would be lost.  Only in the main thread
+    and only when SIGINT has a Python handler (a signal handler can be set nowhere else); otherwise the block
+    runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    handler = signal.getsignal(signal.SIGINT)
+    if not callable(handler):  # ignored, or the default action: nothing to hold
+        yield
+        return
+    held: list[Any] = []
+    signal.signal(signal.SIGINT, lambda signum, frame: held.append(frame))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, handler)
+    if held:
+        handler(signal.SIGINT, held[0])  # the handler the block interrupted would have run (KeyboardInterrupt)
+
+
 def _write_file(path: Path, data: bytes | memoryview) -> None:
     """Write ``data`` to a new file ``path`` with plain file I/O, fsync'd (raises OSError, e.g. ENOSPC)."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -831,9 +859,9 @@ class ChunkStore:
         ds.attrs["config_hash"] = self.hash
         ds.attrs["checksum"] = _content_checksum({k: np.asarray(v) for k, v in arrays.items()})
         ds.attrs["key"] = key
-        data = _netcdf_bytes(ds)
         try:
-            _write_atomic(self.path(key), data)
+            with _ctrl_c_after():  # a Ctrl-C lets the chunk finish writing
+                _write_atomic(self.path(key), _netcdf_bytes(ds))
         except OSError as exc:
             n = len(self.finished())
             full = " (disk full)" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
@@ -1066,9 +1094,10 @@ def write_netcdf_atomic(ds: xr.Dataset, path: str | Path) -> Path:
         The file could not be written (disk full, read-only folder, ...).
     """
     path = Path(path)
-    data = _netcdf_bytes(ds)  # in memory first: a full disk is an OSError of the plain write, not a crash in HDF5
     try:
-        _write_atomic(path, data)
+        with _ctrl_c_after():  # a Ctrl-C lets the file finish writing
+            # in memory first: a full disk is an OSError of the plain write, not a crash in HDF5
+            _write_atomic(path, _netcdf_bytes(ds))
     except OSError as exc:
         full = " (disk full)" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
         raise CheckpointError(
