@@ -44,7 +44,7 @@ from ._kernels import (
     mat_vec_add,
     model_terms,
 )
-from ._lanes import JIT, LANES, buffer, get, lane, like, mand, put, select, width
+from ._lanes import INLINE, JIT, LANES, buffer, get, lane, like, mand, put, select, width
 from ._linalg import ldl_solve6, lu_factor6, lu_solve6
 from ._packing import PACK_SIZE
 from ._threads import get_threads, run_parallel
@@ -209,9 +209,8 @@ def _ol_robot(wk, pkf, pks, i0, n, pkb):  # type: ignore[no-untyped-def]
     return lambda wk, pkf, pks, i0, n, pkb: (pkf, i0 * pks)
 
 
-@njit(inline="always", **JIT)
-def load(src, m, wk, o, i0, n):  # type: ignore[no-untyped-def]
-    """Copy the ``m`` values of each sample of the unit from the flat ``src`` to slots ``o ..``."""
+@njit(**INLINE)
+def _load(src, m, wk, o, i0, n):  # type: ignore[no-untyped-def]
     for l in range(width(wk)):
         i = min(i0 + l, n - 1)
         for k in range(m):
@@ -219,13 +218,26 @@ def load(src, m, wk, o, i0, n):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **JIT)
-def store(wk, o, m, dst, i0, n):  # type: ignore[no-untyped-def]
-    """Copy slots ``o .. o + m - 1`` of each sample of the unit to the flat ``dst``."""
+def load(src, m, wk, o, i0, n):  # type: ignore[no-untyped-def]
+    """Copy the ``m`` values of each sample of the unit from the flat ``src`` to slots ``o ..``."""
+    i8 = np.int64  # one compiled copy for every call site (literal counts and offsets would compile one each)
+    _load(src, i8(m), wk, i8(o), i0, n)
+
+
+@njit(**INLINE)
+def _store(wk, o, m, dst, i0, n):  # type: ignore[no-untyped-def]
     for l in range(width(wk)):
         i = i0 + l
         if i < n:
             for k in range(m):
                 dst[m * i + k] = get(wk, o + k, l)
+
+
+@njit(inline="always", **JIT)
+def store(wk, o, m, dst, i0, n):  # type: ignore[no-untyped-def]
+    """Copy slots ``o .. o + m - 1`` of each sample of the unit to the flat ``dst``."""
+    i8 = np.int64
+    _store(wk, i8(o), i8(m), dst, i0, n)
 
 
 @njit(inline="always", **JIT)

@@ -38,11 +38,15 @@ through the primitives of :mod:`stewart_uq._lanes`, and make data-dependent
 choices with its ``select``/``swap_slots``/masks, so the same source compiles
 for one sample (1-D buffers, float64 values) and for a block of
 ``LANES`` samples evaluated together in SIMD registers (2-D ``(slots,
-LANES)`` buffers), with bit-identical results per sample.  The larger
-kernels are ordinary compiled functions, compiled once per argument types
-and called; only tiny helpers are inlined (``inline="always"``: numba's IR
-inlining is slow to compile).  The floating-point operations, and their
-order, are those of the formulas as written.
+LANES)`` buffers), with bit-identical results per sample.  Three tiers keep
+the compile time down (numba's front end is most of it): the larger kernels
+are ordinary compiled functions, compiled once per argument types and
+called; helpers called at several places of one kernel (``legs``,
+``rotate_left``, ``factor_jacobian``) are compiled once with
+:data:`stewart_uq._lanes.INLINE` and inlined by LLVM at each call; only tiny
+wrappers are inlined in numba's IR (``inline="always"``, which compiles each
+copy again).  The floating-point operations, and their order, are those of
+the formulas as written.
 
 Layouts in ``wk`` (row-major throughout):
 
@@ -63,7 +67,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._lanes import JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st
+from ._lanes import INLINE, JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st
 from ._linalg import lu_factor6, lu_solve6_t, lu_solve6_t_called
 from ._packing import (
     PK_B,
@@ -155,8 +159,8 @@ def quat_to_rot(wk, oq, oR):  # type: ignore[no-untyped-def]
     st(wk, oR + 8, 1.0 - 2.0 * (x * x + y * y))
 
 
-@njit(inline="always", **JIT)
-def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
+@njit(**INLINE)
+def _rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
     """``R_out = exp([phi]x) R`` (rotation vector ``phi`` in the base frame, Rodrigues); ``oo`` may be ``oR``."""
     x, y, z = ld(wk, ophi), ld(wk, ophi + 1), ld(wk, ophi + 2)
     th2 = fma(x, x, fma(y, y, z * z))
@@ -186,9 +190,16 @@ def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
         st(wk, oo + 6 + c, fma(e22, r2, fma(e21, r1, e20 * r0)))
 
 
-# ----------------------------------------------------------------------------- kinematics
 @njit(inline="always", **JIT)
-def legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
+def rotate_left(wk, oR, ophi, oo):  # type: ignore[no-untyped-def]
+    """Call :func:`_rotate_left` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    _rotate_left(wk, i8(oR), i8(ophi), i8(oo))
+
+
+# ----------------------------------------------------------------------------- kinematics
+@njit(**INLINE)
+def _legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
     """Leg block at ``ol`` of the pose at (``opos``, ``oR``): points ``P_i = R p_i``, ``s_i``, ``l_i``."""
     r00, r01, r02 = ld(wk, oR), ld(wk, oR + 1), ld(wk, oR + 2)
     r10, r11, r12 = ld(wk, oR + 3), ld(wk, oR + 4), ld(wk, oR + 5)
@@ -214,6 +225,13 @@ def legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
         st(wk, ol + LEG_S + 3 * i, lx * il)
         st(wk, ol + LEG_S + 3 * i + 1, ly * il)
         st(wk, ol + LEG_S + 3 * i + 2, lz * il)
+
+
+@njit(inline="always", **JIT)
+def legs(pk, opk, wk, opos, oR, ol):  # type: ignore[no-untyped-def]
+    """Call :func:`_legs` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    _legs(pk, i8(opk), wk, i8(opos), i8(oR), i8(ol))
 
 
 @njit(inline="always", **JIT)
@@ -689,12 +707,18 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
     st(wk, orhs + 5, r5)
 
 
-@njit(inline="always", **JIT)
-def factor_jacobian(wk, ow):  # type: ignore[no-untyped-def]
+@njit(**INLINE)
+def _factor_jacobian(wk, ow):  # type: ignore[no-untyped-def]
     """The Jacobian at the leg block of the forward-kinematics work area at ``ow`` (``ow + FK_LEG``), LU-factored
     in place there (``ow + FK_LU``, pivots at ``ow + FK_PIV``); true per sample where it is regular."""
     jac(wk, ow + FK_LEG, ow + FK_LU)
     return lu_factor6(wk, ow + FK_LU, ow + FK_PIV)
+
+
+@njit(inline="always", **JIT)
+def factor_jacobian(wk, ow):  # type: ignore[no-untyped-def]
+    """Call :func:`_factor_jacobian` with its offset typed int64 (one compiled kernel for every call site)."""
+    return _factor_jacobian(wk, np.int64(ow))
 
 
 @njit(**JIT)

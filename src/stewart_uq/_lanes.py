@@ -77,6 +77,11 @@ LANES = _lanes_setting()
 #: division and lets the code vectorise.  Degenerate inputs then show up as
 #: non-finite values and failure codes, never as an exception from a kernel.
 JIT = {"cache": True, "error_model": "numpy"}
+#: Options of a small kernel called at several places of a larger one: compiled by numba once per argument types
+#: (its front end, type inference and lowering to LLVM IR, is most of the compile time), then inlined by LLVM at
+#: each call (``alwaysinline``), so that it runs as if written there.  ``inline="always"`` would instead inline
+#: it in numba's IR and compile every copy again.  Inlining changes no floating-point operation: the same bits.
+INLINE = {**JIT, "forceinline": True}
 _compile_cache.install()  # where that cache lives and when it is valid (before the first compiled function)
 
 __all__ = [

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._lanes import JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st, swap_slots
+from ._lanes import INLINE, JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st, swap_slots
 
 #: Relative pivot size below which a 6x6 matrix is treated as singular.
 SINGULAR_TOL = 1e-10
@@ -60,7 +60,7 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
     return mnot(tiny)
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def _row_max(wk, o):  # type: ignore[no-untyped-def]
     """The largest ``|A[r, c]|`` of the six slots from ``o``, NaN counted as 0, by a pairwise reduction."""
     a0, a1, a2 = abs(ld(wk, o)), abs(ld(wk, o + 1)), abs(ld(wk, o + 2))
@@ -119,8 +119,8 @@ def _permute(wk, opiv, ox, k):  # type: ignore[no-untyped-def]
     swap_slots(wk, ox + k, ox + ld(wk, opiv + k), 1)
 
 
-@njit(inline="always", **JIT)
-def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+@njit(**INLINE)
+def _lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
     """Solve ``A x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
     for i in range(6):
         st(wk, ox + i, ld(wk, ob + i))
@@ -139,7 +139,14 @@ def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **JIT)
-def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+def lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """Call :func:`_lu_solve6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    _lu_solve6(wk, i8(o), i8(opiv), i8(ob), i8(ox))
+
+
+@njit(**INLINE)
+def _lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
     """Solve ``A^T x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
     for i in range(6):
         st(wk, ox + i, ld(wk, ob + i))
@@ -157,18 +164,26 @@ def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
         _permute(wk, opiv, ox, k)
 
 
+@njit(inline="always", **JIT)
+def lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
+    """Call :func:`_lu_solve6_t` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    _lu_solve6_t(wk, i8(o), i8(opiv), i8(ob), i8(ox))
+
+
 @njit(**JIT)
 def lu_solve6_t_called(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
-    """:func:`lu_solve6_t` as a called function, for a rare path (less code to compile than one more inlined copy).
+    """:func:`lu_solve6_t` as a called function that LLVM need not inline, for a rare path (less code).
 
     Its offsets must be int64 (one compiled kernel for every call site).
     """
-    lu_solve6_t(wk, o, opiv, ob, ox)
+    _lu_solve6_t(wk, o, opiv, ob, ox)
 
 
-@njit(inline="always", **JIT)
+@njit(**INLINE)
 def _ldl_step(wk, oA, oC, j):  # type: ignore[no-untyped-def]
-    """Column ``j`` of :func:`ldl_solve6`'s factorisation (a literal ``j``: unrolled once inlined); ``D[j] > 0``?
+    """Column ``j`` of :func:`ldl_solve6`'s factorisation; ``D[j] > 0``?  Once inlined (by LLVM) with a constant
+    ``j``, its loops unroll: a block's solve ran 13 % slower as a loop over ``j``.
 
     ``C`` holds ``W = L D`` below the diagonal, ``L`` itself above it (``L[i, k]`` at ``C[k, i]``) and ``1 / D``
     on it.
@@ -197,12 +212,13 @@ def _ldl_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
     ``D[j] <= 0``, or NaN; ``x`` is then meaningless).  Unlike Cholesky,
     no square roots: one division per column.
     """
-    ok = _ldl_step(wk, oA, oC, 0)
-    ok = mand(ok, _ldl_step(wk, oA, oC, 1))
-    ok = mand(ok, _ldl_step(wk, oA, oC, 2))
-    ok = mand(ok, _ldl_step(wk, oA, oC, 3))
-    ok = mand(ok, _ldl_step(wk, oA, oC, 4))
-    ok = mand(ok, _ldl_step(wk, oA, oC, 5))
+    i8 = np.int64  # one compiled step for the six calls (a literal j would compile one per value)
+    ok = _ldl_step(wk, oA, oC, i8(0))
+    ok = mand(ok, _ldl_step(wk, oA, oC, i8(1)))
+    ok = mand(ok, _ldl_step(wk, oA, oC, i8(2)))
+    ok = mand(ok, _ldl_step(wk, oA, oC, i8(3)))
+    ok = mand(ok, _ldl_step(wk, oA, oC, i8(4)))
+    ok = mand(ok, _ldl_step(wk, oA, oC, i8(5)))
     for i in range(6):  # L y = b
         acc = ld(wk, ob + i)
         for k in range(i):
