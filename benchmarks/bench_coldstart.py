@@ -34,7 +34,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Targets [s]: the first `stewart-uq simulate` on a fresh install, the first batched study's compilation,
-#: and the install's extra time over the baseline's.
+#: and the time the compiled kernels add to the install (over the install without them, or the baseline's).
 TARGETS = {"simulate": 10.0, "study compile": 15.0, "install extra": 60.0}
 
 _WARM_UP = "from stewart_uq.warmup import warm_up; r = warm_up(); print(r.wall_time, r.cold)"
@@ -113,10 +113,16 @@ def main() -> None:
           f"({'met' if mine['simulate'] <= TARGETS['simulate'] else 'NOT met'})")
     print(f"target: first study compile <= {TARGETS['study compile']:.0f} s: {mine['study compile']:.1f} s "
           f"({'met' if mine['study compile'] <= TARGETS['study compile'] else 'NOT met'})")
-    if args.ref:
-        extra = mine["install"] - results[f"ref {args.ref}"]["install"]
-        print(f"target: install at most {TARGETS['install extra']:.0f} s longer than {args.ref}'s: {extra:+.1f} s "
-              f"({'met' if extra <= TARGETS['install extra'] else 'NOT met'})")
+    # the limit is on the time the compiled kernels add to the install: against the install without them
+    # (--no-precompile) when measured, else against the baseline revision's install
+    base = ("this checkout, STEWART_UQ_PRECOMPILE=0" if args.no_precompile
+            else f"ref {args.ref}" if args.ref else None)
+    if base is not None:
+        extra = mine["install"] - results[base]["install"]
+        print(f"target: install at most {TARGETS['install extra']:.0f} s longer than the install of {base}: "
+              f"{extra:+.1f} s ({'met' if extra <= TARGETS['install extra'] else 'NOT met'})")
+    if args.ref and args.no_precompile:
+        print(f"(install against ref {args.ref}'s: {mine['install'] - results[f'ref {args.ref}']['install']:+.1f} s)")
 
 
 if __name__ == "__main__":
