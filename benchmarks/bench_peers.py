@@ -52,7 +52,9 @@ Timed, in the same run:
 * SciPy's ``solve_ivp`` (``simulate(..., method="scipy")``, DOP853, the full
   closed loop) for 2 samples.
 
-Throughput = simulated seconds / wall second.  Install the peers with the
+Throughput = simulated seconds / wall second.  Beside each one-plant timing, a fixed pure-Python loop
+(``probe.py``) times the core itself: on a shared virtual machine whose CPU runs at half speed for
+seconds at a time, the one-plant figure is to be read at the probe it was measured with.  Install the peers with the
 optional extra: ``pip install -e ".[peers]"`` (``mujoco>=3``, ``pin>=3.0``).
 
     PYTHONPATH=src python benchmarks/bench_peers.py [--quick] [--n 1950] [--axial]
@@ -67,6 +69,8 @@ import subprocess
 import time
 
 import numpy as np
+
+from probe import machine_probe  # this folder's probe.py
 
 TARGET_BATCH_RATIO = 40.0  # issue 17: batch >= 40x MuJoCo's multi-threaded rollout
 TARGET_ONE = 250.0  # simulated s per wall s for one plant
@@ -436,10 +440,13 @@ def main() -> None:
 
     rates = {"su": [], "su1": [], "mj": [], "mj1": []}
     loads = []
+    probes = []  # machine_probe() before and after each one-plant timing [ms]
     for _ in range(reps):  # interleaved, so that a change of load hits both sides
         rates["su"].append(t_su())
         rates["mj"].append(t_mj(datas))
+        probes.append(machine_probe())
         rates["su1"].append(max(t_su1() for _ in range(5)))
+        probes.append(machine_probe())
         loads.append(os.getloadavg()[0])
     rates["mj1"].append(t_mj(datas[:1]))
     print(f"load average after the batch timings: {os.getloadavg()}")
@@ -498,6 +505,9 @@ def main() -> None:
           f"{'met' if ratio >= TARGET_BATCH_RATIO else 'NOT MET'})")
     print(f"one plant: {best['su1']:.0f} sim s / wall s (target >= {TARGET_ONE:g}: "
           f"{'met' if best['su1'] >= TARGET_ONE else 'NOT MET'})")
+    print("machine probe (a fixed pure-Python loop, least of 3) before and after each one-plant timing: "
+          + ", ".join(f"{a:.1f}/{b:.1f} ms" for a, b in zip(probes[::2], probes[1::2], strict=True))
+          + "; one plant in the same repeats: " + ", ".join(f"{x:.0f}" for x in rates["su1"]))
     if pin_rate is not None:
         print(f"Pinocchio: one constraintDynamics call (Python call included) {pin_eval_us:.1f} us")
     per_stage = 1e9 / best["su"] / 4 / 1000 * su.get_threads()  # ns of one thread per sample-stage

@@ -16,7 +16,9 @@ Also reported:
   with the compiled closed loop replaced by a no-op);
 * a baseline: a plain per-sample loop over SciPy's ``solve_ivp`` (DOP853,
   ``simulate(..., method="scipy")``) for a couple of samples, extrapolated
-  per simulated second, and the speedup of the compiled RK4 over it.
+  per simulated second, and the speedup of the compiled RK4 over it;
+* the machine probe of ``probe.py`` before and after each size's timings: a slow phase of a shared machine
+  shows there, not only in the throughput.
 
     PYTHONPATH=src python benchmarks/bench_simulate.py [--quick] [--no-compile] [--no-scipy] [--sizes N ...]
         [--serial] [--python-part]
@@ -80,6 +82,7 @@ def main() -> None:
     import numpy as np
 
     import stewart_uq as su
+    from probe import machine_probe  # this folder's probe.py
     from stewart_uq.trajectory import Circle
 
     NOMINAL = su.RobotParameters.paper()  # the controller's model: the paper's robot
@@ -98,6 +101,7 @@ def main() -> None:
         su.simulate(traj, plants, controller_model=NOMINAL, record_pose=False, parallel=par)  # this path's kernels
         best = cpu = float("inf")
         sim_s = 0.0
+        probe = machine_probe()
         for _ in range(reps):
             t0, c0 = time.perf_counter(), time.thread_time()
             r = su.simulate(traj, plants, controller_model=NOMINAL, record_pose=False, parallel=par)
@@ -106,18 +110,18 @@ def main() -> None:
             sim_s = r.stats["simulated_seconds"]
             best = min(best, wall)
             assert np.all(np.asarray(r.status) == 0)
-        rows.append((n, sim_s, best, cpu))
+        rows.append((n, sim_s, best, cpu, probe, machine_probe()))
     print(f"load average after the runs: {os.getloadavg()}")
     print()
     print(f"Circle(vmax=0.6), T = {traj.duration:.4f} s + {traj.settle} s settle, dt = 1 ms, RK4")
     print(f"{'n':>6} | {'simulated s':>11} | {'wall s':>8} | {'sim s / wall s':>14} | {'target':>7}"
-          + (" | CPU ms per sample (one thread)" if args.serial else ""))
+          + " | probe before/after [ms]" + (" | CPU ms per sample (one thread)" if args.serial else ""))
     print("-" * 62)
-    for n, sim_s, wall, cpu in rows:
+    for n, sim_s, wall, cpu, p0, p1 in rows:
         tgt = TARGETS.get(n)
         rate = sim_s / wall
         ts = "" if tgt is None else f">= {tgt:g}" + (" ok" if rate >= tgt else " NOT MET")
-        print(f"{n:6d} | {sim_s:11.1f} | {wall:8.4f} | {rate:14.1f} | {ts}"
+        print(f"{n:6d} | {sim_s:11.1f} | {wall:8.4f} | {rate:14.1f} | {ts} | {p0:.1f}/{p1:.1f}"
               + (f" | {1e3 * cpu / n:.2f}" if args.serial else ""))
 
     if args.python_part:
@@ -146,12 +150,12 @@ def main() -> None:
         wall = time.perf_counter() - t0
         sim_s = ns * (r.time[-1] - r.time[0])
         scipy_rate = sim_s / wall
-        best_rate = max(s / w for _, s, w, _ in rows)
+        best_rate = max(s / w for _, s, w, *_ in rows)
         print()
         print(f"baseline: per-sample loop over scipy solve_ivp (DOP853, rtol 1e-10, atol 1e-12), {ns} samples:")
         print(f"  {wall:.2f} s wall for {sim_s:.2f} simulated s -> {scipy_rate:.3g} sim s / wall s "
               f"({wall / ns:.2f} s per sample; extrapolated to n = 1950: {1950 * wall / ns / 3600:.2f} h)")
-        for n, s, w, _ in rows:
+        for n, s, w, *_ in rows:
             print(f"  speedup of compiled RK4 at n = {n}: {s / w / scipy_rate:.0f}x")
         del best_rate
 
