@@ -140,6 +140,31 @@ def test_ctrl_c_during_a_write_lets_the_chunk_finish(tmp_path, monkeypatch) -> N
     _assert_same(store.read("t-c00002"), arrays)
 
 
+def test_ctrl_c_during_a_write_counts_the_chunk_it_held(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # run_tasks, Ctrl-C during the 2nd chunk's write: that chunk is finished on disk before the Ctrl-C is
+    # raised, so the interruption reports 2 chunks saved, as many as there are files (was 1: the count was
+    # taken after the write, which the held Ctrl-C left).
+    import signal
+
+    import stewart_uq.runner as runner
+
+    store = ChunkStore(tmp_path, CFG)
+    serialise = runner._netcdf_bytes
+    calls = []
+
+    def second_interrupted(ds):  # type: ignore[no-untyped-def]
+        calls.append(1)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+        return serialise(ds)
+
+    monkeypatch.setattr(runner, "_netcdf_bytes", second_interrupted)
+    with pytest.raises(runner.StudyInterrupted) as err:
+        _run(store, _tasks(4))
+    assert store.finished() == {"t-c00000", "t-c00001"}
+    assert err.value.saved == 2 and "2 of 4 chunks saved" in str(err.value)
+
+
 def test_foreign_configuration_is_refused_naming_the_folder(tmp_path) -> None:  # type: ignore[no-untyped-def]
     # Another configuration on the same folder: CheckpointError naming the folder and --overwrite;
     # the existing checkpoints are left alone.

@@ -606,7 +606,8 @@ def _ctrl_c_after() -> Iterator[None]:
     Serialising and writing a file takes milliseconds; interrupted half-way, HDF5's objects are left half
     built (and report errors when collected) and the finished chunk would be lost.  Only in the main thread
     and only when SIGINT has a Python handler (a signal handler can be set nowhere else); otherwise the block
-    runs as it is.
+    runs as it is.  A block that raises raises its own error, and a Ctrl-C held during it is dropped (the run
+    stops either way).
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -990,12 +991,20 @@ def run_tasks(
     def saved() -> int:
         return 0 if store is None else stats.resumed + len(written)
 
+    def write(key: str, res: ChunkResult) -> None:
+        # a Ctrl-C held during the write (ChunkStore.write) is raised once the chunk is on disk: count it then
+        assert store is not None
+        try:
+            store.write(key, res)
+        finally:
+            if store.path(key).exists():
+                written.add(key)
+
     try:
         for task, res in executor.run(fn, todo):
             res = {k: np.asarray(v) for k, v in res.items()}
             if store is not None:
-                store.write(task.key, res)
-                written.add(task.key)
+                write(task.key, res)
             consume(task, res)
             stats.computed += 1
             if bar is not None:
@@ -1008,8 +1017,7 @@ def run_tasks(
             drain = getattr(executor, "drain", None)
             for task, res in (drain() if drain is not None else []):
                 if task.key not in written:
-                    store.write(task.key, {k: np.asarray(v) for k, v in res.items()})
-                    written.add(task.key)
+                    write(task.key, {k: np.asarray(v) for k, v in res.items()})
         abort = getattr(executor, "abort", None)
         if abort is not None:
             abort()
