@@ -405,7 +405,8 @@ def main() -> None:
     # ---- timings
     plants = su.sample(su.UncertaintyModel.paper(), n, seed=1).params
     su.simulate(traj, plants[:8], controller_model=robot, record_pose=False)  # load / compile
-    su.simulate(traj, plants.sample(0), controller_model=robot, record_pose=False)
+    one = plants.sample(0)  # built once: taking a plant out of the 1950 (about 0.2 ms) is not simulate's time
+    su.simulate(traj, one, controller_model=robot, record_pose=False)
     nthr = ncpu
     datas = [mujoco.MjData(model) for _ in range(nthr)]
     state_out = np.empty((n, nstep, st0.size))
@@ -426,7 +427,7 @@ def main() -> None:
 
     def t_su1():
         t0 = time.perf_counter()
-        r = su.simulate(traj, plants.sample(0), controller_model=robot, record_pose=False)
+        r = su.simulate(traj, one, controller_model=robot, record_pose=False)
         return r.stats["simulated_seconds"] / (time.perf_counter() - t0)
 
     def t_mj(ds):
