@@ -83,20 +83,21 @@ def main() -> None:
     args = ap.parse_args()
 
     print(f"load average (1, 5, 15 min) at start: {os.getloadavg()}")
+    ref_label = f"ref {args.ref}" if args.ref else ""
+    bare_label = "this checkout, STEWART_UQ_PRECOMPILE=0"
     with tempfile.TemporaryDirectory(prefix="coldstart-") as tmp:
         work = Path(tmp)
         runs: list[tuple[str, Path, dict[str, str]]] = []
-        if args.ref:
+        if ref_label:
             ref = work / "ref-src"
             ref.mkdir()
             archive = subprocess.run(["git", "-C", str(ROOT), "archive", args.ref], check=True,
                                      capture_output=True).stdout
             subprocess.run(["tar", "-x", "-C", str(ref)], input=archive, check=True)
-            runs.append((f"ref {args.ref}", ref, {}))
+            runs.append((ref_label, ref, {}))
         runs.append(("this checkout", args.src.resolve(), {}))
         if args.no_precompile:
-            runs.append(("this checkout, STEWART_UQ_PRECOMPILE=0", args.src.resolve(),
-                         {"STEWART_UQ_PRECOMPILE": "0"}))
+            runs.append((bare_label, args.src.resolve(), {"STEWART_UQ_PRECOMPILE": "0"}))
         results = {}
         for i, (label, src, extra) in enumerate(runs):
             results[label] = measure(src, f"run{i}", work, extra)
@@ -115,14 +116,13 @@ def main() -> None:
           f"({'met' if mine['study compile'] <= TARGETS['study compile'] else 'NOT met'})")
     # the limit is on the time the compiled kernels add to the install: against the install without them
     # (--no-precompile) when measured, else against the baseline revision's install
-    base = ("this checkout, STEWART_UQ_PRECOMPILE=0" if args.no_precompile
-            else f"ref {args.ref}" if args.ref else None)
-    if base is not None:
+    base = bare_label if args.no_precompile else ref_label
+    if base:
         extra = mine["install"] - results[base]["install"]
         print(f"target: install at most {TARGETS['install extra']:.0f} s longer than the install of {base}: "
               f"{extra:+.1f} s ({'met' if extra <= TARGETS['install extra'] else 'NOT met'})")
-    if args.ref and args.no_precompile:
-        print(f"(install against ref {args.ref}'s: {mine['install'] - results[f'ref {args.ref}']['install']:+.1f} s)")
+    if ref_label and base != ref_label:
+        print(f"(install against {ref_label}'s: {mine['install'] - results[ref_label]['install']:+.1f} s)")
 
 
 if __name__ == "__main__":

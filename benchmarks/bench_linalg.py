@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from stewart_uq import _linalg as LA
-from stewart_uq._lanes import BLOCK_ALIGN, LANES, all_, st
+from stewart_uq._lanes import LANES, _aligned_block, all_, st
 
 
 @njit
@@ -39,12 +39,10 @@ def _loop(wk, a, n, ldl):  # type: ignore[no-untyped-def]
 
 
 def _block(slots: int) -> np.ndarray:
-    """A zero ``(slots, LANES)`` block starting on a ``BLOCK_ALIGN`` boundary, as the drivers allocate theirs (a
-    block straddling cache lines runs slower, by chance of where numpy put it)."""
-    pad = BLOCK_ALIGN // 8
-    flat = np.zeros(slots * LANES + pad)
-    off = (-flat.ctypes.data % BLOCK_ALIGN) // 8
-    return flat[off:off + slots * LANES].reshape(slots, LANES)
+    """A zero ``(slots, LANES)`` block, aligned as the drivers align theirs (``_lanes._aligned_block``)."""
+    blk = _aligned_block(slots)
+    blk[:] = 0.0
+    return blk
 
 
 def _best_ns(wk: np.ndarray, a: np.ndarray, calls: int, ldl: bool) -> float:

@@ -445,9 +445,9 @@ def main() -> None:
     for _ in range(reps):  # interleaved, so that a change of load hits both sides
         rates["su"].append(t_su())
         rates["mj"].append(t_mj(datas))
-        probes.append(machine_probe())
+        before = machine_probe()
         rates["su1"].append(max(t_su1() for _ in range(5)))
-        probes.append(machine_probe())
+        probes.append((before, machine_probe()))
         loads.append(os.getloadavg()[0])
     rates["mj1"].append(t_mj(datas[:1]))
     print(f"load average after the batch timings: {os.getloadavg()}")
@@ -507,7 +507,7 @@ def main() -> None:
     print(f"one plant: {best['su1']:.0f} sim s / wall s (target >= {TARGET_ONE:g}: "
           f"{'met' if best['su1'] >= TARGET_ONE else 'NOT MET'})")
     print("machine probe (a fixed pure-Python loop, least of 3) before and after each one-plant timing: "
-          + ", ".join(f"{a:.1f}/{b:.1f} ms" for a, b in zip(probes[::2], probes[1::2], strict=True))
+          + ", ".join(f"{a:.1f}/{b:.1f} ms" for a, b in probes)
           + "; one plant in the same repeats: " + ", ".join(f"{x:.0f}" for x in rates["su1"]))
     if pin_rate is not None:
         print(f"Pinocchio: one constraintDynamics call (Python call included) {pin_eval_us:.1f} us")

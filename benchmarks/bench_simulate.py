@@ -13,7 +13,8 @@ Also reported:
   directory, so no one else's cache is touched) against the first call in a
   fresh process with that cache populated;
 * with ``--python-part``: the Python part of one plant's call (the same call
-  with the compiled closed loop replaced by a no-op);
+  with the compiled closed loop replaced by a no-op), and the time of taking one
+  plant out of the design (``Samples.sample(0)``), which the timings leave out;
 * a baseline: a plain per-sample loop over SciPy's ``solve_ivp`` (DOP853,
   ``simulate(..., method="scipy")``) for a couple of samples, extrapolated
   per simulated second, and the speedup of the compiled RK4 over it;
@@ -142,6 +143,14 @@ def main() -> None:
         print()
         print(f"Python part of one plant's call (the compiled loop skipped), best of 7 x 50: "
               f"{1e6 * min(per_call):.0f} us")
+        per_take = []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            for _ in range(50):
+                allp.sample(0)
+            per_take.append((time.perf_counter() - t0) / 50)
+        print(f"taking one plant out of the design of {len(allp)} (Samples.sample(0), not timed above), "
+              f"best of 7 x 50: {1e6 * min(per_take):.0f} us")
 
     if not args.no_scipy:
         ns = args.scipy_samples
@@ -150,14 +159,12 @@ def main() -> None:
         wall = time.perf_counter() - t0
         sim_s = ns * (r.time[-1] - r.time[0])
         scipy_rate = sim_s / wall
-        best_rate = max(s / w for _, s, w, *_ in rows)
         print()
         print(f"baseline: per-sample loop over scipy solve_ivp (DOP853, rtol 1e-10, atol 1e-12), {ns} samples:")
         print(f"  {wall:.2f} s wall for {sim_s:.2f} simulated s -> {scipy_rate:.3g} sim s / wall s "
               f"({wall / ns:.2f} s per sample; extrapolated to n = 1950: {1950 * wall / ns / 3600:.2f} h)")
         for n, s, w, *_ in rows:
             print(f"  speedup of compiled RK4 at n = {n}: {s / w / scipy_rate:.0f}x")
-        del best_rate
 
     if not args.no_compile:
         cold, warm = compile_times()
