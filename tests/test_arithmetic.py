@@ -111,7 +111,7 @@ def _ldl_inplace(wk):  # type: ignore[no-untyped-def]
 
 @njit(error_model="numpy")
 def _lu(wk):  # type: ignore[no-untyped-def]
-    # A at 0 (factored in place), pivots at 36, b at 42, x = A^-1 b at 48, y = A^-T b at 54, regular? at 60
+    # A at 0 (factored in place), its row permutation at 36, b at 42, x = A^-1 b at 48, y = A^-T b at 54, regular? at 60
     ok = LA.lu_factor6(wk, 0, 36)
     LA.lu_solve6(wk, 0, 36, 42, 48)
     LA.lu_solve6_t(wk, 0, 36, 42, 54)

@@ -25,6 +25,7 @@ from stewart_uq._lanes import (
     fma,
     lane,
     ld,
+    ld_at,
     like,
     mand,
     mnot,
@@ -32,6 +33,7 @@ from stewart_uq._lanes import (
     pair,
     select,
     st,
+    st_at,
     swap_slots,
     width,
 )
@@ -82,6 +84,32 @@ def test_primitives_lane_by_lane_equal_scalar() -> None:
     for k in range(LANES):
         _primitives(cols[k])
         np.testing.assert_array_equal(block[:, k], cols[k])
+
+
+@njit(error_model="numpy")
+def _gather_scatter(wk):  # type: ignore[no-untyped-def]
+    # slot 12 + j of each sample (j at slot 8) to slot 10, then slot 9 to slot 13 + j
+    st(wk, 10, ld_at(wk, 12, ld(wk, 8)))
+    st_at(wk, 13, ld(wk, 8), ld(wk, 9))
+
+
+def test_gather_scatter_lane_by_lane_equal_scalar() -> None:
+    # ld_at / st_at (the LU solves' row permutation): per-lane offsets, and all lanes agreeing (the vector path);
+    # expected: numpy indexing of the same slots
+    rng = np.random.default_rng(5)
+    for j in (rng.integers(0, 3, size=LANES).astype(float), np.full(LANES, 2.0)):
+        block = rng.normal(size=(16, LANES))
+        block[8] = j
+        expect = block.copy()
+        lanes = np.arange(LANES)
+        expect[10] = block[12 + j.astype(int), lanes]
+        expect[13 + j.astype(int), lanes] = block[9]
+        cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
+        _gather_scatter(block)
+        np.testing.assert_array_equal(block, expect)
+        for k in range(LANES):
+            _gather_scatter(cols[k])
+            np.testing.assert_array_equal(cols[k], expect[:, k])
 
 
 @njit(error_model="numpy")

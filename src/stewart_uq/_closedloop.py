@@ -96,9 +96,8 @@ W_U = W_PM + MB_U
 W_LD = W_PM + MB_LD  # leg rates: the measured qdot
 W_RHS = W_LEG + K.LEG_SIZE  # J f - eta (6)
 W_ACC = W_RHS + 6  # [a; dw] (6)
-W_WL = W_ACC + 6  # leg angular velocities of K.leg_rates (18, not used)
 # controller
-W_CM = W_WL + 18  # its model block
+W_CM = W_ACC + 6  # its model block
 W_PH = W_CM + MB_P  # estimated pose: p (3) then R (9)
 W_TWH = W_CM + MB_V  # estimated twist: v (3) then w (3)
 W_FK = W_CM + MB_LEG  # forward-kinematics work area (K.FK_SIZE): leg block and LU of J_hat at the estimate
@@ -173,12 +172,15 @@ def _leg_blocks(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
 def _ol_leg_blocks(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
     if isinstance(wk, nbtypes.Array) and wk.ndim == 1:
         # one sample: the two in one call (a pair view), the plant's position copied to its model block's MB_P for
-        # the pair's common layout (pose at MB_P, MB_R; leg block at MB_LEG)
+        # the pair's common layout (pose at MB_P, MB_R; leg block at MB_LEG); with the leg rates of their twists
+        # (MB_V, MB_W), the plant's its measured qdot, which the twist estimate needs before the plant's model
+        # terms (the controller's, of its last twist estimate, are not used)
         def impl_one(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
             if use_ctrl:
                 for k in range(3):
                     st(wk, W_PM + MB_P + k, ld(wk, oy + k))
-                K.legs(pair(pkp, 0, pkc, 0), 0, pair(wk, W_PM, wk, W_CM), MB_P, MB_R, MB_LEG)
+                K.legs_rates(pair(pkp, 0, pkc, 0), 0, pair(wk, W_PM, wk, W_CM), MB_P, MB_R, MB_LEG, MB_V, MB_W,
+                             MB_LD)
             else:
                 K.legs(pkp, 0, wk, oy, W_R, W_LEG)
         return impl_one
@@ -229,15 +231,15 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         # the controller's guess (the true pose, or the warm start of its forward kinematics), so that one sample
         # computes the plant's leg block and the controller's in one call
         _ctrl_guess(opt, t, oy, wk)
-    _leg_blocks(pkp, pkc, wk, oy, use_ctrl)
     for k in range(3):
         st(wk, W_PV + k, ld(wk, oy + 7 + k))
         st(wk, W_PW + k, ld(wk, oy + 10 + k))
+    _leg_blocks(pkp, pkc, wk, oy, use_ctrl)
     # one sample: the plant's model terms wait for the controller's, to be evaluated with them in one call; the
-    # twist estimate needs the plant's leg rates before, the same operations so the same bits
+    # twist estimate needs the plant's leg rates before: _leg_blocks computed them, the operations of
+    # model_terms so the same bits
     paired = use_ctrl and _pairs(pkp, pkc, wk)
     if paired:
-        K.leg_rates(wk, W_LEG, W_PV, W_PW, W_LD, W_WL)
         plant_ok = like(wk, 0.0) == 0.0
     else:
         # a universal joint at its singularity (leg_spin = "universal") makes the plant singular

@@ -57,7 +57,7 @@ Layouts in ``wk`` (row-major throughout):
   ``ol + LEG_S + 3 i``, lengths ``l_i`` at ``ol + LEG_L + i`` and their
   reciprocals at ``ol + LEG_IL + i``;
 * 6x6 matrix (36 values at ``o``): ``A[r, c]`` at ``o + 6 r + c``; the
-  pivots of an LU factorisation (6, stored as floats) at their own offset.
+  row permutation of an LU factorisation (6, stored as floats) at its own offset.
 """
 
 from __future__ import annotations
@@ -123,7 +123,7 @@ LEG_SIZE = 48
 # work area of fk_newton, relative to its base offset ``ow``
 FK_LEG = 0  # leg block at the current pose (LEG_SIZE)
 FK_LU = FK_LEG + LEG_SIZE  # LU factors of J at the current pose (36)
-FK_PIV = FK_LU + 36  # their pivots (6)
+FK_PIV = FK_LU + 36  # their row permutation (6)
 FK_RES = FK_PIV + 6  # residual q - l (6)
 FK_DX = FK_RES + 6  # Newton step [dp; dphi] (6)
 FK_RTMP = FK_DX + 6  # rotation before the step (9)
@@ -252,23 +252,53 @@ def jac(wk, ol, oJ):  # type: ignore[no-untyped-def]
         st(wk, oJ + 30 + i, fma(Px, sy, -(Py * sx)))
 
 
+@njit(inline="always", **JIT)
+def _leg_rate(wk, ol, i, v0, v1, v2, w0, w1, w2):  # type: ignore[no-untyped-def]
+    """Leg ``i``'s rate ``ldot_i = s_i . v_i`` [m/s], its point's velocity ``v_i = v + w x P_i`` [m/s] and ``s_i``.
+
+    The operations of :func:`model_terms`, so the same bits.
+    """
+    Px = ld(wk, ol + LEG_P + 3 * i)
+    Py = ld(wk, ol + LEG_P + 3 * i + 1)
+    Pz = ld(wk, ol + LEG_P + 3 * i + 2)
+    vx = v0 + fma(w1, Pz, -(w2 * Py))
+    vy = v1 + fma(w2, Px, -(w0 * Pz))
+    vz = v2 + fma(w0, Py, -(w1 * Px))
+    sx = ld(wk, ol + LEG_S + 3 * i)
+    sy = ld(wk, ol + LEG_S + 3 * i + 1)
+    sz = ld(wk, ol + LEG_S + 3 * i + 2)
+    return fma(sx, vx, fma(sy, vy, sz * vz)), vx, vy, vz, sx, sy, sz
+
+
+@njit(**JIT)
+def _legs_rates(pk, opk, wk, opos, oR, ol, ov, ow, old):  # type: ignore[no-untyped-def]
+    """The leg block (:func:`legs`) and the leg rates ``ldot_i`` (6 at ``old``) of the twist at ``ov``, ``ow``.
+
+    One sample's closed loop calls it on a pair view: the plant's legs and rates beside the controller's guess.
+    """
+    _legs(pk, opk, wk, opos, oR, ol)
+    v0, v1, v2 = ld(wk, ov), ld(wk, ov + 1), ld(wk, ov + 2)
+    w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
+    for i in range(6):
+        ldi, _, _, _, _, _, _ = _leg_rate(wk, ol, i, v0, v1, v2, w0, w1, w2)
+        st(wk, old + i, ldi)
+
+
+@njit(inline="always", **JIT)
+def legs_rates(pk, opk, wk, opos, oR, ol, ov, ow, old):  # type: ignore[no-untyped-def]
+    """Call :func:`_legs_rates` with its offsets typed int64 (one compiled kernel for every call site)."""
+    i8 = np.int64
+    _legs_rates(pk, i8(opk), wk, i8(opos), i8(oR), i8(ol), i8(ov), i8(ow), i8(old))
+
+
 @njit(**JIT)
 def _leg_rates(wk, ol, ov, ow, old, owl):  # type: ignore[no-untyped-def]
     """Leg rates ``ldot_i`` (6 at ``old``) and leg angular velocities ``w_i`` (6 x 3 at ``owl``)."""
     v0, v1, v2 = ld(wk, ov), ld(wk, ov + 1), ld(wk, ov + 2)
     w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
     for i in range(6):
-        Px = ld(wk, ol + LEG_P + 3 * i)
-        Py = ld(wk, ol + LEG_P + 3 * i + 1)
-        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
-        # the operations of model_terms, so the same bits
-        vx = v0 + fma(w1, Pz, -(w2 * Py))
-        vy = v1 + fma(w2, Px, -(w0 * Pz))
-        vz = v2 + fma(w0, Py, -(w1 * Px))
-        sx = ld(wk, ol + LEG_S + 3 * i)
-        sy = ld(wk, ol + LEG_S + 3 * i + 1)
-        sz = ld(wk, ol + LEG_S + 3 * i + 2)
-        st(wk, old + i, fma(sx, vx, fma(sy, vy, sz * vz)))
+        ldi, vx, vy, vz, sx, sy, sz = _leg_rate(wk, ol, i, v0, v1, v2, w0, w1, w2)
+        st(wk, old + i, ldi)
         il = ld(wk, ol + LEG_IL + i)
         st(wk, owl + 3 * i, fma(sy, vz, -(sz * vy)) * il)
         st(wk, owl + 3 * i + 1, fma(sz, vx, -(sx * vz)) * il)
@@ -710,7 +740,7 @@ def fd_rhs(wk, ol, of, oeta, orhs):  # type: ignore[no-untyped-def]
 @njit(**INLINE)
 def _factor_jacobian(wk, ow):  # type: ignore[no-untyped-def]
     """The Jacobian at the leg block of the forward-kinematics work area at ``ow`` (``ow + FK_LEG``), LU-factored
-    in place there (``ow + FK_LU``, pivots at ``ow + FK_PIV``); true per sample where it is regular."""
+    in place there (``ow + FK_LU``, row permutation at ``ow + FK_PIV``); true per sample where it is regular."""
     jac(wk, ow + FK_LEG, ow + FK_LU)
     return lu_factor6(wk, ow + FK_LU, ow + FK_PIV)
 
@@ -730,7 +760,7 @@ def _fk_newton(pk, opk, wk, oq, opos, oR, ow, tol, max_iter, alive, chord, guess
     step that does not reduce the residual.  ``wk[ow:ow + FK_SIZE]`` is the
     work area (layout ``FK_*``); on return it holds the leg block at the
     returned pose (``ow + FK_LEG``) and the LU factors of its Jacobian
-    (``ow + FK_LU``, pivots at ``ow + FK_PIV``).  Only the samples where
+    (``ow + FK_LU``, row permutation at ``ow + FK_PIV``).  Only the samples where
     ``alive`` holds are solved (a block's lanes iterate together; a lane
     that has finished keeps its pose while the others go on).
 

@@ -2,8 +2,8 @@
 
 The compiled kernels (:mod:`stewart_uq._kernels`, :mod:`stewart_uq._closedloop`)
 touch their work buffer only through :func:`ld` and :func:`st`, and make
-data-dependent choices with :func:`select`, :func:`swap_slots`, :func:`mand`,
-:func:`mor`, :func:`mnot`, :func:`any_` and :func:`all_` instead of ``if``.
+data-dependent choices with :func:`select`, :func:`swap_slots`, :func:`ld_at`, :func:`st_at`,
+:func:`mand`, :func:`mor`, :func:`mnot`, :func:`any_` and :func:`all_` instead of ``if``.
 Numba compiles such a kernel once per argument types:
 
 * with a 1-D float64 buffer (one sample), values are plain ``float64``,
@@ -85,8 +85,8 @@ INLINE = {**JIT, "forceinline": True}
 _compile_cache.install()  # where that cache lives and when it is valid (before the first compiled function)
 
 __all__ = [
-    "JIT", "LANES", "PAIR", "all_", "any_", "buffer", "fma", "get", "lane", "ld", "like", "mand", "mnot", "mor",
-    "pair", "put", "select", "st", "swap_slots", "width", "zeros",
+    "JIT", "LANES", "PAIR", "all_", "any_", "buffer", "fma", "get", "lane", "ld", "ld_at", "like", "mand", "mnot",
+    "mor", "pair", "put", "select", "st", "st_at", "swap_slots", "width", "zeros",
 ]
 
 
@@ -782,6 +782,66 @@ def _ol_swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
                     a[i + c] = a[jj + c]
                     a[jj + c] = t
         return impl
+    return None
+
+
+@intrinsic
+def _vinsert(typingctx, v, k, x):  # type: ignore[no-untyped-def]
+    """The block value ``v`` with the number ``x`` in lane ``k``."""
+    if v != f64v:
+        return None
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        val = context.cast(builder, args[2], sig.args[2], types.float64)
+        return builder.insert_element(args[0], val, builder.trunc(args[1], ir.IntType(32)))
+
+    return f64v(v, k, x), codegen
+
+
+def ld_at(a, i, j):  # type: ignore[no-untyped-def]
+    """Slot ``i + j`` of a buffer, ``j`` a slot offset per sample (a lane value holding an integer, e.g. an entry
+    of a row permutation): a gather of independent loads, where :func:`swap_slots` moves slots one after the other.
+
+    When all lanes of a block agree on ``j`` (the usual case) the slot is loaded as one vector; otherwise lane by
+    lane.
+    """
+    return a[i + int(j)]
+
+
+def st_at(a, i, j, v):  # type: ignore[no-untyped-def]
+    """Store ``v`` in slot ``i + j``, ``j`` a slot offset per sample (the scatter of :func:`ld_at`)."""
+    a[i + int(j)] = v
+
+
+@overload(ld_at)
+def _ol_ld_at(a, i, j):  # type: ignore[no-untyped-def]
+    if _is_block(a) and j == f64v:
+        def impl_b(a, i, j):  # type: ignore[no-untyped-def]
+            j0 = _vlane(j, 0)
+            out = _vload(a, i + int(j0))
+            if not _mask_all(j == j0):
+                for lane_ in range(1, LANES):
+                    out = _vinsert(out, lane_, a[i + int(_vlane(j, lane_)), lane_])
+            return out
+        return impl_b
+    if _is_flat_f64(a) and isinstance(j, _SCALARS):
+        return lambda a, i, j: _sload(a, i + int(j))
+    return None
+
+
+@overload(st_at)
+def _ol_st_at(a, i, j, v):  # type: ignore[no-untyped-def]
+    if _is_block(a) and j == f64v:
+        def impl_b(a, i, j, v):  # type: ignore[no-untyped-def]
+            j0 = _vlane(j, 0)
+            if _mask_all(j == j0):
+                _vstore(a, i + int(j0), v)
+            else:
+                for lane_ in range(LANES):
+                    a[i + int(_vlane(j, lane_)), lane_] = lane(v, lane_)
+        return impl_b
+    if _is_flat_f64(a) and a.mutable and isinstance(j, _SCALARS):
+        return lambda a, i, j, v: _sstore(a, i + int(j), v)
     return None
 
 

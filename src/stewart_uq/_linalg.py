@@ -2,12 +2,14 @@
 
 Pivoting LU factorisation with its two triangular solves (``A x = b`` and
 ``A^T x = b``) and a symmetric positive definite solve (``L D L^T``), on 6x6 matrices stored row-major in a
-work buffer (``A[r, c]`` at ``o + 6 r + c``; the pivots, as floats, at their
-own offset).  The factors keep the reciprocals of their diagonal on it
+work buffer (``A[r, c]`` at ``o + 6 r + c``; the row permutation of the pivoting, as floats, at its
+own offset: ``perm[i]``, the row of ``A`` that ended in row ``i``).  The factors keep the reciprocals of their diagonal on it
 (``1 / U[k, k]``, ``1 / D[k]``), so that the solves multiply instead of
 dividing: a division costs several multiplications and sits on the
-solves' dependency chains.  They touch the buffer only through :mod:`stewart_uq._lanes`
-(``ld``/``st``, ``select``, ``swap_slots``, masks), so each compiles for one
+solves' dependency chains, as would the six row exchanges of a vector one after the other: the solves
+gather ``b`` through the permutation (and scatter ``x``), six independent loads (stores).  They touch the
+buffer only through :mod:`stewart_uq._lanes` (``ld``/``st``, ``ld_at``/``st_at``, ``select``, ``swap_slots``,
+masks), so each compiles for one
 sample (1-D buffer) and for a block of ``LANES`` samples ((slots, LANES)
 buffer) with the same bits per sample.  A (near) singular matrix is reported
 per sample (false), never raised: its solves stay finite (except a zero matrix's, which have no scale
@@ -19,7 +21,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._lanes import INLINE, JIT, all_, any_, fma, ld, like, mand, mnot, mor, select, st, swap_slots
+from ._lanes import (
+    INLINE,
+    JIT,
+    all_,
+    any_,
+    fma,
+    ld,
+    ld_at,
+    like,
+    mand,
+    mnot,
+    mor,
+    select,
+    st,
+    st_at,
+    swap_slots,
+)
 
 #: Relative pivot size below which a 6x6 matrix is treated as singular.
 SINGULAR_TOL = 1e-10
@@ -37,9 +55,9 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
         m = v > big
         big = select(m, v, big)
         p = select(m, float(i), p)
-    st(wk, opiv + k, p)
     tiny = mor(big <= SINGULAR_TOL * scale, mnot(big == big))
     swap_slots(wk, o + 6 * k, o + 6 * p, 6)  # rows k and p
+    swap_slots(wk, opiv + k, opiv + p, 1)  # and their original rows
     # a tiny pivot is replaced by +-SINGULAR_TOL * scale (the solves stay finite)
     bigt = SINGULAR_TOL * scale
     pv = ld(wk, o + 7 * k)
@@ -89,9 +107,10 @@ def _lu_scale(wk, o):  # type: ignore[no-untyped-def]
 
 @njit(**JIT)
 def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
-    """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, pivots at ``opiv``.
+    """In-place LU factorisation with partial pivoting of the 6x6 matrix at ``o``, row permutation at ``opiv``.
 
-    On return: ``L`` (unit diagonal, not stored) below the diagonal, ``U`` above it, and ``1 / U[k, k]`` on it.
+    On return: ``L`` (unit diagonal, not stored) below the diagonal, ``U`` above it, and ``1 / U[k, k]`` on it;
+    ``P A = L U`` with ``(P b)_i = b[perm_i]``, ``perm`` (6, as floats) at ``opiv``.
 
     Returns false (per sample) when the matrix is (near) singular: a zero
     matrix, or a pivot below ``SINGULAR_TOL`` times the largest entry.
@@ -103,6 +122,8 @@ def _lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     scale = _lu_scale(wk, o)
     ok = scale > 0.0
     for k in range(6):
+        st(wk, opiv + k, float(k))
+    for k in range(6):
         ok = mand(ok, _lu_step(wk, o, opiv, k, scale))
     return ok
 
@@ -113,19 +134,22 @@ def lu_factor6(wk, o, opiv):  # type: ignore[no-untyped-def]
     return _lu_factor6(wk, np.int64(o), np.int64(opiv))
 
 
-@njit(inline="always", **JIT)
-def _permute(wk, opiv, ox, k):  # type: ignore[no-untyped-def]
-    """Exchange ``x[k]`` and ``x[piv[k]]``."""
-    swap_slots(wk, ox + k, ox + ld(wk, opiv + k), 1)
-
-
 @njit(**INLINE)
 def _lu_solve6(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
     """Solve ``A x = b`` from :func:`lu_factor6` at ``o``; ``b`` at ``ob``, ``x`` at ``ox`` (may be ``ob``)."""
-    for i in range(6):
-        st(wk, ox + i, ld(wk, ob + i))
-    for k in range(6):
-        _permute(wk, opiv, ox, k)
+    # P b, (P b)_i = b[perm_i]: six independent loads (all read before any is written: x may be b)
+    b0 = ld_at(wk, ob, ld(wk, opiv))
+    b1 = ld_at(wk, ob, ld(wk, opiv + 1))
+    b2 = ld_at(wk, ob, ld(wk, opiv + 2))
+    b3 = ld_at(wk, ob, ld(wk, opiv + 3))
+    b4 = ld_at(wk, ob, ld(wk, opiv + 4))
+    b5 = ld_at(wk, ob, ld(wk, opiv + 5))
+    st(wk, ox, b0)
+    st(wk, ox + 1, b1)
+    st(wk, ox + 2, b2)
+    st(wk, ox + 3, b3)
+    st(wk, ox + 4, b4)
+    st(wk, ox + 5, b5)
     for i in range(1, 6):
         acc = ld(wk, ox + i)
         for j in range(i):
@@ -160,8 +184,15 @@ def _lu_solve6_t(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
         for j in range(i + 1, 6):
             acc = fma(-ld(wk, o + 6 * j + i), ld(wk, ox + j), acc)
         st(wk, ox + i, acc)
-    for k in range(5, -1, -1):
-        _permute(wk, opiv, ox, k)
+    # x = P^T y, x[perm_i] = y_i: six independent stores of the values read before
+    y0, y1, y2 = ld(wk, ox), ld(wk, ox + 1), ld(wk, ox + 2)
+    y3, y4, y5 = ld(wk, ox + 3), ld(wk, ox + 4), ld(wk, ox + 5)
+    st_at(wk, ox, ld(wk, opiv), y0)
+    st_at(wk, ox, ld(wk, opiv + 1), y1)
+    st_at(wk, ox, ld(wk, opiv + 2), y2)
+    st_at(wk, ox, ld(wk, opiv + 3), y3)
+    st_at(wk, ox, ld(wk, opiv + 4), y4)
+    st_at(wk, ox, ld(wk, opiv + 5), y5)
 
 
 @njit(inline="always", **JIT)
