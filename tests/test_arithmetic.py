@@ -118,6 +118,17 @@ def _lu(wk):  # type: ignore[no-untyped-def]
     st(wk, 60, select(ok, 1.0, 0.0))
 
 
+@njit(error_model="numpy")
+def _lu_inplace(wk):  # type: ignore[no-untyped-def]
+    # as _lu, each solve in place: x over a copy of b at 48, y over a copy of b at 54
+    LA.lu_factor6(wk, 0, 36)
+    for i in range(6):
+        st(wk, 48 + i, ld(wk, 42 + i))
+        st(wk, 54 + i, ld(wk, 42 + i))
+    LA.lu_solve6(wk, 0, 36, 48, 48)
+    LA.lu_solve6_t(wk, 0, 36, 54, 54)
+
+
 def test_lu_solves_against_lapack_and_flags_singular() -> None:
     # lanes that pivot differently (a permuted matrix swaps rows at other columns than a random one; a column
     # with zeros below its pivot gives zero multipliers in that lane only: the masked row update), a singular
@@ -131,6 +142,11 @@ def test_lu_solves_against_lapack_and_flags_singular() -> None:
     mats[4] = np.zeros((6, 6))
     rhs = rng.normal(size=(LANES, 6))
     _, cols = _run_as_block_and_samples(_lu, mats, rhs, 61, 42)
+    # in place (x over b): the same bits as into another slot (each lane of the block checked against its
+    # sample alone by the helper)
+    _, cols_in = _run_as_block_and_samples(_lu_inplace, mats, rhs, 61, 42)
+    for k in range(LANES):
+        np.testing.assert_array_equal(cols_in[k][48:60], cols[k][48:60])
     for k in range(LANES):
         regular = k not in (3, 4)
         assert (cols[k][60] == 1.0) == regular

@@ -97,7 +97,8 @@ def test_gather_scatter_lane_by_lane_equal_scalar() -> None:
     # ld_at / st_at (the LU solves' row permutation): per-lane offsets, and all lanes agreeing (the vector path);
     # expected: numpy indexing of the same slots
     rng = np.random.default_rng(5)
-    for j in (rng.integers(0, 3, size=LANES).astype(float), np.full(LANES, 2.0)):
+    # offsets that differ between neighbouring lanes (any LANES >= 2), and all lanes agreeing
+    for j in (np.arange(LANES) % 3.0, np.full(LANES, 2.0)):
         block = rng.normal(size=(16, LANES))
         block[8] = j
         expect = block.copy()

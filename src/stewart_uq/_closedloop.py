@@ -165,7 +165,11 @@ def _ol_model_pair(pkp, pkc, wk):  # type: ignore[no-untyped-def]
 
 
 def _leg_blocks(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
-    """The plant's leg block at its pose (``oy``, ``W_R``) and, with ``use_ctrl``, the controller's at its guess."""
+    """The plant's leg block at its pose (``oy``, ``W_R``) and, with ``use_ctrl``, the controller's at its guess.
+
+    For one sample with ``use_ctrl`` also the plant's leg rates (``W_LD``) of its twist, which must then already
+    be at ``W_PV``, ``W_PW`` (and the controller's at ``W_LDH``, not used).
+    """
 
 
 @overload(_leg_blocks)
@@ -173,7 +177,7 @@ def _ol_leg_blocks(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
     if isinstance(wk, nbtypes.Array) and wk.ndim == 1:
         # one sample: the two in one call (a pair view), the plant's position copied to its model block's MB_P for
         # the pair's common layout (pose at MB_P, MB_R; leg block at MB_LEG); with the leg rates of their twists
-        # (MB_V, MB_W), the plant's its measured qdot, which the twist estimate needs before the plant's model
+        # (MB_V, MB_W): the plant's are the measured qdot, which the twist estimate needs before the plant's model
         # terms (the controller's, of its last twist estimate, are not used)
         def impl_one(pkp, pkc, wk, oy, use_ctrl):  # type: ignore[no-untyped-def]
             if use_ctrl:
