@@ -3,7 +3,9 @@
 Factorises a fixed matrix (refreshed before each factorisation, as the closed loop refreshes its Jacobian and
 mass matrix) many times inside one compiled loop and reports the best of seven repeats in ns per call: the LU
 with partial pivoting (``lu_factor6``) of a random matrix and the ``L D L^T`` solve (``ldl_solve6``) of a
-symmetric positive definite one.  Also the LU's two triangular solves (``lu_solve6_t`` then ``lu_solve6``, as
+symmetric positive definite one; the LU also chained (each refreshed matrix waits for the factorisation
+before, as the closed loop's solves wait for it: its latency, where the unchained loop lets the processor
+overlap one factorisation with the next).  Also the LU's two triangular solves (``lu_solve6_t`` then ``lu_solve6``, as
 the controller's twist and force solves follow each other), chained: each solve starts from the previous one's
 result, so the figure is their latency, which is what a closed-loop stage waits for (of an orthogonal matrix:
 the chained vector keeps its norm).  A block works on ``LANES`` matrices per call; its buffer is aligned as the
@@ -21,9 +23,9 @@ import numpy as np
 from numba import njit
 
 from stewart_uq import _linalg as LA
-from stewart_uq._lanes import LANES, _aligned_block, all_, st
+from stewart_uq._lanes import LANES, _aligned_block, all_, ld, st
 
-LU, LDL, SOLVES = 0, 1, 2
+LU, LDL, SOLVES, LU_CHAINED = 0, 1, 2, 3
 
 
 @njit
@@ -42,8 +44,14 @@ def _loop(wk, a, n, kind):  # type: ignore[no-untyped-def]
             LA.lu_solve6(wk, 0, 40, 90, 80)
         return regular
     for r in range(n):
-        for i in range(36):
-            st(wk, i, a[i] + r * 1e-9)
+        if kind == LU_CHAINED:
+            # the refreshed matrix waits for the last reciprocal pivot of the factorisation before (times 0)
+            dep = 0.0 * ld(wk, 35)
+            for i in range(36):
+                st(wk, i, a[i] + r * 1e-9 + dep)
+        else:
+            for i in range(36):
+                st(wk, i, a[i] + r * 1e-9)
         if kind == LDL:
             for i in range(6):
                 st(wk, 80 + i, 1.0)
@@ -81,8 +89,8 @@ def main() -> None:
     spd = (b @ b.T + 6.0 * np.eye(6)).ravel()
     orth = np.linalg.qr(rng.standard_normal((6, 6)))[0].ravel()
     print(f"ns per call (best of 7 x {args.calls}); a block holds LANES = {LANES} samples")
-    for name, a, kind in (("lu_factor6", lu, LU), ("ldl_solve6", spd, LDL),
-                          ("lu_solve6_t + lu_solve6, chained", orth, SOLVES)):
+    for name, a, kind in (("lu_factor6", lu, LU), ("lu_factor6, chained", lu, LU_CHAINED),
+                          ("ldl_solve6", spd, LDL), ("lu_solve6_t + lu_solve6, chained", orth, SOLVES)):
         one = _best_ns(np.zeros(100), a, args.calls, kind)
         block = _best_ns(_block(100), a, args.calls, kind)
         print(f"{name}: one sample {one:7.1f} ns, a block {block:7.1f} ns ({block / LANES:6.1f} ns per sample)")

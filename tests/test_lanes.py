@@ -58,6 +58,7 @@ def _ops(wk):  # type: ignore[no-untyped-def]
 def _primitives(wk):  # type: ignore[no-untyped-def]
     a, m = _ops(wk)
     swap_slots(wk, 6, 6 + ld(wk, 8), 2)  # exchange slots 6, 7 with 6 + j, 7 + j
+    swap_slots(wk, 10, 11, 1)  # and at an integer offset (the same for every lane)
     return any_(m), all_(m), lane(a, 0)
 
 
@@ -71,7 +72,9 @@ def test_primitives_lane_by_lane_equal_scalar() -> None:
     block[9:12] = rng.normal(size=(3, LANES))
     cols = [np.ascontiguousarray(block[:, k]) for k in range(LANES)]
     gt = block[0] > block[1]
+    before = block.copy()
     anym, allm, a0 = _primitives(block)
+    np.testing.assert_array_equal(block[[10, 11]], before[[11, 10]])  # the integer-offset exchange
     for k in range(LANES):
         _primitives(cols[k])
         np.testing.assert_array_equal(block[:, k], cols[k])

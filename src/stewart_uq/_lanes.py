@@ -739,7 +739,7 @@ def _ol_lane(v, k):  # type: ignore[no-untyped-def]
 def swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
     """Exchange slots ``i .. i + count - 1`` with ``j .. j + count - 1`` (nothing where ``j == i``).
 
-    ``i`` is an integer; ``j`` a slot index per sample (a lane value holding
+    ``i`` is an integer; ``j`` an integer too, or a slot index per sample (a lane value holding
     an integer), e.g. a pivot row.  When all lanes of a block agree on ``j``
     (the usual case: the pivoting of this robot's Jacobian does not change
     along a trajectory) the rows move as whole vectors; otherwise lane by lane.
@@ -773,6 +773,14 @@ def _ol_swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
                             a[i + c, lane_] = a[jj + c, lane_]
                             a[jj + c, lane_] = t
         return impl
+    if _is_block(a) and isinstance(j, types.Integer):
+        def impl_bi(a, i, j, count):  # type: ignore[no-untyped-def]
+            if j != i:
+                for c in range(count):
+                    x = _vload(a, i + c)
+                    _vstore(a, i + c, _vload(a, j + c))
+                    _vstore(a, j + c, x)
+        return impl_bi
     if _is_flat(a) and isinstance(j, _SCALARS):
         def impl(a, i, j, count):  # type: ignore[no-untyped-def]
             jj = int(j)

@@ -43,6 +43,26 @@ from ._lanes import (
 SINGULAR_TOL = 1e-10
 
 @njit(inline="always", **JIT)
+def _exchange_rows(wk, o, opiv, k, p):  # type: ignore[no-untyped-def]
+    """Exchange row ``k`` of the matrix at ``o`` and its entry of the permutation at ``opiv`` with row ``p``.
+
+    One branch per candidate row, each exchanging rows at addresses known without ``p``: the pivoting of a
+    closed loop's Jacobians repeats from one factorisation to the next, so the processor predicts the branch
+    and goes on with the exchange and the elimination while the pivot search that decides it is still running,
+    where an exchange at the address ``o + 6 p`` would wait for it.  A block whose lanes pivot differently
+    exchanges lane by lane.
+    """
+    for c in range(k + 1, 6):
+        if all_(p == float(c)):
+            swap_slots(wk, o + 6 * k, o + 6 * c, 6)
+            swap_slots(wk, opiv + k, opiv + c, 1)
+            return
+    if not all_(p == float(k)):
+        swap_slots(wk, o + 6 * k, o + 6 * p, 6)
+        swap_slots(wk, opiv + k, opiv + p, 1)
+
+
+@njit(inline="always", **JIT)
 def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
     """Column ``k`` of :func:`lu_factor6` (pivot search, row swap, elimination); true where the pivot is fine.
 
@@ -56,13 +76,14 @@ def _lu_step(wk, o, opiv, k, scale):  # type: ignore[no-untyped-def]
         big = select(m, v, big)
         p = select(m, float(i), p)
     tiny = mor(big <= SINGULAR_TOL * scale, mnot(big == big))
-    swap_slots(wk, o + 6 * k, o + 6 * p, 6)  # rows k and p
-    swap_slots(wk, opiv + k, opiv + p, 1)  # and their original rows
-    # a tiny pivot is replaced by +-SINGULAR_TOL * scale (the solves stay finite)
-    bigt = SINGULAR_TOL * scale
+    _exchange_rows(wk, o, opiv, k, p)  # rows k and p, and their original rows
     pv = ld(wk, o + 7 * k)
-    st(wk, o + 7 * k, select(tiny, select(pv >= 0, bigt, -bigt), pv))
-    inv = 1.0 / ld(wk, o + 7 * k)
+    if any_(tiny):
+        # a tiny pivot is replaced by +-SINGULAR_TOL * scale (the solves stay finite); a branch, so that the
+        # reciprocal of a regular pivot need not wait for the search either
+        bigt = SINGULAR_TOL * scale
+        pv = select(tiny, select(pv >= 0, bigt, -bigt), pv)
+    inv = 1.0 / pv
     st(wk, o + 7 * k, inv)  # the solves multiply by it
     for i in range(k + 1, 6):
         f = ld(wk, o + 6 * i + k) * inv
