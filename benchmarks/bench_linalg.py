@@ -9,7 +9,7 @@ overlap one factorisation with the next).  Also the LU's two triangular solves (
 the controller's twist and force solves follow each other), chained: each solve starts from the previous one's
 result, so the figure is their latency, which is what a closed-loop stage waits for (of an orthogonal matrix:
 the chained vector keeps its norm).  A block works on ``LANES`` matrices per call; its buffer is aligned as the
-drivers align theirs.
+drivers align theirs.  The machine probe of ``probe.py`` is printed before and after each line's timings.
 
     PYTHONPATH=src python benchmarks/bench_linalg.py [--calls 200000]
 """
@@ -22,6 +22,7 @@ import time
 import numpy as np
 from numba import njit
 
+from probe import machine_probe  # this folder's probe.py
 from stewart_uq import _linalg as LA
 from stewart_uq._lanes import LANES, _aligned_block, all_, ld, st
 
@@ -91,9 +92,11 @@ def main() -> None:
     print(f"ns per call (best of 7 x {args.calls}); a block holds LANES = {LANES} samples")
     for name, a, kind in (("lu_factor6", lu, LU), ("lu_factor6, chained", lu, LU_CHAINED),
                           ("ldl_solve6", spd, LDL), ("lu_solve6_t + lu_solve6, chained", orth, SOLVES)):
+        before = machine_probe()
         one = _best_ns(np.zeros(100), a, args.calls, kind)
         block = _best_ns(_block(100), a, args.calls, kind)
-        print(f"{name}: one sample {one:7.1f} ns, a block {block:7.1f} ns ({block / LANES:6.1f} ns per sample)")
+        print(f"{name}: one sample {one:7.1f} ns, a block {block:7.1f} ns ({block / LANES:6.1f} ns per sample); "
+              f"probe before/after {before:.1f}/{machine_probe():.1f} ms")
 
 
 if __name__ == "__main__":
