@@ -245,9 +245,13 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     paired = use_ctrl and _pairs(pkp, pkc, wk)
     if paired:
         plant_ok = like(wk, 0.0) == 0.0
+        mass_ok = plant_ok
     else:
         # a universal joint at its singularity (leg_spin = "universal") makes the plant singular
         plant_ok = _plant_model(pkp, wk)
+        # the L D L^T factors of the plant's mass matrix (over it) as soon as it is known: they do not depend on
+        # the controller, so that one sample's processor factorises while the controller's solves wait
+        mass_ok = LA.ldl_factor6(wk, W_M, W_M)
     for i in range(6):
         li = ld(wk, W_LEG + K.LEG_L + i)
         st(wk, W_ERR + i, ref_q[j, i] - li)
@@ -283,6 +287,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
         # nominal model at the estimated state
         if paired:
             plant_ok, model_ok = _model_pair(pkp, pkc, wk)
+            mass_ok = LA.ldl_factor6(wk, W_M, W_M)
         else:
             model_ok = _ctrl_model(pkc, wk)
         # the order of the failures: the controller's kinematics, the plant, the controller's model
@@ -306,8 +311,8 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
 
     # plant forward dynamics: M [a; dw] = J f - eta
     K.fd_rhs(wk, W_LEG, W_F, W_ETA, W_RHS)
-    ok = LA.ldl_solve6(wk, W_M, W_M, W_RHS, W_ACC)
-    status = select(mand(status == K.F_OK, mnot(ok)), K.F_SINGULAR, status)
+    LA.ldl_subst6(wk, W_M, W_RHS, W_ACC)
+    status = select(mand(status == K.F_OK, mnot(mass_ok)), K.F_SINGULAR, status)
     qw, qx, qy, qz = ld(wk, oy + 3), ld(wk, oy + 4), ld(wk, oy + 5), ld(wk, oy + 6)
     w0, w1, w2 = ld(wk, oy + 10), ld(wk, oy + 11), ld(wk, oy + 12)
     st(wk, ody, ld(wk, oy + 7))

@@ -255,14 +255,10 @@ def _ldl_step(wk, oA, oC, j):  # type: ignore[no-untyped-def]
 
 
 @njit(**JIT)
-def _ldl_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
-    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A`` by ``A = L D L^T``.
-
-    ``A`` at ``oA`` (lower triangle read), its factors written at ``oC``
-    (layout in :func:`_ldl_step`), ``b`` at ``ob``, ``x`` at ``ox``.
-    Returns false (per sample) if ``A`` is not positive definite (a
-    ``D[j] <= 0``, or NaN; ``x`` is then meaningless).  Unlike Cholesky,
-    no square roots: one division per column.
+def _ldl_factor6(wk, oA, oC):  # type: ignore[no-untyped-def]
+    """The ``L D L^T`` factors of the symmetric 6x6 ``A`` at ``oA`` (lower triangle read), written at ``oC``
+    (layout in :func:`_ldl_step`; ``oC`` may be ``oA``).  Returns false (per sample) if ``A`` is not positive
+    definite (a ``D[j] <= 0``, or NaN).  Unlike Cholesky, no square roots: one division per column.
     """
     i8 = np.int64  # one compiled step for the six calls (a literal j would compile one per value)
     ok = _ldl_step(wk, oA, oC, i8(0))
@@ -271,6 +267,12 @@ def _ldl_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
     ok = mand(ok, _ldl_step(wk, oA, oC, i8(3)))
     ok = mand(ok, _ldl_step(wk, oA, oC, i8(4)))
     ok = mand(ok, _ldl_step(wk, oA, oC, i8(5)))
+    return ok
+
+
+@njit(**INLINE)
+def _ldl_subst6(wk, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A x = b`` from the factors of :func:`_ldl_factor6` at ``oC``; ``b`` at ``ob``, ``x`` at ``ox``."""
     for i in range(6):  # L y = b
         acc = ld(wk, ob + i)
         for k in range(i):
@@ -281,7 +283,32 @@ def _ldl_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
         for k in range(i + 1, 6):
             acc = fma(-ld(wk, oC + 6 * i + k), ld(wk, ox + k), acc)
         st(wk, ox + i, acc)
+
+
+@njit(**JIT)
+def _ldl_solve6(wk, oA, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Solve ``A x = b`` for symmetric positive definite 6x6 ``A`` by ``A = L D L^T``.
+
+    ``A`` at ``oA`` (lower triangle read), its factors written at ``oC``
+    (layout in :func:`_ldl_step`), ``b`` at ``ob``, ``x`` at ``ox``.
+    Returns false (per sample) if ``A`` is not positive definite (a
+    ``D[j] <= 0``, or NaN; ``x`` is then meaningless): :func:`ldl_factor6`, then :func:`ldl_subst6`.
+    """
+    ok = _ldl_factor6(wk, oA, oC)
+    _ldl_subst6(wk, oC, ob, ox)
     return ok
+
+
+@njit(inline="always", **JIT)
+def ldl_factor6(wk, oA, oC):  # type: ignore[no-untyped-def]
+    """Call :func:`_ldl_factor6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    return _ldl_factor6(wk, np.int64(oA), np.int64(oC))
+
+
+@njit(inline="always", **JIT)
+def ldl_subst6(wk, oC, ob, ox):  # type: ignore[no-untyped-def]
+    """Call :func:`_ldl_subst6` with its offsets typed int64 (one compiled kernel for every call site)."""
+    _ldl_subst6(wk, np.int64(oC), np.int64(ob), np.int64(ox))
 
 
 @njit(inline="always", **JIT)
