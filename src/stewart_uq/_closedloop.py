@@ -244,6 +244,7 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
     # model_terms so the same bits
     paired = use_ctrl and _pairs(pkp, pkc, wk)
     if paired:
+        # placeholders: both are set by the paired model call below (paired implies use_ctrl)
         plant_ok = like(wk, 0.0) == 0.0
         mass_ok = plant_ok
     else:

@@ -234,7 +234,7 @@ def lu_solve6_t_called(wk, o, opiv, ob, ox):  # type: ignore[no-untyped-def]
 
 @njit(**INLINE)
 def _ldl_step(wk, oA, oC, j):  # type: ignore[no-untyped-def]
-    """Column ``j`` of :func:`ldl_solve6`'s factorisation; ``D[j] > 0``?  Once inlined (by LLVM) with a constant
+    """Column ``j`` of :func:`_ldl_factor6`; ``D[j] > 0``?  Once inlined (by LLVM) with a constant
     ``j``, its loops unroll: a block's solve ran 13 % slower as a loop over ``j``.
 
     ``C`` holds ``W = L D`` below the diagonal, ``L`` itself above it (``L[i, k]`` at ``C[k, i]``) and ``1 / D``
