@@ -758,12 +758,7 @@ def _ol_swap_slots(a, i, j, count):  # type: ignore[no-untyped-def]
         def impl(a, i, j, count):  # type: ignore[no-untyped-def]
             j0 = _vlane(j, 0)
             if _mask_all(j == j0):
-                jj = int(j0)
-                if jj != i:
-                    for c in range(count):
-                        x = _vload(a, i + c)
-                        _vstore(a, i + c, _vload(a, jj + c))
-                        _vstore(a, jj + c, x)
+                swap_slots(a, i, int(j0), count)  # whole vectors (the integer offset's path below)
             else:
                 for lane_ in range(LANES):
                     jj = int(_vlane(j, lane_))
