@@ -18,6 +18,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import threading
@@ -32,9 +33,9 @@ from numpy.typing import NDArray
 from . import _closedloop as CL
 from . import _kernels as K
 from ._checks import check_range, did_you_mean, readonly_contiguous
+from ._drivers import forward_kinematics as FK_DRIVER
 from ._packing import pack
 from .joint_space import check_workspace, joint_reference
-from .kinematics import forward_kinematics
 from .params import Gains, RobotParameters
 from .resolution import check_resolution, trajectory_motion_rate
 from .rotations import matrix_to_quat, relative_angle
@@ -492,6 +493,50 @@ class SimulationOptions:
 _DEFAULT_OPTIONS = SimulationOptions()
 
 
+@functools.cache
+def _paper_gains() -> Gains:
+    """The default gains, :meth:`Gains.paper` (built once: a frozen value)."""
+    return Gains.paper()
+
+
+def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_guess: NDArray[np.float64],
+                   R_guess: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Initial states ``(n, 19)`` at rest at the leg lengths ``q0`` [m], and their status (OK or NOT_CONVERGED).
+
+    The plants' poses by the compiled forward kinematics (tolerance 1e-13 m, at most 50 steps) from the
+    controller's initial pose (``p_guess`` [m], ``R_guess``), as :func:`~stewart_uq.kinematics.forward_kinematics`
+    computes them (the same driver), without its checks of arguments that are ours.  A sample that does not
+    converge gets a finite placeholder state (the origin, unrotated).
+    """
+    qf = np.empty((n, 6))
+    qf[:] = q0
+    pf = np.empty((n, 3))
+    pf[:] = p_guess
+    Rf = np.empty((n, 3, 3))
+    Rf[:] = R_guess
+    fk_status = np.empty(n, dtype=np.int64)
+    iters = np.empty(n, dtype=np.int64)
+    resid = np.empty(n)
+    FK_DRIVER.run(n, pk_plant, qf, pf, Rf, 1e-13, 50, fk_status, iters, resid)
+    y0 = np.zeros((n, 19))
+    if n == 1:
+        # one plant: the same values without the masks' cost
+        good = fk_status[0] == K.OK
+        status = np.full(1, K.OK if good else K.NOT_CONVERGED, dtype=np.int64)
+        if good:
+            y0[0, 0:3] = pf[0]
+            y0[0, 3:7] = matrix_to_quat(Rf[0])
+        else:
+            y0[0, 3] = 1.0
+        return y0, status
+    status = np.where(fk_status == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64)
+    good = status == K.OK
+    y0[good, 0:3] = pf[good]
+    y0[good, 3:7] = matrix_to_quat(Rf[good])
+    y0[~good, 3] = 1.0
+    return y0, status
+
+
 def simulate(
     trajectory: Trajectory,
     plant: RobotParameters | Samples | None = None,
@@ -555,7 +600,7 @@ def simulate(
     if changes:
         opts = opts.replace(**changes)
     plant, ctrl, valid = _plant_and_model(plant, controller_model)
-    gains = Gains.paper() if gains is None else gains
+    gains = _paper_gains() if gains is None else gains
     dt, output_dt, method = opts.dt, opts.output_dt, opts.method
     rec_every, zoh_every = opts.record_every, opts.hold_every
     t_end = trajectory.t_end if t_end is None else check_range("simulate: t_end", t_end, 0.0, math.inf, unit="s")
@@ -574,18 +619,11 @@ def simulate(
     q0 = np.broadcast_to(ref_q[0], (n, 6)) if not single else ref_q[0]
     if plant.dq is not None or ctrl.dq is not None:
         q0 = q0 - (0.0 if plant.dq is None else plant.dq) + (0.0 if ctrl.dq is None else ctrl.dq)
-    fk = forward_kinematics(plant, q0, (ctrl_p0, ctrl_R0), tol=1e-13)
-    pos0 = np.asarray(fk.p, dtype=float).reshape(n, 3)
-    R0 = np.asarray(fk.R, dtype=float).reshape(n, 3, 3)
-    status = np.where(np.asarray(fk.status).reshape(n) == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64)
+    pk_plant = np.ascontiguousarray(pack(plant))
+    pk_ctrl = np.ascontiguousarray(pack(ctrl)[0])
+    y0, status = _initial_state(pk_plant, q0, ctrl_p0, ctrl_R0, n)
     if valid is not None:
         status[~valid.reshape(n)] = K.INVALID
-    # the samples not started (status not OK) keep a finite placeholder state: the origin, unrotated
-    y0 = np.zeros((n, 19))
-    good = status == K.OK
-    y0[good, 0:3] = pos0[good]
-    y0[good, 3:7] = matrix_to_quat(R0[good])
-    y0[~good, 3] = 1.0
 
     opt = np.zeros(CL.N_OPT)
     opt[CL.O_KP] = gains.kp
@@ -597,8 +635,6 @@ def simulate(
     opt[CL.O_FK_ITERS] = 20
     opt[CL.O_ERR_MAX] = opts.divergence_threshold
 
-    pk_plant = np.ascontiguousarray(pack(plant))
-    pk_ctrl = np.ascontiguousarray(pack(ctrl)[0])
     # the kernels write every output row up to a sample's failure; the rest is set to NaN below
     out_err = np.empty((n, n_out, 6))
     out_f = np.empty((n, n_out, 6))
