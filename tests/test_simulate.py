@@ -243,8 +243,8 @@ def test_batch_equals_single_runs_and_parallel_equals_serial(fast_circle):
 
 def test_initial_pose_is_the_forward_kinematics_and_an_unreachable_start_is_flagged(fast_circle):
     # Checks the start of a batch: each plant starts at the pose stewart_uq.forward_kinematics gives for its
-    # initial leg lengths (tolerance 1e-13 m, from the controller's start pose), bit for bit, and a plant whose
-    # start cannot be reached (an encoder offset of 1 m on leg 1: the leg would have to be 1 m shorter than its
+    # initial leg lengths (simulate's tolerance 1e-13 m and 50 steps, from the controller's start pose), bit
+    # for bit, and a plant whose start cannot be reached (an encoder offset of 1 m on leg 1: the leg would have to be 1 m shorter than its
     # home length) is flagged "not converged" from t = 0 with NaN outputs, while the others run as alone.
     good = su.sample(su.UncertaintyModel.paper(), 3, seed=2).params
     dq = np.zeros((3, 6))
@@ -257,7 +257,7 @@ def test_initial_pose_is_the_forward_kinematics_and_an_unreachable_start_is_flag
     q0 = r.q_desired[0] - dq  # the true leg lengths of a homed robot (its encoders read q_d(0))
     d0 = fast_circle.evaluate(np.array([0.0]))
     for i in (0, 2):
-        fk = su.forward_kinematics(plants.sample(i), q0[i], (d0.p[0], d0.R[0]), tol=1e-13)
+        fk = su.forward_kinematics(plants.sample(i), q0[i], (d0.p[0], d0.R[0]), tol=1e-13, max_iter=50)
         np.testing.assert_array_equal(r.position[i, 0], fk.p)
         one = simulate(fast_circle, plants.sample(i), **kw)
         np.testing.assert_array_equal(one.error, r.error[i])

@@ -493,6 +493,11 @@ class SimulationOptions:
 _DEFAULT_OPTIONS = SimulationOptions()
 
 
+#: Tolerance [m] and most Newton steps of the forward kinematics of the plants' initial poses.
+_START_FK_TOL = 1e-13
+_START_FK_ITERS = 50
+
+
 @functools.cache
 def _paper_gains() -> Gains:
     """The default gains, :meth:`Gains.paper` (built once: a frozen value)."""
@@ -503,7 +508,7 @@ def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_gue
                    R_guess: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Initial states ``(n, 19)`` at rest at the leg lengths ``q0`` [m], and their status (OK or NOT_CONVERGED).
 
-    The plants' poses by the compiled forward kinematics (tolerance 1e-13 m, at most 50 steps) from the
+    The plants' poses by the compiled forward kinematics (``_START_FK_TOL``, ``_START_FK_ITERS``) from the
     controller's initial pose (``p_guess`` [m], ``R_guess``), as :func:`~stewart_uq.kinematics.forward_kinematics`
     computes them (the same driver), without its checks of arguments that are ours.  A sample that does not
     converge gets a finite placeholder state (the origin, unrotated).
@@ -517,7 +522,7 @@ def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_gue
     fk_status = np.empty(n, dtype=np.int64)
     iters = np.empty(n, dtype=np.int64)
     resid = np.empty(n)
-    FK_DRIVER.run(n, pk_plant, qf, pf, Rf, 1e-13, 50, fk_status, iters, resid)
+    FK_DRIVER.run(n, pk_plant, qf, pf, Rf, _START_FK_TOL, _START_FK_ITERS, fk_status, iters, resid)
     y0 = np.zeros((n, 19))
     if n == 1:
         # one plant: the same values without the masks' cost
