@@ -244,8 +244,9 @@ def test_batch_equals_single_runs_and_parallel_equals_serial(fast_circle):
 def test_initial_pose_is_the_forward_kinematics_and_an_unreachable_start_is_flagged(fast_circle):
     # Checks the start of a batch: each plant starts at the pose stewart_uq.forward_kinematics gives for its
     # initial leg lengths (simulate's tolerance 1e-13 m and 50 steps, from the controller's start pose), bit
-    # for bit, and a plant whose start cannot be reached (an encoder offset of 1 m on leg 1: the leg would have to be 1 m shorter than its
-    # home length) is flagged "not converged" from t = 0 with NaN outputs, while the others run as alone.
+    # for bit, and a plant whose start cannot be reached (an encoder offset of 1 m on leg 1: the leg would have
+    # to be 1 m shorter than its home length) is flagged "not converged" from t = 0 with NaN outputs, while the
+    # others run as alone.
     good = su.sample(su.UncertaintyModel.paper(), 3, seed=2).params
     dq = np.zeros((3, 6))
     dq[1, 0] = 1.0
