@@ -14,6 +14,10 @@ retirement up: look at the slow instruction just before, a division, a square ro
 Needs ``perf`` (``linux-perf``) and ``objdump`` (``binutils``) and permission to profile one's own processes.
 
     PYTHONPATH=src python benchmarks/profile_kernels.py [--n 1] [--seconds 6] [--serial] [--annotate _model_terms]
+        [--sizes]
+
+With ``--sizes`` it also prints the machine-code size of the largest compiled functions (from ``nm``): the
+instruction footprint of a stage, against the CPU's instruction cache.
 """
 
 from __future__ import annotations
@@ -128,6 +132,7 @@ def main() -> None:
     ap.add_argument("--serial", action="store_true", help="one thread (parallel=False)")
     ap.add_argument("--annotate", action="append", default=[], help="a function to show instruction by instruction")
     ap.add_argument("--top", type=int, default=10)
+    ap.add_argument("--sizes", action="store_true", help="also the code size of the largest compiled functions")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
@@ -162,6 +167,11 @@ def main() -> None:
             ips[ip] = ips.get(ip, 0) + 1
         for name in args.annotate:
             _annotate(work, ips, name, args.top)
+        if args.sizes:
+            entries = [ln.split() for ln in (work / "map.txt").read_text().splitlines() if ln.split()]
+            biggest = sorted(((int(e[1], 16), e[2]) for e in entries), reverse=True)[:args.top]
+            print("largest compiled functions (machine code, bytes; a name may show once per compiled kind):")
+            print("\n".join(f"  {size:8d}  {name}" for size, name in biggest))
         Path(f"/tmp/perf-{child.pid}.map").unlink(missing_ok=True)
 
 
