@@ -263,6 +263,8 @@ def test_initial_pose_is_the_forward_kinematics_and_an_unreachable_start_is_flag
         one = simulate(fast_circle, plants.sample(i), **kw)
         np.testing.assert_array_equal(one.error, r.error[i])
         np.testing.assert_array_equal(one.quaternion, r.quaternion[i])
+    lone = simulate(fast_circle, plants.sample(1), **kw)  # one plant (its own path) with the unreachable start
+    assert lone.status == su.Status.NOT_CONVERGED and lone.fail_time == 0.0 and np.isnan(lone.error).all()
 
 
 def test_scipy_dop853_agrees_with_rk4(fast_circle):

@@ -15,6 +15,7 @@ import sys
 
 import pytest
 
+import stewart_uq as su
 from stewart_uq import _closedloop as CL
 from stewart_uq import _drivers as D
 from stewart_uq import warmup
@@ -65,6 +66,21 @@ def test_warm_up_on_an_empty_cache_covers_a_batched_study(tmp_path) -> None:  # 
 def test_fk_blocks_threshold_is_the_closed_loops() -> None:
     # a batched simulation's initial forward kinematics must use the Newton kernel of its controller
     assert D.forward_kinematics.block_min == CL.simulate.block_min
+
+
+def test_simulate_starts_with_the_forward_kinematics_the_warm_up_compiles() -> None:
+    # The warm-up's groups "fk" and "single_fk" compile the forward-kinematics driver for the initial poses of a
+    # batch and of one plant.  simulate must call it with the argument types they use (the public
+    # forward_kinematics': read-only robots and leg lengths); with others numba compiles signatures of its own
+    # on a cold cache (about 3 s, found by a review).  No new signature after one plant and a batch of 9.
+    warmup.compile_group("fk")
+    warmup.compile_group("single_fk")
+    before = set(D.forward_kinematics.jit.signatures)
+    plants = su.sample(su.UncertaintyModel.paper(), 9, seed=3).params
+    nominal = su.RobotParameters.paper()
+    su.simulate(su.Circle(vmax=0.6), plants, controller_model=nominal, t_end=0.002)
+    su.simulate(su.Circle(vmax=0.6), plants.sample(0), controller_model=nominal, t_end=0.002)
+    assert set(D.forward_kinematics.jit.signatures) == before
 
 
 def test_compile_group_names_and_warm_cache() -> None:

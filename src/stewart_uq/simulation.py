@@ -31,9 +31,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _closedloop as CL
+from . import _drivers as D
 from . import _kernels as K
 from ._checks import check_range, did_you_mean, readonly_contiguous
-from ._drivers import forward_kinematics as FK_DRIVER
 from ._packing import pack
 from .joint_space import check_workspace, joint_reference
 from .params import Gains, RobotParameters
@@ -506,15 +506,37 @@ def _paper_gains() -> Gains:
 
 def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_guess: NDArray[np.float64],
                    R_guess: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Initial states ``(n, 19)`` at rest at the leg lengths ``q0`` [m], and their status (OK or NOT_CONVERGED).
+    """Initial states of ``n`` plants at rest at the leg lengths ``q0``, and their status.
 
     The plants' poses by the compiled forward kinematics (``_START_FK_TOL``, ``_START_FK_ITERS``) from the
-    controller's initial pose (``p_guess`` [m], ``R_guess``), as :func:`~stewart_uq.kinematics.forward_kinematics`
-    computes them (the same driver), without its checks of arguments that are ours.  A sample that does not
-    converge gets a finite placeholder state (the origin, unrotated).
+    controller's initial pose, as :func:`~stewart_uq.kinematics.forward_kinematics` computes them: the same
+    driver with arguments of the same types (so the same compiled code, which the warm-up's ``fk`` and
+    ``single_fk`` groups compile), without the checks of arguments that are ours.
+
+    Parameters
+    ----------
+    pk_plant : ndarray (n, PACK_SIZE)
+        The packed plants (:func:`stewart_uq._packing.pack`, read-only).
+    q0 : ndarray (6,) or (n, 6)
+        Their true leg lengths at the start [m].
+    p_guess : ndarray (3,)
+        Platform position the Newton iteration starts from (the controller's initial pose) [m].
+    R_guess : ndarray (3, 3)
+        Its rotation matrix [-].
+    n : int
+        Number of plants.
+
+    Returns
+    -------
+    y0 : ndarray (n, 19)
+        The closed loop's states (:mod:`stewart_uq._closedloop`): pose, zero twist, zero PID integral.  A plant
+        whose forward kinematics does not converge gets a finite placeholder (the origin, unrotated).
+    status : ndarray (n,) of int64
+        ``Status.OK``, or ``Status.NOT_CONVERGED`` where the forward kinematics did not converge.
     """
     qf = np.empty((n, 6))
     qf[:] = q0
+    qf.setflags(write=False)  # read-only, as forward_kinematics passes it: the same compiled signature
     pf = np.empty((n, 3))
     pf[:] = p_guess
     Rf = np.empty((n, 3, 3))
@@ -522,10 +544,11 @@ def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_gue
     fk_status = np.empty(n, dtype=np.int64)
     iters = np.empty(n, dtype=np.int64)
     resid = np.empty(n)
-    FK_DRIVER.run(n, pk_plant, qf, pf, Rf, _START_FK_TOL, _START_FK_ITERS, fk_status, iters, resid)
+    D.forward_kinematics.run(n, pk_plant, qf, pf, Rf, _START_FK_TOL, _START_FK_ITERS, fk_status, iters, resid)
     y0 = np.zeros((n, 19))
     if n == 1:
-        # one plant: the same values without the masks' cost
+        # one plant: the values of the masked form below, without its boolean indexing (about 10 us of a
+        # one-plant call)
         good = fk_status[0] == K.OK
         status = np.full(1, K.OK if good else K.NOT_CONVERGED, dtype=np.int64)
         if good:
@@ -534,7 +557,7 @@ def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_gue
         else:
             y0[0, 3] = 1.0
         return y0, status
-    status = np.where(fk_status == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64)
+    status = np.where(fk_status == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64, copy=False)
     good = status == K.OK
     y0[good, 0:3] = pf[good]
     y0[good, 3:7] = matrix_to_quat(Rf[good])
