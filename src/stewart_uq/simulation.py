@@ -547,8 +547,8 @@ def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_gue
     D.forward_kinematics.run(n, pk_plant, qf, pf, Rf, _START_FK_TOL, _START_FK_ITERS, fk_status, iters, resid)
     y0 = np.zeros((n, 19))
     if n == 1:
-        # one plant: the values of the masked form below, without its boolean indexing (about 10 us of a
-        # one-plant call)
+        # one plant: the values of the masked form below without its boolean indexing, about 25 us less of a
+        # one-plant call's Python part of about 95 (bench_simulate.py --python-part, 2026-12-24, Zen 3)
         good = fk_status[0] == K.OK
         status = np.full(1, K.OK if good else K.NOT_CONVERGED, dtype=np.int64)
         if good:
@@ -644,7 +644,7 @@ def simulate(
 
     # initial plant state: at rest with its measured leg lengths equal to q_d(0) (the true lengths
     # q_d(0) - dq + dq_hat: a homed robot, no start-up transient from encoder offsets)
-    q0 = np.broadcast_to(ref_q[0], (n, 6)) if not single else ref_q[0]
+    q0 = ref_q[0]  # (6,): _initial_state broadcasts it to the plants
     if plant.dq is not None or ctrl.dq is not None:
         q0 = q0 - (0.0 if plant.dq is None else plant.dq) + (0.0 if ctrl.dq is None else ctrl.dq)
     pk_plant = np.ascontiguousarray(pack(plant))
