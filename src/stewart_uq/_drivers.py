@@ -34,6 +34,8 @@ from ._kernels import (
     LEG_SIZE,
     OK,
     SINGULAR,
+    accel_terms,
+    bias_terms,
     fd_rhs,
     fk_newton,
     jac,
@@ -41,10 +43,9 @@ from ._kernels import (
     leg_rates,
     leg_spin,
     legs,
-    mat_vec_add,
     model_terms,
 )
-from ._lanes import INLINE, JIT, LANES, buffer, get, lane, like, mand, put, select, width
+from ._lanes import INLINE, JIT, LANES, buffer, get, lane, ld, like, mand, put, select, st, width
 from ._linalg import ldl_solve6, lu_factor6, lu_solve6
 from ._packing import PACK_SIZE
 from ._threads import get_threads, run_parallel
@@ -184,7 +185,8 @@ D_LDD = D_WL + 18  # leg accelerations (6)
 D_DWL = D_LDD + 6  # leg angular accelerations (18)
 D_RHS = D_DWL + 18  # right-hand side (6)
 D_X = D_RHS + 6  # solution (6)
-D_FK = D_X + 6  # forward-kinematics work area (FK_SIZE)
+D_Z = D_X + 6  # the inverse dynamics' z (6, _kernels.accel_terms)
+D_FK = D_Z + 6  # forward-kinematics work area (FK_SIZE)
 D_SIZE = D_FK + FK_SIZE
 
 
@@ -264,11 +266,13 @@ def inverse_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
     Singular: the Jacobian, or a universal joint in gimbal lock (``leg_spin = "universal"``).
     """
     legs(pk, opk, wk, D_P, D_R, D_LEG)
-    mok = model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
-    mat_vec_add(wk, D_M, D_ACC, D_ETA, D_RHS)  # M [a; dw] + eta
+    mok = bias_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_ETA, D_U, D_LD)
+    accel_terms(pk, opk, wk, D_R, D_LEG, D_ACC, D_ETA, D_RHS, D_Z)  # M [a; dw] + eta = J z + rhs
     jac(wk, D_LEG, D_LU)
     ok = mand(lu_factor6(wk, D_LU, D_PIV), mok)
     lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
+    for i in range(6):
+        st(wk, D_X + i, ld(wk, D_X + i) + ld(wk, D_Z + i))
     return ok
 
 
