@@ -82,7 +82,7 @@ def _loop_force(pk, wk, n):  # type: ignore[no-untyped-def]
         wk[OV] = 0.1 + r * 1e-12
         K.bias_terms(pk, 0, wk, OR, OV, OW, OL, OE, OU, OLD)
         K.accel_terms(pk, 0, wk, OR, OL, OX, OE, OY, OZ)
-        acc += wk[OY].sum() + wk[OZ].sum()
+        acc += np.sum(wk[OY:OY + 1]) + np.sum(wk[OZ:OZ + 1])
     return acc
 
 
