@@ -263,6 +263,8 @@ def units(n, wk):  # type: ignore[no-untyped-def]
 def inverse_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
     """``f = J^-1 (M [a; dw] + eta)`` at the state in ``D_P ..``, ``D_ACC``; forces at ``D_X``; false if singular.
 
+    Computed as ``J^-1 y + z`` (:func:`stewart_uq._kernels.accel_terms`), without assembling ``M``.
+
     Singular: the Jacobian, or a universal joint in gimbal lock (``leg_spin = "universal"``).
     """
     legs(pk, opk, wk, D_P, D_R, D_LEG)
