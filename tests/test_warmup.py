@@ -83,6 +83,22 @@ def test_simulate_starts_with_the_forward_kinematics_the_warm_up_compiles() -> N
     assert set(D.forward_kinematics.jit.signatures) == before
 
 
+def test_the_terms_group_compiles_the_closed_loops_model_kernels() -> None:
+    # The warm-up's group "terms" (run by the helper process beside the main one's "loop") compiles the SIMD
+    # model kernels of the closed loop: the plant's model terms and the controller's bias and acceleration terms.
+    # A batch then adds no signature of them (before the fix the controller's two were compiled by "loop", in the
+    # main process: found by a review).
+    from stewart_uq import _kernels as K
+
+    warmup.compile_group("terms")
+    kernels = (K._model_terms, K._bias_terms, K._accel_terms)
+    before = [set(k.signatures) for k in kernels]
+    assert all(before)
+    plants = su.sample(su.UncertaintyModel.paper(), 9, seed=3).params
+    su.simulate(su.Circle(vmax=0.6), plants, controller_model=su.RobotParameters.paper(), t_end=0.002)
+    assert [set(k.signatures) for k in kernels] == before
+
+
 def test_compile_group_names_and_warm_cache() -> None:
     with pytest.raises(ValueError, match="warm-up group = 'all' is not one of 'fk', 'reference', 'terms', "
                                          "'dynamics', 'loop', 'single_fk', 'single'"):

@@ -732,8 +732,8 @@ def _accel_terms(pk, opk, wk, oR, ol, ox, oeta, oy, oz):  # type: ignore[no-unty
         z_i = (m2 - alpha_i) s_i . a_i,
 
     so ``y = M x + eta - J z`` (6 at ``oy``) and ``z`` (6 at ``oz``), with ``eta`` (at ``oeta``) from
-    :func:`bias_terms` or :func:`model_terms` at the same state.  About a third of the operations of
-    assembling ``M`` and multiplying, and six values to accumulate instead of 21.  Requires the leg block
+    :func:`bias_terms` or :func:`model_terms` at the same state.  About two thirds of the operations of
+    assembling ``M`` and multiplying (a third fewer), and six values to accumulate instead of 21.  Requires the leg block
     (at ``ol``) at the pose of ``R`` (``oR``); the ``I_a`` term only with ``leg_spin = "universal"``.
     """
     mp = ld(pk, opk + PK_MP)
