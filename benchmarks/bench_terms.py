@@ -2,9 +2,7 @@
 
 At a state near home (the paper's robot, a twist of about 0.1 m/s and 0.2 rad/s), many calls inside one
 compiled loop, best of seven repeats in ns per call: a SIMD block of ``LANES`` samples, a pair view (one
-sample's plant and controller model side by side, as the closed loop calls it) and one sample alone.  Also the
-controller's terms of a block, which skip the mass matrix: ``bias_terms`` then ``accel_terms`` (its force's
-right-hand sides for an acceleration), a block and one sample.  The
+sample's plant and controller model side by side, as the closed loop calls it) and one sample alone.  The
 machine probe of ``probe.py`` is printed before and after.
 
 With ``--asm``, also the machine code of the compiled ``_kernels._model_terms`` for each of the three kinds,
@@ -34,12 +32,11 @@ from stewart_uq import _kernels as K
 from stewart_uq._lanes import LANES, _aligned_block, pair
 from stewart_uq._packing import PACK_SIZE, pack
 
-# slots of the work buffer: pose p, R, then v, w, the leg block, M, eta, u, ldot, an acceleration x, y and z
+# slots of the work buffer: pose p, R, then v, w, the leg block, M, eta, u, ldot
 OP, OR, OV, OW, OL = 0, 3, 12, 15, 18
 OM = OL + K.LEG_SIZE
 OE, OU, OLD = OM + 36, OM + 42, OM + 48
-OX, OY, OZ = OLD + 6, OLD + 12, OLD + 18
-SLOTS = OZ + 6
+SLOTS = OLD + 6
 
 
 @njit
@@ -71,18 +68,6 @@ def _loop_pair(pk, wk, wk2, n):  # type: ignore[no-untyped-def]
         wk[OV] = 0.1 + r * 1e-12
         K.model_terms(pair(pk, 0, pk, 0), 0, pair(wk, 0, wk2, 0), OR, OV, OW, OL, OM, OE, OU, OLD)
         acc += wk[OM]
-    return acc
-
-
-@njit
-def _loop_force(pk, wk, n):  # type: ignore[no-untyped-def]
-    # the controller's terms for its force (a block, or one sample): bias_terms, then accel_terms' y and z
-    acc = 0.0
-    for r in range(n):
-        wk[OV] = 0.1 + r * 1e-12
-        K.bias_terms(pk, 0, wk, OR, OV, OW, OL, OE, OU, OLD)
-        K.accel_terms(pk, 0, wk, OR, OL, OX, OE, OY, OZ)
-        acc += np.sum(wk[OY:OY + 1]) + np.sum(wk[OZ:OZ + 1])
     return acc
 
 
@@ -133,7 +118,6 @@ def main() -> None:
     wk[OR:OR + 9] = np.eye(3).ravel()
     wk[OV:OV + 3] = [0.1, 0.05, -0.02]
     wk[OW:OW + 3] = [0.2, -0.1, 0.05]
-    wk[OX:OX + 6] = [0.3, -0.2, 0.1, 0.5, -0.4, 0.2]
     _legs(pk, wk)
     pkb = _aligned_block(PACK_SIZE)
     pkb[:] = pk[:, None]
@@ -143,15 +127,11 @@ def main() -> None:
     block = _best_ns(_loop_block, (pkb, wkb), args.calls)
     two = _best_ns(_loop_pair, (pk, wk.copy(), wk.copy()), args.calls)
     one = _best_ns(_loop, (pk, wk.copy()), args.calls)
-    force_block = _best_ns(_loop_force, (pkb, wkb.copy()), args.calls)
-    force_one = _best_ns(_loop_force, (pk, wk.copy()), args.calls)
     print(f"ns per call of model_terms (best of 7 x {args.calls}); probe before/after {before:.1f}/"
           f"{machine_probe():.1f} ms")
     print(f"a block of {LANES}: {block:7.1f} ns ({block / LANES:6.1f} ns per sample)")
     print(f"a pair:       {two:7.1f} ns ({two / 2:6.1f} ns per sample)")
     print(f"one sample:   {one:7.1f} ns")
-    print(f"the controller's terms for its force, bias_terms + accel_terms (no mass matrix): a block {force_block:7.1f}"
-          f" ns ({force_block / LANES:6.1f} ns per sample), one sample {force_one:7.1f} ns")
     if args.asm:
         with tempfile.TemporaryDirectory(prefix="numba-cache-") as d:
             r = subprocess.run([sys.executable, "-c", _ASM], env=dict(os.environ, NUMBA_CACHE_DIR=d),

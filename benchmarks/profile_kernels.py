@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 #: the functions the report names (a compiled symbol containing one of these is shown by it)
-_NAMES = ("_stage", "_fk_newton", "_model_terms", "_bias_terms", "_accel_terms", "simulate_lanes", "_lu_factor6", "_ldl_solve6", "_chol_solve6",
+_NAMES = ("_stage", "_fk_newton", "_model_terms", "simulate_lanes", "_lu_factor6", "_ldl_solve6", "_chol_solve6",
           "_simulate", "init_cache", "_leg_rates", "_legs_rates", "_ldl_factor6")
 
 

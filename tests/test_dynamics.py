@@ -68,21 +68,6 @@ def test_forward_and_inverse_dynamics_are_inverses(prm):
     assert rel_err(dynamics.inverse_dynamics(prm, p, R, v, w, a3, dw3), f_rand) < 1e-11
 
 
-@pytest.mark.parametrize("prm", [PAPER, PERTURBED, PERTURBED.replace(leg_spin="universal")],
-                         ids=["paper", "perturbed", "perturbed-leg-spin"])
-def test_inverse_dynamics_without_the_mass_matrix_equals_the_assembled_form(prm):
-    # inverse_dynamics never assembles M (_kernels.accel_terms: f = J^-1 y + z with y = M x + eta - J z); the
-    # reference is the definition J f = M x + eta with the assembled M, eta and J of model_terms (checked
-    # against Kane's equations below) solved by LAPACK, on 50 random states.  The two differ by rounding only:
-    # measured 3.5e-16, 5.5e-16 and 3.8e-16 relative (the condition number of J at most 14 here); bound 1e-13.
-    p, R, v, w, a, dw = random_states(np.random.default_rng(41), 50)
-    M, eta, _, J = dynamics.model_terms(prm, p, R, v, w)
-    rhs = np.einsum("kij,kj->ki", M, np.concatenate([a, dw], axis=1)) + eta
-    f_ref = np.linalg.solve(J, rhs[..., None])[..., 0]
-    f = dynamics.inverse_dynamics(prm, p, R, v, w, a, dw)
-    assert rel_err(f, f_ref) < 1e-13
-
-
 def test_mass_matrix_spd_and_affine_structure():
     # docs/conventions.md: J f = M(x) [a; dw] + eta(x, xdot) with M symmetric positive definite and depending on the
     # pose only; eta = J f at zero acceleration; column k of M = J f(e_k) - eta.

@@ -83,27 +83,6 @@ def test_simulate_starts_with_the_forward_kinematics_the_warm_up_compiles() -> N
     assert set(D.forward_kinematics.jit.signatures) == before
 
 
-_TERMS_GROUP = r"""
-from stewart_uq import _kernels as K, warmup
-warmup.compile_group("terms")
-print([warmup._cached_overloads(k) for k in (K._model_terms, K._bias_terms, K._accel_terms)])
-"""
-
-
-@pytest.mark.slow
-def test_the_terms_group_compiles_the_closed_loops_model_kernels(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    # The warm-up's group "terms" (run by the helper process beside the main one's "loop") compiles the SIMD
-    # model kernels of the closed loop: the plant's model terms and the controller's bias and acceleration terms.
-    # On an empty cache, that group alone leaves each of the three in numba's cache (before the fix the
-    # controller's two were compiled by "loop", in the main process: found by a review).  (In-process signature
-    # lists do not show it: a caller loaded from the cache brings its callees' code without loading them.)
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    out = subprocess.run([sys.executable, "-c", _TERMS_GROUP], env=env, capture_output=True, text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
-    counts = json.loads(out.stdout.strip().splitlines()[-1])
-    assert all(c >= 1 for c in counts), counts
-
-
 def test_compile_group_names_and_warm_cache() -> None:
     with pytest.raises(ValueError, match="warm-up group = 'all' is not one of 'fk', 'reference', 'terms', "
                                          "'dynamics', 'loop', 'single_fk', 'single'"):

@@ -15,7 +15,6 @@ zero offsets ``dq``, the model's believed offsets ``dq_hat``; both zero by
 default, and then ``q_m = q`` to the bit).  The recorded joint error is the
 true one, ``e = q_d - q``.
     f_c = J_hat^-1 [M_hat J_hat^-T (w_c - u_hat) + eta_hat]  (= A_hat w_c + h_hat)
-(evaluated without assembling M_hat: ``_kernels.accel_terms``)
 with the hatted terms from the nominal robot at the pose it estimates by
 forward kinematics of the measured leg lengths (nominal geometry,
 Newton-Raphson warm-started from its last estimate advanced by its twist,
@@ -102,15 +101,14 @@ W_CM = W_ACC + 6  # its model block
 W_PH = W_CM + MB_P  # estimated pose: p (3) then R (9)
 W_TWH = W_CM + MB_V  # estimated twist: v (3) then w (3)
 W_FK = W_CM + MB_LEG  # forward-kinematics work area (K.FK_SIZE): leg block and LU of J_hat at the estimate
-W_MH = W_CM + MB_M  # nominal mass matrix M_hat (36; only one sample's paired call computes it, not used)
+W_MH = W_CM + MB_M  # nominal mass matrix M_hat (36)
 W_ETAH = W_CM + MB_ETA  # eta_hat (6)
 W_UH = W_CM + MB_U  # u_hat (6)
 W_LDH = W_CM + MB_LD  # leg rates of the estimate (6, not used)
 W_DPHI = W_FK + K.FK_SIZE  # rotation of the warm start (3)
-W_WC = W_DPHI + 3  # w_c - u_hat, then y of K.accel_terms (6)
+W_WC = W_DPHI + 3  # w_c - u_hat, then M_hat xddot_hat + eta_hat (6)
 W_XH = W_WC + 6  # xddot_hat = J_hat^-T (w_c - u_hat) (6)
-W_FZ = W_XH + 6  # z of K.accel_terms: f = J_hat^-1 y + z (6)
-W_CACHE = W_FZ + 6  # controller memory (N_CACHE, layout C_*)
+W_CACHE = W_XH + 6  # controller memory (N_CACHE, layout C_*)
 # outputs of a stage
 W_F = W_CACHE + N_CACHE  # actuator forces f (6), held between control instants
 W_ERR = W_F + 6  # joint error q_d - q in the true leg lengths (6): the recorded error
@@ -129,9 +127,9 @@ def _plant_model(pkp, wk):  # type: ignore[no-untyped-def]
 
 @njit(inline="always", **JIT)
 def _ctrl_model(pkc, wk):  # type: ignore[no-untyped-def]
-    """The controller's model terms at its estimate but its mass matrix (which its force does not need, see
-    :func:`stewart_uq._kernels.accel_terms`), in its model block; the mask of its regular samples."""
-    return K.bias_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_V, W_CM + MB_W, W_CM + MB_LEG, W_ETAH, W_UH, W_LDH)
+    """The controller's model terms at its estimate, in its model block; the mask of its regular samples."""
+    return K.model_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_V, W_CM + MB_W, W_CM + MB_LEG, W_MH, W_ETAH, W_UH,
+                         W_LDH)
 
 
 def _pairs(pkp, pkc, wk):  # type: ignore[no-untyped-def]
@@ -306,11 +304,9 @@ def _stage(pkp, pkc, opt, t, oy, ody, ref_q, ref_qd, ref_qdd, j, use_ctrl, wk, a
                               + ki * ld(wk, oy + 13 + i)) - ld(wk, W_UH + i))
         # xddot_hat = J_hat^-T (w_c - u_hat)
         LA.lu_solve6_t(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_XH)
-        # f = J_hat^-1 (M_hat xddot_hat + eta_hat) = J_hat^-1 y + z, without M_hat (K.accel_terms)
-        K.accel_terms(pkc, 0, wk, W_CM + MB_R, W_CM + MB_LEG, W_XH, W_ETAH, W_WC, W_FZ)
+        K.mat_vec_add(wk, W_MH, W_XH, W_ETAH, W_WC)  # M_hat xddot_hat + eta_hat
+        # f = J_hat^-1 (M_hat xddot_hat + eta_hat)
         LA.lu_solve6(wk, W_FK + K.FK_LU, W_FK + K.FK_PIV, W_WC, W_F)
-        for i in range(6):
-            st(wk, W_F + i, ld(wk, W_F + i) + ld(wk, W_FZ + i))
     else:
         status = select(plant_ok, like(wk, K.F_OK), K.F_SINGULAR)
 

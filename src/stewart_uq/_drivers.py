@@ -34,8 +34,6 @@ from ._kernels import (
     LEG_SIZE,
     OK,
     SINGULAR,
-    accel_terms,
-    bias_terms,
     fd_rhs,
     fk_newton,
     jac,
@@ -43,9 +41,10 @@ from ._kernels import (
     leg_rates,
     leg_spin,
     legs,
+    mat_vec_add,
     model_terms,
 )
-from ._lanes import INLINE, JIT, LANES, buffer, get, lane, ld, like, mand, put, select, st, width
+from ._lanes import INLINE, JIT, LANES, buffer, get, lane, like, mand, put, select, width
 from ._linalg import ldl_solve6, lu_factor6, lu_solve6
 from ._packing import PACK_SIZE
 from ._threads import get_threads, run_parallel
@@ -185,8 +184,7 @@ D_LDD = D_WL + 18  # leg accelerations (6)
 D_DWL = D_LDD + 6  # leg angular accelerations (18)
 D_RHS = D_DWL + 18  # right-hand side (6)
 D_X = D_RHS + 6  # solution (6)
-D_Z = D_X + 6  # the inverse dynamics' z (6, _kernels.accel_terms)
-D_FK = D_Z + 6  # forward-kinematics work area (FK_SIZE)
+D_FK = D_X + 6  # forward-kinematics work area (FK_SIZE)
 D_SIZE = D_FK + FK_SIZE
 
 
@@ -263,18 +261,14 @@ def units(n, wk):  # type: ignore[no-untyped-def]
 def inverse_dynamics_one(pk, opk, wk):  # type: ignore[no-untyped-def]
     """``f = J^-1 (M [a; dw] + eta)`` at the state in ``D_P ..``, ``D_ACC``; forces at ``D_X``; false if singular.
 
-    Computed as ``J^-1 y + z`` (:func:`stewart_uq._kernels.accel_terms`), without assembling ``M``.
-
     Singular: the Jacobian, or a universal joint in gimbal lock (``leg_spin = "universal"``).
     """
     legs(pk, opk, wk, D_P, D_R, D_LEG)
-    mok = bias_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_ETA, D_U, D_LD)
-    accel_terms(pk, opk, wk, D_R, D_LEG, D_ACC, D_ETA, D_RHS, D_Z)  # M [a; dw] + eta = J z + rhs
+    mok = model_terms(pk, opk, wk, D_R, D_V, D_W, D_LEG, D_M, D_ETA, D_U, D_LD)
+    mat_vec_add(wk, D_M, D_ACC, D_ETA, D_RHS)  # M [a; dw] + eta
     jac(wk, D_LEG, D_LU)
     ok = mand(lu_factor6(wk, D_LU, D_PIV), mok)
     lu_solve6(wk, D_LU, D_PIV, D_RHS, D_X)
-    for i in range(6):
-        st(wk, D_X + i, ld(wk, D_X + i) + ld(wk, D_Z + i))
     return ok
 
 

@@ -360,20 +360,6 @@ def leg_accel(wk, ol, ov, ow, oa, odw, old, owl, oldd, odwl):  # type: ignore[no
 
 
 @njit(inline="always", **JIT)
-def _spin_axis(ux, uy, uz, sx, sy, sz, il):  # type: ignore[no-untyped-def]
-    """The geometry of a leg's spin (:func:`spin_terms`): ``c = u . s``, ``u x s``, ``|u x s|^2``, the mask of
-    the regular joints, ``k = c / |u x s|^2`` (NaN where singular) and ``k / l``; ``gamma = (k / l) (u x s)``."""
-    c = ux * sx + uy * sy + uz * sz
-    crx = uy * sz - uz * sy
-    cry = uz * sx - ux * sz
-    crz = ux * sy - uy * sx
-    q2 = crx * crx + cry * cry + crz * crz
-    ok = q2 > SPIN_SINGULAR_TOL
-    k = select(ok, c / q2, math.nan)
-    return c, crx, cry, crz, q2, ok, k, k * il
-
-
-@njit(inline="always", **JIT)
 def spin_terms(ux, uy, uz, sx, sy, sz, wx, wy, wz, il, ldi):  # type: ignore[no-untyped-def]
     """Spin of a leg about its axis imposed by a universal joint with first axis ``u`` (docs/conventions.md).
 
@@ -383,9 +369,16 @@ def spin_terms(ux, uy, uz, sx, sy, sz, wx, wy, wz, il, ldi):  # type: ignore[no-
     ``k' = (1 + c^2) / |u x s|^4``.  Returns ``sigma, gamma (3), dsigma0`` and the mask of the samples whose
     joint is regular (``|u x s|^2 > SPIN_SINGULAR_TOL``); the others get NaN.
     """
-    c, crx, cry, crz, q2, ok, k, kl = _spin_axis(ux, uy, uz, sx, sy, sz, il)
+    c = ux * sx + uy * sy + uz * sz
+    crx = uy * sz - uz * sy
+    cry = uz * sx - ux * sz
+    crz = ux * sy - uy * sx
+    q2 = crx * crx + cry * cry + crz * crz
+    ok = q2 > SPIN_SINGULAR_TOL
+    k = select(ok, c / q2, math.nan)
     uw = ux * wx + uy * wy + uz * wz
     sig = k * uw
+    kl = k * il
     # u . (w x s): the rate of c
     cdot = ux * (wy * sz - wz * sy) + uy * (wz * sx - wx * sz) + uz * (wx * sy - wy * sx)
     kp = (1.0 + c * c) / (q2 * q2)
@@ -425,41 +418,14 @@ def leg_spin(pk, opk, wk, ol, ov, ow, oa, odw, old, owl, osig, odsig):  # type: 
 
 
 # ----------------------------------------------------------------------------- dynamics
-@njit(inline="always", **JIT)
-def _platform_inertia(pk, opk, wk, oR):  # type: ignore[no-untyped-def]
-    """The platform's inertia in {B}, ``I_p = R diag(I) R^T`` [kg m^2]: its entries 00, 01, 02, 11, 12, 22."""
-    I0 = ld(pk, opk + PK_IP)
-    I1_ = ld(pk, opk + PK_IP + 1)
-    I2_ = ld(pk, opk + PK_IP + 2)
-    r00, r01, r02 = ld(wk, oR), ld(wk, oR + 1), ld(wk, oR + 2)
-    r10, r11, r12 = ld(wk, oR + 3), ld(wk, oR + 4), ld(wk, oR + 5)
-    r20, r21, r22 = ld(wk, oR + 6), ld(wk, oR + 7), ld(wk, oR + 8)
-    a00, a01, a02 = r00 * I0, r01 * I1_, r02 * I2_
-    a10, a11, a12 = r10 * I0, r11 * I1_, r12 * I2_
-    a20, a21, a22 = r20 * I0, r21 * I1_, r22 * I2_
-    return (fma(a02, r02, fma(a01, r01, a00 * r00)), fma(a02, r12, fma(a01, r11, a00 * r10)),
-            fma(a02, r22, fma(a01, r21, a00 * r20)), fma(a12, r12, fma(a11, r11, a10 * r10)),
-            fma(a12, r22, fma(a11, r21, a10 * r20)), fma(a22, r22, fma(a21, r21, a20 * r20)))
-
-
-@njit(inline="always", **JIT)
-def _leg_alpha(m2, c2, i12, l, il):  # type: ignore[no-untyped-def]
-    """``l - c2`` [m] and ``alpha = I_eq / l^2`` [kg] of a leg of length ``l``, ``I_eq = i12 + m2 (l - c2)^2``."""
-    lc2 = l - c2
-    ieq = fma(m2 * lc2, lc2, i12)
-    return lc2, ieq * il * il
-
-
-@njit(inline="always", **JIT)
-def _terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old, mass):  # type: ignore[no-untyped-def]
+@njit(**JIT)
+def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
     """Mass matrix ``M`` (6x6 at ``oM``), bias ``eta``, ``u`` and leg rates ``ldot`` (6 each).
 
     Requires the leg block :func:`legs` (at ``ol``) at the same pose.  With
     these, ``J f = M [a; dw] + eta`` and ``qddot = J^T [a; dw] + u``.  The 21
     independent entries of ``M`` are accumulated in locals and stored (both
-    triangles) at the end; with ``mass`` false (a constant of the caller,
-    :func:`_bias_terms`) they are left out and ``oM`` is not used.  The other
-    outputs are the same operations either way, so the same bits.
+    triangles) at the end.
 
     With ``leg_spin = "universal"`` (``PK_SPIN``) each leg adds the terms of its
     spin (docs/conventions.md, "Spin of the legs"); returns the mask of the
@@ -476,9 +442,24 @@ def _terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old, mass):  # type: ignor
     cp = ld(pk, opk + PK_CP)
     cs = ld(pk, opk + PK_CS)
     g = ld(pk, opk + PK_G)
-    m33, m34, m35, m44, m45, m55 = _platform_inertia(pk, opk, wk, oR)
+    # platform inertia in {B}: I_p = R diag(I) R^T
+    I0 = ld(pk, opk + PK_IP)
+    I1_ = ld(pk, opk + PK_IP + 1)
+    I2_ = ld(pk, opk + PK_IP + 2)
+    r00, r01, r02 = ld(wk, oR), ld(wk, oR + 1), ld(wk, oR + 2)
+    r10, r11, r12 = ld(wk, oR + 3), ld(wk, oR + 4), ld(wk, oR + 5)
+    r20, r21, r22 = ld(wk, oR + 6), ld(wk, oR + 7), ld(wk, oR + 8)
     v0, v1, v2 = ld(wk, ov), ld(wk, ov + 1), ld(wk, ov + 2)
     w0, w1, w2 = ld(wk, ow), ld(wk, ow + 1), ld(wk, ow + 2)
+    a00, a01, a02 = r00 * I0, r01 * I1_, r02 * I2_
+    a10, a11, a12 = r10 * I0, r11 * I1_, r12 * I2_
+    a20, a21, a22 = r20 * I0, r21 * I1_, r22 * I2_
+    m33 = fma(a02, r02, fma(a01, r01, a00 * r00))
+    m34 = fma(a02, r12, fma(a01, r11, a00 * r10))
+    m35 = fma(a02, r22, fma(a01, r21, a00 * r20))
+    m44 = fma(a12, r12, fma(a11, r11, a10 * r10))
+    m45 = fma(a12, r22, fma(a11, r21, a10 * r20))
+    m55 = fma(a22, r22, fma(a21, r21, a20 * r20))
     # accumulators start as values of wk's kind (mp may be shared by all lanes)
     m00 = like(wk, mp)
     m11 = like(wk, mp)
@@ -531,46 +512,47 @@ def _terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old, mass):  # type: ignor
         cz = fma(w0, wPy, -(w1 * wPx))
         sc = fma(sx, cx, fma(sy, cy, sz * cz))
         st(wk, ou + i, fma(l, w2l, sc))
-        lc2, alpha = _leg_alpha(m2, c2, i12, l, il)
+        lc2 = l - c2
+        ieq = fma(m2 * lc2, lc2, i12)
+        alpha = ieq * il * il
         beta = m2 - alpha
-        if mass:
-            # Jacobian column j = [s; P x s]
-            jx = fma(Py, sz, -(Pz * sy))
-            jy = fma(Pz, sx, -(Px * sz))
-            jz = fma(Px, sy, -(Py * sx))
-            # M += alpha G^T G + beta j j^T   (upper triangle)
-            bsx = beta * sx
-            bsy = beta * sy
-            bsz = beta * sz
-            bjx = beta * jx
-            bjy = beta * jy
-            bjz = beta * jz
-            aPx = alpha * Px
-            aPy = alpha * Py
-            aPz = alpha * Pz
-            m00 = fma(bsx, sx, m00 + alpha)
-            m01 = fma(bsx, sy, m01)
-            m02 = fma(bsx, sz, m02)
-            m11 = fma(bsy, sy, m11 + alpha)
-            m12 = fma(bsy, sz, m12)
-            m22 = fma(bsz, sz, m22 + alpha)
-            # -alpha [P]x, [P]x = [[0,-Pz,Py],[Pz,0,-Px],[-Py,Px,0]]
-            m03 = fma(bsx, jx, m03)
-            m04 = fma(bsx, jy, m04 + aPz)
-            m05 = fma(bsx, jz, m05 - aPy)
-            m13 = fma(bsy, jx, m13 - aPz)
-            m14 = fma(bsy, jy, m14)
-            m15 = fma(bsy, jz, m15 + aPx)
-            m23 = fma(bsz, jx, m23 + aPy)
-            m24 = fma(bsz, jy, m24 - aPx)
-            m25 = fma(bsz, jz, m25)
-            # alpha (|P|^2 E - P P^T)
-            m33 = fma(bjx, jx, fma(aPy, Py, fma(aPz, Pz, m33)))
-            m34 = fma(bjx, jy, fma(-aPx, Py, m34))
-            m35 = fma(bjx, jz, fma(-aPx, Pz, m35))
-            m44 = fma(bjy, jy, fma(aPx, Px, fma(aPz, Pz, m44)))
-            m45 = fma(bjy, jz, fma(-aPy, Pz, m45))
-            m55 = fma(bjz, jz, fma(aPx, Px, fma(aPy, Py, m55)))
+        # Jacobian column j = [s; P x s]
+        jx = fma(Py, sz, -(Pz * sy))
+        jy = fma(Pz, sx, -(Px * sz))
+        jz = fma(Px, sy, -(Py * sx))
+        # M += alpha G^T G + beta j j^T   (upper triangle)
+        bsx = beta * sx
+        bsy = beta * sy
+        bsz = beta * sz
+        bjx = beta * jx
+        bjy = beta * jy
+        bjz = beta * jz
+        aPx = alpha * Px
+        aPy = alpha * Py
+        aPz = alpha * Pz
+        m00 = fma(bsx, sx, m00 + alpha)
+        m01 = fma(bsx, sy, m01)
+        m02 = fma(bsx, sz, m02)
+        m11 = fma(bsy, sy, m11 + alpha)
+        m12 = fma(bsy, sz, m12)
+        m22 = fma(bsz, sz, m22 + alpha)
+        # -alpha [P]x, [P]x = [[0,-Pz,Py],[Pz,0,-Px],[-Py,Px,0]]
+        m03 = fma(bsx, jx, m03)
+        m04 = fma(bsx, jy, m04 + aPz)
+        m05 = fma(bsx, jz, m05 - aPy)
+        m13 = fma(bsy, jx, m13 - aPz)
+        m14 = fma(bsy, jy, m14)
+        m15 = fma(bsy, jz, m15 + aPx)
+        m23 = fma(bsz, jx, m23 + aPy)
+        m24 = fma(bsz, jy, m24 - aPx)
+        m25 = fma(bsz, jz, m25)
+        # alpha (|P|^2 E - P P^T)
+        m33 = fma(bjx, jx, fma(aPy, Py, fma(aPz, Pz, m33)))
+        m34 = fma(bjx, jy, fma(-aPx, Py, m34))
+        m35 = fma(bjx, jz, fma(-aPx, Pz, m35))
+        m44 = fma(bjy, jy, fma(aPx, Px, fma(aPz, Pz, m44)))
+        m45 = fma(bjy, jz, fma(-aPy, Pz, m45))
+        m55 = fma(bjz, jz, fma(aPx, Px, fma(aPy, Py, m55)))
         # velocity-dependent and gravity part of the leg moment about B_i (a_i = 0):
         # M0 = kg s x gvec + 2 ldot w_i (I1 + I2 + m1 c1^2 - m2 c2 (l - c2)) / l
         #      - cu w_i - cs (w_i - w),   gvec = (0, 0, -g)
@@ -637,69 +619,67 @@ def _terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old, mass):  # type: ignor
             e3 += Py * dQz - Pz * dQy - cs * sig * sx
             e4 += Pz * dQx - Px * dQz - cs * sig * sy
             e5 += Px * dQy - Py * dQx - cs * sig * sz
-            if mass:
-                # M += ia h h^T, h = G^T gamma = [gamma; P x gamma]
-                hx = Py * gz - Pz * gy
-                hy = Pz * gx - Px * gz
-                hz = Px * gy - Py * gx
-                m00 += ia * gx * gx
-                m01 += ia * gx * gy
-                m02 += ia * gx * gz
-                m11 += ia * gy * gy
-                m12 += ia * gy * gz
-                m22 += ia * gz * gz
-                m03 += ia * gx * hx
-                m04 += ia * gx * hy
-                m05 += ia * gx * hz
-                m13 += ia * gy * hx
-                m14 += ia * gy * hy
-                m15 += ia * gy * hz
-                m23 += ia * gz * hx
-                m24 += ia * gz * hy
-                m25 += ia * gz * hz
-                m33 += ia * hx * hx
-                m34 += ia * hx * hy
-                m35 += ia * hx * hz
-                m44 += ia * hy * hy
-                m45 += ia * hy * hz
-                m55 += ia * hz * hz
-    if mass:
-        st(wk, oM + 0, m00)
-        st(wk, oM + 1, m01)
-        st(wk, oM + 6, m01)
-        st(wk, oM + 2, m02)
-        st(wk, oM + 12, m02)
-        st(wk, oM + 3, m03)
-        st(wk, oM + 18, m03)
-        st(wk, oM + 4, m04)
-        st(wk, oM + 24, m04)
-        st(wk, oM + 5, m05)
-        st(wk, oM + 30, m05)
-        st(wk, oM + 7, m11)
-        st(wk, oM + 8, m12)
-        st(wk, oM + 13, m12)
-        st(wk, oM + 9, m13)
-        st(wk, oM + 19, m13)
-        st(wk, oM + 10, m14)
-        st(wk, oM + 25, m14)
-        st(wk, oM + 11, m15)
-        st(wk, oM + 31, m15)
-        st(wk, oM + 14, m22)
-        st(wk, oM + 15, m23)
-        st(wk, oM + 20, m23)
-        st(wk, oM + 16, m24)
-        st(wk, oM + 26, m24)
-        st(wk, oM + 17, m25)
-        st(wk, oM + 32, m25)
-        st(wk, oM + 21, m33)
-        st(wk, oM + 22, m34)
-        st(wk, oM + 27, m34)
-        st(wk, oM + 23, m35)
-        st(wk, oM + 33, m35)
-        st(wk, oM + 28, m44)
-        st(wk, oM + 29, m45)
-        st(wk, oM + 34, m45)
-        st(wk, oM + 35, m55)
+            # M += ia h h^T, h = G^T gamma = [gamma; P x gamma]
+            hx = Py * gz - Pz * gy
+            hy = Pz * gx - Px * gz
+            hz = Px * gy - Py * gx
+            m00 += ia * gx * gx
+            m01 += ia * gx * gy
+            m02 += ia * gx * gz
+            m11 += ia * gy * gy
+            m12 += ia * gy * gz
+            m22 += ia * gz * gz
+            m03 += ia * gx * hx
+            m04 += ia * gx * hy
+            m05 += ia * gx * hz
+            m13 += ia * gy * hx
+            m14 += ia * gy * hy
+            m15 += ia * gy * hz
+            m23 += ia * gz * hx
+            m24 += ia * gz * hy
+            m25 += ia * gz * hz
+            m33 += ia * hx * hx
+            m34 += ia * hx * hy
+            m35 += ia * hx * hz
+            m44 += ia * hy * hy
+            m45 += ia * hy * hz
+            m55 += ia * hz * hz
+    st(wk, oM + 0, m00)
+    st(wk, oM + 1, m01)
+    st(wk, oM + 6, m01)
+    st(wk, oM + 2, m02)
+    st(wk, oM + 12, m02)
+    st(wk, oM + 3, m03)
+    st(wk, oM + 18, m03)
+    st(wk, oM + 4, m04)
+    st(wk, oM + 24, m04)
+    st(wk, oM + 5, m05)
+    st(wk, oM + 30, m05)
+    st(wk, oM + 7, m11)
+    st(wk, oM + 8, m12)
+    st(wk, oM + 13, m12)
+    st(wk, oM + 9, m13)
+    st(wk, oM + 19, m13)
+    st(wk, oM + 10, m14)
+    st(wk, oM + 25, m14)
+    st(wk, oM + 11, m15)
+    st(wk, oM + 31, m15)
+    st(wk, oM + 14, m22)
+    st(wk, oM + 15, m23)
+    st(wk, oM + 20, m23)
+    st(wk, oM + 16, m24)
+    st(wk, oM + 26, m24)
+    st(wk, oM + 17, m25)
+    st(wk, oM + 32, m25)
+    st(wk, oM + 21, m33)
+    st(wk, oM + 22, m34)
+    st(wk, oM + 27, m34)
+    st(wk, oM + 23, m35)
+    st(wk, oM + 33, m35)
+    st(wk, oM + 28, m44)
+    st(wk, oM + 29, m45)
+    st(wk, oM + 34, m45)
+    st(wk, oM + 35, m55)
     st(wk, oeta, e0)
     st(wk, oeta + 1, e1)
     st(wk, oeta + 2, e2)
@@ -707,87 +687,6 @@ def _terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old, mass):  # type: ignor
     st(wk, oeta + 4, e4)
     st(wk, oeta + 5, e5)
     return ok
-
-
-@njit(**JIT)
-def _model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore[no-untyped-def]
-    """:func:`_terms` with the mass matrix."""
-    return _terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old, True)
-
-
-@njit(**JIT)
-def _bias_terms(pk, opk, wk, oR, ov, ow, ol, oeta, ou, old):  # type: ignore[no-untyped-def]
-    """:func:`_terms` without the mass matrix (``eta``, ``u``, ``ldot``: the same bits), for :func:`accel_terms`."""
-    return _terms(pk, opk, wk, oR, ov, ow, ol, 0, oeta, ou, old, False)
-
-
-@njit(**JIT)
-def _accel_terms(pk, opk, wk, oR, ol, ox, oeta, oy, oz):  # type: ignore[no-untyped-def]
-    """The inverse dynamics' right-hand sides without the mass matrix: ``J f = M x + eta`` is ``f = J^-1 y + z``.
-
-    With ``x = [a; dw]`` (6 at ``ox``) and ``a_i = a + dw x P_i`` (the point's acceleration without its
-    centripetal part), the mass matrix of :func:`model_terms` gives (module docstring)
-
-        M x = [mp a; I_p dw] + sum_i G_i^T (alpha_i a_i + I_a gamma_i (gamma_i . a_i)) + J z,
-        z_i = (m2 - alpha_i) s_i . a_i,
-
-    so ``y = M x + eta - J z`` (6 at ``oy``) and ``z`` (6 at ``oz``), with ``eta`` (at ``oeta``) from
-    :func:`bias_terms` or :func:`model_terms` at the same state.  About two thirds of the operations of
-    assembling ``M`` and multiplying (a third fewer), and six values to accumulate instead of 21.  Requires the leg block
-    (at ``ol``) at the pose of ``R`` (``oR``); the ``I_a`` term only with ``leg_spin = "universal"``.
-    """
-    mp = ld(pk, opk + PK_MP)
-    m2 = ld(pk, opk + PK_M2)
-    c2 = ld(pk, opk + PK_C2)
-    i12 = ld(pk, opk + PK_I1) + ld(pk, opk + PK_I2) + ld(pk, opk + PK_M1) * ld(pk, opk + PK_C1) * ld(pk, opk + PK_C1)
-    m33, m34, m35, m44, m45, m55 = _platform_inertia(pk, opk, wk, oR)
-    a0, a1, a2 = ld(wk, ox), ld(wk, ox + 1), ld(wk, ox + 2)
-    d0, d1, d2 = ld(wk, ox + 3), ld(wk, ox + 4), ld(wk, ox + 5)
-    y0 = fma(mp, a0, ld(wk, oeta))
-    y1 = fma(mp, a1, ld(wk, oeta + 1))
-    y2 = fma(mp, a2, ld(wk, oeta + 2))
-    y3 = fma(m35, d2, fma(m34, d1, fma(m33, d0, ld(wk, oeta + 3))))
-    y4 = fma(m45, d2, fma(m44, d1, fma(m34, d0, ld(wk, oeta + 4))))
-    y5 = fma(m55, d2, fma(m45, d1, fma(m35, d0, ld(wk, oeta + 5))))
-    spin = any_(ld(pk, opk + PK_SPIN) != 0.0)
-    ia = ld(pk, opk + PK_IA)
-    for i in range(6):
-        Px = ld(wk, ol + LEG_P + 3 * i)
-        Py = ld(wk, ol + LEG_P + 3 * i + 1)
-        Pz = ld(wk, ol + LEG_P + 3 * i + 2)
-        sx = ld(wk, ol + LEG_S + 3 * i)
-        sy = ld(wk, ol + LEG_S + 3 * i + 1)
-        sz = ld(wk, ol + LEG_S + 3 * i + 2)
-        il = ld(wk, ol + LEG_IL + i)
-        aix = a0 + fma(d1, Pz, -(d2 * Py))
-        aiy = a1 + fma(d2, Px, -(d0 * Pz))
-        aiz = a2 + fma(d0, Py, -(d1 * Px))
-        _, alpha = _leg_alpha(m2, c2, i12, ld(wk, ol + LEG_L + i), il)
-        st(wk, oz + i, (m2 - alpha) * fma(sx, aix, fma(sy, aiy, sz * aiz)))
-        fx = alpha * aix
-        fy = alpha * aiy
-        fz = alpha * aiz
-        if spin:
-            _, crx, cry, crz, _, _, _, kl = _spin_axis(UX, UY, UZ, sx, sy, sz, il)
-            gx = kl * crx
-            gy = kl * cry
-            gz = kl * crz
-            ga = ia * fma(gx, aix, fma(gy, aiy, gz * aiz))
-            fx = fma(ga, gx, fx)
-            fy = fma(ga, gy, fy)
-            fz = fma(ga, gz, fz)
-        y0 += fx
-        y1 += fy
-        y2 += fz
-        y3 += fma(Py, fz, -(Pz * fy))
-        y4 += fma(Pz, fx, -(Px * fz))
-        y5 += fma(Px, fy, -(Py * fx))
-    st(wk, oy, y0)
-    st(wk, oy + 1, y1)
-    st(wk, oy + 2, y2)
-    st(wk, oy + 3, y3)
-    st(wk, oy + 4, y4)
-    st(wk, oy + 5, y5)
 
 
 @njit(inline="always", **JIT)
@@ -798,17 +697,13 @@ def model_terms(pk, opk, wk, oR, ov, ow, ol, oM, oeta, ou, old):  # type: ignore
 
 
 @njit(inline="always", **JIT)
-def bias_terms(pk, opk, wk, oR, ov, ow, ol, oeta, ou, old):  # type: ignore[no-untyped-def]
-    """Call :func:`_bias_terms` with its offsets typed int64 (one compiled kernel for every call site)."""
-    i8 = np.int64
-    return _bias_terms(pk, i8(opk), wk, i8(oR), i8(ov), i8(ow), i8(ol), i8(oeta), i8(ou), i8(old))
-
-
-@njit(inline="always", **JIT)
-def accel_terms(pk, opk, wk, oR, ol, ox, oeta, oy, oz):  # type: ignore[no-untyped-def]
-    """Call :func:`_accel_terms` with its offsets typed int64 (one compiled kernel for every call site)."""
-    i8 = np.int64
-    _accel_terms(pk, i8(opk), wk, i8(oR), i8(ol), i8(ox), i8(oeta), i8(oy), i8(oz))
+def mat_vec_add(wk, oA, ox, oc, oy):  # type: ignore[no-untyped-def]
+    """``y = A x + c`` for the 6x6 ``A`` at ``oA`` (row-major), each row summed from ``c_r`` in column order."""
+    for r in range(6):
+        acc = ld(wk, oc + r)
+        for k in range(6):
+            acc = fma(ld(wk, oA + 6 * r + k), ld(wk, ox + k), acc)
+        st(wk, oy + r, acc)
 
 
 @njit(inline="always", **JIT)

@@ -104,12 +104,9 @@ def cache_is_cold() -> bool:
 
 @njit(cache=True, error_model="numpy")
 def _dynamics_terms(pk, wk):  # type: ignore[no-untyped-def]
-    # the closed loop's calls of the model terms (the plant's), of the bias and acceleration terms (the
-    # controller's force) and of the L D L^T solve, with its argument types
-    om = 15 + K.LEG_SIZE  # R, v, w, the leg block, then M, its factor, eta, u, ldot, x, y, z
+    # the closed loop's calls of the model terms and the L D L^T solve, with its argument types
+    om = 15 + K.LEG_SIZE  # R, v, w, the leg block, then M, its factor, eta, u, ldot
     K.model_terms(pk, 0, wk, 0, 9, 12, 15, om, om + 72, om + 78, om + 84)
-    K.bias_terms(pk, 0, wk, 0, 9, 12, 15, om + 72, om + 78, om + 84)
-    K.accel_terms(pk, 0, wk, 0, 15, om + 90, om + 72, om + 96, om + 102)
     LA.ldl_solve6(wk, om, om + 36, om + 72, om + 90)
 
 
