@@ -238,6 +238,25 @@ class ForwardKinematicsResult:
         return np.asarray(self.status == K.OK)
 
 
+def solve_forward_kinematics(
+    pk: NDArray[np.float64], qf: NDArray[np.float64], pf: NDArray[np.float64], Rf: NDArray[np.float64],
+    tol: float, max_iter: int,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """The compiled forward kinematics of :func:`forward_kinematics` on checked, flat arrays (no checks).
+
+    ``pk`` the packed robots (1 or n rows), ``qf`` (n, 6) leg lengths [m], ``pf`` (n, 3) and ``Rf`` (n, 3, 3) the
+    guesses, overwritten with the poses.  Pass ``pk`` and ``qf`` read-only, as :func:`forward_kinematics` does:
+    numba compiles one signature per flag, and the warm-up compiles that one.  Returns per sample the status
+    (``FKStatus``), the Newton steps taken and the final max-norm residual [m].
+    """
+    n = qf.shape[0]
+    status = np.empty(n, dtype=np.int64)
+    iters = np.empty(n, dtype=np.int64)
+    resid = np.empty(n)
+    D.forward_kinematics.run(n, pk, qf, pf, Rf, tol, max_iter, status, iters, resid)
+    return status, iters, resid
+
+
 def forward_kinematics(
     params: RobotParameters,
     q: ArrayLike,
@@ -283,10 +302,7 @@ def forward_kinematics(
     n = qf.shape[0]
     pf = pf.copy()
     Rf = Rf.copy()
-    status = np.empty(n, dtype=np.int64)
-    iters = np.empty(n, dtype=np.int64)
-    resid = np.empty(n)
-    D.forward_kinematics.run(n, pk, qf, pf, Rf, float(tol), int(max_iter), status, iters, resid)
+    status, iters, resid = solve_forward_kinematics(pk, qf, pf, Rf, float(tol), int(max_iter))
     bad = status != K.OK
     if np.any(bad):
         pf[bad] = np.nan

@@ -13,6 +13,7 @@ The defaults are the paper's robot (Table 1, :mod:`stewart_uq.paper`); every stu
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -674,6 +675,10 @@ class Gains:
         return cls(kp=(1 + 2 * xi) * wr**2, kd=(1 + 2 * xi) * wr, ki=wr**3)
 
     @classmethod
+    @functools.cache
     def paper(cls) -> Gains:
-        """The paper's Table 1: ``wr = 80 rad/s``, ``xi = 1``, i.e. kp = 19200, kd = 240, ki = 512000."""
+        """The paper's Table 1: ``wr = 80 rad/s``, ``xi = 1``, i.e. kp = 19200, kd = 240, ki = 512000.
+
+        Built once (a frozen value; ``simulate`` asks for it on every call without gains).
+        """
         return cls.from_poles(_paper.WR, _paper.XI)

@@ -18,7 +18,6 @@ References
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import os
 import threading
@@ -31,11 +30,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _closedloop as CL
-from . import _drivers as D
 from . import _kernels as K
 from ._checks import check_range, did_you_mean, readonly_contiguous
 from ._packing import pack
 from .joint_space import check_workspace, joint_reference
+from .kinematics import solve_forward_kinematics
 from .params import Gains, RobotParameters
 from .resolution import check_resolution, trajectory_motion_rate
 from .rotations import matrix_to_quat, relative_angle
@@ -498,20 +497,15 @@ _START_FK_TOL = 1e-13
 _START_FK_ITERS = 50
 
 
-@functools.cache
-def _paper_gains() -> Gains:
-    """The default gains, :meth:`Gains.paper` (built once: a frozen value)."""
-    return Gains.paper()
-
-
 def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_guess: NDArray[np.float64],
                    R_guess: NDArray[np.float64], n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Initial states of ``n`` plants at rest at the leg lengths ``q0``, and their status.
 
     The plants' poses by the compiled forward kinematics (``_START_FK_TOL``, ``_START_FK_ITERS``) from the
-    controller's initial pose, as :func:`~stewart_uq.kinematics.forward_kinematics` computes them: the same
-    driver with arguments of the same types (so the same compiled code, which the warm-up's ``fk`` and
-    ``single_fk`` groups compile), without the checks of arguments that are ours.
+    controller's initial pose: :func:`~stewart_uq.kinematics.solve_forward_kinematics`, the compiled step of
+    :func:`~stewart_uq.kinematics.forward_kinematics` without the checks of arguments that are ours, with
+    arguments of the same types (so the same compiled code, which the warm-up's ``fk`` and ``single_fk``
+    groups compile).
 
     Parameters
     ----------
@@ -541,24 +535,16 @@ def _initial_state(pk_plant: NDArray[np.float64], q0: NDArray[np.float64], p_gue
     pf[:] = p_guess
     Rf = np.empty((n, 3, 3))
     Rf[:] = R_guess
-    fk_status = np.empty(n, dtype=np.int64)
-    iters = np.empty(n, dtype=np.int64)
-    resid = np.empty(n)
-    D.forward_kinematics.run(n, pk_plant, qf, pf, Rf, _START_FK_TOL, _START_FK_ITERS, fk_status, iters, resid)
+    fk_status, _, _ = solve_forward_kinematics(pk_plant, qf, pf, Rf, _START_FK_TOL, _START_FK_ITERS)
     y0 = np.zeros((n, 19))
-    if n == 1:
-        # one plant: the values of the masked form below without its boolean indexing, about 25 us less of a
-        # one-plant call's Python part of about 95 (bench_simulate.py --python-part, 2026-12-24, Zen 3)
-        good = fk_status[0] == K.OK
-        status = np.full(1, K.OK if good else K.NOT_CONVERGED, dtype=np.int64)
-        if good:
-            y0[0, 0:3] = pf[0]
-            y0[0, 3:7] = matrix_to_quat(Rf[0])
-        else:
-            y0[0, 3] = 1.0
-        return y0, status
-    status = np.where(fk_status == K.OK, K.OK, K.NOT_CONVERGED).astype(np.int64, copy=False)
-    good = status == K.OK
+    good = fk_status == K.OK
+    if good.all():
+        # the usual case, without boolean indexing: a one-plant call's Python part 102-105 us with this path,
+        # 121-130 us with the masks (bench_simulate.py --python-part, 2026-12-24, Zen 3)
+        y0[:, 0:3] = pf
+        y0[:, 3:7] = matrix_to_quat(Rf)
+        return y0, fk_status
+    status = np.where(good, K.OK, K.NOT_CONVERGED).astype(np.int64, copy=False)
     y0[good, 0:3] = pf[good]
     y0[good, 3:7] = matrix_to_quat(Rf[good])
     y0[~good, 3] = 1.0
@@ -628,7 +614,7 @@ def simulate(
     if changes:
         opts = opts.replace(**changes)
     plant, ctrl, valid = _plant_and_model(plant, controller_model)
-    gains = _paper_gains() if gains is None else gains
+    gains = Gains.paper() if gains is None else gains
     dt, output_dt, method = opts.dt, opts.output_dt, opts.method
     rec_every, zoh_every = opts.record_every, opts.hold_every
     t_end = trajectory.t_end if t_end is None else check_range("simulate: t_end", t_end, 0.0, math.inf, unit="s")
