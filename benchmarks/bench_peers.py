@@ -30,13 +30,20 @@ platform acceleration is zero, solved from MuJoCo's forward dynamics)
 against ``stewart_uq.inverse_dynamics`` at rest (70.419 N per leg), and a short
 open-loop rollout under the commanded forces of stewart-uq's nominal closed
 loop (held over each 1 ms step) against the same open-loop forces integrated
-by RK4 on ``stewart_uq.forward_dynamics``.
+by RK4 on ``stewart_uq.forward_dynamics``; and the same open-loop integration
+under the forces of the nominal closed loop with the 1 kHz controller against
+that closed loop (the same held forces, so the same motion: what MuJoCo's
+rollout replays is then exactly the plant's input of that closed loop).
 
 Timed, in the same run:
 
 * ``stewart_uq.simulate(Circle(vmax=1.0), plants, controller_model=robot,
   record_pose=False)`` on the 1950 plants of ``sample(UncertaintyModel.paper(),
   1950, seed=1)`` (all threads), and on one plant;
+* the same with a 1 kHz digital controller (``control_period=1e-3``, the
+  step: the controller runs at the first stage of every step and its forces
+  are held over the step, as MuJoCo's rollout holds its controls), on the
+  1950 plants and on one plant;
 * ``mujoco.rollout.rollout`` of 1950 rollouts of the same duration with all
   cores (one ``MjData`` per thread) and with one thread.  MuJoCo's rollout has
   no feedback controller: it replays open-loop controls, here the commanded
@@ -74,6 +81,7 @@ from probe import machine_probe  # this folder's probe.py
 
 TARGET_BATCH_RATIO = 40.0  # issue 17: batch >= 40x MuJoCo's multi-threaded rollout
 TARGET_ONE = 250.0  # simulated s per wall s for one plant
+HOLD = 1e-3  # s: control_period of the digital controller, one RK4 step (forces held over each step)
 AXIAL_TINY = 1e-9  # kg m^2: "no spin about the leg axis"
 
 
@@ -385,6 +393,10 @@ def main() -> None:
     print(f"  MuJoCo vs stewart-uq cs=0.2 : {um * np.abs(x_mj - x_su).max():9.2f} um")
     print(f"  stewart-uq open loop vs its closed loop (drift of replaying held forces): "
           f"{um * np.abs(x_su - x_cl).max():9.2f} um; motion in this window {um * np.abs(x_cl - x_cl[0]).max():.0f} um")
+    nom_h = su.simulate(traj, robot, controller_model=robot, record_pose=True, control_period=HOLD)
+    x_h = su_open_loop(robot, np.ascontiguousarray(nom_h.forces), nchk)
+    print(f"  the {1e3 * HOLD:g} ms digital controller's closed loop vs stewart-uq's open loop under its forces: "
+          f"{um * np.abs(x_h - nom_h.position[: nchk + 1]).max():.3g} um (the forces are held over each step)")
     # without universal-joint friction: MuJoCo's hinge damping acts on both hinge rates, which include
     # the spin about the leg axis a real universal joint imposes; stewart-uq's -cu w_i has no spin part
     r00 = robot.replace(cs=0.0, cu=0.0)
@@ -404,9 +416,10 @@ def main() -> None:
 
     # ---- timings
     plants = su.sample(su.UncertaintyModel.paper(), n, seed=1).params
-    su.simulate(traj, plants[:8], controller_model=robot, record_pose=False)  # load / compile
     one = plants.sample(0)  # built once: taking a plant out of the 1950 (about 0.2 ms) is not simulate's time
-    su.simulate(traj, one, controller_model=robot, record_pose=False)
+    for cp in (None, HOLD):  # load / compile
+        su.simulate(traj, plants[:8], controller_model=robot, record_pose=False, control_period=cp)
+        su.simulate(traj, one, controller_model=robot, record_pose=False, control_period=cp)
     nthr = ncpu
     datas = [mujoco.MjData(model) for _ in range(nthr)]
     state_out = np.empty((n, nstep, st0.size))
@@ -415,19 +428,19 @@ def main() -> None:
     mujoco_rollout(model, datas, np.tile(st0, (n, 1))[:8], ctrl[:8], nstep, state_out[:8])  # warm up the pool
     init = np.tile(st0, (n, 1))
 
-    cpu = {"su": [], "mj": []}  # CPU seconds (all threads of this process) per simulated second
+    cpu = {"su": [], "suh": [], "mj": []}  # CPU seconds (all threads of this process) per simulated second
 
-    def t_su():
+    def t_su(key, cp):
         t0, c0 = time.perf_counter(), time.process_time()
-        r = su.simulate(traj, plants, controller_model=robot, record_pose=False)
+        r = su.simulate(traj, plants, controller_model=robot, record_pose=False, control_period=cp)
         w, c = time.perf_counter() - t0, time.process_time() - c0
         assert np.all(np.asarray(r.status) == 0)
-        cpu["su"].append(c / r.stats["simulated_seconds"])
+        cpu[key].append(c / r.stats["simulated_seconds"])
         return r.stats["simulated_seconds"] / w
 
-    def t_su1():
+    def t_su1(cp):
         t0 = time.perf_counter()
-        r = su.simulate(traj, one, controller_model=robot, record_pose=False)
+        r = su.simulate(traj, one, controller_model=robot, record_pose=False, control_period=cp)
         return r.stats["simulated_seconds"] / (time.perf_counter() - t0)
 
     def t_mj(ds):
@@ -439,14 +452,16 @@ def main() -> None:
             cpu["mj"].append(c / (n * sim_T))
         return n * sim_T / w
 
-    rates = {"su": [], "su1": [], "mj": [], "mj1": []}
+    rates = {"su": [], "suh": [], "su1": [], "suh1": [], "mj": [], "mj1": []}
     loads = []
     probes = []  # machine_probe() before and after each one-plant timing [ms]
     for _ in range(reps):  # interleaved, so that a change of load hits both sides
-        rates["su"].append(t_su())
+        rates["su"].append(t_su("su", None))
         rates["mj"].append(t_mj(datas))
+        rates["suh"].append(t_su("suh", HOLD))
         before = machine_probe()
-        rates["su1"].append(max(t_su1() for _ in range(5)))
+        rates["su1"].append(max(t_su1(None) for _ in range(5)))
+        rates["suh1"].append(max(t_su1(HOLD) for _ in range(5)))
         probes.append((before, machine_probe()))
         loads.append(os.getloadavg()[0])
     rates["mj1"].append(t_mj(datas[:1]))
@@ -480,9 +495,12 @@ def main() -> None:
           + "; ".join(f"{k} " + ", ".join(f"{x:.0f}" for x in v) for k, v in rates.items()) + ")")
     print(f"{'what':<62} | {'sim s/wall s':>12} | {'vs MuJoCo x' + str(nthr):>12}")
     print("-" * 94)
+    hz = f"{1e-3 / HOLD:g} kHz"
     rows = [
         (f"stewart-uq simulate, {n} plants, closed loop, {su.get_threads()} threads", best["su"]),
         ("stewart-uq simulate, 1 plant, closed loop", best["su1"]),
+        (f"  the same, {n} plants, {hz} controller (forces held per step)", best["suh"]),
+        (f"  the same, 1 plant, {hz} controller", best["suh1"]),
         (f"MuJoCo rollout, {n} rollouts, open loop, {nthr} threads", best["mj"]),
         (f"MuJoCo rollout, {n} rollouts, open loop, 1 thread", best["mj1"]),
     ]
@@ -494,25 +512,31 @@ def main() -> None:
     for name, rate in rows:
         print(f"{name:<62} | {rate:12.3g} | {rate / ref:12.3g}")
     print()
-    paired = [a / b for a, b in zip(rates["su"], rates["mj"], strict=True)]
-    print("paired ratios (each stewart-uq batch against the MuJoCo batch right after it): "
-          + ", ".join(f"{x:.1f}x" for x in paired) + "; 1-min load average after each pair: "
-          + ", ".join(f"{x:.2f}" for x in loads))
-    cpu_su, cpu_mj = min(cpu["su"]), min(cpu["mj"])
-    print(f"CPU time per simulated second (all threads, least of the repeats; insensitive to other jobs): "
-          f"stewart-uq {1e3 * cpu_su:.3f} ms, MuJoCo {1e3 * cpu_mj:.2f} ms: ratio {cpu_mj / cpu_su:.1f}x")
-    ratio = best["su"] / ref
-    print(f"batch ratio stewart-uq / MuJoCo ({nthr} threads): {ratio:.1f}x (target >= {TARGET_BATCH_RATIO:g}x: "
-          f"{'met' if ratio >= TARGET_BATCH_RATIO else 'NOT MET'})")
-    print(f"one plant: {best['su1']:.0f} sim s / wall s (target >= {TARGET_ONE:g}: "
-          f"{'met' if best['su1'] >= TARGET_ONE else 'NOT MET'})")
-    print("machine probe (a fixed pure-Python loop, least of 3) before and after each one-plant timing: "
+    cpu_mj = min(cpu["mj"])
+    for key, what in (("su", "controller at every RK4 stage"), ("suh", f"{hz} controller")):
+        paired = [a / b for a, b in zip(rates[key], rates["mj"], strict=True)]
+        print(f"{what}: paired ratios (each stewart-uq batch against the MuJoCo batch next to it): "
+              + ", ".join(f"{x:.1f}x" for x in paired))
+        cpu_su = min(cpu[key])
+        print(f"  CPU time per simulated second (all threads, least of the repeats; insensitive to other jobs): "
+              f"stewart-uq {1e3 * cpu_su:.3f} ms, MuJoCo {1e3 * cpu_mj:.2f} ms: ratio {cpu_mj / cpu_su:.1f}x")
+        ratio = best[key] / ref
+        print(f"  batch ratio stewart-uq / MuJoCo ({nthr} threads): {ratio:.1f}x (target >= {TARGET_BATCH_RATIO:g}x: "
+              f"{'met' if ratio >= TARGET_BATCH_RATIO else 'NOT MET'})")
+    print("1-min load average after each repeat: " + ", ".join(f"{x:.2f}" for x in loads))
+    print(f"one plant, controller at every stage: {best['su1']:.0f} sim s / wall s (target >= {TARGET_ONE:g}: "
+          f"{'met' if best['su1'] >= TARGET_ONE else 'NOT MET'}); {hz} controller: {best['suh1']:.0f}")
+    print("machine probe (a fixed pure-Python loop, least of 3) before and after each repeat's one-plant timings: "
           + ", ".join(f"{a:.1f}/{b:.1f} ms" for a, b in probes)
-          + "; one plant in the same repeats: " + ", ".join(f"{x:.0f}" for x in rates["su1"]))
+          + "; one plant in the same repeats: " + ", ".join(f"{x:.0f}" for x in rates["su1"])
+          + f"; with the {hz} controller: " + ", ".join(f"{x:.0f}" for x in rates["suh1"]))
     if pin_rate is not None:
         print(f"Pinocchio: one constraintDynamics call (Python call included) {pin_eval_us:.1f} us")
     per_stage = 1e9 / best["su"] / 4 / 1000 * su.get_threads()  # ns of one thread per sample-stage
     print(f"stewart-uq: {per_stage:.0f} ns of one core per sample and RK4 stage (closed loop: plant + controller)")
+    per_step = 1e9 / best["suh"] / 1000 * su.get_threads()
+    print(f"stewart-uq, {hz} controller: {per_step:.0f} ns of one core per sample and 1 ms step (four plant stages, "
+          f"one controller evaluation)")
     mj_stage = 1e9 / best["mj1"] / 4 / 1000
     print(f"MuJoCo: {mj_stage:.0f} ns of one core per rollout and RK4 stage (plant only)")
 
