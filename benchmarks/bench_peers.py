@@ -429,6 +429,7 @@ def main() -> None:
     init = np.tile(st0, (n, 1))
 
     cpu = {"su": [], "suh": [], "mj": []}  # CPU seconds (all threads of this process) per simulated second
+    rmse = {}
 
     def t_su(key, cp):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -436,6 +437,7 @@ def main() -> None:
         w, c = time.perf_counter() - t0, time.process_time() - c0
         assert np.all(np.asarray(r.status) == 0)
         cpu[key].append(c / r.stats["simulated_seconds"])
+        rmse[key] = np.asarray(r.rmse())  # eq. (14) per plant [m]: the same in every repeat
         return r.stats["simulated_seconds"] / w
 
     def t_su1(cp):
@@ -523,6 +525,10 @@ def main() -> None:
         ratio = best[key] / ref
         print(f"  batch ratio stewart-uq / MuJoCo ({nthr} threads): {ratio:.1f}x (target >= {TARGET_BATCH_RATIO:g}x: "
               f"{'met' if ratio >= TARGET_BATCH_RATIO else 'NOT MET'})")
+    e_c, e_h = rmse["su"], rmse["suh"]
+    print(f"what the {hz} controller costs in tracking: RMSE of the joint error over the {n} plants, median "
+          f"{1e6 * np.median(e_h):.3f} um (controller at every stage {1e6 * np.median(e_c):.3f} um), "
+          f"largest {1e6 * e_h.max():.3f} um ({1e6 * e_c.max():.3f} um)")
     print("1-min load average after each repeat: " + ", ".join(f"{x:.2f}" for x in loads))
     print(f"one plant, controller at every stage: {best['su1']:.0f} sim s / wall s (target >= {TARGET_ONE:g}: "
           f"{'met' if best['su1'] >= TARGET_ONE else 'NOT MET'}); {hz} controller: {best['suh1']:.0f}")
