@@ -339,6 +339,53 @@ def test_zero_order_hold_control_period(fast_circle):
     assert abs(z2_fine.rmse() / z2.rmse() - 1.0) < 1e-6
 
 
+def _quat_matrix(q):  # type: ignore[no-untyped-def]
+    # rotation matrix of a unit quaternion (w, x, y, z), written out here (independent of the package's)
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+@pytest.mark.parametrize("period", [1e-3, 2e-3])
+def test_zero_order_hold_replayed_open_loop(fast_circle, period):
+    # Checks that a zero-order hold holds: the forces the closed loop records are constant between control instants,
+    # and the plant's motion under them is exactly an open-loop RK4 of the public forward_dynamics with each step's
+    # recorded force held over the step (the integrator of docs/conventions.md, quaternion renormalised after each
+    # step), written out here.  The two agree to the bit on x86-64 (the same operations); the tolerance, 1e-12 m on an
+    # 8 mm motion, allows another platform's libm.  The same replay of the continuous loop's forces drifts by about
+    # 0.1 mm in 100 ms (its forces change within a step; benchmarks/bench_peers.py prints the drift).
+    plant = P0.replace(rb=0.29 * 1.001, mp=MP0 * 1.02)
+    dt, n = 1e-3, 100
+    r = simulate(fast_circle, plant, control_period=period, t_end=n * dt)
+    assert r.ok
+    k = round(period / dt)
+    f = r.forces[:n]
+    assert np.array_equal(f, np.repeat(f[::k], k, axis=0)[:n])  # held between control instants
+    x = np.concatenate([r.position[0], r.quaternion[0], np.zeros(6)])
+    assert np.array_equal(x[7:], np.zeros(6))
+
+    def deriv(x, fk):  # type: ignore[no-untyped-def]
+        a, dw = su.forward_dynamics(plant, x[:3], _quat_matrix(x[3:7]), x[7:10], x[10:], fk)
+        w, q = x[10:], x[3:7]
+        qd = 0.5 * np.array([-w @ q[1:], w[0] * q[0] + w[1] * q[3] - w[2] * q[2],
+                             w[1] * q[0] + w[2] * q[1] - w[0] * q[3], w[2] * q[0] + w[0] * q[2] - w[1] * q[1]])
+        return np.concatenate([x[7:10], qd, a, dw])
+
+    path = [x[:3]]
+    for step in range(n):
+        k1 = deriv(x, f[step])
+        k2 = deriv(x + 0.5 * dt * k1, f[step])
+        k3 = deriv(x + 0.5 * dt * k2, f[step])
+        k4 = deriv(x + dt * k3, f[step])
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x[3:7] /= np.linalg.norm(x[3:7])
+        path.append(x[:3])
+    motion = np.abs(r.position[: n + 1] - r.position[0]).max()
+    assert motion > 1e-3
+    assert np.abs(np.array(path) - r.position[: n + 1]).max() < 1e-12
+
+
 def test_rmse_forms_and_result_shapes(fast_circle):
     # Checks eq. (14): the literal form (1/6) sum_i sqrt(e_i^T e_i) equals the RMS form
     # (1/6) sum_i sqrt(mean_t e_i^2) times sqrt(n_t) (docs/conventions.md "Metric"), both recomputed here from the
