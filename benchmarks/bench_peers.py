@@ -32,8 +32,8 @@ open-loop rollout under the commanded forces of stewart-uq's nominal closed
 loop (held over each 1 ms step) against the same open-loop forces integrated
 by RK4 on ``stewart_uq.forward_dynamics``; and the same open-loop integration
 under the forces of the nominal closed loop with the 1 kHz controller against
-that closed loop (the same held forces, so the same motion: what MuJoCo's
-rollout replays is then exactly the plant's input of that closed loop).
+that closed loop (the same held forces, so the same motion: that loop's plant
+gets the same kind of input as MuJoCo's rollout, forces held over each step).
 
 Timed, in the same run:
 
@@ -45,7 +45,8 @@ Timed, in the same run:
   are held over the step, as MuJoCo's rollout holds its controls), on the
   1950 plants and on one plant;
 * ``mujoco.rollout.rollout`` of 1950 rollouts of the same duration with all
-  cores (one ``MjData`` per thread) and with one thread.  MuJoCo's rollout has
+  cores (one ``MjData`` per thread) and with one thread; and with all cores
+  under the 1 kHz loop's nominal forces, the MuJoCo side of that loop's ratio.  MuJoCo's rollout has
   no feedback controller: it replays open-loop controls, here the commanded
   forces of stewart-uq's nominal closed loop.  The rollouts therefore follow
   nearly the same motion as the closed loop, and what is timed is MuJoCo's
@@ -351,6 +352,8 @@ def main() -> None:
     from stewart_uq.trajectory import Circle
 
     ncpu = os.cpu_count() or 1
+    # the whole benchmark is on the 1 ms step (sim_T = nstep * 1e-3); HOLD is one step
+    assert su.SimulationOptions().dt == HOLD == 1e-3
     print(f"date (UTC): {time.strftime('%Y-%m-%d %H:%M', time.gmtime())}; CPU: {cpu_model()}, {ncpu} CPUs; "
           f"mujoco {mujoco.__version__}; stewart-uq threads {su.get_threads()}")
     print(f"load average at start: {os.getloadavg()}")
@@ -425,10 +428,13 @@ def main() -> None:
     state_out = np.empty((n, nstep, st0.size))
     ctrl = np.broadcast_to(forces[None, :nstep], (n, nstep, 6))
     ctrl = np.ascontiguousarray(ctrl)
+    # the 1 kHz loop's nominal forces: what MuJoCo replays against that loop (its constraint solve depends on the
+    # states it visits, so each loop is compared with MuJoCo under its own forces)
+    ctrl_h = np.ascontiguousarray(np.broadcast_to(np.asarray(nom_h.forces)[None, :nstep], (n, nstep, 6)))
     mujoco_rollout(model, datas, np.tile(st0, (n, 1))[:8], ctrl[:8], nstep, state_out[:8])  # warm up the pool
     init = np.tile(st0, (n, 1))
 
-    cpu = {"su": [], "suh": [], "mj": []}  # CPU seconds (all threads of this process) per simulated second
+    cpu = {"su": [], "suh": [], "mj": [], "mjh": []}  # CPU seconds (all threads of this process) per simulated second
     rmse = {}
 
     def t_su(key, cp):
@@ -445,25 +451,30 @@ def main() -> None:
         r = su.simulate(traj, one, controller_model=robot, record_pose=False, control_period=cp)
         return r.stats["simulated_seconds"] / (time.perf_counter() - t0)
 
-    def t_mj(ds):
+    def t_mj(ds, key="mj"):
         t0, c0 = time.perf_counter(), time.process_time()
-        out = mujoco_rollout(model, ds, init, ctrl, nstep, state_out)
+        out = mujoco_rollout(model, ds, init, ctrl if key == "mj" else ctrl_h, nstep, state_out)
         w, c = time.perf_counter() - t0, time.process_time() - c0
         assert np.all(np.isfinite(out[:, -1]))
         if len(ds) > 1:
-            cpu["mj"].append(c / (n * sim_T))
+            cpu[key].append(c / (n * sim_T))
         return n * sim_T / w
 
-    rates = {"su": [], "suh": [], "su1": [], "suh1": [], "mj": [], "mj1": []}
+    rates = {"su": [], "mj": [], "suh": [], "mjh": [], "su1": [], "suh1": [], "mj1": []}
     loads = []
     probes = []  # machine_probe() before and after each one-plant timing [ms]
     for _ in range(reps):  # interleaved, so that a change of load hits both sides
         rates["su"].append(t_su("su", None))
         rates["mj"].append(t_mj(datas))
         rates["suh"].append(t_su("suh", HOLD))
+        rates["mjh"].append(t_mj(datas, "mjh"))
         before = machine_probe()
-        rates["su1"].append(max(t_su1(None) for _ in range(5)))
-        rates["suh1"].append(max(t_su1(HOLD) for _ in range(5)))
+        one_c, one_h = [], []
+        for _ in range(5):  # alternating, so that a phase of the machine hits both
+            one_c.append(t_su1(None))
+            one_h.append(t_su1(HOLD))
+        rates["su1"].append(max(one_c))
+        rates["suh1"].append(max(one_h))
         probes.append((before, machine_probe()))
         loads.append(os.getloadavg()[0])
     rates["mj1"].append(t_mj(datas[:1]))
@@ -495,36 +506,42 @@ def main() -> None:
     print()
     print(f"throughput, simulated s per wall s (best of {reps}; all runs: "
           + "; ".join(f"{k} " + ", ".join(f"{x:.0f}" for x in v) for k, v in rates.items()) + ")")
-    print(f"{'what':<62} | {'sim s/wall s':>12} | {'vs MuJoCo x' + str(nthr):>12}")
-    print("-" * 94)
+    print(f"{'what':<66} | {'sim s/wall s':>12} | {'vs MuJoCo x' + str(nthr):>12}")
+    print("-" * 98)
     hz = f"{1e-3 / HOLD:g} kHz"
+    refh = best["mjh"]  # the 1 kHz rows are against MuJoCo under the 1 kHz loop's forces
     rows = [
-        (f"stewart-uq simulate, {n} plants, closed loop, {su.get_threads()} threads", best["su"]),
-        ("stewart-uq simulate, 1 plant, closed loop", best["su1"]),
-        (f"  the same, {n} plants, {hz} controller (forces held per step)", best["suh"]),
-        (f"  the same, 1 plant, {hz} controller", best["suh1"]),
-        (f"MuJoCo rollout, {n} rollouts, open loop, {nthr} threads", best["mj"]),
-        (f"MuJoCo rollout, {n} rollouts, open loop, 1 thread", best["mj1"]),
+        (f"stewart-uq simulate, {n} plants, closed loop, {su.get_threads()} threads", best["su"], ref),
+        ("stewart-uq simulate, 1 plant, closed loop", best["su1"], ref),
+        (f"  the same, {n} plants, {hz} controller (forces held per step) [*]", best["suh"], refh),
+        (f"  the same, 1 plant, {hz} controller [*]", best["suh1"], refh),
+        (f"MuJoCo rollout, {n} rollouts, open loop, {nthr} threads", best["mj"], ref),
+        (f"  the same under the {hz} loop's forces [*]", best["mjh"], refh),
+        (f"MuJoCo rollout, {n} rollouts, open loop, 1 thread", best["mj1"], ref),
     ]
     if pin_rate is not None:
         rows.append((f"Pinocchio constraintDynamics + Python RK4, {args.pin_rollouts} rollouts, open loop",
-                     pin_rate))
+                     pin_rate, ref))
     if scipy_rate is not None:
-        rows.append((f"SciPy solve_ivp DOP853 (simulate method='scipy'), {args.scipy_samples} samples", scipy_rate))
-    for name, rate in rows:
-        print(f"{name:<62} | {rate:12.3g} | {rate / ref:12.3g}")
+        rows.append((f"SciPy solve_ivp DOP853 (simulate method='scipy'), {args.scipy_samples} samples", scipy_rate,
+                     ref))
+    for name, rate, r0 in rows:
+        print(f"{name:<66} | {rate:12.3g} | {rate / r0:12.3g}")
+    print(f"[*] against MuJoCo under the {hz} loop's forces; the other rows against MuJoCo under the continuous loop's")
     print()
-    cpu_mj = min(cpu["mj"])
-    for key, what in (("su", "controller at every RK4 stage"), ("suh", f"{hz} controller")):
-        paired = [a / b for a, b in zip(rates[key], rates["mj"], strict=True)]
-        print(f"{what}: paired ratios (each stewart-uq batch against the MuJoCo batch next to it): "
+    for key, mkey, what in (("su", "mj", "controller at every RK4 stage"),
+                            ("suh", "mjh", f"{hz} controller, against MuJoCo under its forces")):
+        paired = [a / b for a, b in zip(rates[key], rates[mkey], strict=True)]
+        print(f"{what}: paired ratios (each stewart-uq batch against the MuJoCo batch right after it): "
               + ", ".join(f"{x:.1f}x" for x in paired))
-        cpu_su = min(cpu[key])
+        cpu_su, cpu_mj = min(cpu[key]), min(cpu[mkey])
         print(f"  CPU time per simulated second (all threads, least of the repeats; insensitive to other jobs): "
               f"stewart-uq {1e3 * cpu_su:.3f} ms, MuJoCo {1e3 * cpu_mj:.2f} ms: ratio {cpu_mj / cpu_su:.1f}x")
-        ratio = best[key] / ref
-        print(f"  batch ratio stewart-uq / MuJoCo ({nthr} threads): {ratio:.1f}x (target >= {TARGET_BATCH_RATIO:g}x: "
-              f"{'met' if ratio >= TARGET_BATCH_RATIO else 'NOT MET'})")
+        ratio = best[key] / best[mkey]
+        # issue 17's target is for the default loop (the controller at every stage); the 1 kHz loop is a cheaper one
+        verdict = (f"target >= {TARGET_BATCH_RATIO:g}x: {'met' if ratio >= TARGET_BATCH_RATIO else 'NOT MET'}"
+                   if key == "su" else "a cheaper workload than the target's, which is for the controller at every stage")
+        print(f"  batch ratio stewart-uq / MuJoCo ({nthr} threads): {ratio:.1f}x ({verdict})")
     e_c, e_h = rmse["su"], rmse["suh"]
     print(f"what the {hz} controller costs in tracking: RMSE of the joint error over the {n} plants, median "
           f"{1e6 * np.median(e_h):.3f} um (controller at every stage {1e6 * np.median(e_c):.3f} um), "

@@ -347,24 +347,9 @@ def _quat_matrix(q):  # type: ignore[no-untyped-def]
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-@pytest.mark.parametrize("period", [1e-3, 2e-3])
-def test_zero_order_hold_replayed_open_loop(fast_circle, period):
-    # Checks that a zero-order hold holds: the forces the closed loop records are constant between control instants,
-    # and the plant's motion under them is exactly an open-loop RK4 of the public forward_dynamics with each step's
-    # recorded force held over the step (the integrator of docs/conventions.md, quaternion renormalised after each
-    # step), written out here.  The two agree to the bit on x86-64 (the same operations); the tolerance, 1e-12 m on an
-    # 8 mm motion, allows another platform's libm.  The same replay of the continuous loop's forces drifts by about
-    # 0.1 mm in 100 ms (its forces change within a step; benchmarks/bench_peers.py prints the drift).
-    plant = P0.replace(rb=0.29 * 1.001, mp=MP0 * 1.02)
-    dt, n = 1e-3, 100
-    r = simulate(fast_circle, plant, control_period=period, t_end=n * dt)
-    assert r.ok
-    k = round(period / dt)
-    f = r.forces[:n]
-    assert np.array_equal(f, np.repeat(f[::k], k, axis=0)[:n])  # held between control instants
-    x = np.concatenate([r.position[0], r.quaternion[0], np.zeros(6)])
-    assert np.array_equal(x[7:], np.zeros(6))
-
+def _replay_open_loop(plant, forces, x0, dt):  # type: ignore[no-untyped-def]
+    # RK4 of the public forward_dynamics with forces[k] held over step k, the quaternion renormalised after each step
+    # (the integrator of docs/conventions.md), written out here: the platform positions at the steps
     def deriv(x, fk):  # type: ignore[no-untyped-def]
         a, dw = su.forward_dynamics(plant, x[:3], _quat_matrix(x[3:7]), x[7:10], x[10:], fk)
         w, q = x[10:], x[3:7]
@@ -372,18 +357,44 @@ def test_zero_order_hold_replayed_open_loop(fast_circle, period):
                              w[1] * q[0] + w[2] * q[1] - w[0] * q[3], w[2] * q[0] + w[0] * q[2] - w[1] * q[1]])
         return np.concatenate([x[7:10], qd, a, dw])
 
+    x = np.array(x0, dtype=float)
     path = [x[:3]]
-    for step in range(n):
-        k1 = deriv(x, f[step])
-        k2 = deriv(x + 0.5 * dt * k1, f[step])
-        k3 = deriv(x + 0.5 * dt * k2, f[step])
-        k4 = deriv(x + dt * k3, f[step])
+    for fk in forces:
+        k1 = deriv(x, fk)
+        k2 = deriv(x + 0.5 * dt * k1, fk)
+        k3 = deriv(x + 0.5 * dt * k2, fk)
+        k4 = deriv(x + dt * k3, fk)
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         x[3:7] /= np.linalg.norm(x[3:7])
         path.append(x[:3])
-    motion = np.abs(r.position[: n + 1] - r.position[0]).max()
-    assert motion > 1e-3
-    assert np.abs(np.array(path) - r.position[: n + 1]).max() < 1e-12
+    return np.array(path)
+
+
+@pytest.mark.parametrize("period", [1e-3, 2e-3, None])
+def test_zero_order_hold_replayed_open_loop(fast_circle, period):
+    # Checks that a zero-order hold holds: the forces the closed loop records are constant between control instants
+    # (a real test at Tc = 2 dt; at Tc = dt every step is an instant), and the plant's motion under them is an
+    # open-loop RK4 of the public forward_dynamics with each step's recorded force held over the step
+    # (_replay_open_loop).  Measured on x86-64: difference exactly 0 at Tc = 1 and 2 ms (the same operations), on an
+    # 8.2 mm motion; a change of one rounding in the forces moves the replay by about 4e-18 m, so the tolerance of
+    # 1e-12 m only allows another platform's libm.  The control (period None, the controller at every RK4 stage):
+    # its forces change within a step, and the same replay drifts by 0.11 mm in these 100 ms (measured here).
+    plant = P0.replace(rb=P0.rb * 1.001, mp=MP0 * 1.02)
+    dt, n = 1e-3, 100
+    r = simulate(fast_circle, plant, control_period=period, dt=dt, t_end=n * dt)
+    assert r.ok
+    f = r.forces[:n]
+    if period is not None:
+        k = round(period / dt)
+        assert np.array_equal(f, np.repeat(f[::k], k, axis=0)[:n])  # held between control instants
+    # the closed loop starts at rest (docs/conventions.md), at its recorded pose
+    path = _replay_open_loop(plant, f, np.concatenate([r.position[0], r.quaternion[0], np.zeros(6)]), dt)
+    assert np.abs(r.position[: n + 1] - r.position[0]).max() > 5e-3
+    diff = np.abs(path - r.position[: n + 1]).max()
+    if period is None:
+        assert 5e-5 < diff < 5e-4
+    else:
+        assert diff < 1e-12
 
 
 def test_rmse_forms_and_result_shapes(fast_circle):
