@@ -46,8 +46,8 @@ Timed, in the same run:
   1950 plants and on one plant;
 * ``mujoco.rollout.rollout`` of 1950 rollouts of the same duration with all
   cores (one ``MjData`` per thread) and with one thread; and with all cores
-  under the 1 kHz loop's nominal forces, the MuJoCo side of that loop's ratio.  MuJoCo's rollout has
-  no feedback controller: it replays open-loop controls, here the commanded
+  under the 1 kHz loop's nominal forces, the MuJoCo side of that loop's
+  ratio.  MuJoCo's rollout has no feedback controller: it replays open-loop controls, here the commanded
   forces of stewart-uq's nominal closed loop.  The rollouts therefore follow
   nearly the same motion as the closed loop, and what is timed is MuJoCo's
   integration of the plant (RK4, four forward-dynamics evaluations with the
