@@ -212,20 +212,14 @@ def _qmul(a, b):
     return np.array([a[0] * b[0] - a[1:] @ b[1:], *(a[0] * b[1:] + b[0] * a[1:] + np.cross(a[1:], b[1:]))])
 
 
-def _qmat(q):
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def su_open_loop(robot, forces, nstep, dt=1e-3):
     """RK4 on stewart_uq.forward_dynamics, forces held over each step: platform positions (nstep + 1, 3)."""
     import stewart_uq as su
+    from stewart_uq.rotations import quat_to_matrix
 
     def deriv(x, f):
         p, q, v, w = x[:3], x[3:7], x[7:10], x[10:]
-        a, dw = su.forward_dynamics(robot, p, _qmat(q), v, w, f)
+        a, dw = su.forward_dynamics(robot, p, quat_to_matrix(q), v, w, f)
         return np.concatenate([v, 0.5 * _qmul(np.array([0.0, *w]), q), a, dw])
 
     x = np.array([0, 0, float(robot.z0), 1, 0, 0, 0, 0, 0, 0, 0, 0, 0], float)

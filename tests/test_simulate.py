@@ -30,6 +30,7 @@ import stewart_uq as su
 from stewart_uq import Gains, RobotParameters
 from stewart_uq import simulate as _simulate
 from stewart_uq.joint_space import WorkspaceError, joint_reference
+from stewart_uq.rotations import quat_to_matrix
 from stewart_uq.trajectory import (
     Circle,
     Rotation,
@@ -339,19 +340,12 @@ def test_zero_order_hold_control_period(fast_circle):
     assert abs(z2_fine.rmse() / z2.rmse() - 1.0) < 1e-6
 
 
-def _quat_matrix(q):  # type: ignore[no-untyped-def]
-    # rotation matrix of a unit quaternion (w, x, y, z), written out here (independent of the package's)
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def _replay_open_loop(plant, forces, x0, dt):  # type: ignore[no-untyped-def]
     # RK4 of the public forward_dynamics with forces[k] held over step k, the quaternion renormalised after each step
-    # (the integrator of docs/conventions.md), written out here: the platform positions at the steps
+    # (the integrator of docs/conventions.md), written out here: the platform positions at the steps; the rotation by
+    # the package's quat_to_matrix (checked against SciPy in test_rotations)
     def deriv(x, fk):  # type: ignore[no-untyped-def]
-        a, dw = su.forward_dynamics(plant, x[:3], _quat_matrix(x[3:7]), x[7:10], x[10:], fk)
+        a, dw = su.forward_dynamics(plant, x[:3], quat_to_matrix(x[3:7]), x[7:10], x[10:], fk)
         w, q = x[10:], x[3:7]
         qd = 0.5 * np.array([-w @ q[1:], w[0] * q[0] + w[1] * q[3] - w[2] * q[2],
                              w[1] * q[0] + w[2] * q[1] - w[0] * q[3], w[2] * q[0] + w[0] * q[2] - w[1] * q[1]])
@@ -376,8 +370,8 @@ def test_zero_order_hold_replayed_open_loop(fast_circle, period):
     # (a real test at Tc = 2 dt; at Tc = dt every step is an instant), and the plant's motion under them is an
     # open-loop RK4 of the public forward_dynamics with each step's recorded force held over the step
     # (_replay_open_loop).  Measured on x86-64: difference exactly 0 at Tc = 1 and 2 ms (the same operations), on an
-    # 8.2 mm motion; a change of one rounding in the forces moves the replay by about 4e-18 m, so the tolerance of
-    # 1e-12 m only allows another platform's libm.  The control (period None, the controller at every RK4 stage):
+    # 8.2 mm motion; the tolerance of 1e-12 m only allows another platform's libm, far below the control's drift.
+    # The control (period None, the controller at every RK4 stage):
     # its forces change within a step, and the same replay drifts by 0.11 mm in these 100 ms (measured here).
     plant = P0.replace(rb=P0.rb * 1.001, mp=MP0 * 1.02)
     dt, n = 1e-3, 100
